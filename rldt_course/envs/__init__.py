@@ -1,0 +1,1 @@
+"""The course's Gymnasium environments (registered by ``import rldt_course``)."""

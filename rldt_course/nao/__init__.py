@@ -1,0 +1,1 @@
+"""The Nao penalty kick: the robot interface, its PyBullet implementation, scene, camera and vision."""

@@ -1,0 +1,122 @@
+"""Factored discrete state spaces: the paper's s = <x_1, ..., x_n> (section III).
+
+The agents work on any environment whose observation space is ``Discrete`` or
+``MultiDiscrete`` and whose action space is ``Discrete``.  This module checks those spaces,
+turns an observation into its feature vector and a flat state index (for the tabular
+models and value iteration), and back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """The factored discrete state space of an MDP: ``n`` features, feature ``i`` in ``[0, nvec[i])``.
+
+    Parameters
+    ----------
+    nvec : tuple of int
+        Number of values of each state feature.
+    single : bool
+        True when the observation space is a plain ``Discrete`` (one feature, observed as an int).
+    start : tuple of int
+        The smallest value of each feature as the environment reports it (``Discrete(n, start=k)``).
+    """
+
+    nvec: tuple[int, ...]
+    single: bool = False
+    start: tuple[int, ...] = ()
+
+    @classmethod
+    def from_gym(cls, observation_space: spaces.Space) -> "StateSpace":
+        """Read a ``Discrete`` or ``MultiDiscrete`` observation space; anything else is a ValueError."""
+        if isinstance(observation_space, spaces.Discrete):
+            return cls((int(observation_space.n),), single=True, start=(int(observation_space.start),))
+        if isinstance(observation_space, spaces.MultiDiscrete):
+            nvec = np.asarray(observation_space.nvec)
+            if nvec.ndim != 1:
+                raise ValueError(
+                    f"observation space {observation_space} is a MultiDiscrete of shape {nvec.shape}; "
+                    "the agents need a flat vector of state features: flatten it with a wrapper first"
+                )
+            start = getattr(observation_space, "start", None)
+            start = tuple(int(v) for v in start) if start is not None else (0,) * len(nvec)
+            return cls(tuple(int(v) for v in nvec), single=False, start=start)
+        raise ValueError(
+            f"observation space {observation_space} is not Discrete or MultiDiscrete; RL-DT, R-MAX and "
+            "Q-learning here need a factored discrete state <x_1..x_n>: discretize it first "
+            "(e.g. with a gymnasium ObservationWrapper)"
+        )
+
+    @property
+    def n_features(self) -> int:
+        return len(self.nvec)
+
+    @property
+    def n_states(self) -> int:
+        return int(np.prod(self.nvec, dtype=np.int64))
+
+    def features(self, observation) -> tuple[int, ...]:
+        """The observation as a tuple of feature values counted from 0; a ValueError if it is outside the space."""
+        values = np.atleast_1d(np.asarray(observation))
+        if values.shape != (self.n_features,) or not np.issubdtype(values.dtype, np.integer):
+            if values.shape == (self.n_features,) and np.all(np.mod(values, 1) == 0):
+                values = values.astype(np.int64)
+            else:
+                raise ValueError(
+                    f"observation {observation!r} does not fit the state space {self.describe()}: "
+                    f"expected {self.n_features} integer feature(s)"
+                )
+        shifted = values.astype(np.int64) - np.asarray(self.start, dtype=np.int64)
+        if np.any(shifted < 0) or np.any(shifted >= np.asarray(self.nvec)):
+            raise ValueError(
+                f"observation {observation!r} is outside the state space {self.describe()}: "
+                "pass the observation the environment returned"
+            )
+        return tuple(int(v) for v in shifted)
+
+    def index(self, features) -> int:
+        """Flat state index of a feature tuple (row-major, as ``numpy.ravel_multi_index``)."""
+        return int(np.ravel_multi_index(tuple(features), self.nvec))
+
+    def unindex(self, index: int) -> tuple[int, ...]:
+        """Feature tuple of a flat state index."""
+        return tuple(int(v) for v in np.unravel_index(int(index), self.nvec))
+
+    def all_features(self) -> np.ndarray:
+        """Every state's feature vector, shape (n_states, n_features), in index order."""
+        grids = np.indices(self.nvec).reshape(self.n_features, -1)
+        return grids.T.copy()
+
+    def describe(self) -> str:
+        if self.single:
+            return f"Discrete({self.nvec[0]}, start={self.start[0]})" if self.start[0] else f"Discrete({self.nvec[0]})"
+        return f"MultiDiscrete({list(self.nvec)})"
+
+
+def n_actions_of(action_space: spaces.Space) -> int:
+    """Number of actions of a ``Discrete`` action space (starting at 0); anything else is a ValueError."""
+    if not isinstance(action_space, spaces.Discrete):
+        raise ValueError(
+            f"action space {action_space} is not Discrete; the agents choose among a finite set of "
+            "actions A = {0..n-1}: use a Discrete action space"
+        )
+    if int(action_space.start) != 0:
+        raise ValueError(f"action space {action_space} starts at {action_space.start}; the agents need actions 0..n-1")
+    return int(action_space.n)
+
+
+def check_action(action, n_actions: int) -> int:
+    """The action as an int; a ValueError that names the space if it is out of range."""
+    if isinstance(action, (bool, np.bool_)) or not np.issubdtype(np.asarray(action).dtype, np.integer) \
+            or np.ndim(action) != 0:
+        raise ValueError(f"action {action!r} is not an integer in Discrete({n_actions}): pass one of 0..{n_actions - 1}")
+    action = int(action)
+    if not 0 <= action < n_actions:
+        raise ValueError(f"action {action} is outside Discrete({n_actions}): pass one of 0..{n_actions - 1}")
+    return action
