@@ -1,0 +1,178 @@
+"""RL-DT, Reinforcement Learning with Decision Trees: Algorithm 1 of the paper (section IV).
+
+    loop
+        a <- argmax_a' Q(s, a')                              act
+        execute a, obtain reward r, observe state s'
+        increment visits(s, a)                               observe
+        (P_M, R_M, CH) <- UPDATE-MODEL(s, a, r, s')          update_model
+        exp <- CHECK-POLICY(P_M, R_M)                        check_policy
+        if CH: COMPUTE-VALUES(RMax, P_M, R_M, exp)           compute_values
+        s <- s'
+
+The model is a ``TreeModel``: C4.5 trees that generalize the *relative* effect of each action
+across states (eq. 3).  CHECK-POLICY puts the agent in *exploration* mode while the model
+predicts that only rewards below 40 % of the maximum one-step reward can be reached; there the
+least-visited state-actions get a reward bonus.  Otherwise the agent *exploits* its model.
+
+In this module the last three steps run at the start of the next ``act``, once the state the
+agent acts from is known (at an episode's start that is the reset state); the order of the
+steps is Algorithm 1's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from rldt_course.agents.action_selection import greedy_action
+from rldt_course.models import ModelArrays, TreeModel, with_optimism
+from rldt_course.planning import GAMMA, value_iteration
+from rldt_course.spaces import StateSpace, check_action, n_actions_of
+
+EXPLORATION = "exploration"
+EXPLOITATION = "exploitation"
+
+
+class RLDT:
+    """RL-DT: model-based RL with decision-tree models of relative effects and explicit exploration/exploitation modes.
+
+    Parameters
+    ----------
+    observation_space : gymnasium.spaces.Discrete or MultiDiscrete
+        The factored discrete state space <x_1..x_n>.
+    action_space : gymnasium.spaces.Discrete
+        The actions.
+    rmax : float
+        The maximum one-step reward of the domain, "given to the algorithm ahead of time"
+        (our environments expose it as ``max_reward``).
+    explore_threshold : float
+        Section IV: explore while the model predicts only rewards below this fraction of
+        ``rmax`` are reachable (0.4).
+    gamma : float
+        Discount factor for exact value iteration (section IV: 0.99).
+    tree_factory : callable, optional
+        Makes one empty decision tree for the model (default ``C45Tree``); pass a student's
+        tree class to watch it learn.
+    seed : int, optional
+        Seeds tie-breaking between equally valued actions.
+    """
+
+    name = "RL-DT"
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        *,
+        rmax: float | None = None,
+        explore_threshold: float = 0.4,
+        gamma: float = GAMMA,
+        tree_factory=None,
+        seed: int | None = None,
+    ):
+        if rmax is None:
+            raise ValueError("RL-DT needs rmax, the maximum one-step reward: pass rmax=env.unwrapped.max_reward")
+        self.rmax = float(rmax)
+        self.explore_threshold = explore_threshold
+        self.gamma = gamma
+        self.tree_factory = tree_factory
+        self.seed = seed
+        self.state_space = StateSpace.from_gym(observation_space)
+        self.n_actions = n_actions_of(action_space)
+        self.rng_ = np.random.default_rng(seed)
+        n_states = self.state_space.n_states
+        self.visits_ = np.zeros((n_states, self.n_actions), dtype=np.int64)  # Algorithm 1, line 3
+        self.model_ = TreeModel(self.state_space, self.n_actions, tree_factory)
+        self.q_ = np.zeros((n_states, self.n_actions))
+        self.mode_ = EXPLORATION
+        self.mode_history_: list[str] = []  # the mode at each act, for the notebooks
+        self._arrays: ModelArrays | None = None
+        self._model_changed = True  # CH: plan before the first action
+        self._bonus: np.ndarray | None = None  # which state-actions got the exploration bonus
+
+    # --- Algorithm 1 -----------------------------------------------------------------------------
+
+    def act(self, observation) -> int:
+        """Line 5, a <- argmax_a' Q(s, a'), after CHECK-POLICY and COMPUTE-VALUES for this state."""
+        state = self.state_space.index(self.state_space.features(observation))
+        exploring = self.check_policy(state)
+        bonus = self._least_visited(state) if exploring else None
+        mode_changed = (self.mode_ == EXPLORATION) != exploring
+        bonus_changed = exploring and (self._bonus is None or not np.array_equal(bonus, self._bonus))
+        if self._model_changed or mode_changed or bonus_changed:
+            self.compute_values(bonus)
+        self.mode_ = EXPLORATION if exploring else EXPLOITATION
+        self.mode_history_.append(self.mode_)
+        return greedy_action(self.q_[state], self.rng_)
+
+    def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
+        """Lines 6-8: count the visit and UPDATE-MODEL with the experience."""
+        state_features = self.state_space.features(observation)
+        next_features = self.state_space.features(next_observation)
+        action = check_action(action, self.n_actions)
+        self.visits_[self.state_space.index(state_features), action] += 1  # line 7
+        if self.update_model(state_features, action, float(reward), next_features, bool(terminated)):
+            self._model_changed = True
+
+    def update_model(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
+        """UPDATE-MODEL: add the experience to the trees; returns CH, whether the model changed."""
+        changed = self.model_.add(state, action, reward, next_state, terminated)
+        if changed:
+            self._arrays = None
+        return changed
+
+    def check_policy(self, state: int) -> bool:
+        """CHECK-POLICY: True (explore) if the model predicts only rewards < 40 % of rmax are reachable from ``state``."""
+        arrays = self.model_arrays()
+        reachable = self.reachable_states(state)
+        best_reward = arrays.rewards[reachable].max()
+        return bool(best_reward < self.explore_threshold * self.rmax)
+
+    def compute_values(self, bonus: np.ndarray | None = None) -> None:
+        """COMPUTE-VALUES: exact value iteration on the model, with the exploration bonus when exploring.
+
+        In exploration mode the least-visited state-actions (``bonus``, bool (S, A)) get the
+        R-MAX bonus: they are valued as if they gave the maximum reward forever.
+        """
+        arrays = self.model_arrays()
+        if bonus is not None:
+            arrays = with_optimism(arrays, bonus, self.rmax / (1.0 - self.gamma))
+        self.q_, _ = value_iteration(
+            arrays.transitions, arrays.rewards, arrays.terminals, gamma=self.gamma, initial_q=self.q_
+        )
+        self._bonus = bonus
+        self._model_changed = False
+
+    # --- what the steps use ----------------------------------------------------------------------
+
+    def model_arrays(self) -> ModelArrays:
+        """P_M, R_M and termination of the learned model for every state-action (rebuilt when CH)."""
+        if self._arrays is None:
+            self._arrays = self.model_.to_arrays()
+        return self._arrays
+
+    def reachable_states(self, state: int) -> np.ndarray:
+        """The states the model predicts can be reached from ``state`` (including it), by breadth-first search."""
+        transitions = self.model_arrays().transitions
+        seen = np.zeros(self.state_space.n_states, dtype=bool)
+        seen[state] = True
+        frontier = [state]
+        while frontier:
+            rows = np.concatenate([np.arange(s * self.n_actions, (s + 1) * self.n_actions) for s in frontier])
+            successors = np.unique(transitions[rows].indices)
+            successors = successors[~seen[successors]]
+            seen[successors] = True
+            frontier = successors.tolist()
+        return np.flatnonzero(seen)
+
+    def _least_visited(self, state: int) -> np.ndarray:
+        """Bool (S, A): the reachable state-actions with the fewest visits (they get the exploration bonus)."""
+        reachable = self.reachable_states(state)
+        visits = self.visits_[reachable]
+        bonus = np.zeros_like(self.visits_, dtype=bool)
+        bonus[reachable] = visits == visits.min()
+        return bonus
+
+    def q_values(self, observation) -> np.ndarray:
+        """Q(s, .) for one observation, as last computed."""
+        return self.q_[self.state_space.index(self.state_space.features(observation))].copy()

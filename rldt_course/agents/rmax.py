@@ -1,0 +1,96 @@
+"""R-MAX (Brafman and Tennenholtz), the model-based baseline of section III."""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from rldt_course.agents.action_selection import greedy_action
+from rldt_course.models import TabularModel, with_optimism
+from rldt_course.planning import GAMMA, value_iteration
+from rldt_course.spaces import StateSpace, check_action, n_actions_of
+
+
+class RMax:
+    """R-MAX: explore unknown state-actions by assuming they give the maximum reward.
+
+    A state-action with fewer than ``known_threshold`` (M) visits is *unknown* and worth
+    Rmax / (1 - gamma); value iteration on the known part of the tabular model plus that
+    optimism gives the policy.  The model keeps counting after a state-action is known,
+    so its estimates of stochastic outcomes (a kick that scores 85 % of the time) improve.
+
+    Parameters
+    ----------
+    observation_space : gymnasium.spaces.Discrete or MultiDiscrete
+        The factored discrete state space.
+    action_space : gymnasium.spaces.Discrete
+        The actions.
+    rmax : float
+        The maximum one-step reward of the domain (our environments expose it as ``max_reward``).
+    known_threshold : int
+        M, visits after which a state-action is known.
+    gamma : float
+        Discount factor for value iteration (section IV: 0.99).
+    seed : int, optional
+        Seeds tie-breaking between equally valued actions.
+    """
+
+    name = "R-MAX"
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        *,
+        rmax: float | None = None,
+        known_threshold: int = 1,
+        gamma: float = GAMMA,
+        seed: int | None = None,
+    ):
+        if rmax is None:
+            raise ValueError("R-MAX needs rmax, the maximum one-step reward: pass rmax=env.unwrapped.max_reward")
+        self.rmax = float(rmax)
+        self.known_threshold = known_threshold
+        self.gamma = gamma
+        self.seed = seed
+        self.state_space = StateSpace.from_gym(observation_space)
+        self.n_actions = n_actions_of(action_space)
+        self.rng_ = np.random.default_rng(seed)
+        self.model_ = TabularModel(self.state_space, self.n_actions, known_threshold)
+        self.q_ = np.full((self.state_space.n_states, self.n_actions), self.rmax / (1.0 - gamma))
+        self._model_changed = False
+
+    @property
+    def visits_(self) -> np.ndarray:
+        return self.model_.visits_
+
+    def act(self, observation) -> int:
+        """Plan if the model changed, then take argmax_a Q(s, a)."""
+        state = self.state_space.index(self.state_space.features(observation))
+        if self._model_changed:
+            self.compute_values()
+        return greedy_action(self.q_[state], self.rng_)
+
+    def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
+        """Count the experience in the tabular model."""
+        state = self.state_space.index(self.state_space.features(observation))
+        next_state = self.state_space.index(self.state_space.features(next_observation))
+        action = check_action(action, self.n_actions)
+        self.model_.add(state, action, float(reward), next_state, bool(terminated))
+        # Values change when a state-action becomes known, or a known one's estimate moves.
+        if self.model_.visits_[state, action] >= self.known_threshold:
+            self._model_changed = True
+
+    def compute_values(self) -> None:
+        """Value iteration on the known model, unknown state-actions worth Rmax / (1 - gamma)."""
+        arrays = with_optimism(self.model_.to_arrays(), ~self.model_.known(), self.rmax / (1.0 - self.gamma))
+        self.q_, _ = value_iteration(
+            arrays.transitions, arrays.rewards, arrays.terminals, gamma=self.gamma, initial_q=self.q_
+        )
+        self._model_changed = False
+
+    def q_values(self, observation) -> np.ndarray:
+        """Q(s, .) for one observation (planning first if the model changed)."""
+        if self._model_changed:
+            self.compute_values()
+        return self.q_[self.state_space.index(self.state_space.features(observation))].copy()

@@ -1,0 +1,139 @@
+"""Exact value iteration on a (learned) model: the paper's eqs. 1 and 2 (section III).
+
+A model is given as
+
+- ``transitions``: P(s' | s, a) for the transitions that *continue* the episode, either a
+  dense array of shape (S, A, S) or a sparse matrix of shape (S * A, S) whose row
+  ``s * A + a`` holds the distribution over s'.  A row may sum to less than 1: the missing
+  mass is the probability that the episode ends (a terminal transition has no future value);
+- ``rewards``: R(s, a), shape (S, A);
+- optionally ``terminals``: the probability that (s, a) ends the episode, shape (S, A), for
+  models that keep the termination apart (RL-DT's termination tree does).  The continuing
+  part of the transitions is then scaled by ``1 - terminals``.
+
+Value iteration repeats the Bellman backup of eq. 1,
+
+    Q(s, a) <- R(s, a) + gamma * sum_s' P(s' | s, a) max_a' Q(s', a'),
+
+until the largest change is below ``tolerance``, and the greedy policy is eq. 2,
+pi(s) = argmax_a Q(s, a).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sparse
+
+# Section IV: "exact value iteration with a discount factor gamma = 0.99".
+GAMMA = 0.99
+
+
+def value_iteration(
+    transitions,
+    rewards: np.ndarray,
+    terminals: np.ndarray | None = None,
+    *,
+    gamma: float = GAMMA,
+    tolerance: float = 1e-6,
+    max_iterations: int = 100_000,
+    initial_q: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve eq. 1 for Q* on a model and return Q* with its greedy policy (eq. 2).
+
+    Parameters
+    ----------
+    transitions : numpy.ndarray of shape (S, A, S) or scipy.sparse matrix of shape (S * A, S)
+        P(s' | s, a) of the transitions that continue the episode (rows may sum to < 1:
+        the rest is the chance that the episode ends there).
+    rewards : numpy.ndarray of shape (S, A)
+        R(s, a), the expected one-step reward.
+    terminals : numpy.ndarray of shape (S, A), optional
+        Probability that taking a in s ends the episode; scales the continuing transitions
+        by ``1 - terminals``.
+    gamma : float
+        Discount factor, 0 <= gamma < 1 (default 0.99, section IV).
+    tolerance : float
+        Stop when no Q value changed by more than this in one sweep.
+    max_iterations : int
+        Give up (with a RuntimeError) after this many sweeps.
+    initial_q : numpy.ndarray of shape (S, A), optional
+        Starting values (warm start from the previous solution of a model that changed a little).
+
+    Returns
+    -------
+    q : numpy.ndarray of shape (S, A)
+        The action values Q*(s, a).
+    policy : numpy.ndarray of shape (S,)
+        The greedy action argmax_a Q*(s, a) (the lowest action among ties).
+    """
+    rewards = np.asarray(rewards, dtype=np.float64)
+    if rewards.ndim != 2:
+        raise ValueError(f"rewards must have shape (S, A), got {rewards.shape}")
+    n_states, n_actions = rewards.shape
+    if not 0.0 <= gamma < 1.0:
+        raise ValueError(f"gamma={gamma} is outside [0, 1): value iteration needs a discount below 1")
+
+    matrix = _continuing_matrix(transitions, n_states, n_actions)
+    if terminals is not None:
+        terminals = np.asarray(terminals, dtype=np.float64)
+        if terminals.shape != (n_states, n_actions):
+            raise ValueError(f"terminals must have shape {(n_states, n_actions)}, got {terminals.shape}")
+        matrix = sparse.diags(1.0 - terminals.reshape(-1)) @ matrix
+    matrix = matrix.tocsr()
+
+    flat_rewards = rewards.reshape(-1)
+    if initial_q is None:
+        q = np.zeros(n_states * n_actions)
+    else:
+        initial_q = np.asarray(initial_q, dtype=np.float64)
+        if initial_q.shape != (n_states, n_actions):
+            raise ValueError(f"initial_q must have shape {(n_states, n_actions)}, got {initial_q.shape}")
+        q = initial_q.reshape(-1).copy()
+
+    for _ in range(max_iterations):
+        values = q.reshape(n_states, n_actions).max(axis=1)  # V(s') = max_a' Q(s', a')
+        new_q = flat_rewards + gamma * (matrix @ values)  # eq. 1
+        change = np.max(np.abs(new_q - q)) if new_q.size else 0.0
+        q = new_q
+        if change < tolerance:
+            break
+    else:
+        raise RuntimeError(
+            f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
+            "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
+        )
+    q = q.reshape(n_states, n_actions)
+    return q, greedy_policy(q)
+
+
+def greedy_policy(q: np.ndarray) -> np.ndarray:
+    """Eq. 2: the action with the highest value in each state (the lowest action among ties)."""
+    return np.argmax(q, axis=1)
+
+
+def _continuing_matrix(transitions, n_states: int, n_actions: int) -> sparse.csr_matrix:
+    """The transitions as a sparse (S * A, S) matrix, checked for shape and for rows that are distributions."""
+    if sparse.issparse(transitions):
+        matrix = sparse.csr_matrix(transitions, dtype=np.float64)
+        if matrix.shape != (n_states * n_actions, n_states):
+            raise ValueError(
+                f"sparse transitions must have shape (S * A, S) = {(n_states * n_actions, n_states)}, "
+                f"got {matrix.shape}; row s * A + a holds P(. | s, a)"
+            )
+    else:
+        dense = np.asarray(transitions, dtype=np.float64)
+        if dense.shape != (n_states, n_actions, n_states):
+            raise ValueError(
+                f"dense transitions must have shape (S, A, S) = {(n_states, n_actions, n_states)}, got {dense.shape}"
+            )
+        matrix = sparse.csr_matrix(dense.reshape(n_states * n_actions, n_states))
+    if matrix.nnz and (matrix.data.min() < 0.0):
+        raise ValueError("transition probabilities must be non-negative")
+    row_sums = np.asarray(matrix.sum(axis=1)).reshape(-1)
+    if row_sums.size and row_sums.max() > 1.0 + 1e-9:
+        worst = int(np.argmax(row_sums))
+        raise ValueError(
+            f"P(. | s={worst // n_actions}, a={worst % n_actions}) sums to {row_sums[worst]:.6g} > 1: "
+            "each row must be a distribution over next states (less than 1 only where the episode may end)"
+        )
+    return matrix
