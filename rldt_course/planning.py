@@ -90,10 +90,14 @@ def value_iteration(
             raise ValueError(f"initial_q must have shape {(n_states, n_actions)}, got {initial_q.shape}")
         q = initial_q.reshape(-1).copy()
 
+    # Column views of Q: with few actions, a chain of np.maximum beats max(axis=1) by several times.
     for _ in range(max_iterations):
-        values = q.reshape(n_states, n_actions).max(axis=1)  # V(s') = max_a' Q(s', a')
+        columns = q.reshape(n_states, n_actions)
+        values = columns[:, 0].copy()  # V(s') = max_a' Q(s', a')
+        for action in range(1, n_actions):
+            np.maximum(values, columns[:, action], out=values)
         new_q = flat_rewards + gamma * (matrix @ values)  # eq. 1
-        change = np.max(np.abs(new_q - q)) if new_q.size else 0.0
+        change = np.abs(new_q - q).max() if new_q.size else 0.0
         q = new_q
         if change < tolerance:
             break
