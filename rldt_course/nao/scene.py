@@ -1,0 +1,515 @@
+"""The penalty-kick scene of section V: field patch, goal, crouched keeper, orange ball, and the referee.
+
+World frame (shared by the whole package): the penalty mark is the origin, +x points at the goal,
++y to the kicking robot's left, z up.  The goal line is ``x = 1.8 m`` (the SPL penalty distance the
+paper uses), the goal is centred on ``y = 0``.  The kicking robot (loaded by
+``rldt_course.nao.robot``) stands at ``(-0.15, 0)`` facing +x; the ball lies at
+``(0, ball_offset)`` plus a little seeded jitter.
+
+Everything here is built from primitive shapes with ``createMultiBody``; no model files other than
+the project's own Nao URDF (the keeper) are loaded.  The field lines are thin visual-only boxes,
+so the camera sees the white penalty mark under the ball exactly as the real robot would.
+
+The referee (:meth:`PenaltyKickScene.outcome`) is called by the physics robot's kick loop every few
+simulation steps and says "goal" or "miss" as soon as the kick is decided, so no simulation time
+is spent rolling a ball whose fate is already sealed (see the method for the rules).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from rldt_course.nao.interface import GOAL, MISS, PENALTY_MARK_DISTANCE_M, ROBOT_BEHIND_MARK_M
+
+# --- Field and goal (RoboCup SPL 2009 rules, NAO_FACTS.md) ---------------------------------------
+GOAL_LINE_X_M = PENALTY_MARK_DISTANCE_M  # the goal line is 1.8 m in front of the penalty mark
+GOAL_INNER_WIDTH_M = 1.4  # between the inner faces of the posts
+CROSSBAR_HEIGHT_M = 0.8  # ground to the underside of the crossbar
+GOALPOST_DIAMETER_M = 0.1
+GOAL_DEPTH_M = 0.5  # from the goal line back to the net
+FIELD_LINE_WIDTH_M = 0.05
+FIELD_LENGTH_M = 6.0  # SPL 2009: 6 m x 4 m, so the halfway line is 3 m behind the goal line
+FIELD_WIDTH_M = 4.0
+PENALTY_AREA_DEPTH_M = 0.6
+PENALTY_AREA_WIDTH_M = 2.2
+PENALTY_MARK_SIZE_M = 0.1  # the white cross the ball is placed on
+
+# --- Players -------------------------------------------------------------------------------------
+ROBOT_START_XY = (-ROBOT_BEHIND_MARK_M, 0.0)  # centre of the kicker's feet, 15 cm behind the mark
+KEEPER_XY = (GOAL_LINE_X_M, 0.0)  # the keeper crouches on the goal line, in the middle of the goal
+
+# --- Ball: an orange street-hockey ball (NAO_FACTS.md) ------------------------------------------
+BALL_RADIUS_M = 0.0325
+BALL_MASS_KG = 0.055
+# A hollow plastic ball: thin-shell moment of inertia 2/3 m r^2 (a solid sphere would be 2/5 m r^2).
+BALL_INERTIA_KG_M2 = 2.0 / 3.0 * BALL_MASS_KG * BALL_RADIUS_M**2
+BALL_COLOR = (1.0, 0.42, 0.0, 1.0)
+# Rolling resistance of a light plastic ball on short-pile carpet.  Bullet's rolling friction is a
+# lever arm (metres), combined per contact as ball rolling friction x carpet lateral friction; the
+# resisting torque is that times the normal force, so a rolling shell decelerates at
+#     a = 0.6 * BALL_ROLLING_FRICTION * CARPET_FRICTION * g / r = 0.41 m/s^2,
+# a rolling-resistance coefficient of about 0.04, typical of carpet: a ball rolling at 1.5 m/s goes
+# 2.8 m, at 1.2 m/s it just reaches the goal line.  (A kicked ball first slides; friction brings it
+# to rolling at 0.6 of its sliding speed.)  BALL_ROLLING_DECELERATION is the value measured in the
+# simulator at 0.3-3 m/s (constant to 1 %; tests/test_scene.py checks it).
+BALL_ROLLING_FRICTION = 0.0028
+CARPET_FRICTION = 0.8
+BALL_ROLLING_DECELERATION = 0.406  # m/s^2, measured
+BALL_LATERAL_FRICTION = 0.6
+BALL_SPINNING_FRICTION = 0.001
+BALL_RESTITUTION = 0.6  # a street-hockey ball bounces moderately; Bullet multiplies both bodies' values
+# Placement noise of each episode (the robot never lines up exactly the same way), drawn from the
+# env's generator: standard deviation per axis, truncated at 3 standard deviations.
+BALL_JITTER_STD_MM = 1.5
+
+# --- Referee ------------------------------------------------------------------------------------
+# Early decisions are made only once the ball has left the kicking foot's reach (or the swing is
+# over), only while it rolls freely on the ground, and with safety margins on the deceleration so a
+# prediction never disagrees with letting the ball roll (tests/test_scene.py checks this).
+EARLY_DECISION_DISTANCE_M = 0.20
+DECISION_MARGIN_M = 0.03
+DECELERATION_SAFETY = 0.35  # predictions use (1 -/+ this) x BALL_ROLLING_DECELERATION
+BALL_AT_REST_SPEED = 0.01  # m/s
+
+CARPET_COLOR = (0.16, 0.52, 0.20, 1.0)
+LINE_COLOR = (0.95, 0.95, 0.95, 1.0)
+GOAL_COLOR = (1.0, 0.85, 0.1, 1.0)  # SPL 2009 goals were yellow or sky-blue
+NET_COLOR = (0.82, 0.82, 0.85, 1.0)
+
+# Crouched keeper: joint angles (rad) of the project's Nao URDF; unlisted joints stay at zero.
+KEEPER_CROUCH = {
+    "LHipPitch": -0.95, "RHipPitch": -0.95,
+    "LKneePitch": 2.0, "RKneePitch": 2.0,
+    "LAnklePitch": -1.05, "RAnklePitch": -1.05,
+    "LHipRoll": 0.12, "RHipRoll": -0.12,
+    "LAnkleRoll": -0.12, "RAnkleRoll": 0.12,
+    "LShoulderPitch": 1.2, "RShoulderPitch": 1.2,
+    "LShoulderRoll": 0.6, "RShoulderRoll": -0.6,
+    "LElbowRoll": -0.3, "RElbowRoll": 0.3,
+    "HeadPitch": 0.3,
+}
+
+
+@dataclass
+class GoalGeometry:
+    """Where the goal is, in the world frame (metres)."""
+
+    line_x: float = GOAL_LINE_X_M
+    inner_half_width: float = GOAL_INNER_WIDTH_M / 2
+    crossbar_height: float = CROSSBAR_HEIGHT_M
+    post_radius: float = GOALPOST_DIAMETER_M / 2
+    depth: float = GOAL_DEPTH_M
+
+    @property
+    def post_centres_y(self) -> tuple[float, float]:
+        offset = self.inner_half_width + self.post_radius
+        return (-offset, offset)
+
+
+@dataclass
+class PenaltyKickScene:
+    """The section V scene in one PyBullet client: body ids, goal geometry and the referee's memory.
+
+    Build it with :func:`build_scene`.  ``place_ball`` starts an episode's ball; ``outcome`` is the
+    referee.
+    """
+
+    client_id: int
+    ground_id: int
+    field_id: int
+    goal_ids: list[int]
+    keeper_id: int | None
+    ball_id: int
+    goal: GoalGeometry = field(default_factory=GoalGeometry)
+    # Obstacles a ball rolling on the ground can hit, as inflated (xmin, xmax, ymin, ymax) boxes.
+    obstacles_xy: list[tuple[float, float, float, float]] = field(default_factory=list)
+    ball_start: tuple[float, float, float] = (0.0, 0.0, BALL_RADIUS_M)
+    _decision: str | None = None
+
+    # ----------------------------------------------------------------------------------- ball
+    def place_ball(self, ball_offset_mm: float, rng: np.random.Generator,
+                   jitter_std_mm: float = BALL_JITTER_STD_MM) -> tuple[float, float]:
+        """Put the ball at rest ``ball_offset_mm`` left of the penalty mark, plus seeded jitter.
+
+        Parameters
+        ----------
+        ball_offset_mm : float
+            Lateral offset (mm, + is to the robot's left), as in section VI.
+        rng : numpy.random.Generator
+            The episode's generator (the env's ``np_random``); the jitter is drawn from it.
+        jitter_std_mm : float
+            Standard deviation of the placement noise along x and y (truncated at 3 sigma).
+
+        Returns
+        -------
+        (x, y) : tuple of float
+            Where the ball was placed, metres.
+        """
+        ball_offset_mm = float(ball_offset_mm)
+        if not math.isfinite(ball_offset_mm) or abs(ball_offset_mm) > 2000.0:
+            raise ValueError(
+                f"ball offset {ball_offset_mm} mm is off the field: pass a finite offset within "
+                "+-2000 mm of the penalty mark"
+            )
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        jitter = np.clip(rng.standard_normal(2), -3.0, 3.0) * (jitter_std_mm / 1000.0)
+        x = float(jitter[0])
+        y = ball_offset_mm / 1000.0 + float(jitter[1])
+        self.ball_start = (x, y, BALL_RADIUS_M)
+        p.resetBasePositionAndOrientation(self.ball_id, self.ball_start, (0, 0, 0, 1),
+                                          physicsClientId=self.client_id)
+        p.resetBaseVelocity(self.ball_id, (0, 0, 0), (0, 0, 0), physicsClientId=self.client_id)
+        self._decision = None
+        return x, y
+
+    def ball_position(self) -> np.ndarray:
+        """The ball centre's world position (3,), metres (for the referee and pictures, never the state)."""
+        pos, _ = p.getBasePositionAndOrientation(self.ball_id, physicsClientId=self.client_id)
+        return np.asarray(pos)
+
+    # -------------------------------------------------------------------------------- referee
+    def outcome(self, client_id: int | None = None, kick_over: bool = False) -> str | None:
+        """The referee: ``"goal"``, ``"miss"``, or ``None`` while the kick is still undecided.
+
+        Call it every few simulation steps during a kick; stop simulating as soon as it returns a
+        string (the decision is remembered until the next :meth:`place_ball`).
+
+        Rules
+        -----
+        * Goal: the ball's centre crosses the goal line between the posts and under the bar.
+        * Miss: the ball crosses the goal line anywhere else; or, rolling freely on the ground
+          (no contact but the carpet, not sliding, not in the air) it moves away from the goal,
+          will stop short of the line even with little friction, or will pass wide of the goal
+          posts; or it is at rest.
+        * Goal, early: rolling freely, its straight path reaches the line between the posts with
+          speed to spare and clear of the keeper and the posts.
+        Early decisions (all but the line crossing) wait until the ball is
+        ``EARLY_DECISION_DISTANCE_M`` from where it was placed, or until ``kick_over`` is True (the
+        swing has finished, so the foot cannot touch the ball again); a ball that was never touched
+        is a miss once ``kick_over`` is True.
+
+        Parameters
+        ----------
+        client_id : int, optional
+            The PyBullet client (defaults to the scene's own).
+        kick_over : bool
+            True once the kicking leg has finished its swing.
+        """
+        if self._decision is not None:
+            return self._decision
+        cid = self.client_id if client_id is None else client_id
+        position, _ = p.getBasePositionAndOrientation(self.ball_id, physicsClientId=cid)
+        velocity, angular = p.getBaseVelocity(self.ball_id, physicsClientId=cid)
+        decision = self._judge(cid, position, velocity, angular, kick_over)
+        self._decision = decision
+        return decision
+
+    def _judge(self, cid, position, velocity, angular, kick_over) -> str | None:
+        x, y, z = position
+        vx, vy, vz = velocity
+        goal = self.goal
+        # 1. The ball crossed the goal line.
+        if x >= goal.line_x:
+            scored = abs(y) < goal.inner_half_width and z < goal.crossbar_height
+            return GOAL if scored else MISS
+        moved = math.hypot(x - self.ball_start[0], y - self.ball_start[1])
+        if not (kick_over or moved >= EARLY_DECISION_DISTANCE_M):
+            return None
+        speed = math.hypot(vx, vy)
+        if speed < BALL_AT_REST_SPEED and abs(vz) < BALL_AT_REST_SPEED and z < BALL_RADIUS_M + 0.005:
+            return MISS  # at rest in front of the line
+        # 2. Predictions only for a ball rolling freely on the carpet.
+        on_ground = abs(z - BALL_RADIUS_M) < 0.004 and abs(vz) < 0.05
+        if not on_ground or self._touching_anything_but_ground(cid):
+            return None
+        # Rolling without slipping: the contact point is at rest, v = omega x (r z).
+        slip = math.hypot(vx - BALL_RADIUS_M * angular[1], vy + BALL_RADIUS_M * angular[0])
+        if slip > 0.05 + 0.05 * speed:
+            return None
+        if vx <= 0.02 * speed or vx <= 0.005:
+            return MISS  # rolling away from the goal or along it: nothing on the field sends it back
+        # Straight-line path to the goal line.
+        ux, uy = vx / speed, vy / speed
+        path_to_line = (goal.line_x - x) / ux
+        y_at_line = y + uy * path_to_line
+        longest = speed**2 / (2 * BALL_ROLLING_DECELERATION * (1 - DECELERATION_SAFETY))
+        shortest = speed**2 / (2 * BALL_ROLLING_DECELERATION * (1 + DECELERATION_SAFETY))
+        if longest < path_to_line - DECISION_MARGIN_M:
+            return MISS  # stops short of the line
+        outer = goal.inner_half_width + 2 * goal.post_radius + BALL_RADIUS_M + DECISION_MARGIN_M
+        if abs(y_at_line) > outer and not self._path_hits_obstacle(x, y, ux, uy, path_to_line):
+            return MISS  # passes wide of the posts
+        inner = goal.inner_half_width - BALL_RADIUS_M - DECISION_MARGIN_M
+        if (abs(y_at_line) < inner and shortest > path_to_line + DECISION_MARGIN_M
+                and not self._path_hits_obstacle(x, y, ux, uy, path_to_line)):
+            return GOAL  # a clear path into the net with speed to spare
+        return None
+
+    def _touching_anything_but_ground(self, cid) -> bool:
+        for contact in p.getContactPoints(bodyA=self.ball_id, physicsClientId=cid):
+            if contact[2] != self.ground_id:
+                return True
+        return False
+
+    def _path_hits_obstacle(self, x, y, ux, uy, length) -> bool:
+        """Does the straight path from (x, y) along (ux, uy) of this length cross an obstacle box?"""
+        for xmin, xmax, ymin, ymax in self.obstacles_xy:
+            # Slab test of the segment against the axis-aligned box.
+            t0, t1 = 0.0, length
+            for origin, direction, lo, hi in ((x, ux, xmin, xmax), (y, uy, ymin, ymax)):
+                if abs(direction) < 1e-12:
+                    if origin < lo or origin > hi:
+                        t0, t1 = 1.0, 0.0
+                        break
+                    continue
+                ta, tb = (lo - origin) / direction, (hi - origin) / direction
+                if ta > tb:
+                    ta, tb = tb, ta
+                t0, t1 = max(t0, ta), min(t1, tb)
+                if t0 > t1:
+                    break
+            if t0 <= t1:
+                return True
+        return False
+
+
+# ------------------------------------------------------------------------------------ building
+def _field_lines() -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+    """White lines as (half extents, centre) boxes lying on the carpet."""
+    w = FIELD_LINE_WIDTH_M / 2
+    h = 0.0005
+    z = h
+    half_len = FIELD_LENGTH_M / 2
+    half_wid = FIELD_WIDTH_M / 2
+    halfway_x = GOAL_LINE_X_M - half_len
+    area_x = GOAL_LINE_X_M - PENALTY_AREA_DEPTH_M
+    lines = [
+        ((w, half_wid + w, h), (GOAL_LINE_X_M, 0.0, z)),  # goal line
+        ((w, half_wid + w, h), (halfway_x, 0.0, z)),  # halfway line
+        ((half_len / 2 + w, w, h), ((GOAL_LINE_X_M + halfway_x) / 2, half_wid, z)),  # side lines
+        ((half_len / 2 + w, w, h), ((GOAL_LINE_X_M + halfway_x) / 2, -half_wid, z)),
+        ((w, PENALTY_AREA_WIDTH_M / 2 + w, h), (area_x, 0.0, z)),  # penalty area front
+        ((PENALTY_AREA_DEPTH_M / 2, w, h), (area_x + PENALTY_AREA_DEPTH_M / 2, PENALTY_AREA_WIDTH_M / 2, z)),
+        ((PENALTY_AREA_DEPTH_M / 2, w, h), (area_x + PENALTY_AREA_DEPTH_M / 2, -PENALTY_AREA_WIDTH_M / 2, z)),
+        ((PENALTY_MARK_SIZE_M / 2, w, h), (0.0, 0.0, z)),  # penalty mark: a cross
+        ((w, PENALTY_MARK_SIZE_M / 2, h), (0.0, 0.0, z)),
+    ]
+    # Centre circle (radius 0.6 m) as short chords.
+    radius, n = 0.6, 24
+    for k in range(n):
+        angle = 2 * math.pi * (k + 0.5) / n
+        chord = 2 * radius * math.sin(math.pi / n)
+        cx, cy = halfway_x + radius * math.cos(angle), radius * math.sin(angle)
+        # A box along the tangent: rotated boxes need an orientation, so store it in the centre tuple.
+        lines.append(((chord / 2 + 0.005, w, h), (cx, cy, z, angle + math.pi / 2)))
+    return lines
+
+
+def _create_field(cid: int) -> tuple[int, int]:
+    """The carpet (an infinite collision plane, a green visual patch) and the white lines."""
+    half_len = FIELD_LENGTH_M / 2 + 0.7  # carpet runs 0.7 m beyond the lines
+    half_wid = FIELD_WIDTH_M / 2 + 0.7
+    centre_x = GOAL_LINE_X_M - FIELD_LENGTH_M / 2
+    # The ground collides as an infinite plane and looks like the carpet patch (a body without a
+    # visual shape would be drawn from its collision shape: a checkerboard plane).
+    plane_collision = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+    carpet = p.createVisualShape(p.GEOM_BOX, halfExtents=(half_len, half_wid, 0.005),
+                                 visualFramePosition=(centre_x, 0.0, -0.005), rgbaColor=CARPET_COLOR,
+                                 specularColor=(0, 0, 0), physicsClientId=cid)
+    ground = p.createMultiBody(0.0, plane_collision, carpet, (0, 0, 0), physicsClientId=cid)
+    p.changeDynamics(ground, -1, lateralFriction=CARPET_FRICTION, restitution=0.1, rollingFriction=0.0,
+                     spinningFriction=0.0, physicsClientId=cid)
+
+    shapes, positions, orientations, extents, colors = [], [], [], [], []
+    for half, centre in _field_lines():
+        shapes.append(p.GEOM_BOX)
+        extents.append(half)
+        positions.append(centre[:3])
+        yaw = centre[3] if len(centre) > 3 else 0.0
+        orientations.append(p.getQuaternionFromEuler((0, 0, yaw)))
+        colors.append(LINE_COLOR)
+    # PyBullet 3.2.7 crashes on a visual shape array of more than 16 shapes, or when any per-shape
+    # array is left out: build the carpet and lines as several bodies of at most 16 boxes.
+    field_ids = []
+    for first in range(0, len(shapes), 16):
+        chunk = slice(first, first + 16)
+        n = len(shapes[chunk])
+        visual = p.createVisualShapeArray(
+            shapeTypes=shapes[chunk], halfExtents=extents[chunk], visualFramePositions=positions[chunk],
+            visualFrameOrientations=orientations[chunk], rgbaColors=colors[chunk],
+            radii=[0.0] * n, lengths=[0.0] * n, fileNames=[""] * n, meshScales=[(1.0, 1.0, 1.0)] * n,
+            physicsClientId=cid,
+        )
+        field_ids.append(p.createMultiBody(0.0, -1, visual, (0, 0, 0), physicsClientId=cid))
+    field_id = field_ids[0]
+    return ground, field_id
+
+
+def _create_goal(cid: int, goal: GoalGeometry) -> list[int]:
+    """Posts, crossbar (collision and visual cylinders) and a net that stops the ball."""
+    r = goal.post_radius
+    bar_z = goal.crossbar_height + r
+    post_height = bar_z + r
+    bodies = []
+    horizontal = p.getQuaternionFromEuler((math.pi / 2, 0, 0))  # cylinder axis along y
+    parts = [(r, post_height, (goal.line_x, y, post_height / 2), (0, 0, 0, 1)) for y in goal.post_centres_y]
+    parts.append((r, 2 * (goal.inner_half_width + 2 * r), (goal.line_x, 0.0, bar_z), horizontal))
+    for radius, length, position, orientation in parts:
+        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=length, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=radius, length=length, rgbaColor=GOAL_COLOR,
+                                  physicsClientId=cid)
+        body = p.createMultiBody(0.0, col, vis, position, orientation, physicsClientId=cid)
+        p.changeDynamics(body, -1, restitution=0.5, lateralFriction=0.5, physicsClientId=cid)
+        bodies.append(body)
+    # The net: back wall, two side walls and a roof, soft and grippy so a ball in the goal stops.
+    t = 0.01
+    back_x = goal.line_x + goal.depth
+    half_y = goal.inner_half_width + 2 * r
+    net = [
+        ((t, half_y, bar_z / 2), (back_x, 0.0, bar_z / 2)),
+        ((goal.depth / 2, t, bar_z / 2), (goal.line_x + goal.depth / 2, half_y, bar_z / 2)),
+        ((goal.depth / 2, t, bar_z / 2), (goal.line_x + goal.depth / 2, -half_y, bar_z / 2)),
+        ((goal.depth / 2, half_y, t), (goal.line_x + goal.depth / 2, 0.0, bar_z + r)),
+    ]
+    for half, position in net:
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=NET_COLOR, physicsClientId=cid)
+        body = p.createMultiBody(0.0, col, vis, position, physicsClientId=cid)
+        p.changeDynamics(body, -1, restitution=0.0, lateralFriction=1.0, physicsClientId=cid)
+        bodies.append(body)
+    return bodies
+
+
+def create_ball(cid: int, position=(0.0, 0.0, BALL_RADIUS_M)) -> int:
+    """The orange 65 mm, 55 g ball with deliberately chosen dynamics (see the BALL_* constants)."""
+    col = p.createCollisionShape(p.GEOM_SPHERE, radius=BALL_RADIUS_M, physicsClientId=cid)
+    vis = p.createVisualShape(p.GEOM_SPHERE, radius=BALL_RADIUS_M, rgbaColor=BALL_COLOR,
+                              specularColor=(0.1, 0.1, 0.1), physicsClientId=cid)
+    ball = p.createMultiBody(BALL_MASS_KG, col, vis, position, physicsClientId=cid)
+    p.changeDynamics(
+        ball, -1,
+        mass=BALL_MASS_KG,
+        localInertiaDiagonal=(BALL_INERTIA_KG_M2,) * 3,
+        lateralFriction=BALL_LATERAL_FRICTION,
+        rollingFriction=BALL_ROLLING_FRICTION,
+        spinningFriction=BALL_SPINNING_FRICTION,
+        restitution=BALL_RESTITUTION,
+        linearDamping=0.0,  # all slowing down comes from rolling friction, not air drag
+        angularDamping=0.0,
+        physicsClientId=cid,
+    )
+    return ball
+
+
+def default_keeper_urdf() -> Path:
+    """The project's Nao URDF (robots/nao_urdf/nao.urdf, or ``$RLDT_NAO_URDF``), via ``rldt_course.nao.urdf``."""
+    from rldt_course.nao.urdf import urdf_path
+
+    return urdf_path()
+
+
+def _create_keeper(cid: int, urdf_file: Path) -> int:
+    """A Nao crouched on the goal line, facing the kicker, its base fixed and its joints locked."""
+    urdf_file = Path(urdf_file)
+    if not urdf_file.is_file():
+        raise FileNotFoundError(
+            f"keeper URDF {urdf_file} does not exist: pass keeper_urdf= the path of the Nao URDF "
+            "(robots/nao_urdf/) or keeper=False"
+        )
+    facing_kicker = p.getQuaternionFromEuler((0, 0, math.pi))
+    keeper = p.loadURDF(str(urdf_file), (KEEPER_XY[0], KEEPER_XY[1], 1.0), facing_kicker,
+                        useFixedBase=True, physicsClientId=cid)
+    if keeper < 0:
+        raise ValueError(f"PyBullet could not load the keeper URDF {urdf_file}: check the file")
+    names = {}
+    for j in range(p.getNumJoints(keeper, physicsClientId=cid)):
+        info = p.getJointInfo(keeper, j, physicsClientId=cid)
+        names[info[1].decode()] = j
+    for name, angle in KEEPER_CROUCH.items():
+        if name in names:
+            p.resetJointState(keeper, names[name], angle, physicsClientId=cid)
+    # Lock every joint at its crouch angle: a statue keeper (the paper's keeper does not move).
+    for j in names.values():
+        if p.getJointInfo(keeper, j, physicsClientId=cid)[2] == p.JOINT_FIXED:
+            continue
+        angle = p.getJointState(keeper, j, physicsClientId=cid)[0]
+        p.setJointMotorControl2(keeper, j, p.POSITION_CONTROL, targetPosition=angle, force=50.0,
+                                physicsClientId=cid)
+    # Lower the fixed base until the lowest point (the soles) touches the carpet.
+    lowest = min(p.getAABB(keeper, link, physicsClientId=cid)[0][2] for link in [-1, *names.values()])
+    base_pos, base_orn = p.getBasePositionAndOrientation(keeper, physicsClientId=cid)
+    # Feet centred on the goal line: shift along x so the soles' middle is at KEEPER_XY.
+    p.resetBasePositionAndOrientation(keeper, (base_pos[0], base_pos[1], base_pos[2] - lowest + 0.001),
+                                      base_orn, physicsClientId=cid)
+    feet = [j for n, j in names.items() if "ankle" in n.lower() or "foot" in n.lower() or "sole" in n.lower()]
+    if feet:
+        xs = []
+        for link in feet:
+            lo, hi = p.getAABB(keeper, link, physicsClientId=cid)
+            xs.append((lo[0] + hi[0]) / 2)
+        dx = KEEPER_XY[0] - float(np.mean(xs))
+        pos, orn = p.getBasePositionAndOrientation(keeper, physicsClientId=cid)
+        p.resetBasePositionAndOrientation(keeper, (pos[0] + dx, pos[1], pos[2]), orn, physicsClientId=cid)
+    return keeper
+
+
+def _obstacle_boxes(cid: int, bodies_links: list[tuple[int, int]]) -> list[tuple[float, float, float, float]]:
+    """Ground-plane boxes of the parts a rolling ball can touch, inflated by the ball radius and a margin."""
+    grow = BALL_RADIUS_M + DECISION_MARGIN_M
+    boxes = []
+    for body, link in bodies_links:
+        lo, hi = p.getAABB(body, link, physicsClientId=cid)
+        if lo[2] > 2 * BALL_RADIUS_M + DECISION_MARGIN_M:
+            continue  # too high for a ball rolling on the carpet
+        if hi[0] - lo[0] <= 0 and hi[1] - lo[1] <= 0:
+            continue
+        boxes.append((lo[0] - grow, hi[0] + grow, lo[1] - grow, hi[1] + grow))
+    return boxes
+
+
+def build_scene(client_id: int, *, keeper: bool = True, keeper_urdf: str | Path | None = None,
+                gravity: float = -9.81) -> PenaltyKickScene:
+    """Build the section V penalty-kick scene (all but the kicking robot) in a PyBullet client.
+
+    Parameters
+    ----------
+    client_id : int
+        A connected PyBullet client (``p.connect(p.DIRECT)``), usually right after
+        ``resetSimulation``.
+    keeper : bool
+        Put the crouched keeper on the goal line (the paper does).
+    keeper_urdf : path, optional
+        The Nao URDF for the keeper; defaults to the project's robots/nao_urdf/ model.
+    gravity : float
+        Gravity along z, m/s^2.
+
+    Returns
+    -------
+    PenaltyKickScene
+        Body ids, goal geometry and the referee; the ball lies on the penalty mark.
+    """
+    if not isinstance(client_id, int) or not p.isConnected(physicsClientId=client_id):
+        raise ValueError(f"PyBullet client {client_id!r} is not connected: pass the id p.connect() returned")
+    p.setGravity(0, 0, gravity, physicsClientId=client_id)
+    ground, field_id = _create_field(client_id)
+    goal = GoalGeometry()
+    goal_ids = _create_goal(client_id, goal)
+    keeper_id = None
+    links = [(body, -1) for body in goal_ids[:2]]  # the posts
+    if keeper:
+        keeper_id = _create_keeper(client_id, Path(keeper_urdf) if keeper_urdf else default_keeper_urdf())
+        n = p.getNumJoints(keeper_id, physicsClientId=client_id)
+        links += [(keeper_id, link) for link in range(-1, n)]
+    ball = create_ball(client_id)
+    scene = PenaltyKickScene(
+        client_id=client_id, ground_id=ground, field_id=field_id, goal_ids=goal_ids,
+        keeper_id=keeper_id, ball_id=ball, goal=goal,
+        obstacles_xy=_obstacle_boxes(client_id, links),
+    )
+    return scene
