@@ -18,6 +18,7 @@ is spent rolling a ball whose fate is already sealed (see the method for the rul
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -82,6 +83,7 @@ GOAL_COLOR = (1.0, 0.85, 0.1, 1.0)  # SPL 2009 goals were yellow or sky-blue
 NET_COLOR = (0.82, 0.82, 0.85, 1.0)
 
 # Crouched keeper: joint angles (rad) of the project's Nao URDF; unlisted joints stay at zero.
+# Knees bent, arms spread a little: a goalkeeper's ready stance, about 0.35 m wide.
 KEEPER_CROUCH = {
     "LHipPitch": -0.95, "RHipPitch": -0.95,
     "LKneePitch": 2.0, "RKneePitch": 2.0,
@@ -123,7 +125,7 @@ class PenaltyKickScene:
     ground_id: int
     field_id: int
     goal_ids: list[int]
-    keeper_id: int | None
+    keeper_ids: list[int]  # the statue keeper's bodies (one per URDF link); empty without a keeper
     ball_id: int
     goal: GoalGeometry = field(default_factory=GoalGeometry)
     # Obstacles a ball rolling on the ground can hit, as inflated (xmin, xmax, ymin, ymax) boxes.
@@ -414,49 +416,129 @@ def default_keeper_urdf() -> Path:
     return urdf_path()
 
 
-def _create_keeper(cid: int, urdf_file: Path) -> int:
-    """A Nao crouched on the goal line, facing the kicker, its base fixed and its joints locked."""
+def _urdf_shapes(urdf_file: Path) -> tuple[dict[str, list[dict]], dict[str, tuple[float, ...]]]:
+    """Primitive visual and collision shapes of each link of a URDF, in the link's frame."""
+    try:
+        root = ET.parse(urdf_file).getroot()
+    except ET.ParseError as error:
+        raise ValueError(f"keeper URDF {urdf_file} is not valid XML ({error}): regenerate or fix it") from error
+    colors = {m.get("name"): tuple(float(v) for v in m.find("color").get("rgba").split())
+              for m in root.findall("material") if m.find("color") is not None}
+    shapes: dict[str, list[dict]] = {}
+    for link in root.findall("link"):
+        entries = []
+        for kind in ("visual", "collision"):
+            for element in link.findall(kind):
+                geometry = element.find("geometry")
+                if geometry is None or len(geometry) == 0:
+                    continue
+                shape = geometry[0]
+                origin = element.find("origin")
+                xyz = tuple(float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split())
+                rpy = tuple(float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split())
+                color = (0.8, 0.8, 0.8, 1.0)
+                material = element.find("material")
+                if material is not None:
+                    rgba = material.find("color")
+                    color = tuple(float(v) for v in rgba.get("rgba").split()) if rgba is not None \
+                        else colors.get(material.get("name"), color)
+                if shape.tag == "box":
+                    half = tuple(float(v) / 2 for v in shape.get("size").split())
+                    entry = dict(type=p.GEOM_BOX, halfExtents=half, radius=0.0, length=0.0)
+                elif shape.tag == "sphere":
+                    entry = dict(type=p.GEOM_SPHERE, halfExtents=(0, 0, 0), radius=float(shape.get("radius")), length=0.0)
+                elif shape.tag in ("cylinder", "capsule"):
+                    entry = dict(type=p.GEOM_CYLINDER if shape.tag == "cylinder" else p.GEOM_CAPSULE,
+                                 halfExtents=(0, 0, 0), radius=float(shape.get("radius")),
+                                 length=float(shape.get("length")))
+                else:
+                    raise ValueError(f"keeper URDF {urdf_file}: link {link.get('name')} has a {shape.tag} "
+                                     "shape; the statue keeper supports box, sphere, cylinder and capsule")
+                entry.update(kind=kind, position=xyz, orientation=p.getQuaternionFromEuler(rpy), color=color)
+                entries.append(entry)
+        shapes[link.get("name")] = entries
+    return shapes, colors
+
+
+def _create_keeper(cid: int, urdf_file: Path) -> list[int]:
+    """A Nao crouched on the goal line, facing the kicker: a statue of the project's URDF.
+
+    The paper's keeper does not move, so instead of simulating a 21-joint robot holding its pose
+    (which made every simulation step 30 times slower), the URDF is posed once in the crouch and
+    each link's shapes are copied, at that pose, into a static body.  Returns the bodies' ids.
+    """
     urdf_file = Path(urdf_file)
     if not urdf_file.is_file():
         raise FileNotFoundError(
             f"keeper URDF {urdf_file} does not exist: pass keeper_urdf= the path of the Nao URDF "
-            "(robots/nao_urdf/) or keeper=False"
+            "(robots/nao_urdf/nao.urdf) or keeper=False"
         )
+    shapes, _ = _urdf_shapes(urdf_file)
     facing_kicker = p.getQuaternionFromEuler((0, 0, math.pi))
-    keeper = p.loadURDF(str(urdf_file), (KEEPER_XY[0], KEEPER_XY[1], 1.0), facing_kicker,
-                        useFixedBase=True, physicsClientId=cid)
-    if keeper < 0:
-        raise ValueError(f"PyBullet could not load the keeper URDF {urdf_file}: check the file")
-    names = {}
-    for j in range(p.getNumJoints(keeper, physicsClientId=cid)):
-        info = p.getJointInfo(keeper, j, physicsClientId=cid)
-        names[info[1].decode()] = j
-    for name, angle in KEEPER_CROUCH.items():
-        if name in names:
-            p.resetJointState(keeper, names[name], angle, physicsClientId=cid)
-    # Lock every joint at its crouch angle: a statue keeper (the paper's keeper does not move).
-    for j in names.values():
-        if p.getJointInfo(keeper, j, physicsClientId=cid)[2] == p.JOINT_FIXED:
+    model = p.loadURDF(str(urdf_file), (KEEPER_XY[0], KEEPER_XY[1], 1.0), facing_kicker,
+                       useFixedBase=True, physicsClientId=cid)
+    try:
+        joints = {}
+        links = {p.getBodyInfo(model, physicsClientId=cid)[0].decode(): -1}
+        for j in range(p.getNumJoints(model, physicsClientId=cid)):
+            info = p.getJointInfo(model, j, physicsClientId=cid)
+            joints[info[1].decode()] = j
+            links[info[12].decode()] = j
+        for name, angle in KEEPER_CROUCH.items():
+            if name in joints:
+                p.resetJointState(model, joints[name], angle, physicsClientId=cid)
+        # Every link's URDF frame in the world.
+        frames = {}
+        for name, index in links.items():
+            if index == -1:
+                com_pos, com_orn = p.getBasePositionAndOrientation(model, physicsClientId=cid)
+                inertial_pos, inertial_orn = p.getDynamicsInfo(model, -1, physicsClientId=cid)[3:5]
+                frames[name] = p.multiplyTransforms(com_pos, com_orn, *p.invertTransform(inertial_pos, inertial_orn))
+            else:
+                state = p.getLinkState(model, index, computeForwardKinematics=True, physicsClientId=cid)
+                frames[name] = (state[4], state[5])
+        lowest = min(p.getAABB(model, index, physicsClientId=cid)[0][2] for index in links.values())
+        feet = [(p.getAABB(model, links[n], physicsClientId=cid)) for n in ("LFoot", "RFoot") if n in links]
+    finally:
+        p.removeBody(model, physicsClientId=cid)
+    # Soles on the carpet, feet centred on the goal line.
+    dx = KEEPER_XY[0] - float(np.mean([(lo[0] + hi[0]) / 2 for lo, hi in feet])) if feet else 0.0
+    shift = (dx, 0.0, 0.0005 - lowest)
+    bodies = []
+    for name, entries in shapes.items():
+        if not entries or name not in frames:
             continue
-        angle = p.getJointState(keeper, j, physicsClientId=cid)[0]
-        p.setJointMotorControl2(keeper, j, p.POSITION_CONTROL, targetPosition=angle, force=50.0,
-                                physicsClientId=cid)
-    # Lower the fixed base until the lowest point (the soles) touches the carpet.
-    lowest = min(p.getAABB(keeper, link, physicsClientId=cid)[0][2] for link in [-1, *names.values()])
-    base_pos, base_orn = p.getBasePositionAndOrientation(keeper, physicsClientId=cid)
-    # Feet centred on the goal line: shift along x so the soles' middle is at KEEPER_XY.
-    p.resetBasePositionAndOrientation(keeper, (base_pos[0], base_pos[1], base_pos[2] - lowest + 0.001),
-                                      base_orn, physicsClientId=cid)
-    feet = [j for n, j in names.items() if "ankle" in n.lower() or "foot" in n.lower() or "sole" in n.lower()]
-    if feet:
-        xs = []
-        for link in feet:
-            lo, hi = p.getAABB(keeper, link, physicsClientId=cid)
-            xs.append((lo[0] + hi[0]) / 2)
-        dx = KEEPER_XY[0] - float(np.mean(xs))
-        pos, orn = p.getBasePositionAndOrientation(keeper, physicsClientId=cid)
-        p.resetBasePositionAndOrientation(keeper, (pos[0] + dx, pos[1], pos[2]), orn, physicsClientId=cid)
-    return keeper
+        position, orientation = frames[name]
+        position = tuple(a + b for a, b in zip(position, shift))
+        visual = _shape_array(cid, [e for e in entries if e["kind"] == "visual"], visual=True)
+        collision = _shape_array(cid, [e for e in entries if e["kind"] == "collision"], visual=False)
+        if visual < 0 and collision < 0:
+            continue
+        body = p.createMultiBody(0.0, collision, visual, position, orientation, physicsClientId=cid)
+        p.changeDynamics(body, -1, restitution=0.3, lateralFriction=0.6, physicsClientId=cid)
+        bodies.append(body)
+    return bodies
+
+
+def _shape_array(cid: int, entries: list[dict], visual: bool) -> int:
+    """One PyBullet visual or collision shape array from parsed URDF shapes (-1 when there are none)."""
+    if not entries:
+        return -1
+    entries = entries[:16]  # PyBullet's limit per array; a Nao link has at most a few shapes
+    n = len(entries)
+    common = dict(shapeTypes=[e["type"] for e in entries], radii=[e["radius"] for e in entries],
+                  halfExtents=[e["halfExtents"] for e in entries], lengths=[e["length"] for e in entries],
+                  fileNames=[""] * n, meshScales=[(1.0, 1.0, 1.0)] * n, physicsClientId=cid)
+    if visual:
+        return p.createVisualShapeArray(
+            **common, visualFramePositions=[e["position"] for e in entries],
+            visualFrameOrientations=[e["orientation"] for e in entries], rgbaColors=[e["color"] for e in entries],
+        )
+    return p.createCollisionShapeArray(
+        **common, collisionFramePositions=[e["position"] for e in entries],
+        collisionFrameOrientations=[e["orientation"] for e in entries],
+        planeNormals=[(0.0, 0.0, 1.0)] * n, flags=[0] * n,
+    )
 
 
 def _obstacle_boxes(cid: int, bodies_links: list[tuple[int, int]]) -> list[tuple[float, float, float, float]]:
@@ -500,16 +582,14 @@ def build_scene(client_id: int, *, keeper: bool = True, keeper_urdf: str | Path 
     ground, field_id = _create_field(client_id)
     goal = GoalGeometry()
     goal_ids = _create_goal(client_id, goal)
-    keeper_id = None
-    links = [(body, -1) for body in goal_ids[:2]]  # the posts
+    keeper_ids: list[int] = []
     if keeper:
-        keeper_id = _create_keeper(client_id, Path(keeper_urdf) if keeper_urdf else default_keeper_urdf())
-        n = p.getNumJoints(keeper_id, physicsClientId=client_id)
-        links += [(keeper_id, link) for link in range(-1, n)]
+        keeper_ids = _create_keeper(client_id, Path(keeper_urdf) if keeper_urdf else default_keeper_urdf())
+    links = [(body, -1) for body in goal_ids[:2] + keeper_ids]  # the posts and the keeper
     ball = create_ball(client_id)
     scene = PenaltyKickScene(
         client_id=client_id, ground_id=ground, field_id=field_id, goal_ids=goal_ids,
-        keeper_id=keeper_id, ball_id=ball, goal=goal,
+        keeper_ids=keeper_ids, ball_id=ball, goal=goal,
         obstacles_xy=_obstacle_boxes(client_id, links),
     )
     return scene
