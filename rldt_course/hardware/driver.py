@@ -287,7 +287,8 @@ class _State:
     foot_shift_mm: float
     standing_on_one_leg: bool = False
     stiff: bool = False
-    fallen_reason: str | None = None
+    fallen_reason: str | None = None  # set: the episode ended in a fall
+    toppled: bool = False  # the robot really lies on the ground (not a refused MOVE)
     pose: dict[str, float] = field(default_factory=dict)
 
 
@@ -377,10 +378,10 @@ class NaoqiRobot:
             raise ValueError(f"ball_offset_mm={ball_offset_mm} must be a finite number of mm")
         with self._safe_on_interrupt():
             self._check_open()
-            fallen = self._state.fallen_reason is not None or self._torso_tilted()
+            fallen = self._state.toppled or self._torso_tilted()
             if fallen:
                 self.operator.stand_up_fallen_robot()
-                self._state.fallen_reason = None
+            self._state.fallen_reason, self._state.toppled = None, False
             self._read_pose()  # the joints may have moved (fall manager, the operator's hands)
             self._stiffness(1.0, duration_s=1.0)
             if fallen:
@@ -447,7 +448,7 @@ class NaoqiRobot:
             if self.has_fallen():
                 outcome = FALL if self.operator.confirm_fall() else self.operator.kick_outcome(allow_fall=False)
                 if outcome != FALL:  # the operator overrules the sensors: hold the robot again
-                    self._state.fallen_reason = None
+                    self._state.fallen_reason, self._state.toppled = None, False
                     self._read_pose()
                     self._stiffness(1.0, duration_s=1.0)
             else:
@@ -498,7 +499,7 @@ class NaoqiRobot:
         self._log("safe_stop", fallen=self._state.fallen_reason)
         self._call("ALMotion", "killAll")  # stop an interpolation still running on the robot
         self._read_pose()
-        if self._state.fallen_reason is None and not self._torso_tilted():
+        if not self._state.toppled and not self._torso_tilted():
             self._both_feet_down()
             self._move(self.stance.crouch_pose(), self.stance.stance_time_s)
         self._stiffness(0.0, duration_s=1.0)
@@ -536,7 +537,7 @@ class NaoqiRobot:
             raise RuntimeError(f"cannot {what} before reset() has put the robot on its right leg")
 
     def _mark_fallen(self, reason: str) -> None:
-        self._state.fallen_reason = reason
+        self._state.fallen_reason, self._state.toppled = reason, True
         self._log("fallen", reason=reason)
         # A fallen robot's motors should not fight the ground (NAOqi's fall manager does the same).
         self._stiffness(0.0, duration_s=0.2)
