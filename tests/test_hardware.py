@@ -106,26 +106,39 @@ class FakeMemory:
 
 
 class FakeVideo:
-    def __init__(self, calls: list, width=320, height=240):
+    """A bottom camera that sees a test pattern, or the field with an orange ball in it."""
+
+    def __init__(self, calls: list):
         self.calls = calls
-        self.width, self.height = width, height
         self.subscribed: set[str] = set()
+        self.show_ball_at: tuple[int, int] | None = None  # (column, row) of an orange ball
 
     def subscribeCamera(self, name, camera, resolution, colour_space, fps):
         self.calls.append(("ALVideoDevice", "subscribeCamera", name, camera, resolution, colour_space, fps))
+        self.width, self.height = {0: (160, 120), 1: (320, 240), 2: (640, 480)}[resolution]
         handle = f"{name}_0"
         self.subscribed.add(handle)
         self.colour_space = colour_space
         return handle
 
+    def picture(self) -> np.ndarray:
+        rgb = np.zeros((self.height, self.width, 3), dtype=np.uint8)
+        if self.show_ball_at is None:
+            rgb[:, :, 0] = 200  # red channel
+            rgb[:, :, 1] = np.arange(self.width, dtype=np.uint8)[None, :]  # green ramps left to right
+            rgb[:, :, 2] = 7
+            return rgb
+        rgb[:] = (40, 120, 50)  # carpet
+        rows, columns = np.mgrid[: self.height, : self.width]
+        column, row = self.show_ball_at
+        rgb[(columns - column) ** 2 + (rows - row) ** 2 <= 8**2] = (230, 95, 0)  # the orange ball
+        return rgb
+
     def getImageRemote(self, handle):
         self.calls.append(("ALVideoDevice", "getImageRemote", handle))
         assert handle in self.subscribed
-        rgb = np.zeros((self.height, self.width, 3), dtype=np.uint8)
-        rgb[:, :, 0] = 200  # red channel
-        rgb[:, :, 1] = np.arange(self.width, dtype=np.uint8)[None, :]  # green ramps left to right
-        rgb[:, :, 2] = 7
-        return [self.width, self.height, 3, self.colour_space, 0, 0, bytearray(rgb.tobytes()), 1]
+        assert self.colour_space == RGB_COLOR_SPACE
+        return [self.width, self.height, 3, self.colour_space, 0, 0, bytearray(self.picture().tobytes()), 1]
 
     def unsubscribe(self, handle):
         self.calls.append(("ALVideoDevice", "unsubscribe", handle))
@@ -513,6 +526,7 @@ def test_bad_camera_images_are_clear_errors():
 
 
 def test_the_driver_reads_the_bottom_camera_and_unsubscribes_on_close():
+    assert make_robot()[0].camera_image().shape == (120, 160, 3)  # the simulator's camera size by default
     robot, session = make_robot(camera_resolution=1)
     image = robot.camera_image()
     assert image.shape == (240, 320, 3) and image.dtype == np.uint8
@@ -526,6 +540,16 @@ def test_the_driver_reads_the_bottom_camera_and_unsubscribes_on_close():
     assert session.video.subscribed == set()
     with pytest.raises(RuntimeError, match="closed"):
         robot.camera_image()
+
+
+def test_the_projects_ball_vision_finds_the_ball_in_the_drivers_image():
+    from rldt_course.nao.vision import find_ball
+
+    robot, session = make_robot()
+    session.video.show_ball_at = (57, 80)
+    detection = find_ball(robot.camera_image())
+    assert detection is not None
+    assert (detection.x, detection.y) == (pytest.approx(57, abs=0.5), pytest.approx(80, abs=0.5))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -672,7 +696,7 @@ def test_dry_run_logs_the_commands_it_would_send_without_a_robot():
     robot.shift_foot(+1)
     assert robot.kick().outcome == MISS
     image = robot.camera_image()
-    assert image.shape == (240, 320, 3) and image.dtype == np.uint8
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
     robot.close()
     lines = [line for line in out.getvalue().splitlines() if line]
     assert any('"method": "angleInterpolation"' in line for line in lines)

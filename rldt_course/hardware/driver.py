@@ -309,7 +309,8 @@ class NaoqiRobot:
     stance : KickStance
         The kick engine's geometry.
     camera_resolution : int
-        ALVideoDevice resolution index: 0 is 160x120, 1 is 320x240, 2 is 640x480.
+        ALVideoDevice resolution index: 0 is 160x120 (the simulator's camera, so the ball's image
+        coordinate has the same bins), 1 is 320x240, 2 is 640x480.
     fall_angle_rad : float
         Torso tilt (roll or pitch) that counts as a fall.
     command_log : object or None
@@ -329,7 +330,7 @@ class NaoqiRobot:
         operator: OperatorConsole | None = None,
         session: Any = None,
         stance: KickStance | None = None,
-        camera_resolution: int = 1,
+        camera_resolution: int = 0,
         fall_angle_rad: float = FALL_ANGLE_RAD,
         command_log: Any = None,
         sleep: Callable[[float], None] = time.sleep,
@@ -422,6 +423,8 @@ class NaoqiRobot:
             self._move(self.stance.one_leg_pose(target), self.stance.move_time_s)
             self._state.foot_shift_mm = target
             self.sleep(self.settle_s)
+            # Commanded and measured side by side: how well the real leg follows (section VI's noise).
+            self._log("foot_shift", commanded_mm=target, measured_mm=self.measured_foot_shift_mm())
             self.has_fallen()
 
     def foot_shift_mm(self) -> float:

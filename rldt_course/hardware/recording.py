@@ -198,7 +198,7 @@ class RecordingRobot:
         command_log = log if isinstance(log, CommandLog) else CommandLog(log)
         driver_options = {key: options.pop(key) for key in ("stance", "camera_resolution") if key in options}
         driver = NaoqiRobot(
-            session=DryRunSession(camera_resolution=driver_options.get("camera_resolution", 1)),
+            session=DryRunSession(camera_resolution=driver_options.get("camera_resolution", 0)),
             operator=operator,
             command_log=command_log,
             sleep=lambda seconds: None,
@@ -310,7 +310,7 @@ class DryRunSession:
     sent.
     """
 
-    def __init__(self, camera_resolution: int = 1) -> None:
+    def __init__(self, camera_resolution: int = 0) -> None:
         self._services = {
             "ALMotion": _DryRunMotion(),
             "ALMemory": _DryRunMemory(),
