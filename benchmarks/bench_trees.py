@@ -1,0 +1,76 @@
+"""The C4.5 tree's speed: one incremental ``add`` on a grown tree, and ``predict_many``.
+
+Run with ``python -m benchmarks.bench_trees``.  Targets (issue 2's tree work): ``add`` median under
+0.3 ms on a tree holding about 5,000 experiences with 3 inputs of about 40 values each and a
+stochastic outcome; ``predict_many`` on 10,000 rows under 5 ms median.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from benchmarks.timing import median_seconds, report
+from rldt_course.trees import C45Tree
+
+
+def noisy_experiences(n: int, seed: int = 0, n_values: int = 40, noise: float = 0.2):
+    """Inputs <a, s1, s2> with 40 values each; the outcome (-1, 0, +1) depends on the first
+    input, and with probability ``noise`` is replaced by a random one (a stochastic effect, so
+    the unpruned tree keeps splitting on the noise: a hard case)."""
+    rng = np.random.default_rng(seed)
+    X = rng.integers(0, n_values, size=(n, 3))
+    Y = np.where(X[:, 0] < n_values // 2, 1, np.where(X[:, 0] >= 3 * n_values // 4, -1, 0))
+    flip = rng.random(n) < noise
+    Y[flip] = rng.integers(-1, 2, size=flip.sum())
+    return X, Y
+
+
+def time_adds(tree: C45Tree, X: np.ndarray, Y: np.ndarray) -> list[float]:
+    times = []
+    for x, y in zip(X.tolist(), Y.tolist()):
+        start = time.perf_counter()
+        tree.add(x, y)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def main() -> None:
+    n_grown, n_timed = 5_000, 1_000
+    X, Y = noisy_experiences(n_grown + n_timed)
+    start = time.perf_counter()
+    tree = C45Tree.from_data(X[:n_grown], Y[:n_grown])
+    build = time.perf_counter() - start
+    report("from_data, 5,000 experiences", build * 1e3, "ms")
+    print(f"    tree: {tree.n_leaves_} leaves, depth {tree.depth_}")
+
+    adds = time_adds(tree, X[n_grown:], Y[n_grown:])
+    report("add() median, tree of 5,000-6,000 experiences", statistics.median(adds) * 1e3, "ms", "< 0.3 ms")
+    report("add() 90th percentile", float(np.percentile(adds, 90)) * 1e3, "ms")
+    report("add() mean (includes the rare regrowth of a big subtree)", statistics.mean(adds) * 1e3, "ms")
+
+    rows = np.random.default_rng(1).integers(0, 40, size=(10_000, 3))
+    tree.predict_many(rows)  # flattening the tree for numpy happens once per change
+    report("predict_many, 10,000 rows", median_seconds(lambda: tree.predict_many(rows)) * 1e3, "ms", "< 5 ms")
+    report("predict_mean_many, 10,000 rows", median_seconds(lambda: tree.predict_mean_many(rows)) * 1e3, "ms")
+
+    def flatten_and_predict() -> None:
+        tree._compiled = None  # what predict_many costs right after an add changed the tree
+        tree.predict_many(rows)
+
+    report("predict_many right after a change (flatten + route)", median_seconds(flatten_and_predict) * 1e3, "ms")
+
+    # RL-DT's own scale: the gridworld-sized tree of a few hundred deterministic experiences.
+    rng = np.random.default_rng(2)
+    small_X = np.column_stack([rng.integers(0, 4, 600), rng.integers(0, 10, 600), rng.integers(0, 10, 600)])
+    small_Y = np.where(small_X[:, 0] == 0, -1, np.where(small_X[:, 0] == 1, 1, 0))
+    small_Y[(small_X[:, 0] == 0) & (small_X[:, 1] == 0)] = 0  # a wall on the left edge
+    small = C45Tree.from_data(small_X[:400], small_Y[:400])
+    small_adds = time_adds(small, small_X[400:], small_Y[400:])
+    report("add() median, gridworld-like tree of 400-600 experiences", statistics.median(small_adds) * 1e3, "ms")
+
+
+if __name__ == "__main__":
+    main()
