@@ -1,10 +1,54 @@
-"""Running agents on environments: episodes, trials and the experiments of section VI."""
+"""Running agents on environments: episodes, trials and the experiments of section VI.
+
+The paper compares its three agents by running each for 30 *trials* (independent learning
+runs from scratch) of 100 or 1500 *episodes* (penalty kicks).  This module runs such trials
+and records them as one tidy table, one row per trial x episode::
+
+    algorithm  trial  episode  reward  steps  outcome  final_leg_mm  ball_offset_mm
+
+``trial`` counts from 0 and ``episode`` from 1 (the paper's "from episode 5 to episode 34"
+counts from 1).  ``outcome`` is the env's ``info["outcome"]`` (``"goal"``, ``"miss"``,
+``"fall"`` for the penalty kick) or, for an env that reports none, ``"terminated"`` /
+``"truncated"``.  ``final_leg_mm`` (the foot's shift from the hip when the episode ended) and
+``ball_offset_mm`` come from the last ``info`` (NaN where the env has no such thing, as in the
+gridworld).  The real robot's recording driver writes the same table.
+
+Trials run in parallel with joblib, and each trial's seeds come from ``(seed, trial)`` through
+numpy's ``SeedSequence``, so the numbers do not depend on how many workers ran them.  With an
+``out_dir`` every finished trial is written there at once (one CSV per trial); a run that was
+interrupted, or where one trial crashed, is resumed by calling ``run_trials`` again with the same
+arguments: only the missing trials run.
+"""
 
 from __future__ import annotations
 
+import inspect
+import json
+import math
+import os
+import re
+import tempfile
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
+import numpy as np
+import pandas as pd
+from joblib import Parallel, delayed
+from tqdm.auto import tqdm
+
+import rldt_course  # noqa: F401  (registers the environments, also in joblib's worker processes)
+
+# The tidy results table, in this column order, with these types.
+COLUMNS = ("algorithm", "trial", "episode", "reward", "steps", "outcome", "final_leg_mm", "ball_offset_mm")
+DTYPES = {
+    "algorithm": object, "trial": np.int64, "episode": np.int64, "reward": np.float64, "steps": np.int64,
+    "outcome": object, "final_leg_mm": np.float64, "ball_offset_mm": np.float64,
+}
+TERMINATED = "terminated"
+TRUNCATED = "truncated"
 
 
 @dataclass
@@ -31,3 +75,339 @@ def run_episode(env: gym.Env, agent, *, seed: int | None = None) -> EpisodeResul
         observation = next_observation
         if terminated or truncated:
             return EpisodeResult(total, steps, bool(terminated), bool(truncated), info)
+
+
+# --- seeds and agents ------------------------------------------------------------------------------
+
+
+def trial_seeds(seed: int, trial: int) -> tuple[int, int]:
+    """The env seed and the agent seed of one trial, drawn from ``(seed, trial)`` by numpy's SeedSequence.
+
+    A trial's seeds depend on nothing else (not on the algorithm, the number of workers or the
+    order trials finish in), so trial 7 of seed 0 is the same run however it is scheduled.
+    """
+    sequence = np.random.SeedSequence(int(seed), spawn_key=(int(trial),))
+    env_seed, agent_seed = sequence.generate_state(2)
+    return int(env_seed), int(agent_seed)
+
+
+def max_reward_of(env: gym.Env) -> float | None:
+    """The env's maximum one-step reward (``env.unwrapped.max_reward``), or None if it has none."""
+    value = getattr(env.unwrapped, "max_reward", None)
+    return None if value is None else float(value)
+
+
+def make_agent(agent, env: gym.Env, seed: int, agent_kwargs: dict | None = None):
+    """Build one learner for ``env``.
+
+    Parameters
+    ----------
+    agent : type or callable
+        An agent class built as ``agent(env.observation_space, env.action_space, rmax=..., seed=...,
+        **agent_kwargs)``, or a factory ``agent(env, seed, **agent_kwargs)``.
+    env : gymnasium.Env
+        The environment the agent will learn on.
+    seed : int
+        The agent's seed.
+    agent_kwargs : dict, optional
+        Extra constructor arguments.  A class that takes ``rmax`` gets ``env.unwrapped.max_reward``
+        unless ``agent_kwargs`` gives ``rmax``.
+    """
+    kwargs = dict(agent_kwargs or {})
+    if isinstance(agent, type):
+        if "rmax" not in kwargs and _accepts(agent, "rmax"):
+            rmax = max_reward_of(env)
+            if rmax is not None:
+                kwargs["rmax"] = rmax
+        return agent(env.observation_space, env.action_space, seed=seed, **kwargs)
+    if callable(agent):
+        return agent(env, seed, **kwargs)
+    raise TypeError(
+        f"agent must be an agent class (RLDT, RMax, QLearning) or a factory f(env, seed), got {agent!r}"
+    )
+
+
+def algorithm_name(agent, env_id: str | None = None, env_kwargs: dict | None = None,
+                   agent_kwargs: dict | None = None) -> str:
+    """The name results are filed under: the agent's ``name`` ("RL-DT", "R-MAX", "Q-LEARNING").
+
+    A factory without a ``name`` attribute is asked by building one agent on a fresh env (when
+    ``env_id`` is given); failing that, the class or function name is used.
+    """
+    name = getattr(agent, "name", None)
+    if isinstance(name, str) and name:
+        return name
+    if not isinstance(agent, type) and callable(agent) and env_id is not None:
+        env = _make_env(env_id, env_kwargs)
+        try:
+            name = getattr(make_agent(agent, env, 0, agent_kwargs), "name", None)
+        finally:
+            env.close()
+        if isinstance(name, str) and name:
+            return name
+    return getattr(agent, "__name__", type(agent).__name__)
+
+
+def _accepts(cls: type, parameter: str) -> bool:
+    try:
+        parameters = inspect.signature(cls).parameters
+    except (TypeError, ValueError):
+        return False
+    return parameter in parameters or any(p.kind is p.VAR_KEYWORD for p in parameters.values())
+
+
+def _make_env(env_id: str, env_kwargs: dict | None) -> gym.Env:
+    # The passive env checker only re-checks the first reset and step; the envs' own tests run check_env.
+    return gym.make(env_id, disable_env_checker=True, **(env_kwargs or {}))
+
+
+def _check_env_id(env_id: str) -> None:
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a registered Gymnasium id such as 'rldt_course/GridWorld-v0', got {env_id!r}")
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as error:
+        ours = sorted(name for name in gym.registry if name.startswith("rldt_course/"))
+        raise ValueError(f"unknown environment {env_id!r} ({error}); the course's environments are {ours}") from None
+
+
+# --- the results table ----------------------------------------------------------------------------
+
+
+def episode_row(algorithm: str, trial: int, episode: int, result: EpisodeResult) -> dict:
+    """One row of the results table from an episode's result."""
+    info = result.info or {}
+    outcome = info.get("outcome")
+    if outcome is None:
+        outcome = TERMINATED if result.terminated else TRUNCATED
+    return {
+        "algorithm": algorithm, "trial": int(trial), "episode": int(episode), "reward": float(result.reward),
+        "steps": int(result.steps), "outcome": str(outcome),
+        "final_leg_mm": float(info.get("foot_shift_mm", math.nan)),
+        "ball_offset_mm": float(info.get("ball_offset_mm", math.nan)),
+    }
+
+
+def results_frame(rows) -> pd.DataFrame:
+    """Rows (dicts or a DataFrame) as the results table: exactly :data:`COLUMNS`, typed, sorted."""
+    frame = pd.DataFrame(rows)
+    missing = [c for c in COLUMNS if c not in frame.columns]
+    if missing:
+        raise ValueError(f"a results table needs the columns {list(COLUMNS)}; missing {missing}")
+    frame = frame[list(COLUMNS)].astype(DTYPES)
+    return frame.sort_values(["algorithm", "trial", "episode"], kind="stable").reset_index(drop=True)
+
+
+def load_results(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a results table: one CSV file (e.g. a real robot's episode log) or a directory of trial CSVs.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist or a directory holds no trial files.
+    ValueError
+        If a file does not have the table's columns.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no results at {path}: pass a CSV file or the out_dir a run wrote")
+    files = sorted(path.glob("*-trial*.csv")) if path.is_dir() else [path]
+    if not files:
+        raise FileNotFoundError(f"{path} holds no trial files (*-trial*.csv): run run_trials with out_dir={str(path)!r}")
+    frames = []
+    for file in files:
+        frame = pd.read_csv(file, float_precision="round_trip")
+        if tuple(frame.columns) != COLUMNS:
+            raise ValueError(f"{file} has the columns {list(frame.columns)}; a results table has exactly {list(COLUMNS)}")
+        frames.append(frame)
+    return results_frame(pd.concat(frames, ignore_index=True))
+
+
+def _slug(algorithm: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", algorithm.lower()).strip("-") or "agent"
+
+
+def trial_path(out_dir: str | os.PathLike, algorithm: str, trial: int) -> Path:
+    """Where run_trials writes one trial's table: ``out_dir/<algorithm>-trial<NNN>.csv``."""
+    return Path(out_dir) / f"{_slug(algorithm)}-trial{int(trial):03d}.csv"
+
+
+def _write_atomically(frame: pd.DataFrame, path: Path) -> None:
+    # Write to a temporary file and rename, so an interrupted write never leaves half a trial behind.
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", newline="") as stream:
+            frame.to_csv(stream, index=False)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _read_finished_trial(path: Path, algorithm: str, trial: int, n_episodes: int) -> pd.DataFrame | None:
+    """A trial file from an earlier run, or None if it is missing or not a complete trial."""
+    if not path.exists():
+        return None
+    try:
+        frame = pd.read_csv(path, float_precision="round_trip")
+    except (ValueError, OSError, pd.errors.ParserError):
+        return None
+    if tuple(frame.columns) != COLUMNS or len(frame) != n_episodes:
+        return None
+    if not ((frame["trial"] == trial).all() and (frame["algorithm"] == algorithm).all()):
+        return None
+    return results_frame(frame)
+
+
+def _check_run_record(out_dir: Path, algorithm: str, record: dict) -> None:
+    """Refuse to mix trials of different set-ups in one out_dir; remember the set-up of a new run."""
+    path = out_dir / f"{_slug(algorithm)}-run.json"
+    if path.exists():
+        earlier = json.loads(path.read_text())
+        if earlier != record:
+            changed = sorted(k for k in set(earlier) | set(record) if earlier.get(k) != record.get(k))
+            raise ValueError(
+                f"{out_dir} holds {algorithm} trials of a different run (differs in {changed}: "
+                f"{ {k: earlier.get(k) for k in changed} } there, { {k: record.get(k) for k in changed} } now); "
+                "use another out_dir or delete those files to start afresh"
+            )
+    else:
+        path.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+
+
+def _jsonable(value: Any) -> Any:
+    return json.loads(json.dumps(value, sort_keys=True, default=repr))
+
+
+# --- trials ---------------------------------------------------------------------------------------
+
+
+def run_trial(agent, env_id: str, *, trial: int, n_episodes: int, seed: int = 0, env_kwargs: dict | None = None,
+              agent_kwargs: dict | None = None, algorithm: str | None = None,
+              out_path: str | os.PathLike | None = None) -> pd.DataFrame:
+    """Run one trial: a fresh agent learning for ``n_episodes`` episodes; returns its rows of the table.
+
+    The env is reset with the trial's env seed before the first episode and then left to its own
+    generator; the agent is built with the trial's agent seed (see :func:`trial_seeds`).
+    If ``out_path`` is given, the trial's table is written there (atomically) when it finishes.
+    """
+    env_seed, agent_seed = trial_seeds(seed, trial)
+    algorithm = algorithm or algorithm_name(agent)
+    env = _make_env(env_id, env_kwargs)
+    try:
+        learner = make_agent(agent, env, agent_seed, agent_kwargs)
+        rows = []
+        for episode in range(1, n_episodes + 1):
+            result = run_episode(env, learner, seed=env_seed if episode == 1 else None)
+            rows.append(episode_row(algorithm, trial, episode, result))
+    except Exception as error:
+        if hasattr(error, "add_note"):
+            error.add_note(
+                f"(in trial {trial} of {algorithm} on {env_id}, seed {seed}; the trials that finished are kept "
+                "and a rerun with the same out_dir resumes from them)"
+            )
+        raise
+    finally:
+        env.close()
+    frame = results_frame(rows)
+    if out_path is not None:
+        _write_atomically(frame, Path(out_path))
+    return frame
+
+
+def run_trials(
+    agent,
+    env_id: str,
+    *,
+    n_trials: int,
+    n_episodes: int,
+    seed: int = 0,
+    env_kwargs: dict | None = None,
+    agent_kwargs: dict | None = None,
+    out_dir: str | os.PathLike | None = None,
+    n_jobs: int = -1,
+    algorithm: str | None = None,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Run ``n_trials`` independent trials of ``n_episodes`` episodes each; return the tidy results table.
+
+    Parameters
+    ----------
+    agent : type or callable
+        An agent class (``RLDT``, ``RMax``, ``QLearning``), built as ``agent(observation_space,
+        action_space, rmax=env.unwrapped.max_reward, seed=..., **agent_kwargs)``, or a factory
+        ``agent(env, seed, **agent_kwargs)`` returning an object with ``act`` and ``observe``.
+    env_id : str
+        A registered Gymnasium id, e.g. ``"rldt_course/PenaltyKickTable-v0"``.
+    n_trials, n_episodes : int
+        How many trials, and how many episodes each (the paper: 30 x 100 and 30 x 1500).
+    seed : int
+        The experiment's seed; trial ``t`` is seeded from ``(seed, t)`` only.
+    env_kwargs : dict, optional
+        Passed to ``gymnasium.make`` (e.g. ``{"ball_offset_mm": None}`` for a random ball).
+    agent_kwargs : dict, optional
+        Passed to the agent (e.g. ``{"known_threshold": 5}`` for R-MAX, or ``{"rmax": 10}``).
+    out_dir : path, optional
+        Directory for the results: every trial is written there as it finishes
+        (``<algorithm>-trial<NNN>.csv``); trials already there from an interrupted run with the
+        same set-up are read back instead of run again.
+    n_jobs : int
+        joblib workers (-1: one per core; 1: no worker processes).  Any joblib backend works,
+        e.g. ``with joblib.parallel_config(backend="dask"): run_trials(...)``.
+    algorithm : str, optional
+        The name the rows carry (default: the agent's ``name``, e.g. ``"RL-DT"``).
+    progress : bool
+        Show a tqdm progress bar (one tick per finished trial; also works in notebooks).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per trial x episode with exactly the columns :data:`COLUMNS`, sorted by trial and episode.
+    """
+    for label, value in (("n_trials", n_trials), ("n_episodes", n_episodes)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"{label}={value!r} must be a positive integer")
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed={seed!r} must be a non-negative integer")
+    if not (isinstance(agent, type) or callable(agent)):
+        raise TypeError(f"agent must be an agent class (RLDT, RMax, QLearning) or a factory f(env, seed), got {agent!r}")
+    _check_env_id(env_id)
+    env_kwargs, agent_kwargs = dict(env_kwargs or {}), dict(agent_kwargs or {})
+    algorithm = algorithm or algorithm_name(agent, env_id, env_kwargs, agent_kwargs)
+
+    finished: dict[int, pd.DataFrame] = {}
+    paths: dict[int, Path | None] = {trial: None for trial in range(n_trials)}
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        record = _jsonable({"algorithm": algorithm, "env_id": env_id, "env_kwargs": env_kwargs,
+                            "agent_kwargs": agent_kwargs, "n_episodes": int(n_episodes), "seed": int(seed)})
+        _check_run_record(out_dir, algorithm, record)
+        for trial in range(n_trials):
+            paths[trial] = trial_path(out_dir, algorithm, trial)
+            frame = _read_finished_trial(paths[trial], algorithm, trial, n_episodes)
+            if frame is not None:
+                finished[trial] = frame
+
+    missing = [trial for trial in range(n_trials) if trial not in finished]
+    jobs = (
+        delayed(run_trial)(agent, env_id, trial=trial, n_episodes=n_episodes, seed=seed, env_kwargs=env_kwargs,
+                           agent_kwargs=agent_kwargs, algorithm=algorithm, out_path=paths[trial])
+        for trial in missing
+    )
+    with tqdm(total=n_trials, initial=len(finished), desc=f"{algorithm} on {env_id}", unit="trial",
+              disable=not progress) as bar:
+        if missing:
+            workers = 1 if len(missing) == 1 else n_jobs
+            for frame in Parallel(n_jobs=workers, return_as="generator_unordered")(jobs):
+                finished[int(frame["trial"].iloc[0])] = frame
+                bar.update()
+    return results_frame(pd.concat([finished[trial] for trial in range(n_trials)], ignore_index=True))
+
+
+def run_comparison(agents: Sequence, env_id: str, **options) -> pd.DataFrame:
+    """:func:`run_trials` for each agent (same env, seeds and options); the tables stacked."""
+    if isinstance(agents, (str, bytes)) or not isinstance(agents, Sequence) or not agents:
+        raise TypeError("agents must be a non-empty list of agent classes or factories, e.g. [RLDT, RMax, QLearning]")
+    return results_frame(pd.concat([run_trials(agent, env_id, **options) for agent in agents], ignore_index=True))
+
