@@ -5,10 +5,13 @@ The four actions move one cell; a move into the border or a wall leaves the agen
 Each move costs -1; the move that reaches the goal earns ``goal_reward`` instead and ends the
 episode.
 
-With the default layout (5 x 5, one wall with a door between columns 1 and 2) the decision
-tree that predicts the change in x has the structure section IV describes: its first split is
-on the action LEFT; when the action is neither LEFT nor RIGHT it predicts no change; and where
-the wall or the border blocks a move it has splits on x and y specific to those cells.
+With the default layout (5 x 5, one wall with a door between columns 2 and 3, start at the
+bottom right, goal at the top left) the decision tree that predicts the change in x has the
+structure section IV describes: its first split is on the action LEFT; when the action is
+neither LEFT nor RIGHT it predicts no change; and where the wall or the border blocks a move
+it has splits on x and y specific to those cells (LEFT from x = 3 changes x only when y = 2, through the door).
+Why LEFT first: the goal lies on the left border, so the agent's experience (which never acts
+from the goal) holds more unblocked LEFT moves than RIGHT ones, and isolating LEFT gains more.
 
 The actions are numbered clockwise from LEFT (0 LEFT, 1 UP, 2 RIGHT, 3 DOWN), so that no
 numeric split ``a > v`` can put LEFT and RIGHT together apart from UP and DOWN.
@@ -26,8 +29,8 @@ LEFT, UP, RIGHT, DOWN = 0, 1, 2, 3
 ACTION_NAMES = ("LEFT", "UP", "RIGHT", "DOWN")
 MOVES = {LEFT: (-1, 0), UP: (0, 1), RIGHT: (1, 0), DOWN: (0, -1)}
 
-# A wall on the east side of these cells: between columns 1 and 2, with a door at y = 2.
-DEFAULT_EAST_WALLS = ((1, 0), (1, 1), (1, 3), (1, 4))
+# A wall on the east side of these cells: between columns 2 and 3, with a door at y = 2.
+DEFAULT_EAST_WALLS = ((2, 0), (2, 1), (2, 3), (2, 4))
 
 
 class GridWorldEnv(gym.Env):
@@ -57,8 +60,8 @@ class GridWorldEnv(gym.Env):
         self,
         width: int = 5,
         height: int = 5,
-        start: tuple[int, int] = (0, 0),
-        goal: tuple[int, int] = (4, 4),
+        start: tuple[int, int] = (4, 0),
+        goal: tuple[int, int] = (0, 4),
         east_walls=DEFAULT_EAST_WALLS,
         north_walls=(),
         step_reward: float = -1.0,

@@ -1,0 +1,109 @@
+"""The three agents: the shared interface, RL-DT's modes, seeding, bad input, and any discrete env."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rldt_course  # noqa: F401
+from rldt_course.agents import RLDT, QLearning, RMax
+from rldt_course.agents.rldt import EXPLOITATION, EXPLORATION
+from rldt_course.experiments import run_episode
+
+AGENTS = [RLDT, RMax, QLearning]
+
+
+def make(agent_class, env, seed=0, **kwargs):
+    return agent_class(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=seed, **kwargs)
+
+
+def returns(agent_class, n_episodes, seed):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = make(agent_class, env, seed)
+    return [run_episode(env, agent, seed=seed * 1000 + episode).reward for episode in range(n_episodes)], agent
+
+
+@pytest.mark.parametrize("agent_class", AGENTS)
+def test_seeded_runs_are_identical(agent_class):
+    first, agent_a = returns(agent_class, 15, seed=4)
+    second, agent_b = returns(agent_class, 15, seed=4)
+    assert first == second
+    np.testing.assert_array_equal(agent_a.q_, agent_b.q_)
+
+
+@pytest.mark.parametrize("agent_class", [RLDT, RMax])
+def test_model_based_agents_reach_the_optimal_return_quickly(agent_class):
+    rewards, _ = returns(agent_class, 10, seed=0)
+    assert rewards[-1] == gym.make("rldt_course/GridWorld-v0").unwrapped.optimal_return()
+
+
+def test_rldt_explores_until_it_finds_the_goal_then_exploits():
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = make(RLDT, env)
+    observation, _ = env.reset(seed=0)
+    assert agent.act(observation) in range(4) and agent.mode_ == EXPLORATION
+    run_episode(env, agent, seed=1)
+    for _ in range(3):
+        run_episode(env, agent, seed=2)
+    # After reaching the goal (+10) the model predicts a reward >= 40 % of rmax is reachable.
+    assert agent.mode_ == EXPLOITATION
+    assert EXPLORATION in agent.mode_history_ and agent.mode_history_[-1] == EXPLOITATION
+    assert agent.visits_.sum() == agent.model_.n_experiences_
+
+
+def test_rldt_exploration_bonus_goes_to_the_least_visited_reachable_state_actions():
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = make(RLDT, env)
+    state = agent.state_space.index((4, 0))
+    bonus = agent._least_visited(state)
+    # The empty model predicts no change, so only the start state is reachable: its four actions get the bonus.
+    assert bonus[state].all() and bonus.sum() == 4
+    agent.observe(np.array([4, 0]), 1, -1.0, np.array([4, 1]), False, False)
+    bonus = agent._least_visited(state)
+    assert not bonus[state, 1] and bonus[state, 0]
+
+
+def test_q_learning_update_is_the_paper_rule():
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = make(QLearning, env)
+    assert (agent.alpha, agent.epsilon, agent.gamma) == (0.3, 0.1, 0.99)
+    agent.q_[agent.state_space.index((0, 1))] = [0.0, 5.0, 0.0, 0.0]
+    agent.observe(np.array([0, 0]), 1, -1.0, np.array([0, 1]), False, False)
+    assert agent.q_[0, 1] == pytest.approx(0.3 * (-1.0 + 0.99 * 5.0))
+    agent.observe(np.array([0, 0]), 2, 10.0, np.array([0, 1]), True, False)  # terminal: no future
+    assert agent.q_[0, 2] == pytest.approx(0.3 * 10.0)
+
+
+@pytest.mark.parametrize("agent_class", AGENTS)
+def test_works_on_a_discrete_gymnasium_env_that_is_not_ours(agent_class):
+    env = gym.make("FrozenLake-v1", is_slippery=False)
+    agent = agent_class(env.observation_space, env.action_space, rmax=1.0, seed=0)
+    total = sum(run_episode(env, agent, seed=episode).reward for episode in range(60 if agent_class is QLearning else 30))
+    assert total >= 1.0  # it found the goal at least once
+
+
+@pytest.mark.parametrize("agent_class", AGENTS)
+def test_bad_observation_and_action_are_clear_errors(agent_class):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = make(agent_class, env)
+    with pytest.raises(ValueError, match="outside the state space MultiDiscrete\\(\\[5, 5\\]\\)"):
+        agent.act(np.array([7, 0]))
+    with pytest.raises(ValueError, match="expected 2 integer feature"):
+        agent.act(np.array([1, 2, 3]))
+    with pytest.raises(ValueError, match="action 4 is outside Discrete\\(4\\)"):
+        agent.observe(np.array([0, 0]), 4, -1.0, np.array([0, 0]), False, False)
+
+
+@pytest.mark.parametrize("agent_class", [RLDT, RMax])
+def test_missing_rmax_is_a_clear_error(agent_class):
+    env = gym.make("rldt_course/GridWorld-v0")
+    with pytest.raises(ValueError, match="rmax=env.unwrapped.max_reward"):
+        agent_class(env.observation_space, env.action_space)
+
+
+@pytest.mark.parametrize("agent_class", AGENTS)
+def test_non_discrete_spaces_are_clear_errors(agent_class):
+    box = gym.spaces.Box(0.0, 1.0, shape=(2,))
+    with pytest.raises(ValueError, match="not Discrete or MultiDiscrete"):
+        agent_class(box, gym.spaces.Discrete(2), rmax=1.0)
+    with pytest.raises(ValueError, match="action space .* is not Discrete"):
+        agent_class(gym.spaces.Discrete(3), box, rmax=1.0)

@@ -1,0 +1,119 @@
+"""R-MAX's tabular model and RL-DT's tree model (relative effects, eq. 3)."""
+
+import numpy as np
+import pytest
+
+from rldt_course.envs.gridworld import LEFT, RIGHT, UP, GridWorldEnv
+from rldt_course.models import TabularModel, TreeModel, with_optimism
+from rldt_course.planning import value_iteration
+from rldt_course.spaces import StateSpace
+
+
+def test_tabular_model_counts_and_known_threshold():
+    model = TabularModel(StateSpace((3,)), 2, known_threshold=2)
+    assert not model.add(0, 1, 1.0, 2, False)
+    assert model.add(0, 1, 3.0, 1, False)  # second visit: known now
+    model.add(0, 1, 2.0, 1, True)
+    arrays = model.to_arrays()
+    assert model.known()[0, 1] and not model.known()[0, 0]
+    assert arrays.rewards[0, 1] == pytest.approx(2.0)
+    assert arrays.terminals[0, 1] == pytest.approx(1 / 3)
+    row = arrays.transitions[0 * 2 + 1].toarray().ravel()
+    np.testing.assert_allclose(row, [0, 1 / 3, 1 / 3])  # plus 1/3 ending: the row sums to 2/3
+    assert model.next_state_counts(0, 1) == {2: 1, 1: 1}
+
+
+def test_with_optimism_values_unknown_state_actions_at_rmax_forever():
+    model = TabularModel(StateSpace((2,)), 2)
+    model.add(0, 0, -1.0, 1, False)
+    arrays = with_optimism(model.to_arrays(), ~model.known(), 10.0 / (1 - 0.99))
+    q, _ = value_iteration(arrays.transitions, arrays.rewards, arrays.terminals)
+    assert q[0, 1] == pytest.approx(1000.0)
+    assert q[0, 0] == pytest.approx(-1.0 + 0.99 * 1000.0)
+
+
+def gridworld_experience(env, cells=None):
+    """Every (state, action) of the gridworld once, as (features, action, reward, next features, terminated)."""
+    for x in range(env.width):
+        for y in range(env.height):
+            if (x, y) == env.goal or (cells is not None and (x, y) not in cells):
+                continue
+            for action in range(4):
+                nx, ny = env.transition(x, y, action)
+                terminated = (nx, ny) == env.goal
+                yield (x, y), action, env.goal_reward if terminated else env.step_reward, (nx, ny), terminated
+
+
+def test_tree_model_learns_the_gridworld_exactly():
+    env = GridWorldEnv()
+    space = StateSpace((5, 5))
+    model = TreeModel(space, 4)
+    for experience in gridworld_experience(env):
+        model.add(*experience)
+    for (x, y), action, reward, (nx, ny), terminated in gridworld_experience(env):
+        distribution, predicted_reward, predicted_end = model.predict((x, y), action)
+        assert distribution == {(nx, ny): 1.0}
+        assert predicted_reward == reward and predicted_end == float(terminated)
+
+
+def test_tree_model_predicts_states_it_never_visited():
+    # Experience only in the left half; the relative effect of UP (y + 1) carries over to the right half.
+    env = GridWorldEnv()
+    model = TreeModel(StateSpace((5, 5)), 4)
+    for experience in gridworld_experience(env, cells={(x, y) for x in range(2) for y in range(4)}):
+        model.add(*experience)
+    distribution, _, _ = model.predict((3, 1), UP)
+    assert distribution == {(3, 2): 1.0}
+
+
+def test_predicted_next_states_stay_inside_the_space():
+    model = TreeModel(StateSpace((5, 5)), 4)
+    model.add((2, 2), RIGHT, -1.0, (3, 2), False)
+    distribution, _, _ = model.predict((4, 2), RIGHT)  # +1 in x would leave the grid
+    assert distribution == {(4, 2): 1.0}
+    arrays = model.to_arrays()
+    assert arrays.transitions.shape == (25 * 4, 25)
+
+
+def test_eq3_multiplies_the_feature_predictions():
+    space = StateSpace((4, 4))
+    model = TreeModel(space, 1)
+    # x changes by +1 half the time, y by +1 a quarter of the time, independently.
+    for dx, dy in [(1, 1), (1, 0), (0, 0), (0, 0), (1, 0), (0, 0), (0, 1), (1, 0)]:
+        model.add((1, 1), 0, 0.0, (1 + dx, 1 + dy), False)
+    distribution, _, _ = model.predict((1, 1), 0)
+    assert distribution[(2, 2)] == pytest.approx(0.5 * 0.25)
+    assert distribution[(1, 1)] == pytest.approx(0.5 * 0.75)
+    assert sum(distribution.values()) == pytest.approx(1.0)
+    row = model.to_arrays().transitions[space.index((1, 1))].toarray().ravel()
+    assert row[space.index((2, 2))] == pytest.approx(0.125)
+    assert row.sum() == pytest.approx(1.0)
+
+
+def test_to_arrays_agrees_with_predict_everywhere():
+    env = GridWorldEnv()
+    space = StateSpace((5, 5))
+    model = TreeModel(space, 4)
+    rng = np.random.default_rng(1)
+    experiences = list(gridworld_experience(env))
+    for i in rng.permutation(len(experiences))[:40]:
+        model.add(*experiences[i])
+    arrays = model.to_arrays()
+    for state_index in range(space.n_states):
+        state = space.unindex(state_index)
+        for action in range(4):
+            distribution, reward, end = model.predict(state, action)
+            row = arrays.transitions[state_index * 4 + action].toarray().ravel()
+            expected = np.zeros(space.n_states)
+            for next_state, probability in distribution.items():
+                expected[space.index(next_state)] += probability * (1 - end)
+            np.testing.assert_allclose(row, expected, atol=1e-12)
+            assert arrays.rewards[state_index, action] == pytest.approx(reward)
+            assert arrays.terminals[state_index, action] == pytest.approx(end)
+
+
+def test_empty_tree_model_predicts_no_change_and_no_reward():
+    model = TreeModel(StateSpace((3, 3)), 2)
+    assert model.predict((1, 1), LEFT) == ({(1, 1): 1.0}, 0.0, 0.0)
+    arrays = model.to_arrays()
+    assert arrays.transitions.sum() == pytest.approx(9 * 2)
