@@ -24,6 +24,7 @@ from rldt_course.hardware import (
     TORSO_ANGLE_Y_KEY,
     CommandLog,
     EpisodeRecord,
+    EpisodeRewards,
     JointLimitError,
     KickStance,
     NaoqiRobot,
@@ -42,7 +43,7 @@ from rldt_course.hardware import (
     write_episode_log,
 )
 from rldt_course.hardware.driver import BGR_COLOR_SPACE, BOTTOM_CAMERA, RGB_COLOR_SPACE, YUV422_COLOR_SPACE
-from rldt_course.hardware.kinematics import UnreachableError
+from rldt_course.hardware.kinematics import UnreachableError, centre_of_mass_mm
 from rldt_course.nao.interface import FALL, FOOT_SHIFT_STEP_MM, GOAL, MISS, NaoRobot
 
 REPO = Path(__file__).resolve().parents[1]
@@ -192,6 +193,13 @@ def assert_within_limits(session: FakeSession) -> None:
                 assert limit.lower <= angle <= limit.upper, f"{name}={angle} outside [{limit.lower}, {limit.upper}]"
 
 
+def ankle_separation_mm(angles: dict) -> float:
+    """Lateral distance between the two ankles (torso frame) for the fake robot's joint angles."""
+    left = leg_fk(angles["LHipRoll"], angles["LHipPitch"], angles["LKneePitch"])[1] + 50.0
+    right = leg_fk(angles["RHipRoll"], angles["RHipPitch"], angles["RKneePitch"])[1] - 50.0
+    return left - right
+
+
 def kick_commands(session: FakeSession) -> list:
     stance = KickStance()
     return [call for call in session.interpolations() if len(call[3][0]) == len(stance.kick_keyframes)]
@@ -215,7 +223,7 @@ def test_an_episode_sends_its_commands_in_order():
     robot.shift_foot(+1)
     result = robot.kick()
     assert result.outcome == GOAL and result.ball_path is None
-    assert robot.foot_shift_mm() == KickStance().start_foot_shift_mm + 2 * FOOT_SHIFT_STEP_MM
+    assert robot.foot_shift_mm() == KickStance().start_shift_mm + 2 * FOOT_SHIFT_STEP_MM
 
     kinds = [call[0] if call[0] == "operator" else call[1] for call in session.calls
              if call[0] == "operator" or call[1] in ("stiffnessInterpolation", "angleInterpolation", "insertData")]
@@ -249,7 +257,7 @@ def test_the_foot_moves_4_mm_per_move_measured_by_forward_kinematics():
     robot, session = make_robot("")
     robot.reset(30.0, np.random.default_rng(0))
     start = robot.measured_foot_shift_mm()
-    assert start == pytest.approx(KickStance().start_foot_shift_mm, abs=1e-6)
+    assert start == pytest.approx(KickStance().start_shift_mm, abs=1e-6)
     for direction, expected in ((+1, 4.0), (+1, 8.0), (-1, 4.0)):
         robot.shift_foot(direction)
         assert robot.measured_foot_shift_mm() - start == pytest.approx(expected, abs=1e-6)
@@ -305,6 +313,8 @@ def test_no_sequence_of_moves_commands_a_joint_past_its_limit(moves):
             break
         robot.shift_foot(direction)
         assert stance.min_foot_shift_mm <= robot.foot_shift_mm() <= stance.max_foot_shift_mm
+        if not robot.has_fallen():
+            assert ankle_separation_mm(session.motion.angles) >= 88.0  # the soles never touch
     assert_within_limits(session)
     # Speeds too: every command passes the same gate that guards the robot.
     for _, _, names, angles, times, _ in session.interpolations():
@@ -315,7 +325,7 @@ def test_leaving_the_workspace_ends_the_episode_as_a_fall_without_moving_there()
     robot, session = make_robot("")
     robot.reset(30.0, np.random.default_rng(0))
     stance = robot.stance
-    inward_moves = int((stance.start_foot_shift_mm - stance.min_foot_shift_mm) // FOOT_SHIFT_STEP_MM)
+    inward_moves = int((stance.start_shift_mm - stance.min_foot_shift_mm) // FOOT_SHIFT_STEP_MM)
     for _ in range(inward_moves):
         robot.shift_foot(-1)
         assert not robot.has_fallen()
@@ -329,6 +339,20 @@ def test_leaving_the_workspace_ends_the_episode_as_a_fall_without_moving_there()
     assert after[-1][3] == [[value] for value in (stance.two_feet_pose()[n] for n in after[-1][2])]
     with pytest.raises(RobotFallenError, match="reset"):
         robot.kick()
+
+
+def test_the_stance_puts_the_centre_of_mass_over_the_support_ankle():
+    stance = KickStance()
+    pose = stance.one_leg_pose(stance.start_shift_mm)
+    right = leg_fk(pose["RHipRoll"], pose["RHipPitch"], pose["RKneePitch"])
+    left = leg_fk(pose["LHipRoll"], pose["LHipPitch"], pose["LKneePitch"])
+    centre = centre_of_mass_mm(leg_ik(*left), leg_ik(*right))
+    assert centre[1] == pytest.approx(right[1] - 50.0, abs=0.5)  # above the right ankle, sideways
+    assert abs(centre[0] - right[0]) < 44.0  # and inside the foot, front to back
+    # The foot shift is measured from the stance hip, as the simulator measures it.
+    assert 100.0 + left[1] == pytest.approx(stance.start_shift_mm, abs=1e-6)
+    assert stance.start_shift_mm % FOOT_SHIFT_STEP_MM == 0
+    assert stance.min_foot_shift_mm - stance.support_offset_mm == pytest.approx(stance.foot_clearance_mm)
 
 
 def test_the_joint_gate_refuses_past_a_limit_an_unknown_joint_and_too_fast():
@@ -358,7 +382,7 @@ def test_a_too_fast_kick_is_refused_and_nothing_is_sent():
 
 def test_a_stance_outside_its_workspace_is_a_clear_error():
     with pytest.raises(ValueError, match="workspace"):
-        KickStance(start_foot_shift_mm=80.0)
+        KickStance(start_foot_shift_mm=120.0)
     with pytest.raises(ValueError, match="leg_length_mm"):
         KickStance(leg_length_mm=250.0)
 
@@ -405,7 +429,7 @@ def test_naoqis_fall_flag_counts_as_a_fall_and_reset_clears_it():
     assert not robot.has_fallen()
     assert session.memory.data[FALL_FLAG_KEY] == 0
     prompts = [call[1] for call in session.calls if call[0] == "operator"]
-    assert "crouches on its feet" in prompts[1] and "in place" in prompts[2]
+    assert "crouching on its feet" in prompts[1] and "in place" in prompts[2] and "type stop" in prompts[2]
 
 
 def test_a_fall_during_the_kick_is_confirmed_by_the_operator():
@@ -659,13 +683,14 @@ def test_recording_logs_every_command_with_timestamps_and_episodes_in_the_runner
 
     frame = robot.episode_log_frame()
     assert tuple(frame.columns) == EPISODE_LOG_COLUMNS
-    moves_in = int((KickStance().start_foot_shift_mm - KickStance().min_foot_shift_mm) // FOOT_SHIFT_STEP_MM) + 1
+    start = KickStance().start_shift_mm
+    moves_in = int((start - KickStance().min_foot_shift_mm) // FOOT_SHIFT_STEP_MM) + 1
     expected = pd.DataFrame(
         [
-            ("rldt", 3, 0, -4.0 + 20.0, 5, GOAL, 112.0, 30.0),
-            ("rldt", 3, 1, -2.0, 1, MISS, 96.0, 30.0),
-            ("rldt", 3, 2, -(moves_in - 1) - 20.0, moves_in, FALL, 96.0 - 4 * (moves_in - 1), 30.0),
-            ("rldt", 3, 3, -1.0, 1, "truncated", 100.0, 74.0),
+            ("rldt", 3, 0, -4.0 + 20.0, 5, GOAL, start + 16.0, 30.0),
+            ("rldt", 3, 1, -2.0, 1, MISS, start, 30.0),
+            ("rldt", 3, 2, -(moves_in - 1) - 20.0, moves_in, FALL, start - 4 * (moves_in - 1), 30.0),
+            ("rldt", 3, 3, -1.0, 1, "truncated", start + 4.0, 74.0),
         ],
         columns=list(EPISODE_LOG_COLUMNS),
     )
@@ -702,7 +727,8 @@ def test_dry_run_logs_the_commands_it_would_send_without_a_robot():
     assert any('"method": "angleInterpolation"' in line for line in lines)
     assert any('"method": "subscribeCamera"' in line for line in lines)
     assert '"level": "episode"' in lines[-2] or '"level": "episode"' in " ".join(lines)
-    assert robot.episodes == [EpisodeRecord("rehearsal", 0, 0, -3.0, 2, MISS, 100.0, 30.0)]
+    start = KickStance().start_shift_mm
+    assert robot.episodes == [EpisodeRecord("rehearsal", 0, 0, -3.0, 2, MISS, start + 4.0, 30.0)]
 
 
 def test_episode_logs_refuse_bad_rows_and_files(tmp_path):
@@ -730,10 +756,13 @@ def test_the_penalty_kick_env_runs_an_episode_on_the_driver():
     from rldt_course.envs.penalty_kick import NaoPenaltyKickEnv
 
     robot, session = make_robot("", "g")
+    session.video.show_ball_at = (81, 60)  # the bottom camera sees the ball a little right of centre
     recorder = RecordingRobot(robot)
     env = NaoPenaltyKickEnv(robot=recorder)
     observation, info = env.reset(seed=0)
     assert env.observation_space.contains(observation)
+    assert observation[0] == 40  # the ball's 2-pixel bin, found in the driver's camera image
+    assert info["foot_shift_mm"] == KickStance().start_shift_mm
     total, terminated, truncated, steps = 0.0, False, False, 0
     for action in (0, 0, 2):  # MOVE-OUT twice, KICK
         observation, reward, terminated, truncated, info = env.step(action)
@@ -741,10 +770,51 @@ def test_the_penalty_kick_env_runs_an_episode_on_the_driver():
         steps += 1
         if terminated or truncated:
             break
-    assert terminated and steps == 3
+    assert terminated and steps == 3 and info["outcome"] == GOAL
     assert total == pytest.approx(-2.0 + 20.0)
+    assert info["foot_shift_mm"] == KickStance().start_shift_mm + 8.0
     recorder.end_episode()
     (record,) = recorder.episodes
     assert (record.reward, record.steps, record.outcome) == (pytest.approx(total), 3, GOAL)
     assert_within_limits(session)
     env.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
+
+
+def test_rehearse_dry_runs_episodes_with_a_scripted_operator(tmp_path, capsys):
+    from rldt_course.hardware.__main__ import main
+
+    log = tmp_path / "rehearsal.jsonl"
+    assert main(["rehearse", "--episodes", "2", "--log", str(log)], operator=scripted_operator("", "g", "", "m")) == 0
+    frame = read_episode_log(log)
+    start = KickStance().start_shift_mm
+    assert list(frame["outcome"]) == [GOAL, MISS] and list(frame["final_leg_mm"]) == [start + 16.0] * 2
+    assert "rehearsal" in capsys.readouterr().out
+
+
+def test_check_reports_without_moving():
+    from rldt_course.hardware.__main__ import check_robot
+
+    robot, session = make_robot()
+    report = check_robot(robot)
+    assert report["fallen"] is False and report["image"].shape == (120, 160, 3)
+    assert set(report["joints"]) == set(JOINT_LIMITS) - {"HeadYaw", "HeadPitch"}
+    assert session.interpolations() == [] and session.motion.stiffness == 0.0
+
+
+def test_episode_rewards_and_columns_agree_with_the_env_and_the_experiment_runner():
+    rewards = EpisodeRewards()
+    if importlib.util.find_spec("rldt_course.envs.penalty_kick") is not None:
+        from rldt_course.envs import penalty_kick
+
+        assert (rewards.move, rewards.fall, rewards.goal, rewards.miss) == (
+            penalty_kick.MOVE_REWARD, penalty_kick.FALL_REWARD, penalty_kick.GOAL_REWARD, penalty_kick.MISS_REWARD)
+    if importlib.util.find_spec("rldt_course.experiments") is not None:
+        from rldt_course import experiments
+
+        if hasattr(experiments, "COLUMNS"):
+            assert tuple(experiments.COLUMNS) == EPISODE_LOG_COLUMNS

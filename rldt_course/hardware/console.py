@@ -74,8 +74,7 @@ class OperatorConsole:
             f"{abs(ball_offset_mm):.0f} mm to the {side} (as seen by the robot);\n"
             f"  - the robot facing the goal, the centre of its feet {ROBOT_BEHIND_MARK_M * 100:.0f} cm behind the mark."
         )
-        self._ask("Press Enter when robot and ball are in place (or type stop): ", {"": "ready", "ok": "ready", "y": "ready"},
-                  hint="just press Enter once everything is in place")
+        self.wait("Robot and ball in place?")
 
     def kick_outcome(self, allow_fall: bool = True) -> str:
         """Ask whether the kick scored; returns ``"goal"``, ``"miss"`` or (when allowed) ``"fall"``."""
@@ -104,8 +103,12 @@ class OperatorConsole:
             "The robot has fallen. Its stiffness is off: set it in a crouch on its own feet "
             "(sitting on its heels, arms at its sides), on the field near the mark."
         )
-        self._ask("Press Enter when the robot crouches on its feet (or type stop): ", {"": "ready", "ok": "ready", "y": "ready"},
-                  hint="just press Enter once the robot is crouching on its feet")
+        self.wait("Is the robot crouching on its feet?")
+
+    def wait(self, question: str) -> None:
+        """Wait until the operator presses Enter (``stop`` raises :class:`OperatorStop`)."""
+        self._ask(f"{question} (Enter to go on, or type stop): ", {"": True, "ok": True, "y": True, "yes": True},
+                  hint="press Enter to go on, or type stop")
 
     # -- asking ----------------------------------------------------------------------------------
 

@@ -25,6 +25,13 @@ Safety, in one place
   stops the running motion, puts both feet down, crouches, ramps the stiffness to zero, then
   re-raises.  Typing ``stop`` at the operator console takes the same path.
 
+The foot shift
+--------------
+:meth:`NaoqiRobot.foot_shift_mm` is measured as the simulator measures it: the lateral distance
+from the stance (right) hip joint to the free foot.  The real stance keeps the two soles (88 mm
+wide) at least ``foot_clearance_mm`` apart, so its workspace lies farther out than the
+simulator's: ``foot_shift_range_mm`` says where (about 159 to 200 mm with the defaults).
+
 The SDK (``qi``) is imported only when a connection is made, never at import time.
 """
 
@@ -35,6 +42,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -46,6 +54,9 @@ from rldt_course.hardware.kinematics import (
     JOINT_LIMITS,
     LEFT_LEG,
     RIGHT_LEG,
+    THIGH_LENGTH_MM,
+    TIBIA_LENGTH_MM,
+    centre_of_mass_mm,
     leg_fk,
     leg_ik,
 )
@@ -91,20 +102,30 @@ class NaoqiUnavailableError(ImportError):
 class KickStance:
     """The kick engine's geometry on the real robot: stand on the right leg, aim the left foot.
 
+    The torso stays upright and moves sideways over the right foot until the centre of mass
+    (NAO_FACTS masses, :func:`~rldt_course.hardware.kinematics.centre_of_mass_mm`) is above the
+    right ankle; the free left foot hangs beside it, level, lifted ``foot_lift_mm``.  Like the
+    paper's engine it balances once, for the starting foot position, and does not re-balance
+    when the foot moves: shifting far enough out topples the robot.
+
+    The foot shift is measured as the simulator measures it (``rldt_course.nao.kick_engine``):
+    the lateral distance from the stance (right) hip joint to the free foot, mm.
+
     Parameters
     ----------
     leg_length_mm : float
         Hip-to-ankle distance of the support leg (knees slightly bent; 202.9 mm is straight).
     foot_lift_mm : float
         How far the free sole is lifted above the support sole.
-    start_foot_shift_mm : float
-        Foot shift at the start of an episode: lateral distance from the torso's centre line (the
-        middle of the two hips) to the free ankle.  96 mm makes four MOVE-OUTs reach the paper's
-        112 mm.
-    min_foot_shift_mm, max_foot_shift_mm : float
-        The free foot's workspace.  The support ankle stands under the torso's centre line, so
-        below about one foot width (the sole is roughly 90 mm wide) the lifted foot would touch
-        it; far out the robot tips over.
+    foot_clearance_mm : float
+        Smallest lateral distance between the two ankles: the soles are 88 mm wide (centred on
+        the ankle), so closer than that the lifted foot would hit the support foot.
+    start_foot_shift_mm : float or None
+        Foot shift at the start of an episode; ``None`` lifts the foot straight up from where it
+        stood, hip width from the other one, after the weight moved over the right foot (rounded
+        out to a whole number of 4 mm steps).
+    max_moves_out : int
+        MOVE-OUTs allowed from the start before the driver refuses (and calls it a fall).
     crouch_leg_length_mm : float
         Hip-to-ankle distance in the crouch the robot rests in.
     head_pitch : float
@@ -118,9 +139,9 @@ class KickStance:
 
     leg_length_mm: float = 185.0
     foot_lift_mm: float = 20.0
-    start_foot_shift_mm: float = 96.0
-    min_foot_shift_mm: float = 92.0
-    max_foot_shift_mm: float = 132.0
+    foot_clearance_mm: float = 92.0
+    start_foot_shift_mm: float | None = None
+    max_moves_out: int = 8
     crouch_leg_length_mm: float = 120.0
     head_pitch: float = 0.45
     kick_keyframes: tuple[tuple[float, float, float], ...] = (
@@ -132,28 +153,62 @@ class KickStance:
     stance_time_s: float = 1.5
 
     def __post_init__(self) -> None:
-        if not self.min_foot_shift_mm <= self.start_foot_shift_mm <= self.max_foot_shift_mm:
+        if not 2 * HIP_OFFSET_Y_MM < self.leg_length_mm <= THIGH_LENGTH_MM + TIBIA_LENGTH_MM:
             raise ValueError(
-                f"start_foot_shift_mm={self.start_foot_shift_mm} must lie in the workspace "
-                f"[{self.min_foot_shift_mm}, {self.max_foot_shift_mm}]"
+                f"leg_length_mm={self.leg_length_mm} must lie in ({2 * HIP_OFFSET_Y_MM}, 202.9]: the support "
+                "ankle has to reach under the centre of mass and a leg is 202.9 mm long"
             )
-        if not HIP_OFFSET_Y_MM < self.leg_length_mm <= 202.9:
+        if not self.min_foot_shift_mm <= self.start_shift_mm <= self.max_foot_shift_mm:
             raise ValueError(
-                f"leg_length_mm={self.leg_length_mm} must lie in ({HIP_OFFSET_Y_MM}, 202.9]: the support "
-                "ankle has to reach under the torso's centre line and a leg is 202.9 mm long"
+                f"start_foot_shift_mm={self.start_shift_mm:.1f} must lie in the workspace "
+                f"[{self.min_foot_shift_mm:.1f}, {self.max_foot_shift_mm:.1f}] mm (the lifted foot needs "
+                f"foot_clearance_mm={self.foot_clearance_mm} from the support ankle)"
             )
+
+    # -- balance and workspace -----------------------------------------------------------------
+
+    @cached_property
+    def support_offset_mm(self) -> float:
+        """How far left of its hip the right ankle stands so the centre of mass is above it."""
+        offset = HIP_OFFSET_Y_MM
+        for _ in range(20):  # the legs' own masses move with the offset: a few fixed-point steps
+            left, right = self._legs(self._start_for(offset), offset)
+            offset = centre_of_mass_mm(left, right)[1] + HIP_OFFSET_Y_MM  # the right hip is at y = -50
+        return offset
+
+    def _start_for(self, support_offset_mm: float) -> float:
+        if self.start_foot_shift_mm is not None:
+            return float(self.start_foot_shift_mm)
+        # Straight up from where the foot stood, rounded out to whole 4 mm steps (the state's bins).
+        return FOOT_SHIFT_STEP_MM * math.ceil((2 * HIP_OFFSET_Y_MM + support_offset_mm) / FOOT_SHIFT_STEP_MM)
 
     @property
     def support_depth_mm(self) -> float:
-        """Vertical hip-to-ankle distance with the torso shifted over the right foot."""
-        return math.sqrt(self.leg_length_mm**2 - HIP_OFFSET_Y_MM**2)
+        """Vertical hip-to-ankle distance of the support leg."""
+        return math.sqrt(self.leg_length_mm**2 - self.support_offset_mm**2)
+
+    @property
+    def start_shift_mm(self) -> float:
+        """The foot shift each episode starts from."""
+        return self._start_for(self.support_offset_mm)
+
+    @property
+    def min_foot_shift_mm(self) -> float:
+        """Closest the free foot may come: ``foot_clearance_mm`` from the support ankle."""
+        return self.support_offset_mm + self.foot_clearance_mm
+
+    @property
+    def max_foot_shift_mm(self) -> float:
+        """Farthest out the free foot may go: ``max_moves_out`` MOVEs from the start."""
+        return self.start_shift_mm + self.max_moves_out * FOOT_SHIFT_STEP_MM
+
+    # -- poses ---------------------------------------------------------------------------------
 
     def two_feet_pose(self, weight_on_right: bool = False) -> dict[str, float]:
         """Both soles on the ground, hip width apart; with ``weight_on_right`` the torso sits over the right foot."""
         if weight_on_right:
-            # Both ankles 50 mm left of their hips: the torso moves right, the feet stay put.
-            left = leg_ik(0.0, HIP_OFFSET_Y_MM, self.support_depth_mm)
-            right = leg_ik(0.0, HIP_OFFSET_Y_MM, self.support_depth_mm)
+            # Both ankles moved left of their hips by the same amount: the torso moves right, the feet stay put.
+            left = right = leg_ik(0.0, self.support_offset_mm, self.support_depth_mm)
         else:
             left = right = leg_ik(0.0, 0.0, self.leg_length_mm)
         return self._pose(left, right)
@@ -164,18 +219,12 @@ class KickStance:
         return self._pose(legs, legs)
 
     def one_leg_pose(self, foot_shift_mm: float, forward_mm: float = 0.0, lift_mm: float = 0.0) -> dict[str, float]:
-        """Standing on the right leg with the free ankle ``foot_shift_mm`` left of the torso's centre line.
+        """Standing on the right leg with the free foot ``foot_shift_mm`` left of the stance hip.
 
         ``forward_mm`` and ``lift_mm`` move the free ankle within the plane of the rolled leg
         (used by the kick's keyframes).
         """
-        right = leg_ik(0.0, HIP_OFFSET_Y_MM, self.support_depth_mm)
-        below = self.support_depth_mm - self.foot_lift_mm
-        lateral = foot_shift_mm - HIP_OFFSET_Y_MM
-        ready = leg_ik(0.0, lateral, below)
-        # Kick keyframes: move the ankle along the rolled leg's own plane, keeping its roll.
-        depth = math.hypot(lateral, below) - lift_mm
-        left = leg_ik(forward_mm, depth * math.sin(ready.hip_roll), depth * math.cos(ready.hip_roll))
+        left, right = self._legs(foot_shift_mm, self.support_offset_mm, forward_mm, lift_mm)
         return self._pose(left, right)
 
     def kick_trajectory(self, foot_shift_mm: float) -> tuple[list[str], list[list[float]], list[list[float]]]:
@@ -184,6 +233,17 @@ class KickStance:
         times = [t for _, _, t in self.kick_keyframes]
         names = list(LEFT_LEG)
         return names, [[pose[name] for pose in poses] for name in names], [list(times) for _ in names]
+
+    def _legs(self, foot_shift_mm: float, support_offset_mm: float, forward_mm: float = 0.0, lift_mm: float = 0.0):
+        depth = math.sqrt(self.leg_length_mm**2 - support_offset_mm**2)
+        right = leg_ik(0.0, support_offset_mm, depth)
+        below = depth - self.foot_lift_mm
+        lateral = foot_shift_mm - 2 * HIP_OFFSET_Y_MM  # from the free (left) hip
+        ready = leg_ik(0.0, lateral, below)
+        # Kick keyframes: move the ankle along the rolled leg's own plane, keeping its roll.
+        reach = math.hypot(lateral, below) - lift_mm
+        left = leg_ik(forward_mm, reach * math.sin(ready.hip_roll), reach * math.cos(ready.hip_roll))
+        return left, right
 
     def _pose(self, left, right) -> dict[str, float]:
         pose = {"LHipYawPitch": 0.0}
@@ -363,7 +423,7 @@ class NaoqiRobot:
             ) from error
         self._camera_handle: str | None = None
         self._closed = False
-        self._state = _State(foot_shift_mm=self.stance.start_foot_shift_mm)
+        self._state = _State(foot_shift_mm=self.stance.start_shift_mm)
         self._call("ALMotion", "setFallManagerEnabled", True)
         self._read_pose()
 
@@ -398,7 +458,7 @@ class NaoqiRobot:
             self._call("ALMemory", "insertData", FALL_FLAG_KEY, 0)  # a fall flag from an earlier episode
             # Weight over the right foot, then lift the left one to the start shift (section V).
             self._move(self.stance.two_feet_pose(weight_on_right=True), self.stance.stance_time_s)
-            start = self.stance.start_foot_shift_mm
+            start = self.stance.start_shift_mm
             self._move(self.stance.one_leg_pose(start), self.stance.stance_time_s)
             self._state.foot_shift_mm = start
             self._state.standing_on_one_leg = True
@@ -428,8 +488,13 @@ class NaoqiRobot:
             self.has_fallen()
 
     def foot_shift_mm(self) -> float:
-        """The free foot's commanded lateral distance from the torso's centre line, mm."""
+        """The free foot's commanded lateral distance from the stance (right) hip joint, mm."""
         return float(self._state.foot_shift_mm)
+
+    @property
+    def foot_shift_range_mm(self) -> tuple[float, float]:
+        """The free foot's workspace ``(min, max)`` in mm: a MOVE beyond it is refused and ends as a fall."""
+        return (self.stance.min_foot_shift_mm, self.stance.max_foot_shift_mm)
 
     def has_fallen(self) -> bool:
         """True once the torso tilts past ``fall_angle_rad``, NAOqi's fall flag rises, or a MOVE left the workspace."""
@@ -564,7 +629,7 @@ class NaoqiRobot:
         """The free foot's shift from the joint sensors (forward kinematics), to compare with the command."""
         hip_roll, hip_pitch, knee = self._call("ALMotion", "getAngles", ["LHipRoll", "LHipPitch", "LKneePitch"], True)
         _, lateral, _ = leg_fk(float(hip_roll), float(hip_pitch), float(knee))
-        return HIP_OFFSET_Y_MM + lateral
+        return 2 * HIP_OFFSET_Y_MM + lateral  # the free hip is 100 mm left of the stance hip
 
     def _torso_tilted(self) -> bool:
         return max(abs(a) for a in self.torso_angles()) > self.fall_angle_rad

@@ -174,3 +174,64 @@ def leg_fk(hip_roll: float, hip_pitch: float, knee_pitch: float) -> tuple[float,
     """The ankle relative to its hip ``(forward_mm, lateral_mm, below_hip_mm)`` for the given angles."""
     forward, depth = sagittal_fk(hip_pitch, knee_pitch)
     return forward, depth * math.sin(hip_roll), depth * math.cos(hip_roll)
+
+
+# ---------------------------------------------------------------------------------------------
+# Where the mass is: enough to put the centre of mass over the stance foot
+# ---------------------------------------------------------------------------------------------
+
+# Link masses, kg (NAO_FACTS.md, V3.3 URDF; limb values per side).  The upper body is lumped at
+# three points: the torso at its origin, neck and head above it, each arm hanging beside it.
+NECK_OFFSET_Z_MM = 126.5
+HEAD_CENTRE_Z_MM = NECK_OFFSET_Z_MM + 62.0  # the project's URDF puts the head's mass 62 mm above HeadPitch
+ARM_MASS_KG = 0.06996 + 0.12309 + 0.05971 + 0.07724 + 0.16653
+UPPER_BODY_MASSES = (
+    (1.03948, (0.0, 0.0, 0.0)),  # torso
+    (0.0593, (0.0, 0.0, NECK_OFFSET_Z_MM)),  # neck
+    (0.52065, (0.0, 0.0, HEAD_CENTRE_Z_MM)),  # head
+    (ARM_MASS_KG, (0.0, 98.0, 40.0)),  # left arm, hanging from the shoulder
+    (ARM_MASS_KG, (0.0, -98.0, 40.0)),  # right arm
+)
+PELVIS_AND_HIP_KG = 0.07117 + 0.1353
+THIGH_KG = 0.39798
+TIBIA_KG = 0.29159
+ANKLE_KG = 0.13892
+FOOT_KG = 0.16175
+
+
+def _rotation_x(angle: float):
+    c, s = math.cos(angle), math.sin(angle)
+    return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
+
+
+def _rotation_y(angle: float):
+    c, s = math.cos(angle), math.sin(angle)
+    return ((c, 0.0, s), (0.0, 1.0, 0.0), (-s, 0.0, c))
+
+
+def _matmul(a, b):
+    return tuple(tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)) for i in range(3))
+
+
+def _apply(rotation, vector):
+    return tuple(sum(rotation[i][k] * vector[k] for k in range(3)) for i in range(3))
+
+
+def leg_masses(hip_y_mm: float, angles: LegAngles) -> list[tuple[float, tuple[float, float, float]]]:
+    """A leg's masses and where they are (torso frame, mm): hip, mid-thigh, mid-tibia, ankle, foot."""
+    hip = (0.0, hip_y_mm, -HIP_OFFSET_Z_MM)
+    thigh_rotation = _matmul(_rotation_x(angles.hip_roll), _rotation_y(angles.hip_pitch))
+    knee = tuple(h + d for h, d in zip(hip, _apply(thigh_rotation, (0.0, 0.0, -THIGH_LENGTH_MM))))
+    tibia_rotation = _matmul(thigh_rotation, _rotation_y(angles.knee_pitch))
+    ankle = tuple(k + d for k, d in zip(knee, _apply(tibia_rotation, (0.0, 0.0, -TIBIA_LENGTH_MM))))
+    foot = (ankle[0] + 20.0, ankle[1], ankle[2] - 30.0)  # the foot's mass sits low, a little ahead
+    middle = lambda a, b: tuple((u + v) / 2 for u, v in zip(a, b))  # noqa: E731
+    return [(PELVIS_AND_HIP_KG, hip), (THIGH_KG, middle(hip, knee)), (TIBIA_KG, middle(knee, ankle)),
+            (ANKLE_KG, ankle), (FOOT_KG, foot)]
+
+
+def centre_of_mass_mm(left: LegAngles, right: LegAngles) -> tuple[float, float, float]:
+    """The whole robot's centre of mass in the torso frame (mm), from NAO_FACTS masses at lumped points."""
+    masses = [*UPPER_BODY_MASSES, *leg_masses(HIP_OFFSET_Y_MM, left), *leg_masses(-HIP_OFFSET_Y_MM, right)]
+    total = sum(mass for mass, _ in masses)
+    return tuple(sum(mass * point[i] for mass, point in masses) / total for i in range(3))
