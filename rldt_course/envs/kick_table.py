@@ -171,7 +171,8 @@ class PenaltyKickTableEnv(gym.Env):
     ----------
     ball_offset_mm : float or None
         Ball offset left of the penalty mark (mm) within the table's calibrated range; ``None``
-        draws one per episode from ``SCOREABLE_BALL_OFFSETS_MM``.
+        draws one per episode from the table's scoreable ranges (for the shipped table:
+        ``SCOREABLE_BALL_OFFSETS_MM``, as in the physics env).
     table : KickTable or path, optional
         The kick table (default: the one shipped in ``rldt_course/data``).
     max_steps : int
