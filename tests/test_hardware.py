@@ -289,7 +289,7 @@ def test_moving_before_reset_is_refused():
     below=st.floats(120, 190),
 )
 def test_leg_inverse_kinematics_is_undone_by_forward_kinematics(forward, lateral, below):
-    if math.hypot(forward, math.hypot(lateral, below)) > 202.0:
+    if math.hypot(forward, math.hypot(lateral, below)) > 202.9:
         with pytest.raises(UnreachableError):
             leg_ik(forward, lateral, below)
         return
@@ -319,6 +319,35 @@ def test_no_sequence_of_moves_commands_a_joint_past_its_limit(moves):
     # Speeds too: every command passes the same gate that guards the robot.
     for _, _, names, angles, times, _ in session.interpolations():
         check_joint_command(names, angles, times)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    leg_length=st.floats(150.0, 202.0),
+    foot_lift=st.floats(0.0, 45.0),
+    clearance=st.floats(80.0, 120.0),
+    max_moves_out=st.integers(0, 20),
+    moves=st.lists(st.sampled_from([+1, -1]), max_size=25),
+)
+def test_any_stance_either_is_refused_clearly_or_stays_inside_the_limits(leg_length, foot_lift, clearance,
+                                                                         max_moves_out, moves):
+    try:
+        stance = KickStance(leg_length_mm=leg_length, foot_lift_mm=foot_lift, foot_clearance_mm=clearance,
+                            max_moves_out=max_moves_out)
+        robot, session = make_robot("", "g", stance=stance)
+    except ValueError:  # an impossible stance (JointLimitError and UnreachableError are ValueErrors too)
+        return
+    try:
+        robot.reset(30.0, np.random.default_rng(0))
+        for direction in moves:
+            if robot.has_fallen():
+                break
+            robot.shift_foot(direction)
+        if not robot.has_fallen():
+            robot.kick()
+    except ValueError as error:
+        assert "rad" in str(error) or "mm" in str(error)  # it says which joint or distance was wrong
+    assert_within_limits(session)
 
 
 def test_leaving_the_workspace_ends_the_episode_as_a_fall_without_moving_there():

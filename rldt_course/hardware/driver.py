@@ -122,8 +122,8 @@ class KickStance:
         the ankle), so closer than that the lifted foot would hit the support foot.
     start_foot_shift_mm : float or None
         Foot shift at the start of an episode; ``None`` lifts the foot straight up from where it
-        stood, hip width from the other one, after the weight moved over the right foot (rounded
-        out to a whole number of 4 mm steps).
+        stood, hip width from the other one, after the weight moved over the right foot (or out
+        to ``foot_clearance_mm`` if that is farther), rounded out to whole 4 mm steps.
     max_moves_out : int
         MOVE-OUTs allowed from the start before the driver refuses (and calls it a fall).
     crouch_leg_length_mm : float
@@ -160,7 +160,7 @@ class KickStance:
             )
         if not self.min_foot_shift_mm <= self.start_shift_mm <= self.max_foot_shift_mm:
             raise ValueError(
-                f"start_foot_shift_mm={self.start_shift_mm:.1f} must lie in the workspace "
+                f"the start foot shift {self.start_shift_mm:.1f} mm must lie in the workspace "
                 f"[{self.min_foot_shift_mm:.1f}, {self.max_foot_shift_mm:.1f}] mm (the lifted foot needs "
                 f"foot_clearance_mm={self.foot_clearance_mm} from the support ankle)"
             )
@@ -179,8 +179,10 @@ class KickStance:
     def _start_for(self, support_offset_mm: float) -> float:
         if self.start_foot_shift_mm is not None:
             return float(self.start_foot_shift_mm)
-        # Straight up from where the foot stood, rounded out to whole 4 mm steps (the state's bins).
-        return FOOT_SHIFT_STEP_MM * math.ceil((2 * HIP_OFFSET_Y_MM + support_offset_mm) / FOOT_SHIFT_STEP_MM)
+        # Straight up from where the foot stood (or out to the clearance, if that is farther),
+        # rounded out to whole 4 mm steps (the state's bins).
+        lifted = max(2 * HIP_OFFSET_Y_MM, self.foot_clearance_mm) + support_offset_mm
+        return FOOT_SHIFT_STEP_MM * math.ceil(lifted / FOOT_SHIFT_STEP_MM - 1e-9)
 
     @property
     def support_depth_mm(self) -> float:
