@@ -48,7 +48,7 @@ import math
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from numbers import Real
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -166,6 +166,18 @@ class Split:
 Node = Split | Leaf
 
 
+class _Choice(NamedTuple):
+    """The best split `_best_splits` found for one node."""
+
+    feature: int
+    kind: str
+    value: float
+    gain: float  # bits
+    margin: int  # lead over the next best split, in fixed-point n * gain
+    true_counts: np.ndarray  # outcome counts of the true branch (table columns)
+    false_counts: np.ndarray
+
+
 # --------------------------------------------------------------------------------------------
 # The tree
 # --------------------------------------------------------------------------------------------
@@ -218,10 +230,14 @@ class C45Tree:
         self._outcome_list: list[Hashable] = []  # in arrival order (the tables' columns)
         # Count tables of the split nodes: self._tables[node._slot, row, column].
         self._tables = np.zeros((0, 0, 0), dtype=np.int32)
+        # Per split node: outcome counts of its true and false branch, and the lead of its test.
+        self._branch_counts = np.zeros((0, 2, 0), dtype=np.int64)
+        self._margins = np.zeros(0, dtype=np.int64)
         self._free_slots: list[int] = []
         self._next_slot = 0
         self._xlogx = _xlogx_table(2)
         self._layout: _CandidateLayout | None = None
+        self._sorted_columns: list[tuple[int, Hashable]] | None = None
         self._compiled: _CompiledTree | None = None
 
     def __repr__(self) -> str:
@@ -295,13 +311,33 @@ class C45Tree:
             for split in path:
                 split._indices.append(index)
             slots = np.array([split._slot for split in path], dtype=np.int64)
-            self._tables[slots[:, None], rows[None, :], column] += 1
-            tables = self._tables[slots, : len(self._row_feature), : len(self._outcome_list)]
             sizes = np.array([len(split._indices) for split in path], dtype=np.int64)
-            choices = self._best_splits(tables, sizes)
-            for depth, (split, choice) in enumerate(zip(path, choices)):
+            n_rows, n_outcomes = len(self._row_feature), len(self._outcome_list)
+            # Did the experience bring a value some node on the path had not seen?
+            seen = self._tables[slots[:, None], rows[None, :], :n_outcomes].sum(axis=2)
+            new_value = (seen == 0).any(axis=1)
+            self._tables[slots[:, None], rows[None, :], column] += 1
+            self._branch_counts[slots, np.where(went_true, 0, 1), column] += 1
+            gains, margins = self._current_gains_and_margins(slots, sizes)
+            threshold = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
+            # Where the bound proves the test still wins, skip the full search (see
+            # _current_gains_and_margins); elsewhere search all splits again.
+            certain = ~new_value & (margins > _TIE_TOLERANCE) & (gains > threshold)
+            self._margins[slots] = margins
+            to_search = np.flatnonzero(~certain)
+            searched = {}
+            if to_search.size:
+                tables = self._tables[slots[to_search], :n_rows, :n_outcomes]
+                choices, _ = self._best_splits(tables, sizes[to_search])
+                searched = dict(zip(to_search.tolist(), choices))
+            for depth, split in enumerate(path):
+                if depth not in searched:
+                    split.gain = int(gains[depth]) / (int(sizes[depth]) * _FIXED_POINT_SCALE)
+                    continue
+                choice = searched[depth]
                 if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
-                    split.gain = choice[3]
+                    split.gain = choice.gain
+                    self._margins[split._slot] = choice.margin
                     continue
                 # The best test at this node changed: regrow its subtree from its experiences.
                 self._replace(path, went_true, depth, self._grow(np.asarray(split._indices)))
@@ -617,6 +653,7 @@ class C45Tree:
         self.n_experiences_ = end
         if new_outcomes:
             self.outcomes_ = sorted(self._outcome_list, key=_outcome_sort_key)
+            self._sorted_columns = None
         if new_values:
             self._layout = None
         if end >= len(self._xlogx):
@@ -627,7 +664,7 @@ class C45Tree:
     # ---------------------------------------------------------------- choosing splits
     def _best_splits(
         self, tables: np.ndarray, sizes: np.ndarray
-    ) -> list[tuple[int, str, float, float] | None]:
+    ) -> tuple[list[_Choice | None], np.ndarray]:
         """The best split of each node from its count tables.
 
         Parameters
@@ -640,8 +677,12 @@ class C45Tree:
 
         Returns
         -------
-        list
-            Per node ``(feature, kind, value, gain)``, or None when no split gains enough.
+        choices : list
+            Per node a ``_Choice``, or None when no split gains enough.  Its ``margin`` is how
+            much more (n * gain, fixed point) the chosen split gains than any other; `add` uses
+            it to skip searches whose answer cannot have changed.
+        totals : int array of shape (nodes, outcomes)
+            Outcome counts of each node.
         """
         layout = self._candidate_layout()
         xlogx = self._xlogx
@@ -664,26 +705,59 @@ class C45Tree:
         )
         parent = xlogx[sizes] - xlogx[totals].sum(axis=1)
         gain = parent[:, None] - score  # n * information gain, fixed point
-        gain = np.where((side_size > 0) & (other_size > 0), gain, _INVALID)
+        # A test needs two non-empty branches; x > v is only tried for values v seen at the node
+        # (an unseen v splits like the seen value below it, which wins the tie anyway).
+        valid = (side_size > 0) & (other_size > 0)
+        valid[:, counts.shape[1] :] &= side_size[:, : counts.shape[1]] > 0
+        gain = np.where(valid, gain, _INVALID)
         gain = gain[:, layout.candidate_order]  # ordered by the tie-break rule
         best = gain.max(axis=1)
         threshold = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
         first_tied = np.argmax(gain >= (best - _TIE_TOLERANCE)[:, None], axis=1)
-        choices: list[tuple[int, str, float, float] | None] = []
+        nodes = np.arange(len(sizes))
+        chosen = gain[nodes, first_tied]
+        gain[nodes, first_tied] = _INVALID
+        margin = chosen - gain.max(axis=1)
+        # The chosen test's branches: `side` is x = v (true branch) or x <= v (false branch).
+        column = layout.candidate_order[first_tied]
+        chosen_side, chosen_other = side[nodes, column], other[nodes, column]
+        choices: list[_Choice | None] = []
         for p in range(len(sizes)):
             if best[p] <= threshold[p]:
                 choices.append(None)
                 continue
             candidate = int(first_tied[p])
-            choices.append(
-                (
-                    layout.feature[candidate],
-                    layout.kind[candidate],
-                    layout.value[candidate],
-                    int(gain[p, candidate]) / (int(sizes[p]) * _FIXED_POINT_SCALE),
-                )
+            kind = layout.kind[candidate]
+            yes, no = (
+                (chosen_side[p], chosen_other[p]) if kind == _CATEGORICAL else (chosen_other[p], chosen_side[p])
             )
-        return choices
+            choices.append(
+                _Choice(
+                    layout.feature[candidate], kind, layout.value[candidate],
+                    int(chosen[p]) / (int(sizes[p]) * _FIXED_POINT_SCALE), int(margin[p]), yes, no,
+                )
+            )  # fmt: skip
+        return choices, totals
+
+    def _current_gains_and_margins(
+        self, slots: np.ndarray, sizes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Exact n * gain of each node's current test, and a lower bound on its lead.
+
+        One more experience changes n * gain of *every* candidate split of a node by the same
+        parent term minus the change of one branch's h(counts), and that change lies between 0
+        and xlogx(n) - xlogx(n - 1) (h grows by at most the entropy cost of one more item).  So
+        the lead of the chosen test over any other shrinks by at most that much per experience.
+        While the bound stays above the tie tolerance, no new input value arrived (which would
+        make new tests possible) and the test still gains enough, the test is provably still
+        the best one, without searching.
+        """
+        xlogx = self._xlogx
+        branches = self._branch_counts[slots, :, : len(self._outcome_list)]
+        parent = xlogx[sizes] - xlogx[branches.sum(axis=1)].sum(axis=1)
+        children = xlogx[branches.sum(axis=2)].sum(axis=1) - xlogx[branches].sum(axis=(1, 2))
+        largest_change = xlogx[sizes] - xlogx[sizes - 1] + 16  # + rounding of the fixed point
+        return parent - children, self._margins[slots] - largest_change
 
     def _candidate_layout(self) -> _CandidateLayout:
         if self._layout is None:
@@ -714,18 +788,20 @@ class C45Tree:
             groups = [group for group, _, _ in work]
             tables = self._count_tables(groups)
             sizes = np.array([len(g) for g in groups], dtype=np.int64)
-            choices = self._best_splits(tables, sizes)
-            for (group, parent, branch), table, choice in zip(work, tables, choices):
+            choices, totals = self._best_splits(tables, sizes)
+            for (group, parent, branch), table, choice, counts in zip(work, tables, choices, totals):
                 if choice is None:
-                    node: Node = self._make_leaf(group.tolist(), table)
+                    node: Node = self._make_leaf(group.tolist(), counts)
                 else:
-                    feature, kind, value, gain = choice
-                    node = Split(feature, kind, value, gain, None, None)  # type: ignore[arg-type]
+                    node = Split(choice.feature, choice.kind, choice.value, choice.gain, None, None)  # type: ignore[arg-type]
                     node._indices = group.tolist()
-                    node._slot = self._allocate_slot()
-                    self._tables[node._slot, :n_rows, :n_outcomes] = table
-                    column = self._inputs[group, feature]
-                    passes = column > value if kind == _NUMERIC else column == value
+                    node._slot = slot = self._allocate_slot()
+                    self._tables[slot, :n_rows, :n_outcomes] = table
+                    self._branch_counts[slot, 0, :n_outcomes] = choice.true_counts
+                    self._branch_counts[slot, 1, :n_outcomes] = choice.false_counts
+                    self._margins[slot] = choice.margin
+                    column = self._inputs[group, choice.feature]
+                    passes = column > choice.value if choice.kind == _NUMERIC else column == choice.value
                     pending.append((group[passes], node, "true_branch"))
                     pending.append((group[~passes], node, "false_branch"))
                 if parent is None:
@@ -734,16 +810,21 @@ class C45Tree:
                     setattr(parent, branch, node)
         return holder[0]
 
-    def _make_leaf(self, indices: list[int], table: np.ndarray | None = None) -> Leaf:
-        if table is None:
-            columns = np.bincount(self._outcome_column[indices], minlength=len(self._outcome_list))
-        else:
-            layout = self._candidate_layout()  # every experience has one value of input 0
-            columns = table[layout.order[: layout.block_end[0]]].sum(axis=0)
-        counts = {self._outcome_list[k]: int(c) for k, c in enumerate(columns.tolist()) if c}
-        leaf = Leaf(self._sorted_counts(counts))
-        leaf._indices = list(indices)
+    def _make_leaf(self, indices: list[int], counts: np.ndarray | None = None) -> Leaf:
+        """A leaf of these experiences (``counts``: their outcome counts per table column)."""
+        if counts is None:
+            counts = np.bincount(self._outcome_column[indices], minlength=len(self._outcome_list))
+        per_column = counts.tolist()
+        leaf = Leaf({outcome: per_column[k] for k, outcome in self._columns_in_outcome_order() if per_column[k]})
+        leaf._indices = indices
         return leaf
+
+    def _columns_in_outcome_order(self) -> list[tuple[int, Hashable]]:
+        if self._sorted_columns is None:
+            self._sorted_columns = sorted(
+                enumerate(self._outcome_list), key=lambda item: _outcome_sort_key(item[1])
+            )
+        return self._sorted_columns
 
     def _sorted_counts(self, counts: dict[Hashable, int]) -> dict[Hashable, int]:
         return {outcome: counts[outcome] for outcome in sorted(counts, key=_outcome_sort_key)}
@@ -788,6 +869,10 @@ class C45Tree:
         grown = np.zeros(shape, dtype=np.int32)
         grown[: have[0], : have[1], : have[2]] = self._tables
         self._tables = grown
+        branch_counts = np.zeros((shape[0], 2, shape[2]), dtype=np.int64)
+        branch_counts[: have[0], :, : have[2]] = self._branch_counts
+        self._branch_counts = branch_counts
+        self._margins = _grown(self._margins, shape[0])
 
     # ---------------------------------------------------------------- prediction helpers
     def _leaf_of(self, x: np.ndarray) -> Leaf:
