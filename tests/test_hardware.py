@@ -758,6 +758,7 @@ def test_dry_run_logs_the_commands_it_would_send_without_a_robot():
     assert '"level": "episode"' in lines[-2] or '"level": "episode"' in " ".join(lines)
     start = KickStance().start_shift_mm
     assert robot.episodes == [EpisodeRecord("rehearsal", 0, 0, -3.0, 2, MISS, start + 4.0, 30.0)]
+    assert robot.foot_shift_range_mm == (KickStance().min_foot_shift_mm, KickStance().max_foot_shift_mm)
 
 
 def test_episode_logs_refuse_bad_rows_and_files(tmp_path):

@@ -60,7 +60,7 @@ from rldt_course.hardware.kinematics import (
     leg_fk,
     leg_ik,
 )
-from rldt_course.nao.interface import FALL, FOOT_SHIFT_STEP_MM, GOAL, MISS, KickResult
+from rldt_course.nao.interface import FALL, FOOT_SHIFT_STEP_MM, KickResult
 
 NAOQI_PORT = 9559
 
@@ -437,8 +437,9 @@ class NaoqiRobot:
         ``rng`` is accepted for the interface and not used: on a real field the noise of placing
         robot and ball by hand is the episode's noise (section VI).
         """
-        if not math.isfinite(float(ball_offset_mm)):
-            raise ValueError(f"ball_offset_mm={ball_offset_mm} must be a finite number of mm")
+        if isinstance(ball_offset_mm, bool) or not isinstance(ball_offset_mm, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(float(ball_offset_mm)):
+            raise ValueError(f"ball_offset_mm={ball_offset_mm!r} must be a finite number of mm left of the penalty mark")
         with self._safe_on_interrupt():
             self._check_open()
             fallen = self._state.toppled or self._torso_tilted()
@@ -500,7 +501,7 @@ class NaoqiRobot:
 
     def has_fallen(self) -> bool:
         """True once the torso tilts past ``fall_angle_rad``, NAOqi's fall flag rises, or a MOVE left the workspace."""
-        if self._state.fallen_reason is None:
+        if self._state.fallen_reason is None and not self._closed:
             angle_x, angle_y = self.torso_angles()
             if max(abs(angle_x), abs(angle_y)) > self.fall_angle_rad:
                 self._mark_fallen(f"torso tilted (AngleX {angle_x:+.2f}, AngleY {angle_y:+.2f} rad)")

@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -253,6 +253,12 @@ class RecordingRobot:
             self._call("close", self.robot.close)
         finally:
             self.log.close()
+
+    def __getattr__(self, name: str) -> Any:
+        # Anything else the wrapped robot offers (a spectator camera, foot_shift_range_mm), unrecorded.
+        if name == "robot":
+            raise AttributeError(name)
+        return getattr(self.robot, name)
 
     # -- episodes --------------------------------------------------------------------------------
 
