@@ -57,7 +57,8 @@ BALL_COLOR = (1.0, 0.42, 0.0, 1.0)
 # a rolling-resistance coefficient of about 0.04, typical of carpet: a ball rolling at 1.5 m/s goes
 # 2.8 m, at 1.2 m/s it just reaches the goal line.  (A kicked ball first slides; friction brings it
 # to rolling at 0.6 of its sliding speed.)  BALL_ROLLING_DECELERATION is the value measured in the
-# simulator at 0.3-3 m/s (constant to 1 %; tests/test_scene.py checks it).
+# simulator at 1-3 m/s (constant to 0.1 %; slower than 0.6 m/s it is up to 5 % higher;
+# tests/test_scene.py checks it).
 BALL_ROLLING_FRICTION = 0.0028
 CARPET_FRICTION = 0.8
 BALL_ROLLING_DECELERATION = 0.406  # m/s^2, measured
@@ -517,6 +518,13 @@ def _create_keeper(cid: int, urdf_file: Path) -> list[int]:
         body = p.createMultiBody(0.0, collision, visual, position, orientation, physicsClientId=cid)
         p.changeDynamics(body, -1, restitution=0.3, lateralFriction=0.6, physicsClientId=cid)
         bodies.append(body)
+    # The articulated model's bounding boxes carry a collision margin; the statue's lowest point
+    # is exact: set the soles down on the carpet.
+    drop = min(p.getAABB(b, -1, physicsClientId=cid)[0][2] for b in bodies)
+    for body in bodies:
+        position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+        p.resetBasePositionAndOrientation(body, (position[0], position[1], position[2] - drop + 0.0002),
+                                          orientation, physicsClientId=cid)
     return bodies
 
 
