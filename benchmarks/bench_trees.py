@@ -16,10 +16,26 @@ from benchmarks.timing import median_seconds, report
 from rldt_course.trees import C45Tree
 
 
+def revisited_experiences(n: int, seed: int = 0, n_values: int = 40, n_visited: int = 1000):
+    """RL-DT-like experience: a kick-style reward tree on <a, s1, s2> (a in 0..2, s1 and s2 with
+    40 values each), where an agent revisits about 1,000 state-actions with skewed frequencies
+    and the reward of action 2 is stochastic (+20 with a probability that depends on s1 - s2,
+    else -2), the other actions cost -1."""
+    rng = np.random.default_rng(seed)
+    visited = np.column_stack([rng.integers(0, 3, n_visited), rng.integers(0, n_values, (n_visited, 2))])
+    frequency = 1.0 / np.sqrt(np.arange(1, n_visited + 1))
+    X = visited[rng.choice(n_visited, size=n, p=frequency / frequency.sum())]
+    p_goal = np.clip(1 - np.abs(X[:, 1] - X[:, 2]) / 10, 0.05, 0.95)
+    Y = np.where(X[:, 0] == 2, np.where(rng.random(n) < p_goal, 20, -2), -1)
+    return X, Y
+
+
 def noisy_experiences(n: int, seed: int = 0, n_values: int = 40, noise: float = 0.2):
-    """Inputs <a, s1, s2> with 40 values each; the outcome (-1, 0, +1) depends on the first
-    input, and with probability ``noise`` is replaced by a random one (a stochastic effect, so
-    the unpruned tree keeps splitting on the noise: a hard case)."""
+    """The worst case: inputs <a, s1, s2> with 40 values each drawn uniformly (almost every
+    input is new), the outcome (-1, 0, +1) depends on the first input and with probability
+    ``noise`` is replaced by a random one.  The unpruned tree fits the noise down to single
+    experiences, its splits at nodes of hundreds of experiences are near ties, and about half
+    of the adds change one of them, so that subtree must be regrown."""
     rng = np.random.default_rng(seed)
     X = rng.integers(0, n_values, size=(n, 3))
     Y = np.where(X[:, 0] < n_values // 2, 1, np.where(X[:, 0] >= 3 * n_values // 4, -1, 0))
@@ -39,18 +55,19 @@ def time_adds(tree: C45Tree, X: np.ndarray, Y: np.ndarray) -> list[float]:
 
 def main() -> None:
     n_grown, n_timed = 5_000, 1_000
-    X, Y = noisy_experiences(n_grown + n_timed)
-    start = time.perf_counter()
-    tree = C45Tree.from_data(X[:n_grown], Y[:n_grown])
-    build = time.perf_counter() - start
-    report("from_data, 5,000 experiences", build * 1e3, "ms")
-    print(f"    tree: {tree.n_leaves_} leaves, depth {tree.depth_}")
+    for name, make in (("revisited (RL-DT-like)", revisited_experiences), ("all-new noisy (worst case)", noisy_experiences)):
+        X, Y = make(n_grown + n_timed)
+        start = time.perf_counter()
+        tree = C45Tree.from_data(X[:n_grown], Y[:n_grown])
+        build = time.perf_counter() - start
+        print(f"-- {name}: {tree.n_leaves_} leaves, depth {tree.depth_} after {n_grown} experiences")
+        report("from_data, 5,000 experiences", build * 1e3, "ms")
+        adds = time_adds(tree, X[n_grown:], Y[n_grown:])
+        report("add() median, 5,000-6,000 experiences", statistics.median(adds) * 1e3, "ms", "< 0.3 ms")
+        report("add() 90th percentile", float(np.percentile(adds, 90)) * 1e3, "ms")
+        report("add() mean (includes regrowing changed subtrees)", statistics.mean(adds) * 1e3, "ms")
 
-    adds = time_adds(tree, X[n_grown:], Y[n_grown:])
-    report("add() median, tree of 5,000-6,000 experiences", statistics.median(adds) * 1e3, "ms", "< 0.3 ms")
-    report("add() 90th percentile", float(np.percentile(adds, 90)) * 1e3, "ms")
-    report("add() mean (includes the rare regrowth of a big subtree)", statistics.mean(adds) * 1e3, "ms")
-
+    # Predictions on the bigger (worst-case) tree.
     rows = np.random.default_rng(1).integers(0, 40, size=(10_000, 3))
     tree.predict_many(rows)  # flattening the tree for numpy happens once per change
     report("predict_many, 10,000 rows", median_seconds(lambda: tree.predict_many(rows)) * 1e3, "ms", "< 5 ms")

@@ -938,13 +938,16 @@ class _CandidateLayout:
 
 @dataclass
 class _CompiledTree:
-    """The tree flattened into arrays, so many inputs are routed at once with numpy."""
+    """The tree flattened into arrays, so many inputs are routed at once with numpy.
 
-    feature: np.ndarray  # per node; leaves: 0
-    numeric: np.ndarray  # per node: True for x > v tests
-    value: np.ndarray
-    true_child: np.ndarray
-    false_child: np.ndarray
+    Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
+    and ``high = inf``; ``x = v`` has ``low = high = v``.  A leaf's children are itself.
+    """
+
+    feature: np.ndarray  # per node (0 for leaves)
+    low: np.ndarray
+    high: np.ndarray
+    children: np.ndarray  # node 2i: where node i's false branch is, 2i + 1: its true branch
     is_leaf: np.ndarray
     leaf_number: np.ndarray  # per node: its row in leaf_probabilities (-1 for splits)
     leaf_probabilities: np.ndarray  # (leaves, outcomes)
@@ -963,10 +966,9 @@ class _CompiledTree:
                 stack.extend((node.false_branch, node.true_branch))
         n = len(nodes)
         feature = np.zeros(n, dtype=np.int64)
-        numeric = np.zeros(n, dtype=bool)
-        value = np.zeros(n)
-        true_child = np.zeros(n, dtype=np.int64)
-        false_child = np.zeros(n, dtype=np.int64)
+        low = np.full(n, np.inf)
+        high = np.full(n, np.inf)
+        children = np.repeat(np.arange(n, dtype=np.int64), 2)
         is_leaf = np.zeros(n, dtype=bool)
         leaf_number = np.full(n, -1, dtype=np.int64)
         column = {outcome: k for k, outcome in enumerate(outcomes)}
@@ -974,10 +976,12 @@ class _CompiledTree:
         for i, node in enumerate(nodes):
             if isinstance(node, Split):
                 feature[i] = node.feature
-                numeric[i] = node.kind == _NUMERIC
-                value[i] = node.value
-                true_child[i] = number[id(node.true_branch)]
-                false_child[i] = number[id(node.false_branch)]
+                if node.kind == _NUMERIC:
+                    low[i] = np.nextafter(node.value, np.inf)
+                else:
+                    low[i] = high[i] = node.value
+                children[2 * i] = number[id(node.false_branch)]
+                children[2 * i + 1] = number[id(node.true_branch)]
             else:
                 is_leaf[i] = True
                 leaf_number[i] = len(leaf_rows)
@@ -986,25 +990,31 @@ class _CompiledTree:
                 for outcome, count in node.counts.items():
                     row[column[outcome]] = count / total
                 leaf_rows.append(row)
+        probabilities = np.array(leaf_rows).reshape(len(leaf_rows), len(outcomes))
         return cls(
-            feature, numeric, value, true_child, false_child, is_leaf, leaf_number,
-            np.array(leaf_rows).reshape(len(leaf_rows), len(outcomes)), np.array(outcomes),
-        )  # fmt: skip
+            feature, low, high, children, is_leaf, leaf_number, probabilities, np.array(outcomes)
+        )
 
-    def route(self, X: np.ndarray) -> np.ndarray:
-        """Leaf number of each row of X: all rows step down one level per iteration."""
+    def route(self, X: np.ndarray, levels_per_check: int = 4) -> np.ndarray:
+        """Leaf number of each row of X: all rows step down one level per iteration.
+
+        Rows that reached a leaf stay there (a leaf is its own child); every few levels they
+        are dropped from the working set.
+        """
+        n_features = X.shape[1]
+        flat = X.ravel()
         node = np.zeros(len(X), dtype=np.int64)
-        active = np.arange(len(X))
-        while active.size:
-            here = node[active]
+        rows = np.arange(len(X))
+        here = node.copy()
+        offsets = rows * n_features
+        while rows.size:
+            for _ in range(levels_per_check):
+                x = flat[offsets + self.feature[here]]
+                passes = (x >= self.low[here]) != (x > self.high[here])
+                here = self.children[2 * here + passes]
+            node[rows] = here
             inside = ~self.is_leaf[here]
-            active, here = active[inside], here[inside]
-            if not active.size:
-                break
-            x = X[active, self.feature[here]]
-            threshold = self.value[here]
-            passes = np.where(self.numeric[here], x > threshold, x == threshold)
-            node[active] = np.where(passes, self.true_child[here], self.false_child[here])
+            rows, here, offsets = rows[inside], here[inside], offsets[inside]
         return self.leaf_number[node]
 
 

@@ -233,6 +233,21 @@ def test_incremental_equals_from_scratch_on_bigger_noisy_data(seed):
     assert incremental.n_leaves_ > 10  # a real, bushy tree
 
 
+def test_after_every_single_add_the_tree_is_the_from_scratch_tree():
+    # Most adds skip the full split search where a gain-margin bound proves the test still
+    # wins; checking after every add would catch a wrongly skipped search at once.
+    rng = np.random.default_rng(11)
+    n = 160
+    X = np.column_stack([rng.integers(0, 3, n), rng.integers(0, 6, n), rng.integers(0, 6, n)])
+    Y = np.where(X[:, 1] > 2, 1, 0)
+    flip = rng.random(n) < 0.2
+    Y[flip] = rng.integers(0, 3, flip.sum())
+    tree = C45Tree()
+    for i in range(n):
+        tree.add(X[i], Y[i])
+        assert tree.root_ == C45Tree.from_data(X[: i + 1], Y[: i + 1]).root_, f"after add {i}"
+
+
 def test_float_inputs_and_outcomes_and_a_new_outcome_late():
     X = [(0.5, -2.0), (1.5, -2.0), (0.5, 3.25), (2.5, 3.25), (1.5, 3.25)]
     Y = [0.0, 1.5, 0.0, -1.0, 1.5]
