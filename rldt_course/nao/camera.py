@@ -107,9 +107,10 @@ def head_camera_image(client_id: int, body_id: int, link_index: int, width: int 
     return render(client_id, head_camera_view(client_id, body_id, link_index, width, height, vertical_fov_deg))
 
 
-# A spectator behind the kicker's left shoulder, looking past it at the goal (like the paper's Fig. 3).
-SPECTATOR_EYE = (-1.05, 0.75, 0.75)
-SPECTATOR_TARGET = (0.75, -0.05, 0.15)
+# A spectator at the kicker's left, a little behind it, looking past the ball at the goal (like the
+# paper's Fig. 3): robot, ball, keeper and goal in one picture.
+SPECTATOR_EYE = (-0.55, 0.9, 0.6)
+SPECTATOR_TARGET = (0.7, -0.12, 0.14)
 
 
 def third_person_view(width: int = 320, height: int = 240, eye=SPECTATOR_EYE, target=SPECTATOR_TARGET,
