@@ -17,6 +17,7 @@ small DataFrame, so a notebook can print it, plot it or test it:
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -114,7 +115,10 @@ def welch_test(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
         if a.mean() == b.mean():
             return 0.0, 1.0
         return float(np.sign(a.mean() - b.mean()) * np.inf), 0.0
-    result = stats.ttest_ind(a, b, equal_var=False)
+    with warnings.catch_warnings():
+        # Nearly constant samples (every trial scored) make scipy warn about precision; the p-value stands.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = stats.ttest_ind(a, b, equal_var=False)
     return float(result.statistic), float(result.pvalue)
 
 
@@ -241,70 +245,91 @@ class KickRewards:
     miss: float = -2.0
 
 
-def policy_values(kick_outcomes: pd.DataFrame, start_leg_mm: float, step_mm: float = 4.0,
+def policy_values(kick_outcomes: pd.DataFrame, start_leg_mm: float,
                   rewards: KickRewards = KickRewards()) -> pd.DataFrame:
     """Expected reward per episode of each policy "shift the leg k times, then kick".
 
     Parameters
     ----------
     kick_outcomes : pandas.DataFrame
-        For the episode's ball position, one row per leg position: ``leg_mm`` and the
-        probabilities ``goal``, ``miss``, ``fall`` of a kick from there (they sum to 1); optionally
-        ``move_fall``, the probability that the MOVE *into* that leg position tips the robot over.
+        For the episode's ball position, one row per leg position, neighbouring positions one
+        MOVE (4 mm) apart: ``leg_mm`` and the probabilities ``goal``, ``miss``, ``fall`` of a kick
+        from there (they sum to 1); optionally ``move_fall``, the probability that the MOVE *into*
+        that position tips the robot over.  Moving beyond the first or last row is not considered.
     start_leg_mm : float
-        The leg position every episode starts from.
-    step_mm : float
-        How far one MOVE shifts the leg (section V: 4 mm).
+        The leg position every episode starts from (one of the rows).
     rewards : KickRewards
         The rewards of the task.
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``leg_mm, shifts, scoring_rate, expected_reward``, best first.  ``shifts`` is
-        positive for MOVE-OUT, negative for MOVE-IN; only positions reachable from the start
-        through the table's positions are listed.
+        Columns ``leg_mm, shifts, scoring_rate, expected_reward``, best first (between equal
+        values, fewer moves first).  ``shifts`` is positive for MOVE-OUT, negative for MOVE-IN.
     """
     needed = ("leg_mm", "goal", "miss", "fall")
     missing = [c for c in needed if c not in kick_outcomes.columns]
     if missing:
         raise ValueError(f"kick_outcomes lacks the columns {missing}: it needs {list(needed)} (and optionally move_fall)")
-    table = kick_outcomes.set_index("leg_mm").sort_index()
+    table = kick_outcomes.sort_values("leg_mm").reset_index(drop=True)
     totals = table[["goal", "miss", "fall"]].sum(axis=1)
     if not np.allclose(totals, 1.0, atol=1e-6):
-        raise ValueError(f"the outcome probabilities goal + miss + fall must sum to 1 at every leg position; got {totals.to_dict()}")
-    move_fall = table["move_fall"] if "move_fall" in table.columns else pd.Series(0.0, index=table.index)
-
-    def position(k: int) -> float | None:
-        leg = start_leg_mm + k * step_mm
-        matches = table.index[np.isclose(table.index.to_numpy(dtype=float), leg)]
-        return matches[0] if len(matches) else None
-
-    if position(0) is None:
-        raise ValueError(f"start_leg_mm={start_leg_mm} is not a leg position of the table ({list(table.index)})")
+        raise ValueError(
+            f"the outcome probabilities goal + miss + fall must sum to 1 at every leg position; got {totals.tolist()}"
+        )
+    legs = table["leg_mm"].to_numpy(dtype=float)
+    move_fall = table["move_fall"].to_numpy(dtype=float) if "move_fall" in table.columns else np.zeros(len(table))
+    starts = np.flatnonzero(np.isclose(legs, start_leg_mm))
+    if starts.size == 0:
+        raise ValueError(f"start_leg_mm={start_leg_mm} is not a leg position of the table ({legs.tolist()})")
+    start = int(starts[0])
+    kick_value = (table["goal"] * rewards.goal + table["miss"] * rewards.miss + table["fall"] * rewards.fall).to_numpy()
     rows = []
     for direction in (+1, -1):
-        survive, moving_reward, k = 1.0, 0.0, 0  # P(no fall so far), expected reward of the moves so far
-        while True:
-            leg = position(k)
-            if leg is None:
-                break
-            if direction == +1 or k != 0:  # k = 0 (kick at once) is listed once
-                kick = table.loc[leg]
-                kick_value = kick["goal"] * rewards.goal + kick["miss"] * rewards.miss + kick["fall"] * rewards.fall
-                rows.append({"leg_mm": float(leg), "shifts": k, "scoring_rate": float(kick["goal"]),
-                             "expected_reward": float(moving_reward + survive * kick_value)})
-            k += direction
-            nxt = position(k)
-            if nxt is None:
-                break
-            fall = float(move_fall.loc[nxt])
-            moving_reward += survive * (fall * rewards.fall + (1.0 - fall) * rewards.move)
-            survive *= 1.0 - fall
+        survive, moving_reward = 1.0, 0.0  # P(no fall on the way), expected reward of the moves so far
+        index = start
+        while 0 <= index < len(table):
+            if direction == +1 or index != start:  # kicking at once is listed once
+                rows.append({"leg_mm": float(legs[index]), "shifts": index - start,
+                             "scoring_rate": float(table["goal"].iloc[index]),
+                             "expected_reward": float(moving_reward + survive * kick_value[index])})
+            index += direction
+            if 0 <= index < len(table):
+                fall = move_fall[index]
+                moving_reward += survive * (fall * rewards.fall + (1.0 - fall) * rewards.move)
+                survive *= 1.0 - fall
     frame = pd.DataFrame(rows)
-    # Best first; between equal values, the policy with fewer moves first.
     order = np.lexsort((np.abs(frame["shifts"].to_numpy()), -frame["expected_reward"].to_numpy()))
     return frame.iloc[order].reset_index(drop=True)
+
+
+def kick_outcomes(table, ball_offset_mm: float) -> pd.DataFrame:
+    """The kick table's outcome frequencies at one calibrated ball offset, as :func:`policy_values` reads them.
+
+    Parameters
+    ----------
+    table : rldt_course.envs.kick_table.KickTable
+        The physics-calibrated kick table (``env.unwrapped.table`` of ``PenaltyKickTable-v0``).
+    ball_offset_mm : float
+        One of the table's calibrated offsets.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``leg_mm, goal, miss, fall, move_fall``, one row per leg position.  As the table
+        env does, falls on arriving at a position are pooled over offsets (the ball does not
+        change how the robot stands), and a position never arrived at upright is a fall.
+    """
+    row = table.offset_index(ball_offset_mm)
+    kicks = table.kicks[row].astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        goal = np.where(kicks > 0, table.goals[row] / np.maximum(kicks, 1), 0.0)
+        fall = np.where(kicks > 0, table.kick_falls[row] / np.maximum(kicks, 1), 1.0)
+        arrivals, move_falls = table.arrivals.sum(axis=0), table.move_falls.sum(axis=0)
+        move_fall = np.where(arrivals > 0, move_falls / np.maximum(arrivals, 1), 1.0)
+    move_fall[table.start_index] = 0.0
+    return pd.DataFrame({"leg_mm": table.foot_shifts_mm.astype(float), "goal": goal, "miss": 1.0 - goal - fall,
+                         "fall": fall, "move_fall": move_fall})
 
 
 def best_leg_positions(values: pd.DataFrame, n_best: int = 2) -> list[float]:

@@ -189,13 +189,17 @@ def episode_row(algorithm: str, trial: int, episode: int, result: EpisodeResult)
 
 
 def results_frame(rows) -> pd.DataFrame:
-    """Rows (dicts or a DataFrame) as the results table: exactly :data:`COLUMNS`, typed, sorted."""
+    """Rows (dicts or a DataFrame) as the results table: exactly :data:`COLUMNS`, typed, sorted by
+    algorithm (in order of first appearance), trial and episode."""
     frame = pd.DataFrame(rows)
     missing = [c for c in COLUMNS if c not in frame.columns]
     if missing:
         raise ValueError(f"a results table needs the columns {list(COLUMNS)}; missing {missing}")
     frame = frame[list(COLUMNS)].astype(DTYPES)
-    return frame.sort_values(["algorithm", "trial", "episode"], kind="stable").reset_index(drop=True)
+    # Algorithms stay in the order they first appear (the order they were run in); trials and episodes ascend.
+    rank = {name: index for index, name in enumerate(dict.fromkeys(frame["algorithm"]))}
+    order = np.lexsort((frame["episode"].to_numpy(), frame["trial"].to_numpy(), frame["algorithm"].map(rank).to_numpy()))
+    return frame.iloc[order].reset_index(drop=True)
 
 
 def load_results(path: str | os.PathLike) -> pd.DataFrame:

@@ -1,0 +1,116 @@
+"""The command line: ``python -m rldt_course reproduce ...`` and ``python -m rldt_course calibrate ...``.
+
+``reproduce`` runs the paper's experiments (section VI) and writes figures and a report
+(:func:`rldt_course.report.reproduce`); ``calibrate`` kicks the PyBullet Nao to build the kick
+table the fast environment samples (:func:`rldt_course.calibration.main`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+    return value
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number (use -1 for every core)") from None
+    if value == 0 or value < -1:
+        raise argparse.ArgumentTypeError(f"{value}: use a positive number of workers, or -1 for every core")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value}: a seed is a non-negative whole number")
+    return value
+
+
+def reproduce_parser() -> argparse.ArgumentParser:
+    from rldt_course.report import ENVIRONMENTS
+
+    parser = argparse.ArgumentParser(
+        prog="python -m rldt_course reproduce",
+        description="Run the paper's experiments (section VI: Figs. 5-8, final policies) and write figures and report.md.",
+    )
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer trials and episodes (about two minutes on two cores); the report says so")
+    parser.add_argument("--env", choices=sorted(ENVIRONMENTS), default="table",
+                        help="table: the penalty kick sampled from the calibrated kick table (default, fast); "
+                             "pybullet: the PyBullet Nao itself (slow); gridworld: the Fig. 2 gridworld demonstration")
+    parser.add_argument("--trials", type=_positive, help="trials per algorithm (default 30, quick 8)")
+    parser.add_argument("--fixed-episodes", type=_positive,
+                        help="episodes of experiment 1, ball 30 mm (default 100, quick 60)")
+    parser.add_argument("--random-episodes", type=_positive,
+                        help="episodes of experiment 2, random ball (default 1500, quick 300)")
+    parser.add_argument("--seed", type=_seed, default=0, help="seed of the experiments (default 0)")
+    parser.add_argument("--out", default="results", help="output directory (default results/); a rerun resumes")
+    parser.add_argument("--jobs", type=_jobs, default=-1, help="worker processes (default -1: every core)")
+    parser.add_argument("--robot-log", help="a real robot's episode log (CSV from the hardware driver) for Fig. 8")
+    parser.add_argument("--kick-table", help="another kick table (.npz from `calibrate`) instead of the shipped one")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return parser
+
+
+def reproduce_main(argv: list[str]) -> int:
+    parser = reproduce_parser()
+    args = parser.parse_args(argv)
+    from rldt_course.report import reproduce
+
+    try:
+        report = reproduce(
+            args.out, env=args.env, quick=args.quick, trials=args.trials, seed=args.seed, jobs=args.jobs,
+            fixed_episodes=args.fixed_episodes, random_episodes=args.random_episodes, robot_log=args.robot_log,
+            kick_table=args.kick_table, progress=not args.no_progress,
+            command=" ".join(["python -m rldt_course reproduce", *map(shlex.quote, argv)]),
+        )
+    except (FileNotFoundError, ValueError) as error:
+        parser.error(str(error))
+    print(f"wrote {report}")
+    return 0
+
+
+COMMANDS = {
+    "reproduce": "run the paper's experiments and write figures and a report",
+    "calibrate": "kick the PyBullet Nao to (re)build the kick-outcome table",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Dispatch ``reproduce`` / ``calibrate``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    usage = "usage: python -m rldt_course {reproduce,calibrate} [options]   (add --help after a command for its options)"
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage)
+        for name, text in COMMANDS.items():
+            print(f"  {name:<10} {text}")
+        return 0 if argv else 2
+    command, rest = argv[0], argv[1:]
+    if command == "reproduce":
+        return reproduce_main(rest)
+    if command == "calibrate":
+        from rldt_course import calibration
+
+        return calibration.main(rest)
+    print(f"{usage}\nerror: unknown command {command!r}: choose from {', '.join(COMMANDS)}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
