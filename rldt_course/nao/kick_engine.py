@@ -129,9 +129,13 @@ class KickParameters:
     arms: dict[str, float] = field(default_factory=lambda: {
         "LShoulderPitch": 1.45, "RShoulderPitch": 1.45, "LShoulderRoll": 0.15, "RShoulderRoll": -0.15,
         "LElbowYaw": -1.2, "RElbowYaw": 1.2, "LElbowRoll": -0.5, "RElbowRoll": 0.5})
+    # Motors: PyBullet's position motor drives each joint toward its target at
+    # position_gain x error / time step, capped by the URDF's velocity and effort.
+    position_gain: float = 0.10  # stance leg, arms, head: higher gains make the one-legged stance rock
+    free_leg_position_gain: float = 0.35  # the free leg follows its targets briskly
     # Settling.
-    settle_time: float = 0.30  # after placing the robot in its stance
-    move_time: float = 0.12  # minimum simulated time of one MOVE
+    settle_time: float = 0.20  # after placing the robot in its stance
+    move_time: float = 0.10  # minimum simulated time of one MOVE
     move_max_time: float = 1.2  # a MOVE ends at the latest after this, or earlier once the robot is still
     still_angular_speed: float = 0.05  # rad/s of the torso: "still"
     # Kick (section V: "swing the leg and kick"), planned in joint space around the contact
@@ -151,6 +155,8 @@ class KickParameters:
     strike_time: float = 0.20
     recover_time: float = 0.40  # the leg returns to its stance at half speed: the swing is over
     foot_restitution: float = 1.0  # a rigid foot: the bounce is the ball's (its restitution is set by the scene)
+    # Torsional friction of the soles (m): without it the one-legged robot slowly spins on its foot.
+    foot_spinning_friction: float = 0.02
     # Kick variation (section VI: the same leg position scores often but not always).
     swing_speed_spread: float = 0.04  # each kick's motor speed is scaled by 1 - U(0, this)
     strike_timing_spread: float = 0.02  # seconds of uniform jitter of the backswing's end
@@ -189,13 +195,15 @@ class KickEngine:
         # The feet: rigid and grippy (the carpet's friction and the ball's bounce are the scene's).
         for name in ("LFoot", "RFoot"):
             p.changeDynamics(body_id, self.links[name], restitution=self.parameters.foot_restitution,
-                             lateralFriction=1.0, physicsClientId=client_id)
+                             lateralFriction=1.0, spinningFriction=self.parameters.foot_spinning_friction,
+                             physicsClientId=client_id)
         self.masses = {link: p.getDynamicsInfo(body_id, link, physicsClientId=client_id)[0]
                        for link in self.links.values()}
         # Where the stance ankle sits under the stance hip (x, y), found by solve_balance().
         self.stance_ankle_xy = np.zeros(2)
         self.foot_shift_target = self.parameters.start_foot_shift
         self.targets: dict[str, float] = {}
+        self._gains = {name: self.parameters.free_leg_position_gain for name in nao_urdf.LEFT_LEG_JOINTS}
         self.speed_scale = 1.0
         self.steps = 0
 
@@ -310,7 +318,8 @@ class KickEngine:
             target = min(max(angle, lower), upper)
             self.targets[name] = target
             p.setJointMotorControl2(body, self.joints[name], p.POSITION_CONTROL, targetPosition=target,
-                                    force=effort, maxVelocity=velocity * speed_scale, positionGain=0.35,
+                                    force=effort, maxVelocity=velocity * speed_scale,
+                                    positionGain=self._gains.get(name, self.parameters.position_gain),
                                     velocityGain=1.0, physicsClientId=cid)
 
     def step(self, seconds: float, until=None, every: int = 4) -> bool:
@@ -422,14 +431,14 @@ class KickEngine:
     def foot_shift_mm(self) -> float:
         """Measured lateral distance (mm) of the free foot's centre from the stance hip joint.
 
-        Taken along the torso's left-right direction projected on the carpet, from the simulated
-        link positions: the sole frame ``LSole_frame`` (middle of the left foot) and the
-        ``RHipRoll`` joint.
+        Taken along the left-right axis of the stance sole (``RSole_frame``), which lies flat on
+        the carpet: from the simulated positions of ``LSole_frame`` (the middle of the left foot)
+        and the ``RHipRoll`` joint.  Measuring in the sole's frame rather than the world's keeps
+        the torso's small sway on its one foot out of the number (a 0.01 rad roll would otherwise
+        move it by 2 mm, half a bin).
         """
-        _, orientation = p.getBasePositionAndOrientation(self.body_id, physicsClientId=self.client_id)
-        rotation = np.asarray(p.getMatrixFromQuaternion(orientation)).reshape(3, 3)
-        lateral = rotation[:, 1].copy()
-        lateral[2] = 0.0
-        lateral /= max(np.linalg.norm(lateral), 1e-9)
+        state = p.getLinkState(self.body_id, self.links[nao_urdf.RIGHT_SOLE_LINK], computeForwardKinematics=True,
+                               physicsClientId=self.client_id)
+        lateral = np.asarray(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)[:, 1]
         offset = self.link_position(nao_urdf.LEFT_SOLE_LINK) - self.joint_position("RHipRoll")
         return float(1000.0 * offset @ lateral)

@@ -6,11 +6,13 @@ One object owns one PyBullet client in DIRECT mode (no display) with the whole s
 Its head camera is rendered off-screen (``rldt_course.nao.camera``); what the agent sees of the
 ball comes from those pixels, never from the simulator's ball position.
 
-Determinism.  ``reset(ball_offset_mm, rng)`` rebuilds the simulation from nothing
-(``resetSimulation``, then the scene and the robot again): NAO_FACTS.md measured that this is
-bitwise deterministic, while ``saveState``/``restoreState`` is not always, and contact caches kept
-from a previous episode would make an episode depend on the one before.  The balance of the
-stance is solved once, at construction, and reused.  The only randomness is the ``rng`` handed
+Determinism.  ``reset(ball_offset_mm, rng)`` removes the robot and the ball and creates them
+again in the standing scene (the field, the goal and the statue keeper never move), so no contact
+cache or solver warm start survives from the episode before.  Measured here: episodes after any
+history are bit-identical to the same seed's episode in a new simulator, while
+``saveState``/``restoreState`` after another episode was not (NAO_FACTS.md warns of that too);
+rebuilding everything with ``resetSimulation`` is also bit-identical but three times slower.  The
+balance of the stance is solved once, at construction, and reused.  The only randomness is the ``rng`` handed
 to ``reset`` (ball placement jitter, kick variation), so the same generator state gives a
 bit-identical episode.
 """
@@ -96,6 +98,25 @@ class PyBulletNao:
         p.setPhysicsEngineParameter(fixedTimeStep=self.time_step, numSolverIterations=self.solver_iterations,
                                     deterministicOverlappingPairs=1, physicsClientId=cid)
         self.scene = penalty_scene.build_scene(cid, keeper=self.keeper, keeper_urdf=self.urdf_path)
+        self._load_robot()
+
+    def _respawn(self) -> None:
+        """A fresh ball and a fresh kicking robot in the standing scene.
+
+        Everything that moves in an episode (the robot and the ball) is removed and created
+        again, so no contact cache or solver warm start survives from the episode before; the
+        field, goal and statue keeper never move.  Measured (tests/test_nao_robot.py): episodes
+        after any history are bit-identical to the same seed's episode in a new simulator, and a
+        reset costs a third of rebuilding the whole scene.
+        """
+        cid = self.client_id
+        p.removeBody(self.body_id, physicsClientId=cid)
+        p.removeBody(self.scene.ball_id, physicsClientId=cid)
+        self.scene.ball_id = penalty_scene.create_ball(cid)
+        self._load_robot()
+
+    def _load_robot(self) -> None:
+        cid = self.client_id
         flags = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
         self.body_id = p.loadURDF(str(self.urdf_path), (-ROBOT_BEHIND_MARK_M, 0.0, 1.0), flags=flags,
                                   physicsClientId=cid)
@@ -127,7 +148,7 @@ class PyBulletNao:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator (e.g. the env's np_random), got {type(rng).__name__}")
         self._check_open()
-        self._build()
+        self._respawn()
         self.scene.place_ball(ball_offset_mm, rng)
         self._rng = rng
         self._ball_path = []
