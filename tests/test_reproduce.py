@@ -1,0 +1,252 @@
+"""The one command: figures, the paper-vs-measured report, the command line."""
+
+import math
+import os
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rldt_course import __main__ as cli
+from rldt_course import analysis, figures
+from rldt_course.envs.kick_table import KickTable
+from rldt_course.experiments import results_frame
+from rldt_course.report import PAPER, reproduce
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def synthetic_kick_table(kicks: int = 40, seed: int = 0) -> KickTable:
+    """A kick table shaped like the paper's task: at 30 mm, three shifts out is best; 36-70 mm never scores."""
+    rng = np.random.default_rng(seed)
+    offsets = np.arange(0.0, 152.0, 2.0)
+    shifts = 92.0 + 4.0 * np.arange(9)  # the start, 100 mm, is index 2
+    start = 2
+    best = np.where(offsets < 36, start + np.round(offsets / 10), start + np.round((offsets - 74) / 12)).astype(int)
+    rate = np.zeros((len(offsets), len(shifts)))
+    for i, offset in enumerate(offsets):
+        if not (36 <= offset < 72 or offset > 132):
+            rate[i] = np.maximum(0.0, 0.85 - 0.3 * np.abs(np.arange(len(shifts)) - best[i]))
+    kicked = np.full(rate.shape, kicks)
+    kicked[:, -1] = 0  # the robot never stands at the outermost position
+    goals = rng.binomial(kicked, rate)
+    falls = np.zeros_like(goals)
+    arrivals = np.full(rate.shape, kicks)
+    move_falls = np.zeros_like(arrivals)
+    move_falls[:, 0], move_falls[:, -1] = kicks // 2, kicks
+    ball_bins = np.zeros(rate.shape + (81,), dtype=np.int64)
+    for i, offset in enumerate(offsets):
+        for j in range(len(shifts)):
+            centre = int(np.clip(60 - offset / 3 - 2 * (j - start), 0, 78))
+            ball_bins[i, j, centre], ball_bins[i, j, centre + 1] = kicks // 2, kicks - kicks // 2
+    return KickTable(offsets, shifts, np.arange(len(shifts)) + 8, start, kicked, goals, kicked - goals - falls, falls,
+                     arrivals, move_falls, ball_bins)
+
+
+@pytest.fixture(scope="module")
+def kick_table_path(tmp_path_factory) -> Path:
+    return synthetic_kick_table().save(tmp_path_factory.mktemp("table") / "kick_table.npz")
+
+
+def hand_made_results(algorithms=("RL-DT", "R-MAX", "Q-LEARNING"), trials=3, episodes=12, random_ball=False):
+    rng = np.random.default_rng(1)
+    rows = []
+    for a, algorithm in enumerate(algorithms):
+        for trial in range(trials):
+            for episode in range(1, episodes + 1):
+                goal = rng.random() < 0.3 + 0.2 * a
+                rows.append({"algorithm": algorithm, "trial": trial, "episode": episode,
+                             "reward": 20.0 if goal else -2.0, "steps": 4, "outcome": "goal" if goal else "miss",
+                             "final_leg_mm": 112.0, "ball_offset_mm": float(rng.uniform(0, 130)) if random_ball else 30.0})
+    return results_frame(rows)
+
+
+# --- figures ----------------------------------------------------------------------------------------
+
+
+def assert_png(path: Path):
+    assert path.is_file() and path.read_bytes()[:8] == PNG_SIGNATURE and path.stat().st_size > 10_000
+
+
+def test_cumulative_reward_figure_draws_one_line_and_band_per_algorithm(tmp_path):
+    results = hand_made_results()
+    figure = figures.plot_cumulative_reward(results, title="Fig. 5")
+    ax = figure.axes[0]
+    labels = [line.get_label() for line in ax.get_lines() if not line.get_label().startswith("_")]
+    assert labels == ["RL-DT (3 trials)", "R-MAX (3 trials)", "Q-LEARNING (3 trials)"]
+    assert len(ax.collections) == 3  # the bands
+    rl_dt = ax.get_lines()[0]
+    expected = analysis.cumulative_reward(results).query("algorithm == 'RL-DT'")["mean"].to_numpy()
+    np.testing.assert_allclose(rl_dt.get_ydata(), expected)
+    assert_png(figures.save_figure(figure, tmp_path / "fig5.png"))
+
+
+def test_scoring_figure_has_bars_per_algorithm_and_the_unscoreable_band(tmp_path):
+    results = hand_made_results(random_ball=True)
+    table = analysis.scoring_by_ball_position(results, last=6, bin_mm=10.0)
+    figure = figures.plot_scoring_by_ball_position(table, last=6, bin_mm=10.0, unscoreable=[(34, 74)])
+    ax = figure.axes[0]
+    heights = [patch.get_height() for patch in ax.patches if patch.get_height() > 0 and patch.get_width() < 10]
+    assert sorted(heights) == sorted(table.loc[table["scoring_pct"] > 0, "scoring_pct"].tolist())
+    assert_png(figures.save_figure(figure, tmp_path / "fig7.png"))
+
+
+def test_fig8_draws_the_robot_trial_from_episode_one(tmp_path):
+    simulator = hand_made_results(algorithms=("RL-DT",))
+    robot = simulator[simulator["trial"] == 0].assign(episode=lambda rows: rows["episode"] - 1)  # a log from 0
+    figure = figures.plot_simulator_and_robot(simulator, robot)
+    robot_line = [line for line in figure.axes[0].get_lines() if "real robot" in line.get_label()][0]
+    assert robot_line.get_xdata()[0] == 1 and robot_line.get_ydata()[-1] == robot["reward"].sum()
+    assert_png(figures.save_figure(figure, tmp_path / "fig8.png"))
+    with pytest.raises(ValueError, match="no RL-DT rows"):
+        figures.plot_simulator_and_robot(hand_made_results(algorithms=("R-MAX",)))
+
+
+# --- the report ------------------------------------------------------------------------------------------
+
+
+def markdown_tables(text: str) -> list[pd.DataFrame]:
+    """The Markdown tables of a report as DataFrames (header row -> columns)."""
+    tables, block = [], []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            block.append([cell.strip() for cell in line.strip("|").split("|")])
+        elif block:
+            tables.append(pd.DataFrame(block[2:], columns=block[0]))
+            block = []
+    return tables
+
+
+def test_gridworld_report_is_the_same_for_the_same_seed_whatever_the_workers(tmp_path):
+    options = dict(env="gridworld", trials=2, fixed_episodes=6, progress=False)
+    first = reproduce(tmp_path / "one", jobs=1, **options).read_text()
+    second = reproduce(tmp_path / "two", jobs=2, **options).read_text()
+    assert first == second
+    assert "Paper" in first and "Measured" in first
+    assert_png(tmp_path / "one" / "gridworld_cumulative_reward.png")
+    other_seed = reproduce(tmp_path / "three", jobs=1, seed=1, **options).read_text()
+    assert other_seed != first
+
+
+@pytest.fixture(scope="module")
+def penalty_kick_report(tmp_path_factory, kick_table_path):
+    out = tmp_path_factory.mktemp("report")
+    path = reproduce(out, quick=True, trials=3, fixed_episodes=12, random_episodes=16, jobs=1, progress=False,
+                     kick_table=kick_table_path)
+    return out, path.read_text()
+
+
+def test_penalty_kick_report_writes_every_figure_and_the_results(penalty_kick_report):
+    out, _ = penalty_kick_report
+    for name in ("fig5_cumulative_reward_fixed_ball", "fig6_cumulative_reward_random_ball",
+                 "fig7_scoring_by_ball_position", "fig8_simulator_and_robot"):
+        assert_png(out / f"{name}.png")
+    assert len(list((out / "experiment1").glob("*-trial*.csv"))) == 9
+    assert len(list((out / "experiment2").glob("*-trial*.csv"))) == 9
+    assert (out / "timings.json").is_file() and (out / "tables" / "policy_values_30mm.csv").is_file()
+
+
+def test_report_puts_paper_and_measured_numbers_in_separate_columns(penalty_kick_report, kick_table_path):
+    _, text = penalty_kick_report
+    tables = markdown_tables(text)
+    best = next(t for t in tables if "Paper: leg (mm)" in t.columns)
+    assert best["Paper: leg (mm)"].tolist() == ["112", "108"] and best["Paper: scoring"].tolist() == ["85 %", "75 %"]
+    # The measured best policies are the synthetic table's, computed here independently.
+    from rldt_course.envs.kick_table import load_kick_table
+
+    table = load_kick_table(kick_table_path)
+    values = analysis.policy_values(analysis.kick_outcomes(table, 30.0), 100.0)
+    assert best["Measured: leg (mm)"].tolist() == [f"{leg:.0f}" for leg in values["leg_mm"].head(2)]
+    assert best["Measured: reward/episode"].tolist() == [f"{v:.2f}" for v in values["expected_reward"].head(2)]
+    finals = next(t for t in tables if "Paper: final policy one of the two best" in t.columns)
+    assert finals["Paper: final policy one of the two best"].tolist() == ["28/30", "30/30", "18/30"]
+    assert all(cell.endswith("/3") for cell in finals.iloc[:, -1])  # measured over this run's 3 trials
+    claims = next(t for t in tables if list(t.columns) == ["Claim", "Paper", "Measured", "Verdict"])
+    assert set(claims["Verdict"]) <= {"agrees", "**differs**", "—"} and len(claims) >= 10
+    for claim in claims[claims["Verdict"] == "**differs**"]["Claim"]:
+        assert f"- {claim}" in text  # every disagreement is listed in words
+
+
+def test_quick_mode_says_so(penalty_kick_report, tmp_path):
+    _, text = penalty_kick_report
+    assert "**Quick mode.**" in text and "3 trials x 12 episodes" in text
+    full = reproduce(tmp_path, env="gridworld", trials=2, fixed_episodes=4, jobs=1, progress=False).read_text()
+    assert "Quick mode" not in full
+
+
+def test_a_real_robot_log_joins_fig8(tmp_path, kick_table_path):
+    robot = hand_made_results(algorithms=("RL-DT",), trials=1, episodes=10)
+    log = tmp_path / "robot.csv"
+    robot.to_csv(log, index=False)
+    text = reproduce(tmp_path / "out", trials=2, fixed_episodes=10, random_episodes=4, jobs=1, progress=False,
+                     kick_table=kick_table_path, robot_log=log).read_text()
+    assert "real robot's trial (10 episodes) ends at" in text
+    with pytest.raises(FileNotFoundError, match="no robot log"):
+        reproduce(tmp_path / "out", trials=2, robot_log=tmp_path / "missing.csv", kick_table=kick_table_path)
+
+
+# --- the command line -------------------------------------------------------------------------------------
+
+
+def test_bad_env_is_a_clear_command_line_error(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["reproduce", "--env", "webots"])
+    assert exit_.value.code == 2
+    error = capsys.readouterr().err
+    assert "invalid choice: 'webots'" in error and "table" in error and "pybullet" in error
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--trials", "0"], "must be at least 1"),
+    (["--jobs", "0"], "-1 for every core"),
+    (["--seed", "-3"], "non-negative"),
+    (["--robot-log", "/nonexistent/robot.csv"], "no robot log"),
+])
+def test_bad_options_are_clear_errors(capsys, tmp_path, arguments, message):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["reproduce", "--out", str(tmp_path), *arguments])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_unknown_command_and_help(capsys):
+    assert cli.main(["train"]) == 2
+    assert "unknown command 'train'" in capsys.readouterr().err
+    assert cli.main(["--help"]) == 0 and "reproduce" in capsys.readouterr().out
+
+
+def test_calibrate_dispatches_to_the_calibration_module(monkeypatch):
+    seen = []
+    fake = types.ModuleType("rldt_course.calibration")
+    fake.main = lambda argv: seen.append(argv) or 0
+    monkeypatch.setitem(sys.modules, "rldt_course.calibration", fake)
+    import rldt_course
+
+    monkeypatch.setattr(rldt_course, "calibration", fake, raising=False)
+    assert cli.main(["calibrate", "--kicks", "3"]) == 0
+    assert seen == [["--kicks", "3"]]
+
+
+@pytest.mark.slow
+def test_reproduce_quick_end_to_end(tmp_path):
+    """The README's main job, on tiny sizes, as a user runs it: a fresh process on the shipped kick table."""
+    out = tmp_path / "results"
+    command = [sys.executable, "-m", "rldt_course", "reproduce", "--quick", "--trials", "2", "--fixed-episodes", "15",
+               "--random-episodes", "20", "--out", str(out), "--jobs", "2", "--no-progress"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "MPLBACKEND": "Agg"})
+    assert done.returncode == 0, done.stderr
+    assert f"wrote {out / 'report.md'}" in done.stdout
+    text = (out / "report.md").read_text()
+    assert "## Experiment 1" in text and "## Experiment 2" in text and "## Fig. 8" in text
+    assert len(list(out.glob("fig*.png"))) == 4
+    # A rerun resumes from the trials on disk and gives the same report.
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert again.returncode == 0 and (out / "report.md").read_text() == text
