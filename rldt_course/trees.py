@@ -317,8 +317,10 @@ class C45Tree:
             seen = self._tables[slots[:, None], rows[None, :], :n_outcomes].sum(axis=2)
             new_value = (seen == 0).any(axis=1)
             self._tables[slots[:, None], rows[None, :], column] += 1
-            self._branch_counts[slots, np.where(went_true, 0, 1), column] += 1
-            gains, margins = self._current_gains_and_margins(slots, sizes)
+            branch = np.where(went_true, 0, 1)
+            cost = self._branch_cost_of_one_more(slots, branch, column)
+            self._branch_counts[slots, branch, column] += 1
+            gains, margins = self._current_gains_and_margins(slots, sizes, cost)
             threshold = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
             # Where the bound proves the test still wins, skip the full search (see
             # _current_gains_and_margins); elsewhere search all splits again.
@@ -685,6 +687,10 @@ class C45Tree:
             Outcome counts of each node.
         """
         layout = self._candidate_layout()
+        # Values none of these nodes has offer no valid test: leave their rows out.
+        present = tables.any(axis=(0, 2))
+        if not present.all():
+            layout = layout.restricted(present)
         xlogx = self._xlogx
         # Rows sorted by (input, value): a numeric test x > v needs cumulative counts.
         counts = tables[:, layout.order, :].astype(np.int64)
@@ -727,37 +733,45 @@ class C45Tree:
                 choices.append(None)
                 continue
             candidate = int(first_tied[p])
-            kind = layout.kind[candidate]
+            kind = str(layout.kind[candidate])
             yes, no = (
                 (chosen_side[p], chosen_other[p]) if kind == _CATEGORICAL else (chosen_other[p], chosen_side[p])
             )
             choices.append(
                 _Choice(
-                    layout.feature[candidate], kind, layout.value[candidate],
+                    int(layout.feature[candidate]), kind, float(layout.value[candidate]),
                     int(chosen[p]) / (int(sizes[p]) * _FIXED_POINT_SCALE), int(margin[p]), yes, no,
                 )
             )  # fmt: skip
         return choices, totals
 
+    def _branch_cost_of_one_more(self, slots: np.ndarray, branch: np.ndarray, column: int) -> np.ndarray:
+        """How much h(counts) of each node's branch ``branch`` grows with one more experience
+        of outcome ``column``: xlogx(N + 1) - xlogx(N) - xlogx(c + 1) + xlogx(c)."""
+        xlogx = self._xlogx
+        counts = self._branch_counts[slots, branch, : len(self._outcome_list)]
+        size, same = counts.sum(axis=1), counts[:, column]
+        return xlogx[size + 1] - xlogx[size] - xlogx[same + 1] + xlogx[same]
+
     def _current_gains_and_margins(
-        self, slots: np.ndarray, sizes: np.ndarray
+        self, slots: np.ndarray, sizes: np.ndarray, cost: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Exact n * gain of each node's current test, and a lower bound on its lead.
 
-        One more experience changes n * gain of *every* candidate split of a node by the same
-        parent term minus the change of one branch's h(counts), and that change lies between 0
-        and xlogx(n) - xlogx(n - 1) (h grows by at most the entropy cost of one more item).  So
-        the lead of the chosen test over any other shrinks by at most that much per experience.
-        While the bound stays above the tie tolerance, no new input value arrived (which would
-        make new tests possible) and the test still gains enough, the test is provably still
-        the best one, without searching.
+        For any candidate split c, n * gain(c) = H_parent - S(c), where S(c) is the sum of
+        h(counts) over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).
+        One more experience adds to one branch of every candidate, and h never shrinks when an
+        item is added, so S(c) does not decrease and the lead shrinks by at most the growth of
+        S(b), ``cost``, known exactly.  While the lead stays above the tie tolerance, no new
+        input value reached the node (which would allow new tests) and b still gains enough,
+        b is provably still the best test, without searching.
         """
         xlogx = self._xlogx
         branches = self._branch_counts[slots, :, : len(self._outcome_list)]
         parent = xlogx[sizes] - xlogx[branches.sum(axis=1)].sum(axis=1)
         children = xlogx[branches.sum(axis=2)].sum(axis=1) - xlogx[branches].sum(axis=(1, 2))
-        largest_change = xlogx[sizes] - xlogx[sizes - 1] + 16  # + rounding of the fixed point
-        return parent - children, self._margins[slots] - largest_change
+        rounding = 16  # the fixed-point terms are rounded: never trust the last few units
+        return parent - children, self._margins[slots] - cost - rounding
 
     def _candidate_layout(self) -> _CandidateLayout:
         if self._layout is None:
@@ -777,37 +791,57 @@ class C45Tree:
 
     # ---------------------------------------------------------------- growing subtrees
     def _grow(self, indices: np.ndarray) -> Node:
-        """Grow the C4.5 subtree of a set of experiences from scratch (level by level)."""
+        """Grow the C4.5 subtree of a set of experiences from scratch, level by level.
+
+        The nodes of a level are searched together (one batch of numpy work); a pure node
+        (one outcome) is a leaf without any search.
+        """
         n_rows, n_outcomes = len(self._row_feature), len(self._outcome_list)
         batch = max(1, min(256, 4_000_000 // max(1, n_rows * n_outcomes)))
         holder: list[Node] = []
+
+        def attach(node: Node, parent: Split | None, branch: str) -> None:
+            if parent is None:
+                holder.append(node)
+            else:
+                setattr(parent, branch, node)
+
         # Each pending node: (its experiences, parent split or None, branch attribute name).
         pending: list[tuple[np.ndarray, Split | None, str]] = [(indices, None, "")]
         while pending:
-            work, pending = pending[:batch], pending[batch:]
+            work: list[tuple[np.ndarray, Split | None, str]] = []
+            while pending and len(work) < batch:
+                group, parent, branch = pending.pop()
+                outcomes = self._outcome_column[group]
+                if (outcomes == outcomes[0]).all():
+                    outcome = self._outcome_list[int(outcomes[0])]
+                    leaf = Leaf({outcome: len(group)})
+                    leaf._indices = group.tolist()
+                    attach(leaf, parent, branch)
+                else:
+                    work.append((group, parent, branch))
+            if not work:
+                continue
             groups = [group for group, _, _ in work]
             tables = self._count_tables(groups)
             sizes = np.array([len(g) for g in groups], dtype=np.int64)
             choices, totals = self._best_splits(tables, sizes)
             for (group, parent, branch), table, choice, counts in zip(work, tables, choices, totals):
                 if choice is None:
-                    node: Node = self._make_leaf(group.tolist(), counts)
-                else:
-                    node = Split(choice.feature, choice.kind, choice.value, choice.gain, None, None)  # type: ignore[arg-type]
-                    node._indices = group.tolist()
-                    node._slot = slot = self._allocate_slot()
-                    self._tables[slot, :n_rows, :n_outcomes] = table
-                    self._branch_counts[slot, 0, :n_outcomes] = choice.true_counts
-                    self._branch_counts[slot, 1, :n_outcomes] = choice.false_counts
-                    self._margins[slot] = choice.margin
-                    column = self._inputs[group, choice.feature]
-                    passes = column > choice.value if choice.kind == _NUMERIC else column == choice.value
-                    pending.append((group[passes], node, "true_branch"))
-                    pending.append((group[~passes], node, "false_branch"))
-                if parent is None:
-                    holder.append(node)
-                else:
-                    setattr(parent, branch, node)
+                    attach(self._make_leaf(group.tolist(), counts), parent, branch)
+                    continue
+                node = Split(choice.feature, choice.kind, choice.value, choice.gain, None, None)  # type: ignore[arg-type]
+                node._indices = group.tolist()
+                node._slot = slot = self._allocate_slot()
+                self._tables[slot, :n_rows, :n_outcomes] = table
+                self._branch_counts[slot, 0, :n_outcomes] = choice.true_counts
+                self._branch_counts[slot, 1, :n_outcomes] = choice.false_counts
+                self._margins[slot] = choice.margin
+                column = self._inputs[group, choice.feature]
+                passes = column > choice.value if choice.kind == _NUMERIC else column == choice.value
+                pending.append((group[passes], node, "true_branch"))
+                pending.append((group[~passes], node, "false_branch"))
+                attach(node, parent, branch)
         return holder[0]
 
     def _make_leaf(self, indices: list[int], counts: np.ndarray | None = None) -> Leaf:
@@ -900,39 +934,52 @@ class _CandidateLayout:
     """
 
     order: np.ndarray  # sorted position -> table row
+    row_feature: np.ndarray  # sorted position -> its input
+    row_value: np.ndarray  # sorted position -> its value
     block_start: np.ndarray  # sorted position -> first sorted position of its input's block
     block_end: np.ndarray  # input -> one past its block's last sorted position
     candidate_order: np.ndarray
-    feature: list[int]
-    kind: list[str]
-    value: list[float]
+    feature: np.ndarray  # per candidate, in candidate order
+    kind: np.ndarray
+    value: np.ndarray
 
     @classmethod
     def build(cls, row_feature: list[int], row_value: list[float]) -> _CandidateLayout:
         n_rows = len(row_feature)
-        order = sorted(range(n_rows), key=lambda r: (row_feature[r], row_value[r]))
-        features = [row_feature[r] for r in order]
-        values = [row_value[r] for r in order]
-        n_features = max(features) + 1
-        block_end = np.searchsorted(features, np.arange(n_features), side="right")
+        order = np.array(
+            sorted(range(n_rows), key=lambda r: (row_feature[r], row_value[r])), dtype=np.int64
+        )
+        return cls._from_sorted(order, np.asarray(row_feature)[order], np.asarray(row_value)[order])
+
+    def restricted(self, present_rows: np.ndarray) -> _CandidateLayout:
+        """The layout of only the table rows where ``present_rows`` is True."""
+        keep = present_rows[self.order]
+        return _CandidateLayout._from_sorted(
+            self.order[keep], self.row_feature[keep], self.row_value[keep]
+        )
+
+    @classmethod
+    def _from_sorted(cls, order: np.ndarray, features: np.ndarray, values: np.ndarray) -> _CandidateLayout:
+        n_rows = len(order)
+        n_features = int(features.max()) + 1
         block_first = np.searchsorted(features, np.arange(n_features), side="left")
-        block_start = block_first[features]
-        candidate_order, feature, kind, value = [], [], [], []
-        for f in range(n_features):
-            for offset, name in ((0, _CATEGORICAL), (n_rows, _NUMERIC)):
-                for position in range(block_first[f], block_end[f]):
-                    candidate_order.append(offset + position)
-                    feature.append(f)
-                    kind.append(name)
-                    value.append(values[position])
+        block_end = np.searchsorted(features, np.arange(n_features), side="right")
+        # Candidate i < n_rows is x = v at sorted position i, candidate n_rows + i is x > v there;
+        # sort them by (input, categorical first, value).
+        position = np.tile(np.arange(n_rows), 2)
+        is_numeric = np.repeat([0, 1], n_rows)
+        candidate_order = np.lexsort((position, is_numeric, features[position]))
+        position = candidate_order % n_rows
         return cls(
-            order=np.array(order, dtype=np.int64),
-            block_start=np.asarray(block_start, dtype=np.int64),
-            block_end=np.asarray(block_end, dtype=np.int64),
-            candidate_order=np.array(candidate_order, dtype=np.int64),
-            feature=feature,
-            kind=kind,
-            value=value,
+            order=order,
+            row_feature=features,
+            row_value=values,
+            block_start=block_first[features],
+            block_end=block_end,
+            candidate_order=candidate_order,
+            feature=features[position],
+            kind=np.where(candidate_order < n_rows, _CATEGORICAL, _NUMERIC),
+            value=values[position],
         )
 
 
