@@ -76,14 +76,14 @@ def plot_grid(grid, per_state, *, policy=None, ax=None, title=None, cmap="viridi
     colorbar = ax.figure.colorbar(shown, ax=ax, fraction=0.046, pad=0.04)
     if label:
         colorbar.set_label(label)
-    low, high = shown.get_clim()
     for x in range(grid.width):
         for y in range(grid.height):
             value = image[y, x]
             if number_format is not None and np.isfinite(value):
-                light = (value - low) / (high - low + 1e-12) < 0.5
+                red, green, blue, _ = shown.cmap(shown.norm(value))
+                dark = 0.299 * red + 0.587 * green + 0.114 * blue < 0.55  # the cell's luminance
                 ax.text(x, y - 0.28, number_format.format(value), ha="center", va="center", fontsize=7,
-                        color="white" if light else "black")
+                        color="white" if dark else "black")
     if policy is not None:
         policy = np.asarray(policy).reshape(grid.width, grid.height)
         for x in range(grid.width):
