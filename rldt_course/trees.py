@@ -25,9 +25,15 @@ pure function of the *multiset* of experiences: the order they arrived in does n
 
 The tree is **incremental** (RL-DT adds one experience per step): every node remembers the
 experiences that reached it and, per input, a table ``value -> outcome counts``.  ``add``
-walks the new experience down the tree, updates those tables and re-chooses each node's best
-split from them; only where the best split changed is the subtree regrown from the node's
-experiences.  The result is exactly the tree ``C45Tree.from_data`` builds from scratch.
+walks the new experience down the tree and updates those tables; at each node on the way it
+either proves from a bound that the node's test is still the best one (most nodes, see
+``C45Tree._current_gains_and_margins``) or searches all tests again from the tables.  Only
+where the best test changed is the subtree regrown from the node's experiences.  The result
+is exactly the tree ``C45Tree.from_data`` builds from scratch.
+
+Cost: an ``add`` that changes no test is cheap (about 0.1-0.5 ms on trees of thousands of
+experiences); one that changes a test regrows that subtree, which on noisy data whose
+splits are near ties (an unpruned tree fitting noise) happens often and costs milliseconds.
 
 Example
 -------
@@ -297,7 +303,7 @@ class C45Tree:
             return True
 
         # Walk the experience down to its leaf, remembering the path.
-        x_values = self._inputs[index]
+        x_values = self._inputs[index].tolist()
         path: list[Split] = []
         went_true: list[bool] = []
         node = self.root_
@@ -424,7 +430,7 @@ class C45Tree:
         X = self._check_inputs(X)
         compiled = self._compile()
         leaf_of_row = compiled.route(X)
-        return compiled.outcomes, compiled.leaf_probabilities[leaf_of_row]
+        return compiled.outcomes.copy(), compiled.leaf_probabilities[leaf_of_row]
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
         """Average outcome of the matching leaf for each row of ``X``, shape (n,)."""
@@ -469,7 +475,7 @@ class C45Tree:
         outcome_format : str or callable, optional
             How to print an outcome: a format string such as ``"{:+d}"`` or a function.
         value_names : mapping, optional
-            Labels of categorical values per input, e.g. ``{0: ["LEFT", "RIGHT", "UP", "DOWN"]}``.
+            Labels of categorical values per input, e.g. ``{0: ["LEFT", "UP", "RIGHT", "DOWN"]}``.
 
         Returns
         -------
@@ -529,9 +535,9 @@ class C45Tree:
             height = max(3.0, 1.35 * (depth + 1))
             _, ax = plt.subplots(figsize=(width, height))
         fontsize = 9 if n_leaves <= 40 else 7
-        # Shallow drawing area: levels 1 unit apart, leaves 1 unit apart.
-        for node, (x, y) in positions.items():
-            node = node.node
+        # Levels 1 unit apart, leaves 1 unit apart; edges first, under the boxes.
+        for key, (x, y) in positions.items():
+            node = key.node
             if isinstance(node, Split):
                 for branch, label in ((node.true_branch, "yes"), (node.false_branch, "no")):
                     bx, by = positions[_Key(branch)]
