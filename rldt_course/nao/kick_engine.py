@@ -372,7 +372,7 @@ class KickEngine:
             strike[joint] = contact[joint] - sign * prm.overshoot
         return backswing, contact, strike
 
-    def kick(self, rng: np.random.Generator | None = None, decided=None, on_step=None) -> bool:
+    def kick(self, rng: np.random.Generator | None = None, decided=None, on_step=None, every: int = 4) -> bool:
         """Swing the free leg through the ball: backswing, strike, recover.
 
         Parameters
@@ -385,6 +385,8 @@ class KickEngine:
             decided).  During the recovery it is asked with ``kick_over=True``.
         on_step : callable, optional
             Called every few steps (e.g. to record the ball's path).
+        every : int
+            How many simulation steps between calls of ``on_step`` and ``decided``.
 
         Returns
         -------
@@ -409,7 +411,7 @@ class KickEngine:
                   (self.stance_joint_angles(), prm.recover_time, 0.5, True))  # 3. recover: the swing is over
         for angles, duration, speed_scale, kick_over in phases:
             self.command(angles, speed_scale=speed_scale)
-            if self.step(duration, until=lambda: check(kick_over)):
+            if self.step(duration, until=lambda: check(kick_over), every=every):
                 return True
         return False
 

@@ -1,0 +1,224 @@
+"""The PyBullet Nao at the penalty mark: kick engine geometry, stance, foot shifts, falls, kicks, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from rldt_course.nao import kick_engine
+from rldt_course.nao.interface import FOOT_SHIFT_STEP_MM, KICK_OUTCOMES, KickResult, NaoRobot
+from rldt_course.nao.kick_engine import leg_forward_kinematics, leg_inverse_kinematics
+
+GOAL_LINE_X = 1.8
+
+
+# ----------------------------------------------------------------------------- geometry (fast)
+@pytest.mark.parametrize("ankle", [(0.0, 0.0, -0.19), (0.05, 0.03, -0.17), (-0.06, -0.02, -0.15),
+                                   (0.03, 0.06, -0.18), (0.0, 0.0, -0.12)])
+def test_leg_inverse_kinematics_reaches_the_ankle_and_keeps_the_foot_level(ankle):
+    angles = leg_inverse_kinematics(np.array(ankle), foot_roll=0.1)
+    assert leg_forward_kinematics(angles) == pytest.approx(ankle, abs=1e-9)
+    # Level foot: the pitch joints cancel, the ankle roll undoes the hip roll (plus the asked roll).
+    assert angles["HipPitch"] + angles["KneePitch"] + angles["AnklePitch"] == pytest.approx(0.0, abs=1e-12)
+    assert angles["HipRoll"] + angles["AnkleRoll"] == pytest.approx(0.1, abs=1e-12)
+    assert angles["KneePitch"] >= 0  # the knee only bends forward
+
+
+def test_out_of_reach_ankle_is_pulled_back_onto_the_reachable_sphere():
+    angles = leg_inverse_kinematics(np.array([0.0, 0.0, -0.5]))
+    assert angles["KneePitch"] == pytest.approx(0.0, abs=1e-2)
+    reach = np.linalg.norm(leg_forward_kinematics(angles))
+    assert reach == pytest.approx(kick_engine.THIGH_LENGTH + kick_engine.TIBIA_LENGTH, abs=1e-5)
+
+
+# ----------------------------------------------------------------------------- physics
+@pytest.fixture(scope="module")
+def robot():
+    from rldt_course.nao.robot import PyBulletNao
+
+    nao = PyBulletNao()
+    yield nao
+    nao.close()
+
+
+def _episode(robot, seed, offset=30.0, moves=()):
+    robot.reset(offset, np.random.default_rng(seed))
+    for direction in moves:
+        robot.shift_foot(direction)
+    image = robot.camera_image()
+    result = robot.kick()
+    return result, image
+
+
+@pytest.mark.physics
+def test_implements_the_robot_protocol(robot):
+    assert isinstance(robot, NaoRobot)
+
+
+@pytest.mark.physics
+def test_stands_on_the_right_leg_for_two_seconds(robot):
+    robot.reset(30.0, np.random.default_rng(0))
+    engine = robot.engine
+    tilts = []
+    for _ in range(20):
+        engine.step(0.1)
+        tilts.append(engine.torso_tilt())
+        assert not robot.has_fallen()
+    on_ground = {c[3] for c in p.getContactPoints(bodyA=robot.body_id, bodyB=robot.scene.ground_id,
+                                                 physicsClientId=robot.client_id)}
+    assert on_ground == {engine.links["RFoot"]}  # one leg: only the right foot touches the carpet
+    assert max(tilts) - min(tilts) < 0.03  # it stands still, leaning over its stance foot
+    free_sole = engine.link_position("LSole_frame")[2]
+    assert 0.005 < free_sole < 0.03  # the free foot is lifted slightly
+    head_top = p.getAABB(robot.body_id, engine.links["Head"], physicsClientId=robot.client_id)[1][2]
+    assert 0.52 < head_top < 0.59  # 0.58 m when standing straight; the stance knee is bent a little
+
+
+@pytest.mark.physics
+def test_the_ball_is_in_the_bottom_camera_image(robot):
+    from rldt_course.nao.vision import find_ball
+
+    robot.reset(30.0, np.random.default_rng(0))
+    image = robot.camera_image()
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+    detection = find_ball(image)
+    assert detection is not None
+    assert detection.x < 80  # the ball lies left of the mark: left half of the image
+    spectator = robot.render_third_person(96, 72)
+    assert spectator.shape == (72, 96, 3) and spectator.dtype == np.uint8
+
+
+@pytest.mark.physics
+def test_move_out_and_in_shift_the_foot_by_four_mm(robot):
+    robot.reset(30.0, np.random.default_rng(0))
+    start = robot.foot_shift_mm()
+    shifts = []
+    for _ in range(3):
+        robot.shift_foot(+1)
+        shifts.append(robot.foot_shift_mm())
+    steps = np.diff([start, *shifts])
+    assert np.mean(steps) == pytest.approx(FOOT_SHIFT_STEP_MM, abs=0.6)
+    assert np.all(np.abs(steps - FOOT_SHIFT_STEP_MM) < 1.8)
+    robot.shift_foot(-1)
+    assert robot.foot_shift_mm() - shifts[-1] == pytest.approx(-FOOT_SHIFT_STEP_MM, abs=1.8)
+    assert not robot.has_fallen()
+
+
+@pytest.mark.physics
+def test_shifting_in_too_far_tips_the_robot_over(robot):
+    """Physically: the free foot runs into the stance foot, pushes it, and the robot topples."""
+    robot.reset(30.0, np.random.default_rng(0))
+    engine = robot.engine
+    touched = False
+    for move in range(40):
+        robot.shift_foot(-1)
+        contacts = p.getContactPoints(bodyA=robot.body_id, bodyB=robot.body_id, physicsClientId=robot.client_id)
+        touched |= any({c[3], c[4]} == {engine.links["LFoot"], engine.links["RFoot"]} for c in contacts)
+        if robot.has_fallen():
+            break
+    assert robot.has_fallen(), "40 MOVE-INs did not tip the robot over"
+    assert touched and move >= 5  # the feet met first; the robot stood until pushed far enough
+    assert engine.torso_tilt() > kick_engine.FALL_TILT_RAD or engine.torso_height() < kick_engine.FALL_TORSO_HEIGHT_M
+
+
+@pytest.mark.physics
+def test_the_kick_moves_the_ball_only_by_contact_and_reaches_the_goal_line(robot):
+    robot.reset(30.0, np.random.default_rng(1))
+    scene, engine = robot.scene, robot.engine
+    start = robot.ball_position()
+    engine.step(0.5)  # standing still: the ball does not move by itself
+    assert robot.ball_position() == pytest.approx(start, abs=1e-5)
+    robot.shift_foot(+1)
+    robot.shift_foot(+1)
+    robot.shift_foot(+1)
+    assert robot.ball_position() == pytest.approx(start, abs=1e-5)
+    # Kick by hand to watch the contact: the ball starts moving only while the left foot touches it.
+    first_contact, first_motion = None, None
+    steps = 0
+
+    def watch():
+        nonlocal first_contact, first_motion, steps
+        steps += 1
+        touching = p.getContactPoints(bodyA=robot.body_id, bodyB=scene.ball_id, linkIndexA=engine.links["LFoot"],
+                                      physicsClientId=robot.client_id)
+        if touching and first_contact is None:
+            first_contact = steps
+        speed = np.linalg.norm(p.getBaseVelocity(scene.ball_id, physicsClientId=robot.client_id)[0])
+        if speed > 0.05 and first_motion is None:
+            first_motion = steps
+
+    engine.kick(None, on_step=watch, every=1)
+    assert first_contact is not None and first_motion is not None and first_contact <= first_motion
+    speed = np.linalg.norm(p.getBaseVelocity(scene.ball_id, physicsClientId=robot.client_id)[0][:2])
+    assert speed > 1.0  # m/s
+    for _ in range(40):  # let it roll: it reaches the goal line (1.8 m)
+        engine.step(0.1)
+        if robot.ball_position()[0] > GOAL_LINE_X:
+            break
+    assert robot.ball_position()[0] > GOAL_LINE_X
+
+
+@pytest.mark.physics
+def test_kick_reports_the_outcome_with_the_ball_path(robot):
+    result, _ = _episode(robot, 2)
+    assert isinstance(result, KickResult)
+    assert result.outcome in KICK_OUTCOMES
+    path = result.ball_path
+    assert path.ndim == 2 and path.shape[1] == 3 and len(path) > 5
+    assert np.linalg.norm(path[-1, :2] - path[0, :2]) > 0.15  # it was kicked
+    with pytest.raises(RuntimeError, match="reset"):
+        robot.kick()  # one kick per episode
+
+
+@pytest.mark.physics
+def test_seeded_episodes_are_bit_identical_whatever_came_before(robot):
+    from rldt_course.nao.robot import PyBulletNao
+
+    first, first_image = _episode(robot, 7, moves=(1, 1))
+    _episode(robot, 8, offset=50.0, moves=(1, 1, 1, 1))  # a different episode in between
+    again, again_image = _episode(robot, 7, moves=(1, 1))
+    assert np.array_equal(first.ball_path, again.ball_path)
+    assert np.array_equal(first_image, again_image)
+    fresh = PyBulletNao()
+    try:
+        new, new_image = _episode(fresh, 7, moves=(1, 1))
+    finally:
+        fresh.close()
+    assert np.array_equal(first.ball_path, new.ball_path) and np.array_equal(first_image, new_image)
+    other, _ = _episode(robot, 9, moves=(1, 1))
+    assert not np.array_equal(first.ball_path, other.ball_path)  # the generator's draws matter
+
+
+@pytest.mark.physics
+def test_bad_input_is_a_clear_error(robot):
+    with pytest.raises(TypeError, match="Generator"):
+        robot.reset(30.0, 42)
+    with pytest.raises(ValueError, match="off the field"):
+        robot.reset(5000.0, np.random.default_rng(0))
+    robot.reset(30.0, np.random.default_rng(0))
+    for direction in (0, 2, True, "out"):
+        with pytest.raises(ValueError, match="direction"):
+            robot.shift_foot(direction)
+    from rldt_course.nao.robot import PyBulletNao
+
+    with pytest.raises(ValueError, match="camera width"):
+        PyBulletNao(camera_width=0)
+    with pytest.raises(ValueError, match="camera_link"):
+        PyBulletNao(camera_link="Eye")
+
+
+@pytest.mark.physics
+def test_closed_robot_refuses_politely():
+    from rldt_course.nao.robot import PyBulletNao
+
+    nao = PyBulletNao(keeper=False)
+    with pytest.raises(RuntimeError, match="reset"):
+        nao.shift_foot(1)
+    nao.close()
+    nao.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        nao.reset(30.0, np.random.default_rng(0))
+    assert math.isfinite(kick_engine.FALL_TILT_RAD)
