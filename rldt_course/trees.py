@@ -91,8 +91,10 @@ class Leaf:
     """
 
     counts: dict[Hashable, int]
-    # Bookkeeping for incremental updates: indices of the experiences in this leaf.
+    # Bookkeeping for incremental updates: indices of the experiences in this leaf, and whether
+    # they all have the same input (then no test can split them).
     _indices: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
+    _one_input: bool = field(default=False, init=False, repr=False, compare=False)
 
     @property
     def n_experiences(self) -> int:
@@ -363,6 +365,10 @@ class C45Tree:
         if len(leaf.counts) == 1:
             return False  # still pure, same outcome: same prediction, no split possible
         self._compiled = None
+        if leaf._one_input:
+            if x_values == self._inputs[leaf._indices[0]].tolist():
+                return True  # the same state-action again: a new distribution, still no split
+            leaf._one_input = False
         regrown = self._grow(np.asarray(leaf._indices))
         if isinstance(regrown, Split):
             self._replace(path, went_true, len(path), regrown)
@@ -823,6 +829,7 @@ class C45Tree:
                     outcome = self._outcome_list[int(outcomes[0])]
                     leaf = Leaf({outcome: len(group)})
                     leaf._indices = group.tolist()
+                    leaf._one_input = self._one_input(group)
                     attach(leaf, parent, branch)
                 else:
                     work.append((group, parent, branch))
@@ -857,7 +864,12 @@ class C45Tree:
         per_column = counts.tolist()
         leaf = Leaf({outcome: per_column[k] for k, outcome in self._columns_in_outcome_order() if per_column[k]})
         leaf._indices = indices
+        leaf._one_input = self._one_input(np.asarray(indices))
         return leaf
+
+    def _one_input(self, indices: np.ndarray) -> bool:
+        inputs = self._inputs[indices]
+        return bool((inputs == inputs[0]).all())
 
     def _columns_in_outcome_order(self) -> list[tuple[int, Hashable]]:
         if self._sorted_columns is None:
