@@ -17,6 +17,7 @@ timings go to ``timings.json``.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -65,7 +66,7 @@ class Sizes:
 
 
 FULL = Sizes(trials=30, episodes_fixed=100, episodes_random=1500)
-QUICK = Sizes(trials=8, episodes_fixed=60, episodes_random=300)
+QUICK = Sizes(trials=10, episodes_fixed=100, episodes_random=300)
 GRIDWORLD_FULL = Sizes(trials=30, episodes_fixed=60, episodes_random=0)
 GRIDWORLD_QUICK = Sizes(trials=8, episodes_fixed=40, episodes_random=0)
 
@@ -254,16 +255,33 @@ def _header(run: dict, title: str, sizes_text: str) -> list[str]:
     return lines
 
 
+def _check_kick_table(out_dir: Path, table_path: Path) -> None:
+    """Refuse to resume trials that were run on a different kick table (e.g. before a recalibration)."""
+    digest = hashlib.sha256(table_path.read_bytes()).hexdigest()
+    record = out_dir / "kick_table.sha256"
+    if record.exists() and record.read_text().strip() != digest:
+        raise ValueError(
+            f"{out_dir} holds results made with another kick table than {table_path}; "
+            "use another --out directory, or delete the old one to rerun on this table"
+        )
+    record.write_text(digest + "\n")
+
+
 def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None, kick_table) -> tuple[str, dict]:
     from rldt_course.envs.kick_table import load_kick_table
 
     sizes: Sizes = run["sizes"]
     out_dir: Path = run["out_dir"]
     env_id = run["env_id"]
-    table_kwargs = {} if kick_table is None else {"table": load_kick_table(kick_table)}
+    from rldt_course.envs.kick_table import DEFAULT_TABLE
+
+    table_path = Path(kick_table).resolve() if kick_table is not None else DEFAULT_TABLE
+    table = load_kick_table(table_path)  # a clear FileNotFoundError if it is missing
+    # The workers load the table from its path (cheap), and the path is what the run records.
+    table_kwargs = {} if kick_table is None else {"table": str(table_path)}
     env_kwargs = dict(table_kwargs) if run["env"] == "table" else {}
-    table_env = _table_env(table_kwargs)
-    table = table_env.table
+    _check_kick_table(out_dir, table_path)
+    table_env = _table_env({"table": table})
     start_leg_mm = float(table.foot_shifts_mm[table.start_index])
     timings: dict = {}
     agents = _agents()

@@ -193,6 +193,14 @@ def test_a_real_robot_log_joins_fig8(tmp_path, kick_table_path):
         reproduce(tmp_path / "out", trials=2, robot_log=tmp_path / "missing.csv", kick_table=kick_table_path)
 
 
+def test_results_of_another_kick_table_are_not_resumed(penalty_kick_report, tmp_path):
+    out, _ = penalty_kick_report
+    other = synthetic_kick_table(seed=1).save(tmp_path / "recalibrated.npz")
+    with pytest.raises(ValueError, match="another kick table"):
+        reproduce(out, quick=True, trials=3, fixed_episodes=12, random_episodes=16, jobs=1, progress=False,
+                  kick_table=other)
+
+
 # --- the command line -------------------------------------------------------------------------------------
 
 

@@ -1,0 +1,77 @@
+"""The experiments' speed on the table env: experiment 1 and experiment 2 of section VI, per agent.
+
+Run with ``python -m benchmarks.bench_experiments`` (``--quick`` times 4 trials of each and
+scales to 30).  Targets (issue 4), on a 2-core machine: experiment 1
+(3 agents x 30 trials x 100 episodes, ball 30 mm) under 60 s; experiment 2 (3 x 30 x 1500,
+random ball) under 15 minutes.  ``--profile`` also profiles one RL-DT trial of experiment 2 and
+prints where its time goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import os
+import pstats
+import time
+
+import rldt_course  # noqa: F401
+from benchmarks.timing import report
+from rldt_course.agents import QLearning, RLDT, RMax
+from rldt_course.experiments import run_trial, run_trials
+
+ENV_ID = "rldt_course/PenaltyKickTable-v0"
+EXPERIMENTS = {  # name: (ball offset, trials, episodes, target seconds for the three agents)
+    "experiment 1 (ball 30 mm)": (30.0, 30, 100, 60.0),
+    "experiment 2 (random ball)": (None, 30, 1500, 15 * 60.0),
+}
+
+
+def time_experiment(ball_offset_mm, n_trials: int, n_episodes: int, n_jobs: int, env_kwargs: dict) -> dict[str, float]:
+    """Wall seconds of ``n_trials`` x ``n_episodes`` for each agent (one joblib pool per agent, as reproduce runs them)."""
+    seconds = {}
+    for agent in (RLDT, RMax, QLearning):
+        started = time.perf_counter()
+        run_trials(agent, ENV_ID, n_trials=n_trials, n_episodes=n_episodes, n_jobs=n_jobs, progress=False,
+                   env_kwargs={**env_kwargs, "ball_offset_mm": ball_offset_mm})
+        seconds[agent.name] = time.perf_counter() - started
+    return seconds
+
+
+def profile_rldt(n_episodes: int, env_kwargs: dict, lines: int = 18) -> None:
+    """Profile one RL-DT trial of the random-ball experiment in this process and print the top functions."""
+    profiler = cProfile.Profile()
+    profiler.enable()
+    run_trial(RLDT, ENV_ID, trial=0, n_episodes=n_episodes, env_kwargs={**env_kwargs, "ball_offset_mm": None})
+    profiler.disable()
+    stream = io.StringIO()
+    pstats.Stats(profiler, stream=stream).sort_stats("cumulative").print_stats(lines)
+    print(stream.getvalue())
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_experiments", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="time 4 trials of each experiment (full length) and scale to 30 trials")
+    parser.add_argument("--jobs", type=int, default=-1, help="joblib workers (default: every core)")
+    parser.add_argument("--kick-table", help="a kick table other than the shipped one")
+    parser.add_argument("--profile", action="store_true", help="also profile one RL-DT trial of experiment 2")
+    args = parser.parse_args(argv)
+    env_kwargs = {"table": args.kick_table} if args.kick_table else {}
+    print(f"{os.cpu_count()} cores, n_jobs={args.jobs}" + (", quick: measured on a sample, scaled to full size" if args.quick else ""))
+    for name, (ball, n_trials, n_episodes, target) in EXPERIMENTS.items():
+        # Episodes are not cut in quick mode: RL-DT's step gets slower as its trees grow.
+        trials, episodes = (4, n_episodes) if args.quick else (n_trials, n_episodes)
+        seconds = time_experiment(ball, trials, episodes, args.jobs, env_kwargs)
+        scale = (n_trials / trials) * (n_episodes / episodes)
+        for agent, value in seconds.items():
+            report(f"{name}: {agent}, {n_trials} x {n_episodes}" + (" (scaled)" if scale != 1 else ""), value * scale, "s")
+        report(f"{name}: all three agents" + (" (scaled)" if scale != 1 else ""), sum(seconds.values()) * scale, "s",
+               f"< {target:.0f} s")
+    if args.profile:
+        profile_rldt(1500, env_kwargs)
+
+
+if __name__ == "__main__":
+    main()
