@@ -25,7 +25,7 @@ KICKS = 10
 
 @pytest.fixture(scope="module")
 def fake_table(tmp_path_factory):
-    """A table calibrated on the scripted robot (kick noise 3 mm, falls at 68 and 140 mm)."""
+    """A table calibrated on the scripted robot (kick noise 3 mm, falls at 128 and 188 mm)."""
     out = tmp_path_factory.mktemp("table") / "fake_table.npz"
     factory = functools.partial(FakeNao, kick_noise_mm=3.0)
     calibration.calibrate(OFFSETS, kicks=KICKS, seed=0, out=out, n_jobs=1, robot_factory=factory, progress=False)
@@ -46,22 +46,23 @@ def test_calibration_counts(fake_table):
     table = load_kick_table(fake_table)
     assert table.offsets_mm.tolist() == OFFSETS
     start = table.start_index
-    assert table.foot_shifts_mm[start] == 100.0 and table.leg_bins[start] == foot_shift_bin(100.0)
+    assert table.foot_shifts_mm[start] == 152.0 and table.leg_bins[start] == foot_shift_bin(152.0)
     np.testing.assert_array_equal(table.goals + table.misses + table.kick_falls, table.kicks)
-    # Every position the scripted robot stands at (72..136 mm) got KICKS kicks at every offset ...
-    standing = (table.foot_shifts_mm > 70) & (table.foot_shifts_mm < 140)
+    # Every position the scripted robot stands at (132..184 mm) got KICKS kicks at every offset ...
+    standing = (table.foot_shifts_mm > 130) & (table.foot_shifts_mm < 186)
     assert np.all(table.kicks[:, standing] == KICKS)
-    # ... and where it falls (68 and 140 mm) every arrival was a fall, so nothing farther was tried.
-    for shift in (68.0, 140.0):
+    # ... and where it falls (128 and 188 mm) every arrival was a fall, so nothing farther was tried.
+    for shift in (128.0, 188.0):
         j = int(np.nonzero(table.foot_shifts_mm == shift)[0][0])
         assert table.arrivals[:, j].sum() > 0 and np.all(table.move_falls[:, j] == table.arrivals[:, j])
         assert np.all(table.kicks[:, j] == 0)
-    assert table.arrivals[:, table.foot_shifts_mm > 140].sum() == 0
-    # The scripted robot scores best 82 + offset mm from the hip.
+    assert table.arrivals[:, table.foot_shifts_mm > 188].sum() == 0
+    assert table.arrivals[:, table.foot_shifts_mm < 128].sum() == 0
+    # The scripted robot scores best 138 + offset mm from the hip.
     rates = table.goal_rate()
     for i, offset in enumerate(OFFSETS):
         best = table.foot_shifts_mm[np.nanargmax(rates[i])]
-        assert abs(best - (82 + offset)) <= 4
+        assert abs(best - (138 + offset)) <= 4
     # The ball bins seen in each cell sum to the upright visits there.
     assert table.ball_bins[:, standing].sum() > 0
     assert table.metadata["seed"] == 0 and table.metadata["kicks_per_cell"] == KICKS
@@ -102,28 +103,28 @@ def test_table_env_rewards_and_info(fake_table):
     env = PenaltyKickTableEnv(table=fake_table)
     observation, info, steps = run(env, [MOVE_OUT, MOVE_OUT, MOVE_OUT, KICK], seed=0)
     assert set(info) == {"outcome", "foot_shift_mm", "ball_offset_mm", "ball_pixel_x"}
-    assert info["foot_shift_mm"] == 100.0 and info["ball_offset_mm"] == 30.0
+    assert info["foot_shift_mm"] == 152.0 and info["ball_offset_mm"] == 30.0
     assert [s[1] for s in steps[:3]] == [-1.0, -1.0, -1.0]
-    assert [s[4]["foot_shift_mm"] for s in steps[:3]] == [104.0, 108.0, 112.0]
+    assert [s[4]["foot_shift_mm"] for s in steps[:3]] == [156.0, 160.0, 164.0]
     assert [s[0][1] for s in steps[:3]] == [observation[1] + 1, observation[1] + 2, observation[1] + 3]
     last = steps[-1]
     assert last[2] and last[4]["outcome"] in (GOAL, MISS)
     assert last[1] == {GOAL: 20.0, MISS: -2.0}[last[4]["outcome"]]
     np.testing.assert_array_equal(last[0], steps[2][0])  # terminal observation: the kick's state
-    # Moving out until the robot falls: -1 per move, then -20 at 140 mm, as the scripted robot did.
+    # Moving out until the robot falls: -1 per move, then -20 at 188 mm, as the scripted robot did.
     _, _, steps = run(env, [MOVE_OUT] * 30, seed=1)
-    assert [s[1] for s in steps] == [-1.0] * 9 + [-20.0]
-    assert steps[-1][4]["outcome"] == FALL and steps[-1][4]["foot_shift_mm"] == 140.0
+    assert [s[1] for s in steps] == [-1.0] * 8 + [-20.0]
+    assert steps[-1][4]["outcome"] == FALL and steps[-1][4]["foot_shift_mm"] == 188.0
     _, _, steps = run(env, [MOVE_IN] * 30, seed=1)
-    assert [s[1] for s in steps] == [-1.0] * 7 + [-20.0]
+    assert [s[1] for s in steps] == [-1.0] * 5 + [-20.0]
 
 
 def test_table_env_kick_frequencies_follow_the_table(fake_table):
     table = load_kick_table(fake_table)
     env = PenaltyKickTableEnv(table=fake_table)
-    i, j = table.offset_index(30.0), int(np.nonzero(table.foot_shifts_mm == 108.0)[0][0])
+    i, j = table.offset_index(30.0), int(np.nonzero(table.foot_shifts_mm == 164.0)[0][0])
     n = 4000
-    goals = sum(run(env, [MOVE_OUT, MOVE_OUT, KICK], seed=s)[2][-1][4]["outcome"] == GOAL for s in range(n))
+    goals = sum(run(env, [MOVE_OUT] * 3 + [KICK], seed=s)[2][-1][4]["outcome"] == GOAL for s in range(n))
     expected = table.goals[i, j] / table.kicks[i, j]
     assert abs(goals / n - expected) < 4 * math.sqrt(expected * (1 - expected) / n) + 1e-9
 
@@ -144,11 +145,12 @@ def test_table_env_ball_feature_and_pixels(fake_table):
 def test_table_env_offsets_between_grid_points_mix_the_neighbours(fake_table):
     table = load_kick_table(fake_table)
     rates = table.goal_rate()
-    j = int(np.nonzero(table.foot_shifts_mm == 104.0)[0][0])
+    j = int(np.nonzero(table.foot_shifts_mm == 160.0)[0][0])
     env = PenaltyKickTableEnv(table=fake_table, ball_offset_mm=25.0)
     n = 3000
-    goals = sum(run(env, [MOVE_OUT, KICK], seed=s)[2][-1][4]["outcome"] == GOAL for s in range(n))
+    goals = sum(run(env, [MOVE_OUT, MOVE_OUT, KICK], seed=s)[2][-1][4]["outcome"] == GOAL for s in range(n))
     expected = (rates[2, j] + rates[3, j]) / 2
+    assert abs(rates[2, j] - rates[3, j]) > 0.3  # the two neighbours differ, so mixing them shows
     assert abs(goals / n - expected) < 4 * math.sqrt(max(expected * (1 - expected), 0.01) / n)
 
 
@@ -250,3 +252,23 @@ def test_shipped_table_agrees_with_fresh_physics_kicks():
                 f"leg {table.foot_shifts_mm[j]:.0f} mm: table {p_table:.2f} vs fresh {p_fresh:.2f}")
     finally:
         env.close()
+
+
+def test_moves_past_the_end_of_the_range_stay_at_the_end_position():
+    """A hand-made table: the robot never falls; one offset; 3 leg positions, start in the middle."""
+    from rldt_course.envs.kick_table import KickTable
+    from rldt_course.envs.penalty_kick import n_leg_bins
+
+    n_leg, n_bins = n_leg_bins(), 81
+    ones = np.ones((1, n_leg), dtype=np.int64)
+    ball_bins = np.zeros((1, n_leg, n_bins), dtype=np.int64)
+    ball_bins[0, :, 40] = 1
+    table = KickTable(offsets_mm=np.array([30.0]), foot_shifts_mm=120.0 + 4.0 * np.arange(n_leg),
+                      leg_bins=np.arange(n_leg), start_index=n_leg - 2, kicks=ones * 4, goals=ones * 4,
+                      misses=ones * 0, kick_falls=ones * 0, arrivals=ones * 5, move_falls=ones * 0,
+                      ball_bins=ball_bins)
+    env = PenaltyKickTableEnv(table=table)
+    _, _, steps = run(env, [MOVE_OUT] * 4 + [KICK], seed=0)
+    assert [s[1] for s in steps] == [-1.0] * 4 + [20.0]
+    assert [int(s[0][1]) for s in steps] == [n_leg - 1] * 5
+    assert steps[-2][4]["foot_shift_mm"] == 200.0

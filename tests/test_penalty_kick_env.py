@@ -21,18 +21,18 @@ from rldt_course.nao.vision import find_ball
 class FakeNao:
     """A scripted NaoRobot for tests: no physics, the geometry of the task in a few lines.
 
-    The free foot starts 100 mm from the stance hip and moves 4 mm per MOVE; the robot falls
-    outside (fall_in_mm, fall_out_mm).  The camera shows an orange disc whose column moves
-    0.5 px per mm of ball offset (out of view past about 160 mm).  A kick scores when the foot
-    shift, plus Gaussian noise of ``kick_noise_mm``, is within 4 mm of ``82 + offset``
-    (112 mm for the paper's 30 mm ball).
+    The free foot starts 152 mm from the stance hip (as the PyBullet Nao's) and moves 4 mm per
+    MOVE; the robot falls outside (fall_in_mm, fall_out_mm).  The camera shows an orange disc
+    whose column moves 0.5 px per mm of ball offset (out of view past about 160 mm).  A kick
+    scores when the foot shift, plus Gaussian noise of ``kick_noise_mm``, is within 4 mm of
+    ``138 + offset`` (four MOVE-OUTs for the paper's 30 mm ball).
     """
 
-    def __init__(self, width=160, height=120, fall_in_mm=70.0, fall_out_mm=140.0, kick_noise_mm=0.0):
+    def __init__(self, width=160, height=120, fall_in_mm=130.0, fall_out_mm=186.0, kick_noise_mm=0.0):
         self.width, self.height = width, height
         self.fall_in_mm, self.fall_out_mm = fall_in_mm, fall_out_mm
         self.kick_noise_mm = kick_noise_mm
-        self.shift, self.offset, self.jitter, self.fallen = 100.0, 0.0, 0.0, False
+        self.shift, self.offset, self.jitter, self.fallen = 152.0, 0.0, 0.0, False
         self.rng = None
         self.closed = False
 
@@ -40,7 +40,7 @@ class FakeNao:
         self.rng = rng
         self.offset = float(ball_offset_mm)
         self.jitter = float(rng.normal(0.0, 0.5))
-        self.shift, self.fallen = 100.0, False
+        self.shift, self.fallen = 152.0, False
 
     def shift_foot(self, direction):
         self.shift += 4.0 * direction
@@ -54,7 +54,7 @@ class FakeNao:
 
     def kick(self):
         noise = self.rng.normal(0.0, self.kick_noise_mm) if self.kick_noise_mm else 0.0
-        scored = abs(self.shift + noise - (82.0 + self.offset)) <= 4.0
+        scored = abs(self.shift + noise - (138.0 + self.offset)) <= 4.0
         return KickResult(GOAL if scored else MISS)
 
     def ball_column(self):
@@ -105,19 +105,19 @@ def test_observation_is_ball_pixel_bin_and_leg_bin():
     detection = find_ball(robot.camera_image())
     assert abs(detection.x - robot.ball_column()) < 0.6
     assert observation[0] == ball_bin(detection.x, 80)
-    assert observation[1] == foot_shift_bin(100.0)
-    assert info == {"outcome": None, "foot_shift_mm": 100.0, "ball_offset_mm": 30.0, "ball_pixel_x": detection.x}
+    assert observation[1] == foot_shift_bin(152.0)
+    assert info == {"outcome": None, "foot_shift_mm": 152.0, "ball_offset_mm": 30.0, "ball_pixel_x": detection.x}
 
 
 def test_paper_rewards_goal_after_four_moves_out():
     env = make_env()
     observation, _ = env.reset(seed=0)
     leg = observation[1]
-    for k in range(3):
+    for k in range(4):
         observation, reward, terminated, truncated, info = env.step(MOVE_OUT)
         assert (reward, terminated, truncated, info["outcome"]) == (-1.0, False, False, None)
         assert observation[1] == leg + k + 1
-    assert info["foot_shift_mm"] == 112.0
+    assert info["foot_shift_mm"] == 168.0
     kicked_from = observation.copy()
     observation, reward, terminated, truncated, info = env.step(KICK)
     assert (reward, terminated, info["outcome"]) == (20.0, True, GOAL)
@@ -137,12 +137,12 @@ def test_paper_rewards_miss_and_fall():
         rewards.append(reward)
         if terminated:
             break
-    assert rewards == [-1.0] * 9 + [-20.0]  # 104 ... 136 stand, 140 falls
-    assert info["outcome"] == FALL and info["foot_shift_mm"] == 140.0
+    assert rewards == [-1.0] * 8 + [-20.0]  # 156 ... 184 stand, 188 falls
+    assert info["outcome"] == FALL and info["foot_shift_mm"] == 188.0
 
     env.reset(seed=0)
-    rewards = [env.step(MOVE_IN)[1] for _ in range(8)]
-    assert rewards == [-1.0] * 7 + [-20.0]  # 96 ... 72 stand, 68 falls
+    rewards = [env.step(MOVE_IN)[1] for _ in range(6)]
+    assert rewards == [-1.0] * 5 + [-20.0]  # 148 ... 132 stand, 128 falls
 
 
 def test_no_ball_in_view_is_a_defined_state():

@@ -12,7 +12,9 @@ what happened; this environment replays those frequencies:
   only as much as the camera's view changed.
 * **MOVE.**  Arriving at a leg position, the robot falls with the frequency the physics robot
   fell on arriving there (pooled over ball offsets, which do not change how the robot stands);
-  positions the physics robot never reached upright are falls.
+  positions the physics robot never reached upright are falls.  The table's leg positions are
+  the bins of the foot-shift feature; a MOVE past either end is treated as arriving at the end
+  position again (the physics env's feature also stops at its end bins).
 * **KICK.**  Goal, miss or fall with the cell's frequencies.
 * **Offsets between grid points** (the random-ball experiment draws them from a continuum) use
   one of the two neighbouring grid offsets, chosen with probability proportional to closeness.
@@ -236,6 +238,7 @@ class PenaltyKickTableEnv(gym.Env):
         self._fall_on_arrival = [float(falls[j] / arrivals[j]) if arrivals[j] > 0 else 1.0 for j in range(n_leg)]
         self._fall_on_arrival[t.start_index] = 0.0  # the start is never arrived at by a MOVE that could fall there
         self._shift_mm = [float(v) for v in t.foot_shifts_mm]
+        self._last_leg = n_leg - 1
         self._leg_bin = [int(v) for v in t.leg_bins]
         self._kick_goal, self._kick_fall = [], []
         self._bin_at = []
@@ -351,13 +354,10 @@ class PenaltyKickTableEnv(gym.Env):
                 outcome, reward = MISS, MISS_REWARD
             terminated = True
         else:
-            step = 1 if action == MOVE_OUT else -1
-            leg = self._leg + step
-            if leg < 0 or leg >= len(self._shift_mm):
-                # Beyond every position the physics robot reached upright: it falls there.
-                outcome, reward, terminated = FALL, FALL_REWARD, True
-                self._state = (self._state[0], min(max(self._leg_bin[self._leg] + step, 0), self.n_leg_bins - 1))
-            elif self._uniform() < self._fall_on_arrival[leg]:
+            leg = self._leg + 1 if action == MOVE_OUT else self._leg - 1
+            if leg < 0 or leg > self._last_leg:
+                leg = self._leg  # past the feature's range: like the physics env, it reads as the end bin
+            if self._uniform() < self._fall_on_arrival[leg]:
                 self._leg = leg
                 outcome, reward, terminated = FALL, FALL_REWARD, True
                 self._state = (self._state[0], self._leg_bin[leg])

@@ -45,10 +45,11 @@ GOAL_REWARD = 20.0
 MISS_REWARD = -2.0
 
 BALL_BIN_PIXELS = 2  # "the ball's image coordinate was discretized into bins of two pixels each"
-# The foot-shift feature's range, mm from the stance hip, binned every 4 mm around the start position
-# (100 mm, the free foot under its own hip).  Measured with the PyBullet Nao: it falls before the
-# foot reaches either end, so every reachable shift has its own bin.
-FOOT_SHIFT_RANGE_MM = (60.0, 160.0)
+# The foot-shift feature's range, mm from the stance hip, in 4 mm bins centred on 120, 124, ... 200.
+# The PyBullet Nao leans over its stance foot, so its free foot starts 152 mm from the stance hip
+# (bin 8); the range covers 8 MOVE-INs and 12 MOVE-OUTs from there, past the positions that score
+# (measured: up to 4-5 shifts out for the 30 mm ball).  Shifts outside the range read as its end bins.
+FOOT_SHIFT_RANGE_MM = (120.0, 200.0)
 
 # Ball offsets (mm left of the penalty mark) a kick can score from, measured in this package's
 # physics with `python -m rldt_course calibrate` (an offset counts if some leg position scores at
