@@ -134,7 +134,7 @@ class KickParameters:
     position_gain: float = 0.10  # stance leg, arms, head: higher gains make the one-legged stance rock
     free_leg_position_gain: float = 0.35  # the free leg follows its targets briskly
     # Settling.
-    settle_time: float = 0.20  # after placing the robot in its stance
+    settle_time: float = 0.15  # after placing the robot in its stance
     move_time: float = 0.10  # minimum simulated time of one MOVE
     move_max_time: float = 1.2  # a MOVE ends at the latest after this, or earlier once the robot is still
     still_angular_speed: float = 0.05  # rad/s of the torso: "still"
@@ -150,8 +150,8 @@ class KickParameters:
     swing_amplitude: float = 0.30
     ankle_share: float = 1.5
     overshoot: float = 0.30
-    backswing_time: float = 0.40
-    backswing_speed: float = 0.30  # fraction of the motors' top speed: a slow backswing does not rock the robot
+    backswing_time: float = 0.30
+    backswing_speed: float = 0.40  # fraction of the motors' top speed: a slow backswing does not rock the robot
     strike_time: float = 0.20
     recover_time: float = 0.40  # the leg returns to its stance at half speed: the swing is over
     foot_restitution: float = 1.0  # a rigid foot: the bounce is the ball's (its restitution is set by the scene)
