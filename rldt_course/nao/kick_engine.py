@@ -114,8 +114,8 @@ class KickParameters:
 
     The defaults were chosen by measuring the PyBullet model (README of robots/nao_urdf): a
     slightly bent stance knee, a lean that puts the centre of mass over the stance foot, the free
-    foot 12 mm off the carpet (so its rounded toe meets the 65 mm ball near its equator), a
-    backswing and a forward swing at the motors' full speed.
+    foot 12 mm off the carpet (so its rounded toe meets the 65 mm ball near its equator), a slow
+    backswing and a strike at the motors' full speed.
     """
 
     # Stance.
@@ -135,16 +135,17 @@ class KickParameters:
     free_leg_position_gain: float = 0.35  # the free leg follows its targets briskly
     # Settling.
     settle_time: float = 0.15  # after placing the robot in its stance
-    move_time: float = 0.10  # minimum simulated time of one MOVE
+    move_time: float = 0.06  # minimum simulated time of one MOVE (the foot gets there in about 50 ms)
     move_max_time: float = 1.2  # a MOVE ends at the latest after this, or earlier once the robot is still
     still_angular_speed: float = 0.05  # rad/s of the torso: "still"
     # Kick (section V: "swing the leg and kick"), planned in joint space around the contact
     # pose: the free ankle ``contact_forward`` ahead of where it stands and ``contact_lift`` higher,
     # the sole level.  The backswing bends hip pitch and knee ``swing_amplitude`` back from the
-    # contact pose and turns the ankle ``ankle_share`` of that the other way; the strike drives
-    # all three ``overshoot`` beyond the contact pose.  With equal travel, the motors (all at the
-    # same top speed) reach the contact pose together, still at full speed, the sole level: hip
-    # swing, knee extension and ankle snap add up at the toe.
+    # contact pose and the ankle ``ankle_share`` times that the other way; the strike drives all
+    # three ``overshoot`` beyond the contact pose, so the motors (all with the same top speed) are
+    # still at full speed when the toe meets the ball: hip swing, knee extension and ankle add up.
+    # With ankle_share 1.5 (measured best) the toe points a little down in the backswing, clear of
+    # the carpet, and a little up (about 0.15 rad) at contact.
     contact_forward: float = 0.050
     contact_lift: float = 0.006
     swing_amplitude: float = 0.30
