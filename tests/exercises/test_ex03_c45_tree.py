@@ -1,0 +1,105 @@
+"""Exercise 3 (building and querying a C4.5 tree), graded against rldt_course.trees.C45Tree.
+
+The student's grow_tree gets the reference's split chooser here, so this exercise is graded on
+its own, whatever the state of exercise 2.
+"""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from exercise_cases import gridworld_experiences, labelled_inputs, reference_splitter
+from hypothesis import given, settings, strategies as st
+
+from rldt_course.agents import RLDT
+from rldt_course.envs.gridworld import GridWorldEnv
+from rldt_course.experiments import run_episode
+from rldt_course.trees import C45Tree, Leaf, Split
+
+
+def assert_same_tree(student, reference, path="root"):
+    """The student's nodes mirror the reference's: same tests, same leaf counts."""
+    if isinstance(reference, Leaf):
+        assert type(student).__name__ == "LeafNode", f"{path}: expected a leaf {reference.counts}, got {student}"
+        assert dict(student.counts) == dict(reference.counts), f"{path}: leaf counts differ"
+        return
+    assert type(student).__name__ == "SplitNode", f"{path}: expected the split {reference.describe()}, got a leaf"
+    assert (student.feature, student.kind, float(student.value)) == (reference.feature, reference.kind, reference.value), (
+        f"{path}: expected the split {reference.describe()}"
+    )
+    assert student.gain == pytest.approx(reference.gain, abs=1e-9)
+    assert_same_tree(student.true_branch, reference.true_branch, path + " -> yes")
+    assert_same_tree(student.false_branch, reference.false_branch, path + " -> no")
+
+
+def queries(X, n=20, seed=0):
+    """Inputs seen and unseen (the tree must predict for states never visited)."""
+    rng = np.random.default_rng(seed)
+    unseen = rng.integers(-1, X.max() + 2, size=(n, X.shape[1]))
+    return np.vstack([X, unseen])
+
+
+@pytest.mark.points(1)
+@settings(max_examples=40, deadline=None)
+@given(feature=st.integers(0, 2), kind=st.sampled_from(["numeric", "categorical"]), value=st.integers(0, 3),
+       x=st.lists(st.integers(0, 4), min_size=3, max_size=3))
+def test_passes(ex, feature, kind, value, x):
+    leaf = ex.LeafNode({0: 1})
+    node = ex.SplitNode(feature, kind, float(value), 1.0, leaf, leaf)
+    expected = x[feature] > value if kind == "numeric" else x[feature] == value
+    assert ex.passes(node, x) == expected
+
+
+@pytest.mark.points(3)
+@settings(max_examples=40, deadline=None)
+@given(data=labelled_inputs())
+def test_grow_tree_builds_the_reference_tree(ex, data):
+    X, Y = data
+    assert_same_tree(ex.grow_tree(X, Y, reference_splitter), C45Tree.from_data(X, Y).root_)
+
+
+@pytest.mark.points(2)
+@settings(max_examples=40, deadline=None)
+@given(data=labelled_inputs())
+def test_predict_and_predict_mean_match_the_reference(ex, data):
+    X, Y = data
+    reference = C45Tree.from_data(X, Y)
+    tree = ex.grow_tree(X, Y, reference_splitter)
+    for x in queries(X):
+        expected = reference.predict(x)
+        got = ex.predict(tree, x)
+        assert set(got) == set(expected) and all(got[k] == pytest.approx(p) for k, p in expected.items()), (
+            f"predict({x.tolist()}) = {got}, expected {expected}"
+        )
+        assert type(ex.leaf_for(tree, x)).__name__ == "LeafNode"
+        assert ex.predict_mean(tree, x) == pytest.approx(reference.predict_mean(x))
+
+
+@pytest.mark.points(2)
+@settings(max_examples=15, deadline=None)
+@given(data=labelled_inputs(max_rows=30), order_seed=st.integers(0, 1000))
+def test_student_tree_added_one_by_one_equals_the_reference(ex, data, order_seed):
+    X, Y = data
+    order = np.random.default_rng(order_seed).permutation(len(Y))
+    tree = ex.StudentTree(splitter=reference_splitter)
+    for i in order:
+        tree.add(X[i], Y[i])
+    reference = C45Tree.from_data(X, Y)
+    Q = queries(X)
+    outcomes, probabilities = tree.predict_many(Q)
+    ref_outcomes, ref_probabilities = reference.predict_many(Q)
+    assert list(outcomes) == list(ref_outcomes)
+    np.testing.assert_allclose(probabilities, ref_probabilities)
+    assert tree.n_experiences_ == len(Y)
+
+
+@pytest.mark.points(2)
+def test_rldt_on_the_student_tree_learns_the_gridworld(ex):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=0,
+                 tree_factory=lambda: ex.StudentTree(splitter=reference_splitter))
+    returns = [run_episode(env, agent, seed=episode).reward for episode in range(8)]
+    assert returns[-3:] == [GridWorldEnv().optimal_return()] * 3, f"returns per episode: {returns}"
+    # The learned change-in-x tree has the Fig. 2 shape: its first test is the action LEFT.
+    root = agent.model_.feature_trees_[0].root_
+    assert (root.feature, root.kind, root.value) == (0, "categorical", 0.0)
+
