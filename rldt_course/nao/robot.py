@@ -136,7 +136,7 @@ class PyBulletNao:
 
     # ---------------------------------------------------------------------------------- NaoRobot
     def reset(self, ball_offset_mm: float, rng: np.random.Generator) -> None:
-        """Rebuild the scene, place the ball (offset plus jitter from ``rng``), stand on the right leg.
+        """A new robot and ball in the scene, the ball placed (offset plus jitter from ``rng``), standing on the right leg.
 
         Raises
         ------
