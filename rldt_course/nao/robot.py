@@ -54,6 +54,9 @@ class PyBulletNao:
         PyBullet constraint-solver iterations per step.
     camera_link : str
         ``"CameraBottom_frame"`` (looks down at the ball, the default) or ``"CameraTop_frame"``.
+    feet_centre_xy : (float, float)
+        Where the midpoint of the two soles stands at the start of an episode, metres (section V:
+        15 cm behind the penalty mark, on the line through the mark).
 
     Raises
     ------
@@ -64,7 +67,8 @@ class PyBulletNao:
     def __init__(self, camera_width: int = camera.DEFAULT_WIDTH, camera_height: int = camera.DEFAULT_HEIGHT,
                  urdf_path: str | os.PathLike | None = None, *, keeper: bool = True,
                  kick_parameters: KickParameters | None = None, time_step: float = TIME_STEP,
-                 solver_iterations: int = SOLVER_ITERATIONS, camera_link: str = nao_urdf.CAMERA_BOTTOM_LINK):
+                 solver_iterations: int = SOLVER_ITERATIONS, camera_link: str = nao_urdf.CAMERA_BOTTOM_LINK,
+                 feet_centre_xy: tuple[float, float] = (-ROBOT_BEHIND_MARK_M, 0.0)):
         camera._check_size(camera_width, camera_height)
         if camera_link not in (nao_urdf.CAMERA_BOTTOM_LINK, nao_urdf.CAMERA_TOP_LINK):
             raise ValueError(f"camera_link {camera_link!r} must be {nao_urdf.CAMERA_BOTTOM_LINK!r} or "
@@ -73,6 +77,10 @@ class PyBulletNao:
             raise ValueError(f"time_step {time_step!r} must be a float in (0, 0.01] seconds")
         if isinstance(solver_iterations, bool) or not isinstance(solver_iterations, int) or solver_iterations < 1:
             raise ValueError(f"solver_iterations {solver_iterations!r} must be a positive integer")
+        feet_centre_xy = tuple(float(v) for v in feet_centre_xy)
+        if len(feet_centre_xy) != 2 or not all(abs(v) < 1.0 for v in feet_centre_xy):
+            raise ValueError(f"feet_centre_xy {feet_centre_xy!r} must be (x, y) within 1 m of the penalty mark")
+        self.feet_centre_xy = feet_centre_xy
         self.urdf_path = nao_urdf.validate_urdf(urdf_path)
         self.camera_width = int(camera_width)
         self.camera_height = int(camera_height)
@@ -128,11 +136,11 @@ class PyBulletNao:
         self.camera_link_index = self.engine.links[self.camera_link]
 
     def _stance_sole_xy(self) -> tuple[float, float]:
-        """Where the stance sole goes so that the centre of both feet is 15 cm behind the mark."""
+        """Where the stance sole goes so that the centre of both feet is at ``feet_centre_xy``."""
         # The free sole stands foot_shift to the left of the stance hip, the stance sole
-        # stance_ankle_xy[1] to its left: the two soles' midpoint is on y = 0.
+        # stance_ankle_xy[1] to its left: the soles are this far apart.
         gap = self.kick_parameters.start_foot_shift - self._stance_ankle_xy[1]
-        return (-ROBOT_BEHIND_MARK_M, -gap / 2.0)
+        return (self.feet_centre_xy[0], self.feet_centre_xy[1] - gap / 2.0)
 
     # ---------------------------------------------------------------------------------- NaoRobot
     def reset(self, ball_offset_mm: float, rng: np.random.Generator) -> None:
