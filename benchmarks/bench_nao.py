@@ -2,7 +2,9 @@
 
 An episode here is what the penalty-kick env does with the robot: reset, four MOVE-OUTs, a
 head-camera render after the reset and after every move, and a KICK until the referee decides.
-Target (issue 3): at least 5 episodes per second on one core with 160x120 camera images.
+Target (issue 3): at least 5 episodes per second on one core with 160x120 camera images.  The
+machines are shared, so besides the wall-clock median it prints the median CPU time of this
+process per episode (what one free core would take).
 """
 
 from __future__ import annotations
@@ -32,12 +34,15 @@ def main(episodes: int = 20, camera_width: int = 160, camera_height: int = 120) 
     """Print and return median episode time, episodes/s, physics steps/s and render time."""
     robot = PyBulletNao(camera_width=camera_width, camera_height=camera_height)
     episode(robot, 0)  # warm up
-    times, steps = [], []
+    times, cpu_times, steps = [], [], []
     for seed in range(episodes):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         steps.append(episode(robot, seed))
         times.append(time.perf_counter() - start)
+        cpu_times.append(time.process_time() - cpu_start)
     episode_time = statistics.median(times)
+    # CPU time of this process: on a shared machine the wall clock also counts other people's work.
+    episode_cpu = statistics.median(cpu_times)
 
     def hundred_steps():
         for _ in range(100):
@@ -51,12 +56,15 @@ def main(episodes: int = 20, camera_width: int = 160, camera_height: int = 120) 
     robot.close()
     figures = {
         "episode_s": episode_time, "episodes_per_s": 1.0 / episode_time,
+        "episode_cpu_s": episode_cpu, "episodes_per_cpu_s": 1.0 / episode_cpu,
         "steps_per_episode": statistics.median(steps), "steps_per_s": 1.0 / step_time,
         "render_ms": 1000 * render_time, "reset_ms": 1000 * reset_time,
         "third_person_ms": 1000 * third_person_time,
     }
     report("PyBulletNao episode (reset, 4 moves, kick, 5 camera renders)", episode_time, "s")
     report("PyBulletNao episodes per second", figures["episodes_per_s"], "1/s", ">= 5")
+    report("PyBulletNao episodes per CPU second (one core, load-independent)", figures["episodes_per_cpu_s"], "1/s",
+           ">= 5")
     report("physics steps per episode (median)", figures["steps_per_episode"], "steps")
     report("physics steps per second (robot, ball, scene)", figures["steps_per_s"], "1/s")
     report(f"head camera render {camera_width}x{camera_height} (TinyRenderer)", figures["render_ms"], "ms")
