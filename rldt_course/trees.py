@@ -355,6 +355,8 @@ class C45Tree:
                 return True
 
         # The experience reached `leaf` and every test above it still stands.
+        if leaf._one_input and x_values != self._inputs[leaf._indices[0]].tolist():
+            leaf._one_input = False
         leaf._indices.append(index)
         outcome = self._outcome_list[column]
         if outcome in leaf.counts:
@@ -366,9 +368,7 @@ class C45Tree:
             return False  # still pure, same outcome: same prediction, no split possible
         self._compiled = None
         if leaf._one_input:
-            if x_values == self._inputs[leaf._indices[0]].tolist():
-                return True  # the same state-action again: a new distribution, still no split
-            leaf._one_input = False
+            return True  # one state-action, several outcomes: a new distribution, no split
         regrown = self._grow(np.asarray(leaf._indices))
         if isinstance(regrown, Split):
             self._replace(path, went_true, len(path), regrown)

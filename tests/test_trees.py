@@ -188,7 +188,7 @@ def assert_same_tree(a: C45Tree, b: C45Tree, X):
     np.testing.assert_array_equal(probabilities_a, probabilities_b)
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=250, deadline=None)
 @given(
     st.integers(1, 3).flatmap(
         lambda d: st.lists(
@@ -242,6 +242,19 @@ def test_after_every_single_add_the_tree_is_the_from_scratch_tree():
     Y = np.where(X[:, 1] > 2, 1, 0)
     flip = rng.random(n) < 0.2
     Y[flip] = rng.integers(0, 3, flip.sum())
+    tree = C45Tree()
+    for i in range(n):
+        tree.add(X[i], Y[i])
+        assert tree.root_ == C45Tree.from_data(X[: i + 1], Y[: i + 1]).root_, f"after add {i}"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_after_every_add_on_a_tiny_domain_of_repeated_inputs(seed):
+    # RL-DT revisits the same state-actions: inputs repeat, outcomes are stochastic.
+    rng = np.random.default_rng(100 + seed)
+    n = 40
+    X = rng.integers(0, 2, size=(n, 2))
+    Y = rng.integers(-1, 2, size=n)
     tree = C45Tree()
     for i in range(n):
         tree.add(X[i], Y[i])
@@ -323,6 +336,12 @@ def test_add_returns_whether_a_prediction_may_have_changed():
     assert tree.add((0, 1), 0) is True  # a stochastic outcome where there was none
     assert tree.add((0, 1), 0) is True  # the stochastic leaf's distribution moves again
     assert tree.add_many([(1, 2), (1, 1)], [0, 0]) is False
+    # A pure leaf that saw two inputs, then a new outcome at one of them: it must split.
+    other = C45Tree()
+    other.add_many([(0, 0), (0, 1)], [-1, -1])
+    assert other.add((0, 0), 0) is True
+    assert other.root_ == C45Tree.from_data([(0, 0), (0, 1), (0, 0)], [-1, -1, 0]).root_
+    assert isinstance(other.root_, Split)
     assert tree.add_many([(1, 2)], [5]) is True
     assert tree.n_experiences_ == 12
 
