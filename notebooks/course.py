@@ -1,29 +1,16 @@
-"""Helpers shared by the course notebooks: the gridworld heat maps and loading a student's exercise.
+"""A plotting helper shared by the course notebooks: the gridworld's per-state numbers as heat maps.
 
 Everything that computes something lives in ``rldt_course``; this file only draws the Fig. 2
-gridworld's per-state numbers (values, visits, accuracy) as heat maps with its walls and goal,
-and imports the student's copy of an exercise from ``exercises/`` so a notebook can plug it in.
+gridworld's per-state numbers (values, visits, how well a model predicts) as heat maps with its
+walls, start and goal, and arrows for a policy.
 """
 
 from __future__ import annotations
-
-import importlib.util
-import os
-import sys
-from pathlib import Path
-from types import ModuleType
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from rldt_course.envs.gridworld import MOVES
-
-REPOSITORY = Path(__file__).resolve().parents[1]
-
-
-def fast_mode() -> bool:
-    """True when ``RLDT_FAST=1`` (CI runs every notebook like this: fewer trials and episodes)."""
-    return os.environ.get("RLDT_FAST") == "1"
 
 
 def grid_image(grid, per_state) -> np.ndarray:
@@ -107,23 +94,3 @@ def plot_grid(grid, per_state, *, policy=None, ax=None, title=None, cmap="viridi
     if title:
         ax.set_title(title, fontsize=10)
     return ax
-
-
-def load_exercise(name: str) -> ModuleType | None:
-    """Import the student's ``exercises/<name>.py``; None (with a message saying why) if it is not there.
-
-    The notebooks call the functions in it inside ``try: ... except NotImplementedError``, so an
-    exercise that is not filled in yet prints its hint instead of stopping the notebook.
-    """
-    path = REPOSITORY / "exercises" / f"{name}.py"
-    if not path.is_file():
-        print(f"exercises/{name}.py is not there: regenerate the exercises with `make exercises`")
-        return None
-    module_name = f"exercises.{name}"
-    if str(REPOSITORY) not in sys.path:
-        sys.path.insert(0, str(REPOSITORY))  # so `exercises` imports as a package, as the grader imports it
-    spec = importlib.util.spec_from_file_location(module_name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[module_name] = module
-    spec.loader.exec_module(module)
-    return module
