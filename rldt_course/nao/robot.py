@@ -125,7 +125,11 @@ class PyBulletNao:
 
     def _load_robot(self) -> None:
         cid = self.client_id
-        flags = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
+        # Self-collision between the legs (the free foot can run into the stance foot), not between
+        # a link and its own ancestors; visual shapes are cached after the first load (halves the
+        # load time, no effect on the physics).
+        flags = (p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
+                 | p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
         self.body_id = p.loadURDF(str(self.urdf_path), (-ROBOT_BEHIND_MARK_M, 0.0, 1.0), flags=flags,
                                   physicsClientId=cid)
         if self.body_id < 0:
