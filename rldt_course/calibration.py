@@ -12,9 +12,11 @@ The table (``rldt_course/data/kick_table.npz`` and ``.json`` metadata: seed, kic
 date, run time, the scoreable offset ranges) is what ``PenaltyKickTableEnv`` samples from.
 
 The sweep is split by ball offset over ``--jobs`` processes (joblib).  Each offset's counts are
-saved as soon as they are done (``<out>.partial/``), so an interrupted run resumes where it
-stopped; every episode's seed comes from ``(--seed, offset, leg position, kick number)``, so the
-table does not depend on the number of processes or on resuming.
+saved as soon as they are done (``<out>.partial/``, removed once the table is written), so an
+interrupted run resumes where it stopped when started again with the same ``--kicks`` and
+``--seed`` (delete that folder to start over, e.g. after changing the robot); every episode's seed
+comes from ``(--seed, offset, leg position, kick number)``, so the table does not depend on the
+number of processes or on resuming.
 """
 
 from __future__ import annotations
@@ -120,6 +122,7 @@ def _run_offset(offset_mm, kicks, seed, partial_dir, robot_factory, camera_width
         with np.load(path) as data:
             return {name: data[name] for name in data.files}
     result = calibrate_offset(offset_mm, kicks, seed, robot_factory, camera_width, camera_height)
+    partial_dir.mkdir(parents=True, exist_ok=True)
     temporary = path.with_suffix(".tmp.npz")
     np.savez_compressed(temporary, **result)
     temporary.replace(path)
@@ -217,6 +220,11 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
     }
     table.metadata["scoreable_ranges_mm"] = table.scoreable_ranges()
     table.save(out)
+    # The table is written: the per-offset files of this run are no longer needed.
+    for offset in offsets:
+        _partial_path(partial_dir, offset, int(kicks), int(seed)).unlink(missing_ok=True)
+    if not any(partial_dir.iterdir()):
+        partial_dir.rmdir()
     return table
 
 

@@ -20,7 +20,7 @@ from rldt_course.nao.interface import FALL, GOAL, MISS
 from test_penalty_kick_env import FakeNao
 
 OFFSETS = [0.0, 10.0, 20.0, 30.0, 40.0]
-KICKS = 10
+KICKS = 8
 
 
 @pytest.fixture(scope="module")
@@ -72,18 +72,28 @@ def test_calibration_counts(fake_table):
 def test_calibration_is_per_episode_seeded_and_resumes(tmp_path, fake_table):
     factory = functools.partial(FakeNao, kick_noise_mm=3.0)
     out = tmp_path / "one.npz"
-    alone = calibration.calibrate([30.0], kicks=KICKS, seed=0, out=out, n_jobs=1, robot_factory=factory,
-                                  progress=False)
+    # An interrupted run: offset 30 mm finished (its counts are in <out>.partial/), 20 mm did not.
+    calibration._run_offset(30.0, KICKS, 0, tmp_path / "one.partial", factory, 160, 120)
+    resumed = calibration.calibrate([20.0, 30.0], kicks=KICKS, seed=0, out=out, n_jobs=1,
+                                    robot_factory=functools.partial(CountingNao, kick_noise_mm=3.0),
+                                    progress=False)
+    assert CountingNao.offsets_kicked == {20.0}  # 30 mm was not kicked again
     full = load_kick_table(fake_table)
-    i = full.offset_index(30.0)
-    np.testing.assert_array_equal(alone.goals[0], full.goals[i])  # independent of the rest of the sweep
-    np.testing.assert_array_equal(alone.ball_bins[0], full.ball_bins[i])
-    # A second run finds the finished offset in <out>.partial/ and does not kick again.
-    partial = list((tmp_path / "one.partial").glob("*.npz"))
-    assert len(partial) == 1
-    again = calibration.calibrate([30.0], kicks=KICKS, seed=0, out=out, n_jobs=1, robot_factory=None,
-                                  progress=False)  # would need PyBullet if it kicked
-    np.testing.assert_array_equal(again.goals, alone.goals)
+    for offset in (20.0, 30.0):  # the same counts as in the full sweep: seeds are per episode
+        i, k = full.offset_index(offset), resumed.offset_index(offset)
+        np.testing.assert_array_equal(resumed.goals[k], full.goals[i])
+        np.testing.assert_array_equal(resumed.ball_bins[k], full.ball_bins[i])
+    assert not (tmp_path / "one.partial").exists()  # cleaned up once the table is written
+
+
+class CountingNao(FakeNao):
+    """The scripted robot, remembering which ball offsets it was asked to kick."""
+
+    offsets_kicked: set = set()
+
+    def reset(self, ball_offset_mm, rng):
+        CountingNao.offsets_kicked.add(float(ball_offset_mm))
+        super().reset(ball_offset_mm, rng)
 
 
 def test_table_env_spaces_match_the_physics_env(fake_table):

@@ -63,9 +63,12 @@ class FakeNao:
     def camera_image(self):
         image = np.zeros((self.height, self.width, 3), dtype=np.uint8)
         image[:] = (40, 125, 50)
-        rows, columns = np.mgrid[0:self.height, 0:self.width]
-        disc = (rows - 90) ** 2 + (columns - self.ball_column()) ** 2 <= 6.0**2
-        image[disc] = (230, 95, 0)
+        column = self.ball_column()
+        for row in range(84, 97):  # a disc of radius 6 px around (column, 90)
+            half = np.sqrt(max(36.0 - (row - 90) ** 2, 0.0))
+            lo, hi = max(int(np.ceil(column - half)), 0), min(int(np.floor(column + half)), self.width - 1)
+            if lo <= hi:
+                image[row, lo:hi + 1] = (230, 95, 0)
         return image
 
     def close(self):
