@@ -44,13 +44,15 @@ def noisy_experiences(n: int, seed: int = 0, n_values: int = 40, noise: float = 
     return X, Y
 
 
-def time_adds(tree: C45Tree, X: np.ndarray, Y: np.ndarray) -> list[float]:
-    times = []
+def time_adds(tree: C45Tree, X: np.ndarray, Y: np.ndarray) -> tuple[list[float], list[float]]:
+    """Wall and CPU seconds of each ``tree.add`` (CPU time is steadier on a shared machine)."""
+    wall, cpu = [], []
     for x, y in zip(X.tolist(), Y.tolist()):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         tree.add(x, y)
-        times.append(time.perf_counter() - start)
-    return times
+        cpu.append(time.process_time() - start_cpu)
+        wall.append(time.perf_counter() - start)
+    return wall, cpu
 
 
 def main() -> None:
@@ -62,8 +64,9 @@ def main() -> None:
         build = time.perf_counter() - start
         print(f"-- {name}: {tree.n_leaves_} leaves, depth {tree.depth_} after {n_grown} experiences")
         report("from_data, 5,000 experiences", build * 1e3, "ms")
-        adds = time_adds(tree, X[n_grown:], Y[n_grown:])
+        adds, adds_cpu = time_adds(tree, X[n_grown:], Y[n_grown:])
         report("add() median, 5,000-6,000 experiences", statistics.median(adds) * 1e3, "ms", "< 0.3 ms")
+        report("add() median CPU time", statistics.median(adds_cpu) * 1e3, "ms")
         report("add() 90th percentile", float(np.percentile(adds, 90)) * 1e3, "ms")
         report("add() mean (includes regrowing changed subtrees)", statistics.mean(adds) * 1e3, "ms")
 
@@ -85,7 +88,7 @@ def main() -> None:
     small_Y = np.where(small_X[:, 0] == 0, -1, np.where(small_X[:, 0] == 1, 1, 0))
     small_Y[(small_X[:, 0] == 0) & (small_X[:, 1] == 0)] = 0  # a wall on the left edge
     small = C45Tree.from_data(small_X[:400], small_Y[:400])
-    small_adds = time_adds(small, small_X[400:], small_Y[400:])
+    small_adds, _ = time_adds(small, small_X[400:], small_Y[400:])
     report("add() median, gridworld-like tree of 400-600 experiences", statistics.median(small_adds) * 1e3, "ms")
 
 
