@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pybullet as p
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from rldt_course.nao import kick_engine
 from rldt_course.nao.interface import FOOT_SHIFT_STEP_MM, KICK_OUTCOMES, KickResult, NaoRobot
@@ -25,6 +27,17 @@ def test_leg_inverse_kinematics_reaches_the_ankle_and_keeps_the_foot_level(ankle
     assert angles["HipPitch"] + angles["KneePitch"] + angles["AnklePitch"] == pytest.approx(0.0, abs=1e-12)
     assert angles["HipRoll"] + angles["AnkleRoll"] == pytest.approx(0.1, abs=1e-12)
     assert angles["KneePitch"] >= 0  # the knee only bends forward
+
+
+@settings(max_examples=200, deadline=None)
+@given(x=st.floats(-0.08, 0.08), y=st.floats(-0.08, 0.08), z=st.floats(-0.195, -0.11),
+       roll=st.floats(-0.3, 0.3))
+def test_leg_inverse_kinematics_round_trips_anywhere_in_reach(x, y, z, roll):
+    ankle = np.array([x, y, z])
+    assume(np.linalg.norm(ankle) < kick_engine.THIGH_LENGTH + kick_engine.TIBIA_LENGTH - 1e-4)
+    angles = leg_inverse_kinematics(ankle, foot_roll=roll)
+    assert leg_forward_kinematics(angles) == pytest.approx(ankle, abs=1e-9)
+    assert angles["HipRoll"] + angles["AnkleRoll"] == pytest.approx(roll, abs=1e-12)
 
 
 def test_out_of_reach_ankle_is_pulled_back_onto_the_reachable_sphere():
@@ -208,6 +221,10 @@ def test_bad_input_is_a_clear_error(robot):
         PyBulletNao(camera_width=0)
     with pytest.raises(ValueError, match="camera_link"):
         PyBulletNao(camera_link="Eye")
+    with pytest.raises(ValueError, match="feet_centre_xy"):
+        PyBulletNao(feet_centre_xy=(5.0, 0.0))
+    with pytest.raises(ValueError, match="solver_iterations"):
+        PyBulletNao(solver_iterations=0)
 
 
 @pytest.mark.physics
