@@ -404,6 +404,7 @@ def summarize(results: Iterable[TestResult]) -> list[ExerciseScore]:
             if failing:
                 count = f"{len(failing)} test{'s' if len(failing) > 1 else ''}"
                 detail = failing[0].output.splitlines()[0] if failing[0].output else ""
+                detail = detail.removeprefix("not done yet: ")
                 note = f"{status} ({count})" + (f": {detail}" if detail and status != FAILED else "")
                 break
         scores.append(

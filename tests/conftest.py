@@ -53,8 +53,10 @@ def pytest_configure(config):
         raise pytest.UsageError(str(error)) from None
     config.stash[_IMPL] = impl
     config.stash[_RESULTS] = {}
-    if impl != grading.DEFAULT_IMPL and config.option.tbstyle == "auto":
-        config.option.tbstyle = "short"  # students get short tracebacks for wrong answers
+    if impl != grading.DEFAULT_IMPL:
+        if config.option.tbstyle == "auto":
+            config.option.tbstyle = "short"  # students get short tracebacks for wrong answers
+        config.option.reportchars = ""  # the table of points replaces pytest's list of failed tests
 
 
 def _is_graded(item) -> bool:
@@ -69,6 +71,18 @@ def exercise_of(item) -> str:
 def _timeout(config) -> float:
     value = config.getoption("--exercise-timeout")
     return DEFAULT_EXERCISE_TIMEOUT if value is None else value
+
+
+def pytest_ignore_collect(collection_path, config):
+    """Grading a student's copy: do not even import the reference package's own tests."""
+    if config.stash[_IMPL] == grading.DEFAULT_IMPL:
+        return None
+    path = Path(collection_path).resolve()
+    if path.is_dir() and (path == EXERCISE_TESTS or EXERCISE_TESTS.is_relative_to(path)):
+        return None  # a folder on the way to tests/exercises
+    if path == EXERCISE_TESTS or EXERCISE_TESTS in path.parents:
+        return None
+    return True
 
 
 def pytest_collection_modifyitems(session, config, items):
@@ -95,6 +109,7 @@ def pytest_timeout_set_timer(item, settings):
         return None  # pytest-timeout's own timer
 
     def handler(signum, frame):
+        item._rldt_timed_out = True
         raise grading.ExerciseTimeout(f"timed out after {settings.timeout:g} s")
 
     def cancel():
@@ -123,6 +138,8 @@ def impl(request) -> str:
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
+    if getattr(item, "_rldt_timed_out", False):
+        signal.setitimer(signal.ITIMER_REAL, 0)  # it fired: stop repeating while the report is written
     outcome = yield
     report = outcome.get_result()
     if not _is_graded(item):

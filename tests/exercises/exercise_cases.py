@@ -3,7 +3,18 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
+from hypothesis import Phase, settings, strategies as st
+
+
+def graded(max_examples: int):
+    """Hypothesis settings of a graded test.
+
+    The examples are derived from the test itself (``derandomize``), so a student's grade does not
+    change from run to run; there is no shrinking, so a missing answer fails at once instead of
+    being replayed hundreds of times; and no example database is written into the student's folder.
+    """
+    return settings(max_examples=max_examples, deadline=None, derandomize=True, database=None,
+                    phases=(Phase.explicit, Phase.generate))
 
 
 def random_mdp(seed: int, n_states: int, n_actions: int, terminal_mass: float = 0.3, sparsity: float = 0.5):

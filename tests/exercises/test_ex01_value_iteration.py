@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from exercise_cases import mdps
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded, mdps
+from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rldt_course.envs.gridworld import GridWorldEnv
@@ -17,7 +17,7 @@ q_tables = arrays(
 
 
 @pytest.mark.points(1)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(q=q_tables)
 def test_state_values_are_the_best_action_value(ex, q):
     values = ex.state_values(q)
@@ -26,7 +26,7 @@ def test_state_values_are_the_best_action_value(ex, q):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(q=q_tables)
 def test_greedy_policy_is_eq2_with_lowest_action_on_ties(ex, q):
     policy = np.asarray(ex.greedy_policy(q))
@@ -34,7 +34,7 @@ def test_greedy_policy_is_eq2_with_lowest_action_on_ties(ex, q):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(mdp=mdps(), seed=st.integers(0, 1000))
 def test_bellman_backup_is_one_sweep_of_eq1(ex, mdp, seed):
     transitions, rewards, gamma = mdp
@@ -46,7 +46,7 @@ def test_bellman_backup_is_one_sweep_of_eq1(ex, mdp, seed):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=30, deadline=None)
+@graded(30)
 @given(mdp=mdps())
 def test_value_iteration_matches_the_reference(ex, mdp):
     transitions, rewards, gamma = mdp

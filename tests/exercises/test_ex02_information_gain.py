@@ -6,8 +6,8 @@ from collections import Counter
 import numpy as np
 import pytest
 import scipy.stats
-from exercise_cases import gridworld_experiences, labelled_inputs
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded, gridworld_experiences, labelled_inputs
+from hypothesis import given, strategies as st
 
 from rldt_course.envs.gridworld import LEFT
 from rldt_course.trees import C45Tree, Split
@@ -16,7 +16,7 @@ outcome_lists = st.lists(st.sampled_from([-1, 0, 1, 2]), max_size=40) | st.lists
 
 
 @pytest.mark.points(2)
-@settings(max_examples=50, deadline=None)
+@graded(50)
 @given(outcomes=outcome_lists)
 def test_entropy_in_bits(ex, outcomes):
     expected = scipy.stats.entropy(list(Counter(outcomes).values()), base=2) if outcomes else 0.0
@@ -32,7 +32,7 @@ def test_entropy_hand_examples(ex):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(data=labelled_inputs())
 def test_information_gain_of_the_reference_split(ex, data):
     X, Y = data
@@ -46,7 +46,7 @@ def test_information_gain_of_the_reference_split(ex, data):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(data=labelled_inputs())
 def test_candidate_splits_are_every_valid_test_in_tie_break_order(ex, data):
     X, _ = data
@@ -61,7 +61,7 @@ def test_candidate_splits_are_every_valid_test_in_tie_break_order(ex, data):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=60, deadline=None)
+@graded(60)
 @given(data=labelled_inputs())
 def test_best_split_is_the_reference_trees_root(ex, data):
     X, Y = data

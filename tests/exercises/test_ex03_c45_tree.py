@@ -7,8 +7,8 @@ its own, whatever the state of exercise 2.
 import gymnasium as gym
 import numpy as np
 import pytest
-from exercise_cases import gridworld_experiences, labelled_inputs, reference_splitter
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded, gridworld_experiences, labelled_inputs, reference_splitter
+from hypothesis import given, strategies as st
 
 from rldt_course.agents import RLDT
 from rldt_course.envs.gridworld import GridWorldEnv
@@ -39,7 +39,7 @@ def queries(X, n=20, seed=0):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(feature=st.integers(0, 2), kind=st.sampled_from(["numeric", "categorical"]), value=st.integers(0, 3),
        x=st.lists(st.integers(0, 4), min_size=3, max_size=3))
 def test_passes(ex, feature, kind, value, x):
@@ -50,7 +50,7 @@ def test_passes(ex, feature, kind, value, x):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(data=labelled_inputs())
 def test_grow_tree_builds_the_reference_tree(ex, data):
     X, Y = data
@@ -58,7 +58,7 @@ def test_grow_tree_builds_the_reference_tree(ex, data):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(data=labelled_inputs())
 def test_predict_and_predict_mean_match_the_reference(ex, data):
     X, Y = data
@@ -75,7 +75,7 @@ def test_predict_and_predict_mean_match_the_reference(ex, data):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=15, deadline=None)
+@graded(15)
 @given(data=labelled_inputs(max_rows=30), order_seed=st.integers(0, 1000))
 def test_student_tree_added_one_by_one_equals_the_reference(ex, data, order_seed):
     X, Y = data

@@ -3,8 +3,8 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from exercise_cases import gridworld_experiences
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded, gridworld_experiences
+from hypothesis import given, strategies as st
 
 from rldt_course.envs.gridworld import GridWorldEnv
 from rldt_course.experiments import run_episode
@@ -46,7 +46,7 @@ def feature_predictions(draw):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(pair=st.integers(1, 4).flatmap(lambda n: st.tuples(st.lists(st.integers(0, 9), min_size=n, max_size=n),
                                                             st.lists(st.integers(0, 9), min_size=n, max_size=n))))
 def test_relative_effect(ex, pair):
@@ -66,7 +66,7 @@ def test_model_training_data_relative_and_absolute(ex):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=60, deadline=None)
+@graded(60)
 @given(case=feature_predictions(), action=st.integers(0, 2))
 def test_combine_feature_predictions_is_eq3_inside_the_space(ex, case, action):
     state, predictions, nvec = case
@@ -77,7 +77,7 @@ def test_combine_feature_predictions_is_eq3_inside_the_space(ex, case, action):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=10, deadline=None)
+@graded(10)
 @given(seed=st.integers(0, 1000), n_steps=st.integers(1, 150))
 def test_predict_next_states_matches_the_tree_model(ex, seed, n_steps):
     env = GridWorldEnv()

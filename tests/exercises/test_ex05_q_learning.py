@@ -3,7 +3,8 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded
+from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rldt_course.agents import QLearning
@@ -32,7 +33,7 @@ def reference_agent(q, alpha=0.3, gamma=0.99, epsilon=0.1, seed=0):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=50, deadline=None)
+@graded(50)
 @given(case=q_learning_steps())
 def test_td_target(ex, case):
     q, (state, action, reward, next_state, terminated), _, gamma = case
@@ -42,7 +43,7 @@ def test_td_target(ex, case):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=50, deadline=None)
+@graded(50)
 @given(case=q_learning_steps())
 def test_q_learning_update_matches_the_reference_agent(ex, case):
     q, (state, action, reward, next_state, terminated), alpha, gamma = case
@@ -55,7 +56,7 @@ def test_q_learning_update_matches_the_reference_agent(ex, case):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(q_row=arrays(np.float64, st.integers(1, 5), elements=values), epsilon=st.sampled_from([0.0, 0.1, 0.5, 1.0]),
        seed=st.integers(0, 10_000))
 def test_epsilon_greedy_draws_like_the_reference_agent(ex, q_row, epsilon, seed):

@@ -4,8 +4,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import scipy.sparse as sparse
-from exercise_cases import random_mdp
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded, random_mdp
+from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rldt_course.agents import RMax
@@ -26,7 +26,7 @@ def learned_models(draw):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(visits=arrays(np.int64, st.tuples(st.integers(1, 6), st.integers(1, 4)), elements=st.integers(0, 6)),
        threshold=st.integers(1, 5))
 def test_known_state_actions_match_the_tabular_model(ex, visits, threshold):
@@ -44,7 +44,7 @@ def test_optimistic_value(ex):
 
 
 @pytest.mark.points(4)
-@settings(max_examples=50, deadline=None)
+@graded(50)
 @given(case=learned_models())
 def test_optimistic_model_matches_with_optimism(ex, case):
     transitions, rewards, terminals, known, rmax, gamma = case

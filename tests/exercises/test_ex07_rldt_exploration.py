@@ -4,7 +4,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import scipy.sparse as sparse
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded
+from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rldt_course.agents import RLDT
@@ -38,7 +39,7 @@ def reference_agent(transitions, rewards, visits, rmax):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=60, deadline=None)
+@graded(60)
 @given(model=models())
 def test_reachable_states_match_the_reference(ex, model):
     transitions, rewards, visits, state, rmax = model
@@ -50,7 +51,7 @@ def test_reachable_states_match_the_reference(ex, model):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=60, deadline=None)
+@graded(60)
 @given(model=models(), threshold=st.sampled_from([0.2, 0.4, 0.9]))
 def test_check_policy_matches_the_reference(ex, model, threshold):
     transitions, rewards, visits, state, rmax = model
@@ -61,7 +62,7 @@ def test_check_policy_matches_the_reference(ex, model, threshold):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=60, deadline=None)
+@graded(60)
 @given(model=models())
 def test_exploration_bonus_matches_the_reference(ex, model):
     transitions, rewards, visits, state, rmax = model

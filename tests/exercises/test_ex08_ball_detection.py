@@ -3,7 +3,8 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded
+from hypothesis import given, strategies as st
 
 from rldt_course.envs.penalty_kick import NaoPenaltyKickEnv, ball_bin
 from rldt_course.nao import vision
@@ -35,7 +36,7 @@ def scenes(draw, height=36, width=48):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=30, deadline=None)
+@graded(30)
 @given(image=scenes())
 def test_chromaticity(ex, image):
     rgb = image.astype(float)
@@ -45,7 +46,7 @@ def test_chromaticity(ex, image):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(image=scenes())
 def test_orange_mask_matches_the_reference(ex, image):
     np.testing.assert_array_equal(np.asarray(ex.orange_mask(image), dtype=bool), vision.orange_mask(image))
@@ -61,7 +62,7 @@ def test_orange_mask_on_every_8bit_colour_class(ex):
 
 
 @pytest.mark.points(3)
-@settings(max_examples=60, deadline=None)
+@graded(60)
 @given(image=scenes(), min_pixels=st.sampled_from([1, 2, 10]))
 def test_ball_x_matches_the_reference(ex, image, min_pixels):
     detection = vision.find_ball(image, min_pixels=min_pixels)
@@ -73,7 +74,7 @@ def test_ball_x_matches_the_reference(ex, image, min_pixels):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=60, deadline=None)
+@graded(60)
 @given(pixel_x=st.none() | st.floats(-5, 170, allow_nan=False), n_ball_bins=st.sampled_from([40, 80]))
 def test_ball_bin_matches_the_env(ex, pixel_x, n_ball_bins):
     assert ex.ball_bin(pixel_x, n_ball_bins) == ball_bin(pixel_x, n_ball_bins)

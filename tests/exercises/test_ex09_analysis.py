@@ -3,8 +3,8 @@
 import numpy as np
 import pandas as pd
 import pytest
-from exercise_cases import small_kick_table
-from hypothesis import given, settings, strategies as st
+from exercise_cases import graded, small_kick_table
+from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rldt_course import analysis
@@ -45,7 +45,7 @@ def kick_results():
 
 
 @pytest.mark.points(2)
-@settings(max_examples=40, deadline=None)
+@graded(40)
 @given(values=arrays(np.float64, st.tuples(st.integers(1, 8), st.integers(1, 6)), elements=st.integers(-30, 30)),
        confidence=st.sampled_from([0.9, 0.95, 0.99]))
 def test_mean_band_matches_the_reference(ex, values, confidence):
@@ -55,7 +55,7 @@ def test_mean_band_matches_the_reference(ex, values, confidence):
 
 
 @pytest.mark.points(1)
-@settings(max_examples=30, deadline=None)
+@graded(30)
 @given(results=results_tables())
 def test_reward_table_is_trials_by_episodes(ex, results):
     for algorithm in dict.fromkeys(results["algorithm"]):
@@ -79,7 +79,7 @@ def assert_frames_match(got, expected, columns):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=30, deadline=None)
+@graded(30)
 @given(results=results_tables())
 def test_cumulative_reward_matches_the_reference(ex, results):
     assert_frames_match(ex.cumulative_reward(results), analysis.cumulative_reward(results),
@@ -87,7 +87,7 @@ def test_cumulative_reward_matches_the_reference(ex, results):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=30, deadline=None)
+@graded(30)
 @given(results=results_tables(), last=st.integers(1, 12))
 def test_final_kick_position_matches_the_reference(ex, results, last):
     expected = analysis.kick_positions(results, last)
@@ -102,7 +102,7 @@ def test_final_kick_position_matches_the_reference(ex, results, last):
 
 
 @pytest.mark.points(2)
-@settings(max_examples=30, deadline=None)
+@graded(30)
 @given(results=results_tables(), last=st.integers(1, 12), best=st.sampled_from([[168.0], [168.0, 164.0], [150.0]]))
 def test_final_policy_counts_match_the_reference(ex, results, last, best):
     expected = analysis.final_policy_counts(analysis.final_policies(results, best, last))
