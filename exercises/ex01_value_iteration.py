@@ -65,10 +65,11 @@ def bellman_backup(transitions: np.ndarray, rewards: np.ndarray, q: np.ndarray, 
     numpy.ndarray of shape (S, A)
         R(s, a) + gamma * sum_s2 P(s2 | s, a) * V(s2), with V = ``state_values(q)``.
     """
-    # Hint: transitions @ values multiplies the last axis of transitions (s2) with values (s2),
+    # Hint: rewards + gamma * (transitions @ state_values(q)).
+    # Hint: transitions @ values sums the last axis of transitions (s2) against values (s2),
     # Hint: giving an (S, A) array of expected next-state values.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('bellman_backup() is not written yet: transitions @ values multiplies the last axis of transitions (s2) with values (s2), giving an (S, A) array of expected next-state values.')
+    raise NotImplementedError('bellman_backup() is not written yet: rewards + gamma * (transitions @ state_values(q)).')
 
 
 def greedy_policy(q: np.ndarray) -> np.ndarray:
@@ -117,7 +118,8 @@ def value_iteration(
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"gamma={gamma} is outside [0, 1): value iteration needs a discount below 1")
     rewards = np.asarray(rewards, dtype=np.float64)
-    # Hint: start from np.zeros_like(rewards); loop: new_q = bellman_backup(...); stop when
-    # Hint: np.abs(new_q - q).max() < tolerance.  Return (q, greedy_policy(q)).
+    # Hint: repeat bellman_backup from q = 0 until the largest change is below tolerance.
+    # Hint: Start from np.zeros_like(rewards); in a loop new_q = bellman_backup(...); stop when
+    # Hint: np.abs(new_q - q).max() < tolerance and return (q, greedy_policy(q)).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('value_iteration() is not written yet: start from np.zeros_like(rewards); loop: new_q = bellman_backup(...); stop when np.abs(new_q - q).max() < tolerance.  Return (q, greedy_policy(q)).')
+    raise NotImplementedError('value_iteration() is not written yet: repeat bellman_backup from q = 0 until the largest change is below tolerance.')

@@ -70,10 +70,10 @@ def entropy(outcomes: Sequence[Hashable]) -> float:
     -------
     float
     """
-    # Hint: collections.Counter(outcomes).values() gives the count of each distinct outcome;
-    # Hint: p = count / len(outcomes); use math.log2.
+    # Hint: count each distinct outcome with collections.Counter, then sum -p * log2(p).
+    # Hint: Counter(outcomes).values() are the counts; p = count / len(outcomes); use math.log2.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('entropy() is not written yet: collections.Counter(outcomes).values() gives the count of each distinct outcome; p = count / len(outcomes); use math.log2.')
+    raise NotImplementedError('entropy() is not written yet: count each distinct outcome with collections.Counter, then sum -p * log2(p).')
 
 
 def information_gain(outcomes: Sequence[Hashable], goes_true: Sequence[bool]) -> float:
@@ -94,10 +94,10 @@ def information_gain(outcomes: Sequence[Hashable], goes_true: Sequence[bool]) ->
     """
     if len(outcomes) != len(goes_true):
         raise ValueError(f"got {len(outcomes)} outcomes but {len(goes_true)} test results: give one per experience")
-    # Hint: build the two lists of outcomes with a comprehension over zip(outcomes, goes_true),
-    # Hint: then combine three calls of entropy().
+    # Hint: split the outcomes into the two groups, then combine three calls of entropy().
+    # Hint: A comprehension over zip(outcomes, goes_true) builds each group.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('information_gain() is not written yet: build the two lists of outcomes with a comprehension over zip(outcomes, goes_true), then combine three calls of entropy().')
+    raise NotImplementedError('information_gain() is not written yet: split the outcomes into the two groups, then combine three calls of entropy().')
 
 
 def candidate_splits(X: np.ndarray) -> list[SplitChoice]:
@@ -145,8 +145,9 @@ def best_split(X: np.ndarray, Y: Sequence[Hashable]) -> SplitChoice | None:
     """
     X = np.asarray(X, dtype=np.float64)
     Y = list(Y)
-    # Hint: for each candidate c, goes_true = [c.passes(x) for x in X]; keep every gain, then take
-    # Hint: the first candidate whose gain >= best - TIE_TOLERANCE.
+    # Hint: score every candidate_splits(X) entry with information_gain, keep the best.
+    # Hint: For a candidate c, goes_true = [c.passes(x) for x in X].  Keep every gain, then take
+    # Hint: the first candidate whose gain >= best - TIE_TOLERANCE;
     # Hint: dataclasses.replace(c, gain=g) copies a SplitChoice with its gain.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('best_split() is not written yet: for each candidate c, goes_true = [c.passes(x) for x in X]; keep every gain, then take the first candidate whose gain >= best - TIE_TOLERANCE. dataclasses.replace(c, gain=g) copies a SplitChoice with its gain.')
+    raise NotImplementedError('best_split() is not written yet: score every candidate_splits(X) entry with information_gain, keep the best.')

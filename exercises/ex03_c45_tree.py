@@ -112,11 +112,12 @@ def grow_tree(X: np.ndarray, Y: Sequence[Hashable], splitter: Splitter | None = 
         raise ValueError(f"grow_tree needs n >= 1 inputs and as many outcomes, got {len(X)} and {len(Y)}")
     if splitter is None:
         splitter = default_splitter()
-    # Hint: recursion: choice = splitter(X, Y); if None, return LeafNode(dict(Counter(Y))).
-    # Hint: Else mask = X[:, f] > v (or == v), and grow both branches from X[mask] / X[~mask]
-    # Hint: (the outcomes of the branch: [y for y, m in zip(Y, mask) if m]).
+    # Hint: recursion: a leaf when splitter(X, Y) is None, else a split with two grown branches.
+    # Hint: A leaf is LeafNode(dict(Counter(Y))).  For a split, mask = X[:, f] > v (or == v);
+    # Hint: grow the branches from X[mask] and X[~mask] and their outcomes
+    # Hint: ([y for y, m in zip(Y, mask) if m] and the others).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('grow_tree() is not written yet: recursion: choice = splitter(X, Y); if None, return LeafNode(dict(Counter(Y))). Else mask = X[:, f] > v (or == v), and grow both branches from X[mask] / X[~mask] (the outcomes of the branch: [y for y, m in zip(Y, mask) if m]).')
+    raise NotImplementedError('grow_tree() is not written yet: recursion: a leaf when splitter(X, Y) is None, else a split with two grown branches.')
 
 
 def leaf_for(tree: Node, x: Sequence[float]) -> LeafNode:
@@ -149,8 +150,9 @@ def predict(tree: Node, x: Sequence[float]) -> dict[Hashable, float]:
     dict
         Outcome -> probability, summing to 1; outcomes the leaf never saw are left out.
     """
+    # Hint: take leaf_for(tree, x).counts and divide each count by their sum.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('predict() is not written yet: see the docstring above')
+    raise NotImplementedError('predict() is not written yet: take leaf_for(tree, x).counts and divide each count by their sum.')
 
 
 def predict_mean(tree: Node, x: Sequence[float]) -> float:
@@ -166,8 +168,9 @@ def predict_mean(tree: Node, x: Sequence[float]) -> float:
     float
         sum over outcomes of probability * outcome (True counts as 1, False as 0).
     """
+    # Hint: sum probability * float(outcome) over predict(tree, x).items().
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('predict_mean() is not written yet: see the docstring above')
+    raise NotImplementedError('predict_mean() is not written yet: sum probability * float(outcome) over predict(tree, x).items().')
 
 
 # --------------------------------------------------------------------------------------------

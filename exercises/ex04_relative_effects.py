@@ -50,8 +50,9 @@ def relative_effect(state: Sequence[int], next_state: Sequence[int]) -> tuple[in
     """
     if len(state) != len(next_state):
         raise ValueError(f"state {tuple(state)} and next state {tuple(next_state)} have different numbers of features")
+    # Hint: a tuple of after - before over zip(state, next_state).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('relative_effect() is not written yet: see the docstring above')
+    raise NotImplementedError('relative_effect() is not written yet: a tuple of after - before over zip(state, next_state).')
 
 
 def model_training_data(
@@ -109,11 +110,12 @@ def combine_feature_predictions(
             f"state has {len(state)} features but got {len(feature_predictions)} feature predictions "
             f"and {len(nvec)} feature sizes: give one of each per feature"
         )
-    # Hint: start from {tuple(state): 1.0} and, feature by feature, replace each partial state
-    # Hint: by one entry per change (value clipped with min/max), multiplying the probabilities
-    # Hint: (a collections.defaultdict(float) adds up entries that land on the same state).
+    # Hint: multiply the features' change probabilities, one feature at a time.
+    # Hint: Start from {tuple(state): 1.0}; for feature i, replace each partial state by one entry
+    # Hint: per change (the value clipped with min/max), multiplying the probabilities; a
+    # Hint: collections.defaultdict(float) adds up entries that land on the same state.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('combine_feature_predictions() is not written yet: start from {tuple(state): 1.0} and, feature by feature, replace each partial state by one entry per change (value clipped with min/max), multiplying the probabilities (a collections.defaultdict(float) adds up entries that land on the same state).')
+    raise NotImplementedError("combine_feature_predictions() is not written yet: multiply the features' change probabilities, one feature at a time.")
 
 
 def predict_next_states(
@@ -135,8 +137,9 @@ def predict_next_states(
     dict
         Next state -> probability (see ``combine_feature_predictions``).
     """
+    # Hint: x = (action, *state); ask each tree for tree.predict(x), then combine_feature_predictions.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('predict_next_states() is not written yet: see the docstring above')
+    raise NotImplementedError('predict_next_states() is not written yet: x = (action, *state); ask each tree for tree.predict(x), then combine_feature_predictions.')
 
 
 # --------------------------------------------------------------------------------------------

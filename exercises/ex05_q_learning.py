@@ -46,8 +46,9 @@ def td_target(reward: float, next_q_row: np.ndarray, terminated: bool, gamma: fl
     -------
     float
     """
+    # Hint: reward alone when terminated, else reward + gamma * max of next_q_row.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('td_target() is not written yet: see the docstring above')
+    raise NotImplementedError('td_target() is not written yet: reward alone when terminated, else reward + gamma * max of next_q_row.')
 
 
 def q_learning_update(

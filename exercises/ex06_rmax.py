@@ -47,14 +47,16 @@ def known_state_actions(visits: np.ndarray, known_threshold: int) -> np.ndarray:
     """
     if known_threshold < 1:
         raise ValueError(f"known_threshold={known_threshold} must be at least 1 visit")
+    # Hint: one comparison of the visits array with the threshold.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('known_state_actions() is not written yet: see the docstring above')
+    raise NotImplementedError('known_state_actions() is not written yet: one comparison of the visits array with the threshold.')
 
 
 def optimistic_value(rmax: float, gamma: float = GAMMA) -> float:
     """The value of receiving ``rmax`` at every step forever: rmax / (1 - gamma)."""
+    # Hint: the sum of rmax * gamma**t over t = 0, 1, 2, ...
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('optimistic_value() is not written yet: see the docstring above')
+    raise NotImplementedError('optimistic_value() is not written yet: the sum of rmax * gamma**t over t = 0, 1, 2, ...')
 
 
 def optimistic_model(
@@ -86,10 +88,10 @@ def optimistic_model(
         known state-actions keep their learned values.
     """
     known = np.asarray(known, dtype=bool)
-    # Hint: np.where(known, learned, optimistic) per (S, A) array; for the (S, A, S) transitions
-    # Hint: broadcast with known[:, :, None].
+    # Hint: np.where(known, learned, optimistic) for each of the three arrays.
+    # Hint: For the (S, A, S) transitions, broadcast the mask with known[:, :, None].
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('optimistic_model() is not written yet: np.where(known, learned, optimistic) per (S, A) array; for the (S, A, S) transitions broadcast with known[:, :, None].')
+    raise NotImplementedError('optimistic_model() is not written yet: np.where(known, learned, optimistic) for each of the three arrays.')
 
 
 # --------------------------------------------------------------------------------------------

@@ -72,10 +72,11 @@ def reachable_states(transitions, state: int, n_actions: int) -> np.ndarray:
     numpy.ndarray of int
         The reachable states, sorted.
     """
-    # Hint: keep a set of seen states and a list (the frontier) of states to expand; expand a
-    # Hint: state with successors(...), adding the unseen ones to both.  Return np.array(sorted(seen)).
+    # Hint: breadth-first search: expand states with successors(...) until nothing new appears.
+    # Hint: Keep a set of seen states and a list (the frontier) of states to expand; expand a
+    # Hint: state, adding its unseen successors to both.  Return np.array(sorted(seen)).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('reachable_states() is not written yet: keep a set of seen states and a list (the frontier) of states to expand; expand a state with successors(...), adding the unseen ones to both.  Return np.array(sorted(seen)).')
+    raise NotImplementedError('reachable_states() is not written yet: breadth-first search: expand states with successors(...) until nothing new appears.')
 
 
 def check_policy(
@@ -98,8 +99,9 @@ def check_policy(
     bool
         True for exploration mode, False for exploitation mode.
     """
+    # Hint: the largest rewards[reachable] entry, compared with explore_threshold * rmax.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('check_policy() is not written yet: see the docstring above')
+    raise NotImplementedError('check_policy() is not written yet: the largest rewards[reachable] entry, compared with explore_threshold * rmax.')
 
 
 def exploration_bonus(visits: np.ndarray, reachable: np.ndarray) -> np.ndarray:
@@ -118,8 +120,9 @@ def exploration_bonus(visits: np.ndarray, reachable: np.ndarray) -> np.ndarray:
         True for every (s, a) with s reachable and visits(s, a) equal to the smallest visit count
         among the reachable state-actions; False elsewhere (unreachable states never get it).
     """
+    # Hint: the minimum of visits[reachable]; mark the reachable rows' entries equal to it.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('exploration_bonus() is not written yet: see the docstring above')
+    raise NotImplementedError("exploration_bonus() is not written yet: the minimum of visits[reachable]; mark the reachable rows' entries equal to it.")
 
 
 # --------------------------------------------------------------------------------------------

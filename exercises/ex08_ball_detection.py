@@ -61,10 +61,11 @@ def chromaticity(image) -> np.ndarray:
     numpy.ndarray of shape (H, W, 3), float
     """
     rgb = _rgb(image).astype(np.float64)
+    # Hint: divide each pixel by its total R + G + B (keepdims=True keeps the shapes compatible).
     # Hint: total = rgb.sum(axis=2, keepdims=True); np.divide(rgb, total, out=np.zeros_like(rgb),
     # Hint: where=total > 0) avoids dividing by zero.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('chromaticity() is not written yet: total = rgb.sum(axis=2, keepdims=True); np.divide(rgb, total, out=np.zeros_like(rgb), where=total > 0) avoids dividing by zero.')
+    raise NotImplementedError('chromaticity() is not written yet: divide each pixel by its total R + G + B (keepdims=True keeps the shapes compatible).')
 
 
 def orange_mask(image) -> np.ndarray:
@@ -100,10 +101,11 @@ def largest_blob(mask: np.ndarray, min_pixels: int = MIN_BALL_PIXELS) -> np.ndar
     numpy.ndarray of shape (H, W), bool, or None
     """
     mask = np.asarray(mask, dtype=bool)
+    # Hint: number the blobs with scipy.ndimage.label and keep the one with most pixels.
     # Hint: labels, n = ndimage.label(mask, structure=np.ones((3, 3))) numbers the blobs 1..n;
     # Hint: np.bincount(labels.ravel()) counts their pixels (index 0 is the background).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('largest_blob() is not written yet: labels, n = ndimage.label(mask, structure=np.ones((3, 3))) numbers the blobs 1..n; np.bincount(labels.ravel()) counts their pixels (index 0 is the background).')
+    raise NotImplementedError('largest_blob() is not written yet: number the blobs with scipy.ndimage.label and keep the one with most pixels.')
 
 
 def ball_x(image, min_pixels: int = MIN_BALL_PIXELS) -> float | None:
@@ -119,8 +121,9 @@ def ball_x(image, min_pixels: int = MIN_BALL_PIXELS) -> float | None:
     float or None
         None when no ball is in view.
     """
+    # Hint: the mean column index of the pixels of largest_blob(orange_mask(image)).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('ball_x() is not written yet: see the docstring above')
+    raise NotImplementedError('ball_x() is not written yet: the mean column index of the pixels of largest_blob(orange_mask(image)).')
 
 
 def ball_bin(pixel_x: float | None, n_ball_bins: int) -> int:
@@ -137,8 +140,9 @@ def ball_bin(pixel_x: float | None, n_ball_bins: int) -> int:
     int
         floor((pixel_x + 0.5) / 2) clipped to 0 .. n_ball_bins - 1; ``n_ball_bins`` for None.
     """
+    # Hint: math.floor((pixel_x + 0.5) / 2), then clip it into 0 .. n_ball_bins - 1.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('ball_bin() is not written yet: see the docstring above')
+    raise NotImplementedError('ball_bin() is not written yet: math.floor((pixel_x + 0.5) / 2), then clip it into 0 .. n_ball_bins - 1.')
 
 
 # --------------------------------------------------------------------------------------------

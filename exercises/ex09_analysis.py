@@ -44,8 +44,9 @@ def mean_band(values: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray,
         and s the sample standard deviation (``ddof=1``).  With one trial, lower = upper = mean.
     """
     values = np.asarray(values, dtype=np.float64)
+    # Hint: values.mean(axis=0) and values.std(axis=0, ddof=1); the half width is t * s / sqrt(n).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('mean_band() is not written yet: see the docstring above')
+    raise NotImplementedError('mean_band() is not written yet: values.mean(axis=0) and values.std(axis=0, ddof=1); the half width is t * s / sqrt(n).')
 
 
 def reward_table(results: pd.DataFrame, algorithm: str) -> np.ndarray:
@@ -63,10 +64,11 @@ def reward_table(results: pd.DataFrame, algorithm: str) -> np.ndarray:
     -------
     numpy.ndarray
     """
-    # Hint: select the algorithm's rows, then rows.pivot(index="trial", columns="episode", values="reward")
-    # Hint: and sort both axes (.sort_index(), .sort_index(axis=1)).
+    # Hint: pivot the algorithm's rows into trials x episodes.
+    # Hint: rows.pivot(index="trial", columns="episode", values="reward"), then sort both axes
+    # Hint: (.sort_index() and .sort_index(axis=1)) and take .to_numpy().
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('reward_table() is not written yet: select the algorithm\'s rows, then rows.pivot(index="trial", columns="episode", values="reward") and sort both axes (.sort_index(), .sort_index(axis=1)).')
+    raise NotImplementedError("reward_table() is not written yet: pivot the algorithm's rows into trials x episodes.")
 
 
 def cumulative_reward(results: pd.DataFrame, confidence: float = 0.95) -> pd.DataFrame:
@@ -83,10 +85,11 @@ def cumulative_reward(results: pd.DataFrame, confidence: float = 0.95) -> pd.Dat
         Columns ``algorithm, episode, mean, lower, upper, n_trials``, one row per algorithm x
         episode; the algorithms in the order they first appear in ``results``, episodes ascending.
     """
-    # Hint: for each algorithm in dict.fromkeys(results["algorithm"]): cumsum the reward_table
-    # Hint: along the episodes (axis=1), mean_band it, and build one DataFrame; pd.concat them.
+    # Hint: per algorithm, cumsum its reward_table along the episodes and mean_band it.
+    # Hint: dict.fromkeys(results["algorithm"]) lists the algorithms in order; build one DataFrame
+    # Hint: per algorithm and pd.concat them (ignore_index=True).
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('cumulative_reward() is not written yet: for each algorithm in dict.fromkeys(results["algorithm"]): cumsum the reward_table along the episodes (axis=1), mean_band it, and build one DataFrame; pd.concat them.')
+    raise NotImplementedError('cumulative_reward() is not written yet: per algorithm, cumsum its reward_table along the episodes and mean_band it.')
 
 
 def final_kick_position(trial_results: pd.DataFrame, last: int = 10) -> tuple[float, float]:
@@ -109,9 +112,10 @@ def final_kick_position(trial_results: pd.DataFrame, last: int = 10) -> tuple[fl
         The number of those last episodes that kicked from ``leg_mm``, divided by ``last``
         episodes looked at (``len`` of the tail; 0.0 when none kicked).
     """
+    # Hint: the last episodes' kicks, then their most frequent final_leg_mm.
     # Hint: trial_results.sort_values("episode").tail(last); .isin(KICKED); .value_counts().
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('final_kick_position() is not written yet: trial_results.sort_values("episode").tail(last); .isin(KICKED); .value_counts().')
+    raise NotImplementedError("final_kick_position() is not written yet: the last episodes' kicks, then their most frequent final_leg_mm.")
 
 
 def final_policy_counts(results: pd.DataFrame, best_legs, last: int = 10) -> pd.DataFrame:
@@ -133,5 +137,6 @@ def final_policy_counts(results: pd.DataFrame, best_legs, last: int = 10) -> pd.
         order they first appear.
     """
     best_legs = np.asarray(list(best_legs), dtype=np.float64)
+    # Hint: per algorithm, loop over results.groupby('trial') and call final_kick_position.
     # TODO: your code here (replace the raise below).
-    raise NotImplementedError('final_policy_counts() is not written yet: see the docstring above')
+    raise NotImplementedError("final_policy_counts() is not written yet: per algorithm, loop over results.groupby('trial') and call final_kick_position.")

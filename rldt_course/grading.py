@@ -119,7 +119,9 @@ def make_exercise(solution_source: str, filename: str = "<solution>") -> str:
             inside_block, begin_line = True, number
             indent = line[: len(line) - len(line.lstrip())]
             function = enclosing_function(number)
-            hint = " ".join(hint_lines) if hint_lines else "see the docstring above"
+            # The message (what a student sees in the grade report) carries the first hint line;
+            # the comment left in the exercise carries all of them.
+            hint = hint_lines[0] if hint_lines else "see its docstring"
             for hint_line in hint_lines:
                 output.append(f"{indent}# Hint: {hint_line}" if hint_line else f"{indent}#")
             output.append(f"{indent}# TODO: your code here (replace the raise below).")

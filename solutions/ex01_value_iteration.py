@@ -62,7 +62,8 @@ def bellman_backup(transitions: np.ndarray, rewards: np.ndarray, q: np.ndarray, 
     numpy.ndarray of shape (S, A)
         R(s, a) + gamma * sum_s2 P(s2 | s, a) * V(s2), with V = ``state_values(q)``.
     """
-    ### HINT: transitions @ values multiplies the last axis of transitions (s2) with values (s2),
+    ### HINT: rewards + gamma * (transitions @ state_values(q)).
+    ### HINT: transitions @ values sums the last axis of transitions (s2) against values (s2),
     ### HINT: giving an (S, A) array of expected next-state values.
     ### BEGIN SOLUTION
     values = state_values(q)
@@ -117,8 +118,9 @@ def value_iteration(
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"gamma={gamma} is outside [0, 1): value iteration needs a discount below 1")
     rewards = np.asarray(rewards, dtype=np.float64)
-    ### HINT: start from np.zeros_like(rewards); loop: new_q = bellman_backup(...); stop when
-    ### HINT: np.abs(new_q - q).max() < tolerance.  Return (q, greedy_policy(q)).
+    ### HINT: repeat bellman_backup from q = 0 until the largest change is below tolerance.
+    ### HINT: Start from np.zeros_like(rewards); in a loop new_q = bellman_backup(...); stop when
+    ### HINT: np.abs(new_q - q).max() < tolerance and return (q, greedy_policy(q)).
     ### BEGIN SOLUTION
     q = np.zeros_like(rewards)
     for _ in range(max_iterations):

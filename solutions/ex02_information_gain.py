@@ -66,8 +66,8 @@ def entropy(outcomes: Sequence[Hashable]) -> float:
     -------
     float
     """
-    ### HINT: collections.Counter(outcomes).values() gives the count of each distinct outcome;
-    ### HINT: p = count / len(outcomes); use math.log2.
+    ### HINT: count each distinct outcome with collections.Counter, then sum -p * log2(p).
+    ### HINT: Counter(outcomes).values() are the counts; p = count / len(outcomes); use math.log2.
     ### BEGIN SOLUTION
     total = len(outcomes)
     if total == 0:
@@ -98,8 +98,8 @@ def information_gain(outcomes: Sequence[Hashable], goes_true: Sequence[bool]) ->
     """
     if len(outcomes) != len(goes_true):
         raise ValueError(f"got {len(outcomes)} outcomes but {len(goes_true)} test results: give one per experience")
-    ### HINT: build the two lists of outcomes with a comprehension over zip(outcomes, goes_true),
-    ### HINT: then combine three calls of entropy().
+    ### HINT: split the outcomes into the two groups, then combine three calls of entropy().
+    ### HINT: A comprehension over zip(outcomes, goes_true) builds each group.
     ### BEGIN SOLUTION
     true_side = [y for y, passes in zip(outcomes, goes_true) if passes]
     false_side = [y for y, passes in zip(outcomes, goes_true) if not passes]
@@ -167,8 +167,9 @@ def best_split(X: np.ndarray, Y: Sequence[Hashable]) -> SplitChoice | None:
     """
     X = np.asarray(X, dtype=np.float64)
     Y = list(Y)
-    ### HINT: for each candidate c, goes_true = [c.passes(x) for x in X]; keep every gain, then take
-    ### HINT: the first candidate whose gain >= best - TIE_TOLERANCE.
+    ### HINT: score every candidate_splits(X) entry with information_gain, keep the best.
+    ### HINT: For a candidate c, goes_true = [c.passes(x) for x in X].  Keep every gain, then take
+    ### HINT: the first candidate whose gain >= best - TIE_TOLERANCE;
     ### HINT: dataclasses.replace(c, gain=g) copies a SplitChoice with its gain.
     ### BEGIN SOLUTION
     scored = []

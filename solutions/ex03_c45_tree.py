@@ -111,9 +111,10 @@ def grow_tree(X: np.ndarray, Y: Sequence[Hashable], splitter: Splitter | None = 
         raise ValueError(f"grow_tree needs n >= 1 inputs and as many outcomes, got {len(X)} and {len(Y)}")
     if splitter is None:
         splitter = default_splitter()
-    ### HINT: recursion: choice = splitter(X, Y); if None, return LeafNode(dict(Counter(Y))).
-    ### HINT: Else mask = X[:, f] > v (or == v), and grow both branches from X[mask] / X[~mask]
-    ### HINT: (the outcomes of the branch: [y for y, m in zip(Y, mask) if m]).
+    ### HINT: recursion: a leaf when splitter(X, Y) is None, else a split with two grown branches.
+    ### HINT: A leaf is LeafNode(dict(Counter(Y))).  For a split, mask = X[:, f] > v (or == v);
+    ### HINT: grow the branches from X[mask] and X[~mask] and their outcomes
+    ### HINT: ([y for y, m in zip(Y, mask) if m] and the others).
     ### BEGIN SOLUTION
     choice = splitter(X, Y)
     if choice is None:
@@ -167,6 +168,7 @@ def predict(tree: Node, x: Sequence[float]) -> dict[Hashable, float]:
     dict
         Outcome -> probability, summing to 1; outcomes the leaf never saw are left out.
     """
+    ### HINT: take leaf_for(tree, x).counts and divide each count by their sum.
     ### BEGIN SOLUTION
     counts = leaf_for(tree, x).counts
     total = sum(counts.values())
@@ -187,6 +189,7 @@ def predict_mean(tree: Node, x: Sequence[float]) -> float:
     float
         sum over outcomes of probability * outcome (True counts as 1, False as 0).
     """
+    ### HINT: sum probability * float(outcome) over predict(tree, x).items().
     ### BEGIN SOLUTION
     return float(sum(probability * float(outcome) for outcome, probability in predict(tree, x).items()))
     ### END SOLUTION

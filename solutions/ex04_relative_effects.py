@@ -46,6 +46,7 @@ def relative_effect(state: Sequence[int], next_state: Sequence[int]) -> tuple[in
     """
     if len(state) != len(next_state):
         raise ValueError(f"state {tuple(state)} and next state {tuple(next_state)} have different numbers of features")
+    ### HINT: a tuple of after - before over zip(state, next_state).
     ### BEGIN SOLUTION
     return tuple(int(after) - int(before) for before, after in zip(state, next_state))
     ### END SOLUTION
@@ -115,9 +116,10 @@ def combine_feature_predictions(
             f"state has {len(state)} features but got {len(feature_predictions)} feature predictions "
             f"and {len(nvec)} feature sizes: give one of each per feature"
         )
-    ### HINT: start from {tuple(state): 1.0} and, feature by feature, replace each partial state
-    ### HINT: by one entry per change (value clipped with min/max), multiplying the probabilities
-    ### HINT: (a collections.defaultdict(float) adds up entries that land on the same state).
+    ### HINT: multiply the features' change probabilities, one feature at a time.
+    ### HINT: Start from {tuple(state): 1.0}; for feature i, replace each partial state by one entry
+    ### HINT: per change (the value clipped with min/max), multiplying the probabilities; a
+    ### HINT: collections.defaultdict(float) adds up entries that land on the same state.
     ### BEGIN SOLUTION
     distribution: dict[tuple[int, ...], float] = {tuple(int(v) for v in state): 1.0}
     for i, changes in enumerate(feature_predictions):
@@ -152,6 +154,7 @@ def predict_next_states(
     dict
         Next state -> probability (see ``combine_feature_predictions``).
     """
+    ### HINT: x = (action, *state); ask each tree for tree.predict(x), then combine_feature_predictions.
     ### BEGIN SOLUTION
     x = (int(action), *(int(v) for v in state))
     predictions = [tree.predict(x) if tree.n_experiences_ else {0: 1.0} for tree in feature_trees]

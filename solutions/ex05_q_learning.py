@@ -42,6 +42,7 @@ def td_target(reward: float, next_q_row: np.ndarray, terminated: bool, gamma: fl
     -------
     float
     """
+    ### HINT: reward alone when terminated, else reward + gamma * max of next_q_row.
     ### BEGIN SOLUTION
     if terminated:
         return float(reward)

@@ -43,6 +43,7 @@ def known_state_actions(visits: np.ndarray, known_threshold: int) -> np.ndarray:
     """
     if known_threshold < 1:
         raise ValueError(f"known_threshold={known_threshold} must be at least 1 visit")
+    ### HINT: one comparison of the visits array with the threshold.
     ### BEGIN SOLUTION
     return np.asarray(visits) >= known_threshold
     ### END SOLUTION
@@ -50,6 +51,7 @@ def known_state_actions(visits: np.ndarray, known_threshold: int) -> np.ndarray:
 
 def optimistic_value(rmax: float, gamma: float = GAMMA) -> float:
     """The value of receiving ``rmax`` at every step forever: rmax / (1 - gamma)."""
+    ### HINT: the sum of rmax * gamma**t over t = 0, 1, 2, ...
     ### BEGIN SOLUTION
     return float(rmax) / (1.0 - gamma)
     ### END SOLUTION
@@ -84,8 +86,8 @@ def optimistic_model(
         known state-actions keep their learned values.
     """
     known = np.asarray(known, dtype=bool)
-    ### HINT: np.where(known, learned, optimistic) per (S, A) array; for the (S, A, S) transitions
-    ### HINT: broadcast with known[:, :, None].
+    ### HINT: np.where(known, learned, optimistic) for each of the three arrays.
+    ### HINT: For the (S, A, S) transitions, broadcast the mask with known[:, :, None].
     ### BEGIN SOLUTION
     value = optimistic_value(rmax, gamma)
     new_transitions = np.where(known[:, :, None], transitions, 0.0)

@@ -68,8 +68,9 @@ def reachable_states(transitions, state: int, n_actions: int) -> np.ndarray:
     numpy.ndarray of int
         The reachable states, sorted.
     """
-    ### HINT: keep a set of seen states and a list (the frontier) of states to expand; expand a
-    ### HINT: state with successors(...), adding the unseen ones to both.  Return np.array(sorted(seen)).
+    ### HINT: breadth-first search: expand states with successors(...) until nothing new appears.
+    ### HINT: Keep a set of seen states and a list (the frontier) of states to expand; expand a
+    ### HINT: state, adding its unseen successors to both.  Return np.array(sorted(seen)).
     ### BEGIN SOLUTION
     seen = {int(state)}
     frontier = [int(state)]
@@ -103,6 +104,7 @@ def check_policy(
     bool
         True for exploration mode, False for exploitation mode.
     """
+    ### HINT: the largest rewards[reachable] entry, compared with explore_threshold * rmax.
     ### BEGIN SOLUTION
     best_reward = np.asarray(rewards)[np.asarray(reachable)].max()
     return bool(best_reward < explore_threshold * rmax)
@@ -125,6 +127,7 @@ def exploration_bonus(visits: np.ndarray, reachable: np.ndarray) -> np.ndarray:
         True for every (s, a) with s reachable and visits(s, a) equal to the smallest visit count
         among the reachable state-actions; False elsewhere (unreachable states never get it).
     """
+    ### HINT: the minimum of visits[reachable]; mark the reachable rows' entries equal to it.
     ### BEGIN SOLUTION
     visits = np.asarray(visits)
     reachable = np.asarray(reachable)

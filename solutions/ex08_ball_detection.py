@@ -57,6 +57,7 @@ def chromaticity(image) -> np.ndarray:
     numpy.ndarray of shape (H, W, 3), float
     """
     rgb = _rgb(image).astype(np.float64)
+    ### HINT: divide each pixel by its total R + G + B (keepdims=True keeps the shapes compatible).
     ### HINT: total = rgb.sum(axis=2, keepdims=True); np.divide(rgb, total, out=np.zeros_like(rgb),
     ### HINT: where=total > 0) avoids dividing by zero.
     ### BEGIN SOLUTION
@@ -106,6 +107,7 @@ def largest_blob(mask: np.ndarray, min_pixels: int = MIN_BALL_PIXELS) -> np.ndar
     numpy.ndarray of shape (H, W), bool, or None
     """
     mask = np.asarray(mask, dtype=bool)
+    ### HINT: number the blobs with scipy.ndimage.label and keep the one with most pixels.
     ### HINT: labels, n = ndimage.label(mask, structure=np.ones((3, 3))) numbers the blobs 1..n;
     ### HINT: np.bincount(labels.ravel()) counts their pixels (index 0 is the background).
     ### BEGIN SOLUTION
@@ -134,6 +136,7 @@ def ball_x(image, min_pixels: int = MIN_BALL_PIXELS) -> float | None:
     float or None
         None when no ball is in view.
     """
+    ### HINT: the mean column index of the pixels of largest_blob(orange_mask(image)).
     ### BEGIN SOLUTION
     blob = largest_blob(orange_mask(image), min_pixels)
     if blob is None:
@@ -157,6 +160,7 @@ def ball_bin(pixel_x: float | None, n_ball_bins: int) -> int:
     int
         floor((pixel_x + 0.5) / 2) clipped to 0 .. n_ball_bins - 1; ``n_ball_bins`` for None.
     """
+    ### HINT: math.floor((pixel_x + 0.5) / 2), then clip it into 0 .. n_ball_bins - 1.
     ### BEGIN SOLUTION
     if pixel_x is None:
         return n_ball_bins

@@ -40,6 +40,7 @@ def mean_band(values: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray,
         and s the sample standard deviation (``ddof=1``).  With one trial, lower = upper = mean.
     """
     values = np.asarray(values, dtype=np.float64)
+    ### HINT: values.mean(axis=0) and values.std(axis=0, ddof=1); the half width is t * s / sqrt(n).
     ### BEGIN SOLUTION
     n = values.shape[0]
     mean = values.mean(axis=0)
@@ -65,8 +66,9 @@ def reward_table(results: pd.DataFrame, algorithm: str) -> np.ndarray:
     -------
     numpy.ndarray
     """
-    ### HINT: select the algorithm's rows, then rows.pivot(index="trial", columns="episode", values="reward")
-    ### HINT: and sort both axes (.sort_index(), .sort_index(axis=1)).
+    ### HINT: pivot the algorithm's rows into trials x episodes.
+    ### HINT: rows.pivot(index="trial", columns="episode", values="reward"), then sort both axes
+    ### HINT: (.sort_index() and .sort_index(axis=1)) and take .to_numpy().
     ### BEGIN SOLUTION
     rows = results[results["algorithm"] == algorithm]
     if rows.empty:
@@ -90,8 +92,9 @@ def cumulative_reward(results: pd.DataFrame, confidence: float = 0.95) -> pd.Dat
         Columns ``algorithm, episode, mean, lower, upper, n_trials``, one row per algorithm x
         episode; the algorithms in the order they first appear in ``results``, episodes ascending.
     """
-    ### HINT: for each algorithm in dict.fromkeys(results["algorithm"]): cumsum the reward_table
-    ### HINT: along the episodes (axis=1), mean_band it, and build one DataFrame; pd.concat them.
+    ### HINT: per algorithm, cumsum its reward_table along the episodes and mean_band it.
+    ### HINT: dict.fromkeys(results["algorithm"]) lists the algorithms in order; build one DataFrame
+    ### HINT: per algorithm and pd.concat them (ignore_index=True).
     ### BEGIN SOLUTION
     frames = []
     for algorithm in dict.fromkeys(results["algorithm"]):
@@ -126,6 +129,7 @@ def final_kick_position(trial_results: pd.DataFrame, last: int = 10) -> tuple[fl
         The number of those last episodes that kicked from ``leg_mm``, divided by ``last``
         episodes looked at (``len`` of the tail; 0.0 when none kicked).
     """
+    ### HINT: the last episodes' kicks, then their most frequent final_leg_mm.
     ### HINT: trial_results.sort_values("episode").tail(last); .isin(KICKED); .value_counts().
     ### BEGIN SOLUTION
     tail = trial_results.sort_values("episode").tail(last)
@@ -157,6 +161,7 @@ def final_policy_counts(results: pd.DataFrame, best_legs, last: int = 10) -> pd.
         order they first appear.
     """
     best_legs = np.asarray(list(best_legs), dtype=np.float64)
+    ### HINT: per algorithm, loop over results.groupby('trial') and call final_kick_position.
     ### BEGIN SOLUTION
     rows = []
     for algorithm in dict.fromkeys(results["algorithm"]):

@@ -62,7 +62,7 @@ def test_make_exercise_replaces_blocks_by_a_hinted_raise():
     assert "y = 2 * x" not in text and "return given + 1" not in text
     assert "    # Hint: multiply by two." in text
     assert "    raise NotImplementedError('double() is not written yet: multiply by two.')" in text
-    assert "        raise NotImplementedError('size() is not written yet: see the docstring above')" in text
+    assert "        raise NotImplementedError('size() is not written yet: see its docstring')" in text
     assert "        given = 1" in text  # code outside the markers is kept
     assert text.startswith("# Generated from solutions/ex99_demo.py")
     namespace = {}
