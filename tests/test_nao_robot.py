@@ -11,8 +11,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rldt_course.nao import kick_engine
-from rldt_course.nao.interface import FOOT_SHIFT_STEP_MM, KICK_OUTCOMES, KickResult, NaoRobot
-from rldt_course.nao.kick_engine import leg_forward_kinematics, leg_inverse_kinematics
+from rldt_course.nao.interface import FOOT_SHIFT_STEP_MM, KICK_OUTCOMES, ROBOT_BEHIND_MARK_M, KickResult, NaoRobot
+from rldt_course.nao.kick_engine import KickParameters, leg_forward_kinematics, leg_inverse_kinematics
 
 GOAL_LINE_X = 1.8
 
@@ -206,6 +206,33 @@ def test_seeded_episodes_are_bit_identical_whatever_came_before(robot):
 
 
 @pytest.mark.physics
+def test_default_placement_puts_the_kicking_foot_in_front_of_the_30_mm_ball(robot):
+    from rldt_course.nao.robot import KICKING_FOOT_START_Y_M
+
+    robot.reset(30.0, np.random.default_rng(0))
+    engine = robot.engine
+    free, stance = engine.link_position("LSole_frame"), engine.link_position("RSole_frame")
+    assert free[1] == pytest.approx(KICKING_FOOT_START_Y_M, abs=0.002)  # the ball's line, 30 mm left
+    assert (free[0] + stance[0]) / 2 == pytest.approx(-ROBOT_BEHIND_MARK_M, abs=0.005)  # 15 cm behind the mark
+    assert (free[1] + stance[1]) / 2 == pytest.approx(robot.feet_centre_xy[1], abs=0.002)
+
+
+@pytest.mark.physics
+def test_without_its_noise_inputs_every_seed_kicks_the_same():
+    """The randomness is physical inputs only (ball placement, motor targets), never a drawn outcome."""
+    from rldt_course.nao.robot import PyBulletNao
+
+    quiet = KickParameters(swing_speed_spread=0.0, strike_timing_spread=0.0, swing_lateral_spread=0.0,
+                           swing_yaw_spread=0.0)
+    nao = PyBulletNao(keeper=False, kick_parameters=quiet, ball_jitter_std_mm=0.0)
+    try:
+        paths = [_episode(nao, seed, moves=(1,))[0].ball_path for seed in (1, 2)]
+    finally:
+        nao.close()
+    assert np.array_equal(paths[0], paths[1])
+
+
+@pytest.mark.physics
 def test_bad_input_is_a_clear_error(robot):
     with pytest.raises(TypeError, match="Generator"):
         robot.reset(30.0, 42)
@@ -225,6 +252,8 @@ def test_bad_input_is_a_clear_error(robot):
         PyBulletNao(feet_centre_xy=(5.0, 0.0))
     with pytest.raises(ValueError, match="solver_iterations"):
         PyBulletNao(solver_iterations=0)
+    with pytest.raises(ValueError, match="ball_jitter_std_mm"):
+        PyBulletNao(ball_jitter_std_mm=-1.0)
 
 
 @pytest.mark.physics

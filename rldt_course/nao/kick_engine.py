@@ -164,6 +164,11 @@ class KickParameters:
     # Standard deviation (m) of where the swing puts the foot sideways, like the play of a real
     # Nao's hip and ankle gears (normal, cut at 2.5 standard deviations).
     swing_lateral_spread: float = 0.002
+    # Standard deviation (rad) of the HipYawPitch motor's angle during the swing: the gears' play
+    # and the position error of a loaded Nao joint are about a degree.  The one motor turns both
+    # hips (RHipYawPitch mimics it), so the free foot yaws and the robot turns a little on its
+    # stance foot (normal, cut at 2.5 standard deviations).
+    swing_yaw_spread: float = 0.017
 
 
 class KickEngine:
@@ -366,14 +371,17 @@ class KickEngine:
         _, angular = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
         return float(np.linalg.norm(angular)) < self.parameters.still_angular_speed
 
-    def swing_poses(self, lateral: float = 0.0) -> tuple[dict[str, float], dict[str, float], dict[str, float]]:
+    def swing_poses(self, lateral: float = 0.0, hip_yaw: float = 0.0
+                    ) -> tuple[dict[str, float], dict[str, float], dict[str, float]]:
         """The kick's (backswing, contact, strike-target) joint angles (see ``KickParameters``).
 
-        ``lateral`` (m) moves the swing's foot sideways (out for positive) from the foot's target.
+        ``lateral`` (m) moves the swing's foot sideways (out for positive) from the foot's target;
+        ``hip_yaw`` (rad) is the HipYawPitch motor's angle during the swing (0 in the stance).
         """
         prm = self.parameters
         contact = self.stance_joint_angles(self.foot_shift_target + lateral,
                                            free_ankle_offset=(prm.contact_forward, prm.contact_lift))
+        contact["LHipYawPitch"] = contact["RHipYawPitch"] = float(hip_yaw)
         backswing, strike = dict(contact), dict(contact)
         for joint, sign in (("LHipPitch", 1.0), ("LKneePitch", 1.0), ("LAnklePitch", -prm.ankle_share)):
             backswing[joint] = contact[joint] + sign * prm.swing_amplitude
@@ -386,9 +394,9 @@ class KickEngine:
         Parameters
         ----------
         rng : numpy.random.Generator, optional
-            Draws the kick's variation (strike speed, the backswing's duration and where the
-            foot swings sideways: ``swing_speed_spread``, ``strike_timing_spread``,
-            ``swing_lateral_spread``).
+            Draws the kick's variation (strike speed, the backswing's duration, where the
+            foot swings sideways and the hip's yaw: ``swing_speed_spread``,
+            ``strike_timing_spread``, ``swing_lateral_spread``, ``swing_yaw_spread``).
         decided : callable(kick_over: bool) -> bool, optional
             Asked every few steps; the kick stops as soon as it returns True (the referee has
             decided).  During the recovery it is asked with ``kick_over=True``.
@@ -403,19 +411,20 @@ class KickEngine:
             True if ``decided`` (or a fall) ended the kick early, False if the swing ran to its end.
         """
         prm = self.parameters
-        speed, lateral = 1.0, 0.0
+        speed, lateral, hip_yaw = 1.0, 0.0, 0.0
         backswing_time = prm.backswing_time
         if rng is not None:
             speed = 1.0 - float(rng.uniform(0.0, prm.swing_speed_spread))
             backswing_time += float(rng.uniform(-prm.strike_timing_spread, prm.strike_timing_spread))
             lateral = prm.swing_lateral_spread * float(np.clip(rng.standard_normal(), -2.5, 2.5))
+            hip_yaw = prm.swing_yaw_spread * float(np.clip(rng.standard_normal(), -2.5, 2.5))
 
         def check(kick_over=False):
             if on_step is not None:
                 on_step()
             return self.has_fallen() or (decided is not None and decided(kick_over))
 
-        backswing, _, strike = self.swing_poses(lateral)
+        backswing, _, strike = self.swing_poses(lateral, hip_yaw)
         phases = ((backswing, backswing_time, prm.backswing_speed, False),  # 1. backswing, slowly
                   (strike, prm.strike_time, speed, False),  # 2. strike through the ball
                   (self.stance_joint_angles(), prm.recover_time, 0.5, True))  # 3. recover: the swing is over

@@ -34,6 +34,20 @@ TIME_STEP = 1.0 / 240.0  # PyBullet's default step: the one-legged stance is sta
 SOLVER_ITERATIONS = 30  # enough for a stable stance and a clean foot-ball contact (bench_nao.py)
 MAX_ROLL_TIME = 8.0  # seconds a kicked ball may roll before the kick counts as decided (a miss)
 
+# Lateral placement (robots/nao_urdf/README.md, "Where the robot stands").  Section VI: with the
+# ball 30 mm left of the mark a straight kick goes into the keeper and the leg must move out 3 or
+# 4 times, so the paper's kicking foot started roughly in front of that ball.  Our balanced
+# one-leg stance puts the kicking foot 48 mm left of the feet's centre, so with the feet's centre
+# on the mark's line the 30 mm ball would lie 18 mm inside the foot.  By default the robot stands
+# so that the kicking foot's centre starts on the line KICKING_FOOT_START_Y_M left of the mark
+# (the feet's centre then lies 18 mm right of the line; 15 cm behind the mark as in the paper):
+# a departure in lateral placement only.
+KICKING_FOOT_START_Y_M = 0.030
+# Where a person (or the robot's walk) puts the ball relative to the robot: standard deviation per
+# axis, mm (normal, truncated at 3 standard deviations by the scene).  A ball is placed on a
+# painted mark by hand and rolls a little as it settles on the carpet's pile: a few millimetres.
+BALL_PLACEMENT_JITTER_MM = 3.0
+
 
 class PyBulletNao:
     """The section V robot in PyBullet: stand on the right leg, shift the left foot, kick, look.
@@ -54,9 +68,14 @@ class PyBulletNao:
         PyBullet constraint-solver iterations per step.
     camera_link : str
         ``"CameraBottom_frame"`` (looks down at the ball, the default) or ``"CameraTop_frame"``.
-    feet_centre_xy : (float, float)
-        Where the midpoint of the two soles stands at the start of an episode, metres (section V:
-        15 cm behind the penalty mark, on the line through the mark).
+    feet_centre_xy : (float, float), optional
+        Where the midpoint of the two soles stands at the start of an episode, metres.  Default:
+        15 cm behind the penalty mark (section V), sideways so that the kicking foot's centre
+        starts ``KICKING_FOOT_START_Y_M`` left of the mark's line (see that constant).
+        ``(-0.15, 0.0)`` is the feet's centre on the mark's line.
+    ball_jitter_std_mm : float
+        Standard deviation of the ball's placement per axis, mm (``BALL_PLACEMENT_JITTER_MM``),
+        drawn from the episode's generator.
 
     Raises
     ------
@@ -68,7 +87,8 @@ class PyBulletNao:
                  urdf_path: str | os.PathLike | None = None, *, keeper: bool = True,
                  kick_parameters: KickParameters | None = None, time_step: float = TIME_STEP,
                  solver_iterations: int = SOLVER_ITERATIONS, camera_link: str = nao_urdf.CAMERA_BOTTOM_LINK,
-                 feet_centre_xy: tuple[float, float] = (-ROBOT_BEHIND_MARK_M, 0.0)):
+                 feet_centre_xy: tuple[float, float] | None = None,
+                 ball_jitter_std_mm: float = BALL_PLACEMENT_JITTER_MM):
         camera._check_size(camera_width, camera_height)
         if camera_link not in (nao_urdf.CAMERA_BOTTOM_LINK, nao_urdf.CAMERA_TOP_LINK):
             raise ValueError(f"camera_link {camera_link!r} must be {nao_urdf.CAMERA_BOTTOM_LINK!r} or "
@@ -77,10 +97,14 @@ class PyBulletNao:
             raise ValueError(f"time_step {time_step!r} must be a float in (0, 0.01] seconds")
         if isinstance(solver_iterations, bool) or not isinstance(solver_iterations, int) or solver_iterations < 1:
             raise ValueError(f"solver_iterations {solver_iterations!r} must be a positive integer")
-        feet_centre_xy = tuple(float(v) for v in feet_centre_xy)
-        if len(feet_centre_xy) != 2 or not all(abs(v) < 1.0 for v in feet_centre_xy):
-            raise ValueError(f"feet_centre_xy {feet_centre_xy!r} must be (x, y) within 1 m of the penalty mark")
-        self.feet_centre_xy = feet_centre_xy
+        if feet_centre_xy is not None:
+            feet_centre_xy = tuple(float(v) for v in feet_centre_xy)
+            if len(feet_centre_xy) != 2 or not all(abs(v) < 1.0 for v in feet_centre_xy):
+                raise ValueError(f"feet_centre_xy {feet_centre_xy!r} must be (x, y) within 1 m of the penalty mark")
+        if (isinstance(ball_jitter_std_mm, bool) or not isinstance(ball_jitter_std_mm, (int, float))
+                or not 0.0 <= ball_jitter_std_mm <= 20.0):
+            raise ValueError(f"ball_jitter_std_mm {ball_jitter_std_mm!r} must be a number of mm in [0, 20]")
+        self.ball_jitter_std_mm = float(ball_jitter_std_mm)
         self.urdf_path = nao_urdf.validate_urdf(urdf_path)
         self.camera_width = int(camera_width)
         self.camera_height = int(camera_height)
@@ -95,6 +119,10 @@ class PyBulletNao:
         self._ball_path: list[np.ndarray] = []
         self._build()
         self._stance_ankle_xy = self.engine.solve_balance()
+        if feet_centre_xy is None:
+            # The kicking foot's centre starts half the soles' gap left of the feet's centre.
+            feet_centre_xy = (-ROBOT_BEHIND_MARK_M, KICKING_FOOT_START_Y_M - self._soles_gap() / 2.0)
+        self.feet_centre_xy = feet_centre_xy
         self._ready = False
         self._started = False
 
@@ -139,12 +167,15 @@ class PyBulletNao:
             self.engine.stance_ankle_xy = self._stance_ankle_xy.copy()
         self.camera_link_index = self.engine.links[self.camera_link]
 
+    def _soles_gap(self) -> float:
+        """Lateral distance between the soles' centres at the start of an episode, metres."""
+        # The free sole stands start_foot_shift to the left of the stance hip, the stance sole
+        # stance_ankle_xy[1] to its left.
+        return self.kick_parameters.start_foot_shift - float(self._stance_ankle_xy[1])
+
     def _stance_sole_xy(self) -> tuple[float, float]:
         """Where the stance sole goes so that the centre of both feet is at ``feet_centre_xy``."""
-        # The free sole stands foot_shift to the left of the stance hip, the stance sole
-        # stance_ankle_xy[1] to its left: the soles are this far apart.
-        gap = self.kick_parameters.start_foot_shift - self._stance_ankle_xy[1]
-        return (self.feet_centre_xy[0], self.feet_centre_xy[1] - gap / 2.0)
+        return (self.feet_centre_xy[0], self.feet_centre_xy[1] - self._soles_gap() / 2.0)
 
     # ---------------------------------------------------------------------------------- NaoRobot
     def reset(self, ball_offset_mm: float, rng: np.random.Generator) -> None:
@@ -161,7 +192,7 @@ class PyBulletNao:
             raise TypeError(f"rng must be a numpy.random.Generator (e.g. the env's np_random), got {type(rng).__name__}")
         self._check_open()
         self._respawn()
-        self.scene.place_ball(ball_offset_mm, rng)
+        self.scene.place_ball(ball_offset_mm, rng, jitter_std_mm=self.ball_jitter_std_mm)
         self._rng = rng
         self._ball_path = []
         self.engine.stand(self._stance_sole_xy())
