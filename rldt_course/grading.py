@@ -209,6 +209,10 @@ class ExerciseImportError(ImportError):
     """An exercise module that could not be imported (a syntax error, a failing import, ...)."""
 
 
+class ExerciseNotFoundError(ExerciseImportError):
+    """An exercise module missing from the implementation's folder (e.g. not in a submission)."""
+
+
 def exercise_names(solutions_dir: Path = SOLUTIONS_DIR) -> list[str]:
     """The exercise modules, e.g. ``["ex01_value_iteration", ...]``, from the solutions folder."""
     return sorted(path.stem for path in Path(solutions_dir).glob("ex*.py"))
@@ -276,15 +280,17 @@ def load_exercise(name: str, impl: str | os.PathLike | None = None, *, reload: b
 
     Raises
     ------
-    FileNotFoundError
-        When the folder has no ``<name>.py``.
+    ExerciseNotFoundError
+        (an ExerciseImportError) when the folder has no ``<name>.py``.
     ExerciseImportError
         When the module fails to import; the message says where and why.
     """
     directory = impl_directory(impl)
     path = directory / f"{name}.py"
     if not path.is_file():
-        raise FileNotFoundError(f"no exercise module {path}: is the name right (e.g. 'ex01_value_iteration')?")
+        raise ExerciseNotFoundError(
+            f"no exercise module {path}: is the name right (e.g. 'ex01_value_iteration'), and is the file there?"
+        )
     qualified = f"{_package_for(directory)}.{name}"
     if reload:
         sys.modules.pop(qualified, None)
@@ -437,7 +443,11 @@ def format_summary(scores: Sequence[ExerciseScore], note_width: int = 90) -> str
 
 
 def gradescope_results(results: Sequence[TestResult]) -> dict:
-    """A run in Gradescope's results.json format: ``{"score", "tests": [{"name", "score", "max_score", "output"}]}``."""
+    """A run in Gradescope's results.json format.
+
+    ``{"score", "output", "tests": [{"name", "score", "max_score", "output"}]}``: the total, the
+    table of points per exercise (shown above the tests), and one entry per graded test.
+    """
     tests = [
         {
             "name": f"{r.exercise}: {r.name.split('::', 1)[-1]}",
@@ -447,7 +457,7 @@ def gradescope_results(results: Sequence[TestResult]) -> dict:
         }
         for r in results
     ]
-    return {"score": sum(r.score for r in results), "tests": tests}
+    return {"score": sum(r.score for r in results), "output": format_summary(summarize(results)), "tests": tests}
 
 
 def write_gradescope(path: str | os.PathLike, results: Sequence[TestResult]) -> Path:

@@ -131,7 +131,7 @@ def test_broken_modules_are_clear_errors(tmp_path):
         grading.load_exercise("ex01_syntax", tmp_path)
     with pytest.raises(grading.ExerciseImportError, match="RuntimeError: oops \\(at ex02_raises.py, line 2\\)"):
         grading.load_exercise("ex02_raises", tmp_path)
-    with pytest.raises(FileNotFoundError, match="no exercise module"):
+    with pytest.raises(grading.ExerciseNotFoundError, match="no exercise module"):
         grading.load_exercise("ex77_missing", tmp_path)
     with pytest.raises(FileNotFoundError, match="neither 'solutions', 'exercises' nor a folder"):
         grading.impl_directory(tmp_path / "nowhere")
@@ -165,6 +165,7 @@ def test_gradescope_json(tmp_path):
     path = grading.write_gradescope(tmp_path / "out" / "results.json", results())
     data = json.loads(path.read_text())
     assert data["score"] == 2
+    assert data["output"] == grading.format_summary(grading.summarize(results()))
     assert [t["max_score"] for t in data["tests"]] == [2, 3, 1, 4]
     assert data["tests"][0] == {"name": "ex01_value_iteration: a", "score": 2, "max_score": 2, "output": "passed"}
     assert data["tests"][2]["output"].startswith("not done yet")
@@ -181,9 +182,10 @@ def test_failures_are_described_in_one_line():
 # --- the whole grader, as a student runs it ---------------------------------------------------------
 
 
-def run_grader(*args, timeout=600):
+def run_grader(*args, timeout=600, **env_vars):
     env = dict(os.environ, MPLBACKEND="Agg")
     env.pop(grading.IMPL_ENV_VAR, None)
+    env.update(env_vars)
     return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout)
 
@@ -191,7 +193,7 @@ def run_grader(*args, timeout=600):
 @pytest.mark.slow
 def test_unfilled_exercises_score_zero_and_every_exercise_is_listed(tmp_path):
     out = tmp_path / "results.json"
-    run = run_grader("--impl=exercises", "tests/exercises", f"--gradescope={out}")
+    run = run_grader("tests/exercises", f"--gradescope={out}", RLDT_IMPL="exercises")  # the variable works like --impl
     assert run.returncode == 1, run.stdout[-3000:] + run.stderr[-3000:]
     data = json.loads(out.read_text())
     assert data["score"] == 0, "a stub passed a test: " + str([t["name"] for t in data["tests"] if t["score"]])
@@ -199,6 +201,7 @@ def test_unfilled_exercises_score_zero_and_every_exercise_is_listed(tmp_path):
     assert listed == set(grading.exercise_names())
     assert all(t["output"].startswith("not done yet") for t in data["tests"]), [t["output"] for t in data["tests"]]
     assert "Traceback" not in run.stdout and "TOTAL" in run.stdout
+    assert data["output"].splitlines()[-1].split() == ["TOTAL", f"0/{sum(t['max_score'] for t in data['tests']):g}"]
 
 
 @pytest.mark.slow
@@ -206,19 +209,22 @@ def test_a_broken_copy_is_graded_exercise_by_exercise(tmp_path):
     copy = tmp_path / "student"
     shutil.copytree(grading.SOLUTIONS_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
     (copy / "ex02_information_gain.py").write_text("def entropy(outcomes:\n    return 0\n")  # a syntax error
+    (copy / "ex01_value_iteration.py").unlink()  # not submitted
     q_learning = (copy / "ex05_q_learning.py").read_text()
     marker = "    if rng.random() < epsilon:\n"
     assert marker in q_learning
     (copy / "ex05_q_learning.py").write_text(q_learning.replace(marker, "    while True:\n        pass\n" + marker, 1))
     out = tmp_path / "results.json"
     run = run_grader(f"--impl={copy}", "tests/exercises/test_ex01_value_iteration.py",
-                     "tests/exercises/test_ex02_information_gain.py", "tests/exercises/test_ex05_q_learning.py",
+                     "tests/exercises/test_ex02_information_gain.py", "tests/exercises/test_ex04_relative_effects.py",
+                     "tests/exercises/test_ex05_q_learning.py",
                      "--exercise-timeout=2", f"--gradescope={out}")
     tests = json.loads(out.read_text())["tests"]
     by_exercise = {}
     for test in tests:
         by_exercise.setdefault(test["name"].split(":")[0], []).append(test)
-    assert all(t["score"] == t["max_score"] for t in by_exercise["ex01_value_iteration"])
+    assert all(t["score"] == 0 and "no exercise module" in t["output"] for t in by_exercise["ex01_value_iteration"])
+    assert all(t["score"] == t["max_score"] for t in by_exercise["ex04_relative_effects"])  # the others still graded
     assert all(t["score"] == 0 and "could not be imported: SyntaxError at line 1" in t["output"]
                for t in by_exercise["ex02_information_gain"])
     q_tests = {t["name"].split(": ")[1]: t for t in by_exercise["ex05_q_learning"]}
