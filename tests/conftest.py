@@ -2,10 +2,12 @@
 
     python -m pytest                                   # everything, exercises against solutions/
     python -m pytest --impl=exercises                  # only the graded tests, against exercises/
-    python -m pytest --impl=/path/to/copy --gradescope results.json
+    python -m pytest --impl=/path/to/copy --gradescope=results.json   # a submission, for Gradescope
 
 ``--impl`` (or the ``RLDT_IMPL`` environment variable) picks the folder the exercise modules are
-imported from.  Each graded test has points (``@pytest.mark.points(n)``); at the end of the run
+imported from.  (Write ``--gradescope=PATH`` with ``=``: given as two words before any test path,
+pytest takes PATH for a test path and never loads this plugin.)  ``--exercise-timeout=S`` sets the
+time limit of each graded test (default 20 s).  Each graded test has points (``@pytest.mark.points(n)``); at the end of the run
 a table shows the points per exercise.  A missing answer (NotImplementedError), a module that does
 not import and a test that runs past its time limit are reported in one line, not a traceback.
 """
