@@ -268,3 +268,24 @@ def test_closed_robot_refuses_politely():
     with pytest.raises(RuntimeError, match="closed"):
         nao.reset(30.0, np.random.default_rng(0))
     assert math.isfinite(kick_engine.FALL_TILT_RAD)
+
+
+@pytest.mark.physics
+def test_moving_out_ends_at_the_legs_reach_and_the_robot_stands(robot):
+    """Outward the free hip roll's limit ends the motion; the documented efforts hold the robot up."""
+    robot.reset(30.0, np.random.default_rng(0))
+    engine = robot.engine
+    reach = engine.max_foot_shift()
+    angles = engine.stance_joint_angles(reach)
+    assert angles["LHipRoll"] == pytest.approx(engine.motors["LHipRoll"][1], abs=1e-6)
+    shifts = []
+    for _ in range(50):
+        robot.shift_foot(+1)
+        shifts.append(robot.foot_shift_mm())
+    assert engine.foot_shift_target == pytest.approx(reach)
+    assert not robot.has_fallen()
+    assert 250.0 < shifts[-1] < 300.0 and abs(shifts[-1] - shifts[-5]) < 1.5  # it stopped moving
+    stance_hip_roll = p.getJointState(robot.body_id, engine.joints["RHipRoll"], physicsClientId=robot.client_id)[3]
+    assert abs(stance_hip_roll) <= engine.motors["RHipRoll"][2] + 1e-6  # within its 3.348 N m
+    robot.shift_foot(-1)
+    assert robot.foot_shift_mm() < shifts[-1] - 0.5  # one MOVE-IN comes straight back in

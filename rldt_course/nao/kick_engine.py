@@ -215,6 +215,7 @@ class KickEngine:
         self._gains = {name: self.parameters.free_leg_position_gain for name in nao_urdf.LEFT_LEG_JOINTS}
         self.speed_scale = 1.0
         self.steps = 0
+        self._max_foot_shift: float | None = None
 
     # ------------------------------------------------------------------------------- geometry
     def _torso_rotation(self) -> np.ndarray:
@@ -359,13 +360,34 @@ class KickEngine:
         The robot stands or falls by itself: the engine only moves the foot's target.
         """
         prm = self.parameters
-        self.foot_shift_target += direction * FOOT_SHIFT_STEP_MM / 1000.0
+        # Outward the leg's reach ends the motion (the free hip roll at its limit); inward the
+        # stance foot does, by contact.
+        self.foot_shift_target = min(self.foot_shift_target + direction * FOOT_SHIFT_STEP_MM / 1000.0,
+                                     self.max_foot_shift())
         self.command(self.stance_joint_angles())
         self.step(prm.move_time, until=self.has_fallen)
         elapsed = prm.move_time
         while elapsed < prm.move_max_time and not self.has_fallen() and not self._still():
             self.step(0.05, until=self.has_fallen)
             elapsed += 0.05
+
+    def max_foot_shift(self) -> float:
+        """The free foot's farthest target from the stance hip (m): where the free hip roll reaches its limit.
+
+        Found once by bisection on the stance's inverse kinematics (the free ankle's roll has hit
+        its own limit long before, so the foot is no longer level out there).
+        """
+        if self._max_foot_shift is None:
+            upper = self.motors["LHipRoll"][1]
+            low, high = self.parameters.start_foot_shift, 1.0
+            for _ in range(40):
+                middle = (low + high) / 2
+                if self.stance_joint_angles(middle)["LHipRoll"] <= upper:
+                    low = middle
+                else:
+                    high = middle
+            self._max_foot_shift = low
+        return self._max_foot_shift
 
     def _still(self) -> bool:
         _, angular = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
