@@ -5,10 +5,17 @@ head-camera render after the reset and after every move, and a KICK until the re
 Target (issue 3): at least 5 episodes per second on one core with 160x120 camera images.  The
 machines are shared, so besides the wall-clock median it prints the median CPU time of this
 process per episode (what one free core would take).
+
+``python -m benchmarks.bench_nao --scoring`` instead measures the kick's outcomes per leg position
+(the table in robots/nao_urdf/README.md): seeded kicks from each number of MOVE-OUTs (negative:
+MOVE-INs), without the camera, printing goals, falls, the measured foot shift and the ball's
+heading.
 """
 
 from __future__ import annotations
 
+import argparse
+import math
 import statistics
 import time
 
@@ -73,5 +80,63 @@ def main(episodes: int = 20, camera_width: int = 160, camera_height: int = 120) 
     return figures
 
 
+def ball_heading_deg(path: np.ndarray, distance: float = 0.25) -> float:
+    """Direction (degrees, + to the robot's left) of the ball's first ``distance`` metres of travel."""
+    path = np.asarray(path)
+    travelled = np.linalg.norm(path[:, :2] - path[0, :2], axis=1)
+    far = np.flatnonzero(travelled > distance)
+    end = path[far[0] if far.size else -1, :2] - path[0, :2]
+    return math.degrees(math.atan2(end[1], end[0]))
+
+
+def scoring_table(ball_offset_mm: float = 30.0, positions=range(-2, 9), kicks: int = 20, seed: int = 0,
+                  robot: PyBulletNao | None = None) -> list[dict]:
+    """Goals and falls of ``kicks`` seeded kicks from each leg position (MOVE-OUTs from the start).
+
+    Kick ``i`` of every position uses the generator ``default_rng([seed, i])``: the same ball
+    placement and kick variation at each position, so positions differ only by the leg.
+    """
+    own = robot is None
+    robot = PyBulletNao() if own else robot
+    rows = []
+    try:
+        for position in positions:
+            outcomes, shifts, headings = [], [], []
+            for i in range(kicks):
+                robot.reset(ball_offset_mm, np.random.default_rng([seed, i]))
+                for _ in range(abs(position)):
+                    robot.shift_foot(1 if position > 0 else -1)
+                    if robot.has_fallen():
+                        break
+                shifts.append(robot.foot_shift_mm())
+                if robot.has_fallen():
+                    outcomes.append("fall")
+                    continue
+                result = robot.kick()
+                outcomes.append(result.outcome)
+                if result.outcome != "fall":
+                    headings.append(ball_heading_deg(result.ball_path))
+            row = {"position": position, "shift_mm": float(np.mean(shifts)), "kicks": kicks,
+                   "goals": outcomes.count("goal"), "falls": outcomes.count("fall"),
+                   "heading_deg": float(np.mean(headings)) if headings else float("nan"),
+                   "heading_std_deg": float(np.std(headings)) if headings else float("nan")}
+            rows.append(row)
+            print(f"{position:+3d} MOVE-OUTs  shift {row['shift_mm']:6.1f} mm  goals {row['goals']:3d}/{kicks}  "
+                  f"falls {row['falls']:3d}  heading {row['heading_deg']:6.1f} +- {row['heading_std_deg']:4.1f} deg",
+                  flush=True)
+    finally:
+        if own:
+            robot.close()
+    return rows
+
+
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scoring", action="store_true", help="measure goals per leg position instead of speed")
+    parser.add_argument("--offset", type=float, default=30.0, help="ball offset, mm left of the mark")
+    parser.add_argument("--kicks", type=int, default=20, help="seeded kicks per leg position")
+    arguments = parser.parse_args()
+    if arguments.scoring:
+        scoring_table(arguments.offset, kicks=arguments.kicks)
+    else:
+        main()

@@ -13,7 +13,9 @@ Nao of ``robots/nao_urdf``:
   shifted, so shifting too far changes what the robot stands on.
 * **MOVE-OUT / MOVE-IN.**  Inverse kinematics in the frontal plane: the free foot's target moves
   4 mm sideways at constant height, the hip roll and ankle roll (and the knee, for the leg
-  length) follow from planar geometry, and the foot stays level (:func:`leg_inverse_kinematics`).
+  length) follow from planar geometry, and the foot stays level (:func:`leg_inverse_kinematics`)
+  while the ankle roll's range allows.  Outward the leg's reach ends the motion (the free hip
+  roll at its limit, :meth:`KickEngine.max_foot_shift`); inward the stance foot does, by contact.
 * **KICK.**  A backswing (hip pitch back, knee bent) and a forward swing (hip pitch forward, knee
   extending) through the ball, every joint a PyBullet ``POSITION_CONTROL`` motor limited to the
   URDF's effort and velocity.  The ball moves only by contact with the foot.
