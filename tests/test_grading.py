@@ -193,7 +193,7 @@ def run_grader(*args, timeout=600, **env_vars):
 @pytest.mark.slow
 def test_unfilled_exercises_score_zero_and_every_exercise_is_listed(tmp_path):
     out = tmp_path / "results.json"
-    run = run_grader("tests/exercises", f"--gradescope={out}", RLDT_IMPL="exercises")  # the variable works like --impl
+    run = run_grader("--impl=exercises", "tests/exercises", f"--gradescope={out}")
     assert run.returncode == 1, run.stdout[-3000:] + run.stderr[-3000:]
     data = json.loads(out.read_text())
     assert data["score"] == 0, "a stub passed a test: " + str([t["name"] for t in data["tests"] if t["score"]])
@@ -233,3 +233,13 @@ def test_a_broken_copy_is_graded_exercise_by_exercise(tmp_path):
         assert q_tests[name]["score"] == 0 and "timed out after 2 s" in q_tests[name]["output"]
     assert q_tests["test_q_learning_update_matches_the_reference_agent"]["score"] == 3
     assert any(line.split()[:2] == ["ex05_q_learning", "4/10"] for line in run.stdout.splitlines()), run.stdout[-2000:]
+
+
+@pytest.mark.slow
+def test_the_environment_variable_picks_the_implementation_like_the_option(tmp_path):
+    out = tmp_path / "results.json"
+    run_grader("tests/exercises/test_ex06_rmax.py", f"--gradescope={out}", RLDT_IMPL="exercises")
+    assert json.loads(out.read_text())["score"] == 0
+    run_grader("tests/exercises/test_ex06_rmax.py", f"--gradescope={out}", RLDT_IMPL="solutions")
+    data = json.loads(out.read_text())
+    assert data["score"] == sum(t["max_score"] for t in data["tests"]) > 0
