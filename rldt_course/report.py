@@ -66,7 +66,7 @@ class Sizes:
 
 
 FULL = Sizes(trials=30, episodes_fixed=100, episodes_random=1500)
-QUICK = Sizes(trials=10, episodes_fixed=100, episodes_random=300)
+QUICK = Sizes(trials=8, episodes_fixed=100, episodes_random=200)
 GRIDWORLD_FULL = Sizes(trials=30, episodes_fixed=60, episodes_random=0)
 GRIDWORLD_QUICK = Sizes(trials=8, episodes_fixed=40, episodes_random=0)
 
@@ -362,7 +362,9 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     claims = []
 
     lines += ["## The task as calibrated: the best policies with the ball 30 mm left", ""]
-    lines += [f"Measured from the kick table the environment samples (calibrated by kicking the PyBullet Nao; "
+    source = ("the kick table the environment samples" if run["env"] == "table" else
+              "the kick table (this run kicked the PyBullet Nao itself; the table is its calibration)")
+    lines += [f"Measured from {source} (calibrated by kicking the PyBullet Nao; "
               f"{int(table.kicks[table.offset_index(PAPER['fixed_ball_mm'])].max())} kicks per leg position at 30 mm). "
               f"Every episode starts with the foot {start_leg_mm:g} mm from the hip; the expected reward per episode "
               "of 'shift k times, then kick' counts the -1 per MOVE, falls on the way, and the kick's outcome.", ""]
@@ -510,15 +512,19 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     lines += [f"Measured: RL-DT's cumulative reward averaged over {sizes.trials} simulator trials reaches "
               f"{mean:.1f} [{lower:.1f}, {upper:.1f}] at episode {sizes.episodes_fixed} (experiment 1)."]
     if robot is not None and not robot.empty:
-        totals = fixed[fixed["algorithm"] == "RL-DT"].groupby("trial")["reward"].sum()
+        first_trial = robot[robot["trial"] == robot["trial"].iloc[0]]
+        n_robot = len(first_trial)
+        robot_total = float(first_trial["reward"].sum())
+        # The simulator's trials over the same number of episodes as the robot's.
+        compared = min(n_robot, sizes.episodes_fixed)
+        simulator = fixed[(fixed["algorithm"] == "RL-DT") & (fixed["episode"] <= compared)]
+        totals = simulator.groupby("trial")["reward"].sum()
         low, high = np.percentile(totals, [2.5, 97.5])
-        robot_total = float(robot.groupby("trial")["reward"].sum().iloc[0])
-        n_robot = int(robot.groupby("trial").size().iloc[0])
-        lines += [f"Measured: the real robot's trial ({n_robot} episodes) ends at {robot_total:.1f}; the simulator's "
-                  f"trials end between {low:.1f} and {high:.1f} (2.5-97.5 percentile)."]
+        lines += [f"Measured: the real robot's trial ({n_robot} episodes) ends at {robot_total:.1f}; over their first "
+                  f"{compared} episodes the simulator's trials reach {low:.1f} to {high:.1f} (2.5-97.5 percentile)."]
         claims.append(["RL-DT on the real robot is very similar to the simulator", "yes (Fig. 8)",
-                       f"robot {robot_total:.0f}, simulator trials {low:.0f} to {high:.0f}",
-                       _verdict(n_robot == sizes.episodes_fixed and low <= robot_total <= high)])
+                       f"robot {robot_total:.0f} after {n_robot} episodes, simulator trials {low:.0f} to {high:.0f}",
+                       _verdict(n_robot <= sizes.episodes_fixed and low <= robot_total <= high)])
     else:
         lines += ["No real-robot log was given (`--robot-log PATH`, the hardware driver's episode CSV): only the "
                   "simulator half is drawn."]

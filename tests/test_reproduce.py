@@ -188,7 +188,7 @@ def test_a_real_robot_log_joins_fig8(tmp_path, kick_table_path):
     robot.to_csv(log, index=False)
     text = reproduce(tmp_path / "out", trials=2, fixed_episodes=10, random_episodes=4, jobs=1, progress=False,
                      kick_table=kick_table_path, robot_log=log).read_text()
-    assert "real robot's trial (10 episodes) ends at" in text
+    assert "real robot's trial (10 episodes) ends at" in text and "over their first 10 episodes" in text
     with pytest.raises(FileNotFoundError, match="no robot log"):
         reproduce(tmp_path / "out", trials=2, robot_log=tmp_path / "missing.csv", kick_table=kick_table_path)
 
