@@ -333,10 +333,16 @@ def kick_outcomes(table, ball_offset_mm: float) -> pd.DataFrame:
 
 
 def best_leg_positions(values: pd.DataFrame, n_best: int = 2) -> list[float]:
-    """The leg positions of the ``n_best`` policies with the highest expected reward (the paper: 112 and 108 mm)."""
+    """The leg positions of the ``n_best`` policies with the highest expected reward (the paper: 112 and 108 mm).
+
+    Policies tied with the ``n_best``-th are included (two positions equally good for second place
+    are both "one of the two best"), best first.
+    """
     if n_best < 1:
         raise ValueError(f"n_best={n_best} must be at least 1")
-    return values.sort_values("expected_reward", ascending=False)["leg_mm"].head(n_best).astype(float).tolist()
+    ordered = values.sort_values("expected_reward", ascending=False, kind="stable")
+    threshold = ordered["expected_reward"].iloc[min(n_best, len(ordered)) - 1]
+    return ordered.loc[ordered["expected_reward"] >= threshold - 1e-9, "leg_mm"].astype(float).tolist()
 
 
 def kick_positions(results: pd.DataFrame, last: int = 10) -> pd.DataFrame:

@@ -158,6 +158,14 @@ def test_policy_values_by_hand():
     assert values.loc[116.0, "expected_reward"] == pytest.approx(-3.4)
     assert values.loc[108.0, "expected_reward"] == pytest.approx(-2 + 15 - 0.5)
     assert best_leg_positions(policy_values(KICKS, 100.0)) == [112.0, 108.0]
+    assert best_leg_positions(policy_values(KICKS, 100.0), n_best=1) == [112.0]
+
+
+def test_policies_tied_for_second_are_both_among_the_two_best():
+    tied = pd.DataFrame({"leg_mm": [96.0, 100.0, 104.0], "goal": [1.0, 1.0, 1.0], "miss": [0.0] * 3, "fall": [0.0] * 3})
+    values = policy_values(tied, start_leg_mm=100.0)
+    assert values["leg_mm"].iloc[0] == 100.0  # kicking at once: 20, either shift: 19
+    assert sorted(best_leg_positions(values)) == [96.0, 100.0, 104.0]
 
 
 def test_policy_values_count_falls_while_moving():
