@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from rldt_course import analysis, figures
-from rldt_course.experiments import load_results, run_comparison
+from rldt_course.experiments import load_results, results_frame, run_trials
 
 GRIDWORLD_ID = "rldt_course/GridWorld-v0"
 ENVIRONMENTS = {
@@ -224,11 +224,16 @@ def _read_robot_log(path) -> pd.DataFrame:
     return load_results(path)
 
 
-def _timed(timings: dict, name: str, function):
-    started = time.perf_counter()
-    value = function()
-    timings[name] = round(time.perf_counter() - started, 2)
-    return value
+def _run_experiment(timings: dict, name: str, agents, env_id: str, **options) -> pd.DataFrame:
+    """:func:`run_trials` for each agent, timing each (seconds in ``timings[name]``)."""
+    frames, seconds = [], {}
+    for agent in agents:
+        started = time.perf_counter()
+        frames.append(run_trials(agent, env_id, **options))
+        seconds[agent.name] = round(time.perf_counter() - started, 2)
+    seconds["total"] = round(sum(seconds.values()), 2)
+    timings[name] = seconds
+    return results_frame(pd.concat(frames, ignore_index=True))
 
 
 def _header(run: dict, title: str, sizes_text: str) -> list[str]:
@@ -286,12 +291,12 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     timings: dict = {}
     agents = _agents()
 
-    fixed = _timed(timings, "experiment_1_s", lambda: run_comparison(
-        agents, env_id, n_episodes=sizes.episodes_fixed, env_kwargs={**env_kwargs, "ball_offset_mm": PAPER["fixed_ball_mm"]},
-        out_dir=out_dir / "experiment1", **options))
-    random_ball = _timed(timings, "experiment_2_s", lambda: run_comparison(
-        agents, env_id, n_episodes=sizes.episodes_random, env_kwargs={**env_kwargs, "ball_offset_mm": None},
-        out_dir=out_dir / "experiment2", **options))
+    fixed = _run_experiment(timings, "experiment_1", agents, env_id, n_episodes=sizes.episodes_fixed,
+                            env_kwargs={**env_kwargs, "ball_offset_mm": PAPER["fixed_ball_mm"]},
+                            out_dir=out_dir / "experiment1", **options)
+    random_ball = _run_experiment(timings, "experiment_2", agents, env_id, n_episodes=sizes.episodes_random,
+                                  env_kwargs={**env_kwargs, "ball_offset_mm": None}, out_dir=out_dir / "experiment2",
+                                  **options)
 
     started = time.perf_counter()
     tables_dir = out_dir / "tables"
@@ -564,8 +569,8 @@ def _reproduce_gridworld(run: dict, options: dict) -> tuple[str, dict]:
     sizes: Sizes = run["sizes"]
     out_dir: Path = run["out_dir"]
     timings: dict = {}
-    results = _timed(timings, "gridworld_s", lambda: run_comparison(
-        _agents(), GRIDWORLD_ID, n_episodes=sizes.episodes_fixed, out_dir=out_dir / "gridworld", **options))
+    results = _run_experiment(timings, "gridworld", _agents(), GRIDWORLD_ID, n_episodes=sizes.episodes_fixed,
+                              out_dir=out_dir / "gridworld", **options)
     env = gym.make(GRIDWORLD_ID, disable_env_checker=True).unwrapped
     optimal = env.optimal_return()
     curves = analysis.cumulative_reward(results)
