@@ -304,29 +304,53 @@ def policy_values(kick_outcomes: pd.DataFrame, start_leg_mm: float,
 
 
 def kick_outcomes(table, ball_offset_mm: float) -> pd.DataFrame:
-    """The kick table's outcome frequencies at one calibrated ball offset, as :func:`policy_values` reads them.
+    """The kick table's outcome frequencies at one ball offset, as :func:`policy_values` reads them.
+
+    This is what ``PenaltyKickTable-v0`` samples: an offset between two calibrated offsets uses
+    one of them per episode, with probability proportional to closeness, so its frequencies are
+    the two rows mixed with those weights; a cell never kicked from pools the two nearest
+    calibrated offsets that were; falls on arriving at a leg position are pooled over offsets
+    (the ball does not change how the robot stands), and a position never arrived at upright is
+    a fall.
 
     Parameters
     ----------
     table : rldt_course.envs.kick_table.KickTable
         The physics-calibrated kick table (``env.unwrapped.table`` of ``PenaltyKickTable-v0``).
     ball_offset_mm : float
-        One of the table's calibrated offsets.
+        A ball offset within the table's calibrated range.
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``leg_mm, goal, miss, fall, move_fall``, one row per leg position.  As the table
-        env does, falls on arriving at a position are pooled over offsets (the ball does not
-        change how the robot stands), and a position never arrived at upright is a fall.
+        Columns ``leg_mm, goal, miss, fall, move_fall``, one row per leg position.
     """
-    row = table.offset_index(ball_offset_mm)
-    kicks = table.kicks[row].astype(float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        goal = np.where(kicks > 0, table.goals[row] / np.maximum(kicks, 1), 0.0)
-        fall = np.where(kicks > 0, table.kick_falls[row] / np.maximum(kicks, 1), 1.0)
-        arrivals, move_falls = table.arrivals.sum(axis=0), table.move_falls.sum(axis=0)
-        move_fall = np.where(arrivals > 0, move_falls / np.maximum(arrivals, 1), 1.0)
+    offsets = np.asarray(table.offsets_mm, dtype=float)
+    offset = float(ball_offset_mm)
+    if not offsets[0] - 1e-9 <= offset <= offsets[-1] + 1e-9:
+        raise ValueError(
+            f"ball offset {offset} mm is outside the kick table's calibrated range {offsets[0]:g}..{offsets[-1]:g} mm"
+        )
+    exact = np.flatnonzero(np.isclose(offsets, offset, atol=1e-6))
+    if exact.size:
+        weights = {int(exact[0]): 1.0}
+    else:
+        upper = int(np.searchsorted(offsets, offset))
+        share = (offset - offsets[upper - 1]) / (offsets[upper] - offsets[upper - 1])
+        weights = {upper - 1: 1.0 - share, upper: share}
+    n_legs = len(table.foot_shifts_mm)
+    goal, fall = np.zeros(n_legs), np.zeros(n_legs)
+    for row, weight in weights.items():
+        for leg in range(n_legs):
+            rows = [row]
+            if table.kicks[row, leg] == 0:
+                kicked = np.flatnonzero(table.kicks[:, leg] > 0)
+                rows = kicked[np.argsort(np.abs(kicked - row), kind="stable")[:2]].tolist()
+            kicks = float(table.kicks[rows, leg].sum())
+            goal[leg] += weight * (table.goals[rows, leg].sum() / kicks if kicks else 0.0)
+            fall[leg] += weight * (table.kick_falls[rows, leg].sum() / kicks if kicks else 1.0)
+    arrivals, move_falls = table.arrivals.sum(axis=0), table.move_falls.sum(axis=0)
+    move_fall = np.where(arrivals > 0, move_falls / np.maximum(arrivals, 1), 1.0)
     move_fall[table.start_index] = 0.0
     return pd.DataFrame({"leg_mm": table.foot_shifts_mm.astype(float), "goal": goal, "miss": 1.0 - goal - fall,
                          "fall": fall, "move_fall": move_fall})

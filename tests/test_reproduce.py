@@ -110,6 +110,34 @@ def test_fig8_draws_the_robot_trial_from_episode_one(tmp_path):
         figures.plot_simulator_and_robot(hand_made_results(algorithms=("R-MAX",)))
 
 
+def test_kick_outcomes_mix_the_neighbouring_calibrated_offsets_as_the_table_env_does():
+    table = synthetic_kick_table()
+    at_30, at_32 = analysis.kick_outcomes(table, 30.0), analysis.kick_outcomes(table, 32.0)
+    i = table.offset_index(30.0)
+    np.testing.assert_allclose(at_30["goal"].iloc[:-1], table.goals[i, :-1] / table.kicks[i, :-1])
+    between = analysis.kick_outcomes(table, 30.5)  # a quarter of the way to 32 mm
+    np.testing.assert_allclose(between["goal"], 0.75 * at_30["goal"] + 0.25 * at_32["goal"])
+    # The outermost position was never kicked from: like the env, pool the nearest kicked offsets (none: a fall).
+    assert at_30["fall"].iloc[-1] == 1.0 and at_30["move_fall"].iloc[-1] == 1.0 and at_30["move_fall"].iloc[2] == 0.0
+    with pytest.raises(ValueError, match="outside the kick table's calibrated range"):
+        analysis.kick_outcomes(table, 400.0)
+
+
+def test_kick_outcomes_match_the_table_env_s_scoring(tmp_path):
+    """Kicking at once from the start, the env scores as often as kick_outcomes says (within sampling noise)."""
+    import gymnasium as gym
+
+    table = synthetic_kick_table()
+    env = gym.make("rldt_course/PenaltyKickTable-v0", table=table, ball_offset_mm=1.0)
+    env.reset(seed=0)
+    goals = 0
+    for _ in range(4000):
+        env.reset()
+        goals += env.step(2)[4]["outcome"] == "goal"
+    start = analysis.kick_outcomes(table, 1.0)["goal"].iloc[table.start_index]
+    assert goals / 4000 == pytest.approx(start, abs=0.03)
+
+
 # --- the report ------------------------------------------------------------------------------------------
 
 
