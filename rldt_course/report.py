@@ -66,7 +66,7 @@ class Sizes:
 
 
 FULL = Sizes(trials=30, episodes_fixed=100, episodes_random=1500)
-QUICK = Sizes(trials=8, episodes_fixed=100, episodes_random=200)
+QUICK = Sizes(trials=6, episodes_fixed=100, episodes_random=150)
 GRIDWORLD_FULL = Sizes(trials=30, episodes_fixed=60, episodes_random=0)
 GRIDWORLD_QUICK = Sizes(trials=8, episodes_fixed=40, episodes_random=0)
 
@@ -367,10 +367,12 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     claims = []
 
     lines += ["## The task as calibrated: the best policies with the ball 30 mm left", ""]
+    nearest_rows = np.argsort(np.abs(table.offsets_mm - PAPER["fixed_ball_mm"]), kind="stable")[:2]
+    kicks_near_30 = int(table.kicks[nearest_rows].max())
     source = ("the kick table the environment samples" if run["env"] == "table" else
               "the kick table (this run kicked the PyBullet Nao itself; the table is its calibration)")
     lines += [f"Measured from {source} (calibrated by kicking the PyBullet Nao; "
-              f"{int(table.kicks[table.offset_index(PAPER['fixed_ball_mm'])].max())} kicks per leg position at 30 mm). "
+              f"{kicks_near_30} kicks per leg position at the calibrated offsets nearest 30 mm). "
               f"Every episode starts with the foot {start_leg_mm:g} mm from the hip; the expected reward per episode "
               "of 'shift k times, then kick' counts the -1 per MOVE, falls on the way, and the kick's outcome.", ""]
     rows = []
