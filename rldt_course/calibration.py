@@ -37,8 +37,8 @@ from rldt_course.envs.penalty_kick import (
 )
 from rldt_course.nao.interface import FALL, GOAL, MISS
 
-DEFAULT_OFFSETS_MM = tuple(float(v) for v in range(0, 152, 2))  # 0, 2, ..., 150 mm
-DEFAULT_KICKS = 12
+DEFAULT_OFFSETS_MM = tuple(float(v) for v in range(0, 145, 6))  # 0, 6, ..., 144 mm (30 mm included)
+DEFAULT_KICKS = 10
 
 
 def episode_seed(seed: int, offset_mm: float, leg: int, kick: int) -> int:
@@ -145,6 +145,20 @@ def _versions() -> dict[str, str]:
     return versions
 
 
+def robot_source_digest() -> str:
+    """SHA-256 of the files that decide a kick (robot, kick engine, scene, URDF): which robot a table describes."""
+    import hashlib
+
+    root = Path(__file__).resolve().parent
+    files = [root / "nao" / name for name in ("robot.py", "kick_engine.py", "scene.py", "camera.py", "vision.py")]
+    files.append(root.parent / "robots" / "nao_urdf" / "nao.urdf")
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes() if path.is_file() else b"missing")
+    return digest.hexdigest()
+
+
 def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: int = 0,
               out: str | Path = DEFAULT_TABLE, n_jobs: int = 2, robot_factory=None,
               camera_width: int = 160, camera_height: int = 120, progress: bool = True) -> KickTable:
@@ -185,6 +199,7 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
     out = Path(out)
     partial_dir = out.with_name(out.stem + ".partial")
     partial_dir.mkdir(parents=True, exist_ok=True)
+    source = robot_source_digest()  # before the workers import the robot
     started = time.perf_counter()
     jobs = (delayed(_run_offset)(o, int(kicks), int(seed), partial_dir, robot_factory, camera_width, camera_height)
             for o in offsets)
@@ -217,6 +232,7 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
         "date_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "versions": _versions(), "robot": "default PyBullet Nao" if robot_factory is None else repr(robot_factory),
         "scoreable_rate": SCOREABLE_RATE,
+        "robot_source_sha256": source,
     }
     table.metadata["scoreable_ranges_mm"] = table.scoreable_ranges()
     table.save(out)
@@ -271,7 +287,7 @@ def main(argv=None) -> int:
         description="Kick the PyBullet Nao at every ball offset and leg position; write the kick-outcome table.",
     )
     parser.add_argument("--offsets", type=_parse_offsets, default=list(DEFAULT_OFFSETS_MM),
-                        help="ball offsets, mm: start:stop:step or a comma list (default 0:150:2)")
+                        help="ball offsets, mm: start:stop:step or a comma list (default 0:144:6)")
     parser.add_argument("--kicks", type=int, default=DEFAULT_KICKS, help=f"kicks per cell (default {DEFAULT_KICKS})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
     parser.add_argument("--out", type=Path, default=DEFAULT_TABLE, help=f"table file (default {DEFAULT_TABLE})")

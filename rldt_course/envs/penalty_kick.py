@@ -47,16 +47,21 @@ MISS_REWARD = -2.0
 BALL_BIN_PIXELS = 2  # "the ball's image coordinate was discretized into bins of two pixels each"
 # The foot-shift feature's range, mm from the stance hip, in 4 mm bins centred on 120, 124, ... 200.
 # The PyBullet Nao leans over its stance foot, so its free foot starts 152 mm from the stance hip
-# (bin 8); the range covers 8 MOVE-INs and 12 MOVE-OUTs from there, past the positions that score
-# (measured: up to 4-5 shifts out for the 30 mm ball).  Shifts outside the range read as its end bins.
+# (bin 8); the range covers 8 MOVE-INs and 12 MOVE-OUTs from there (for the 30 mm ball the scoring
+# positions are 156-188 mm, best 168-176 mm).  Measured, the robot stays up over the whole range
+# (MOVE-INs press the free foot against the stance foot, so the measured shift stays near 148 mm;
+# it falls after about 30 of them).  Shifts outside the range read as its end bins.
 FOOT_SHIFT_RANGE_MM = (120.0, 200.0)
 
 # Ball offsets (mm left of the penalty mark) a kick can score from, measured in this package's
 # physics with `python -m rldt_course calibrate` (an offset counts if some leg position scores at
-# least SCOREABLE_RATE of its kicks; see rldt_course/data/kick_table.json).  The paper's Webots
-# ranges were 0-34 mm and 74-130 mm.  `ball_offset_mm=None` draws offsets uniformly from these.
+# least SCOREABLE_RATE of its kicks; rldt_course/data/kick_table.json, 0-144 mm every 6 mm, 10 kicks
+# per cell).  Measured: every offset from 0 to 114 mm (from 120 mm on, the positions that would
+# score lie past the feature's 200 mm end).  The paper's Webots ranges were 0-34 mm and 74-130 mm,
+# with an unscoreable band between; this robot's kick has none.  `ball_offset_mm=None` draws
+# offsets uniformly from these ranges.
 SCOREABLE_RATE = 0.25
-SCOREABLE_BALL_OFFSETS_MM = ((0.0, 34.0), (74.0, 130.0))
+SCOREABLE_BALL_OFFSETS_MM = ((0.0, 114.0),)
 MAX_BALL_OFFSET_MM = 2000.0  # the field is 4 m wide: anything farther is off it
 
 DEFAULT_MAX_STEPS = 100  # not in the paper: a safety net for agents that never kick
