@@ -12,8 +12,8 @@ outcome, final_leg_mm, ball_offset_mm`` (``outcome`` is ``"goal"``, ``"miss"``, 
   the 30 trials, and R-MAX in all 30 trials."  A trial's final policy is the leg position it
   kicks from most often in its last episodes.
 
-The tests compare your functions with ``rldt_course.analysis`` on generated tables and on a
-real run of the agents on the penalty kick.
+The tests compare your functions with ``rldt_course.analysis`` on generated tables and on the
+three agents learning a small penalty-kick table (``PenaltyKickTable-v0``).
 """
 
 from __future__ import annotations
