@@ -234,7 +234,7 @@ def test_shipped_table_is_consistent_with_the_physics_env_constants():
 @shipped
 @pytest.mark.physics
 def test_shipped_table_agrees_with_fresh_physics_kicks():
-    """Scoring rate at 30 mm, at the table's two best leg positions, against new PyBullet kicks.
+    """Scoring rate at 30 mm, at the table's best leg position and its most uncertain one, against new PyBullet kicks.
 
     Tolerance: 3 standard errors of the difference of two binomial frequencies (the table's
     kicks and the fresh ones), plus 0.05 for the table's grid and seeds.
@@ -243,7 +243,7 @@ def test_shipped_table_agrees_with_fresh_physics_kicks():
     table = load_kick_table()
     i = table.offset_index(30.0)
     rates = np.nan_to_num(table.goal_rate()[i], nan=-1.0)
-    best = np.argsort(-rates, kind="stable")[:2]
+    best = [int(np.argmax(rates)), int(np.argmin(np.abs(rates - 0.5)))]
     env = NaoPenaltyKickEnv(ball_offset_mm=30.0)
     fresh_kicks = 16
     try:
