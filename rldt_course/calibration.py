@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import platform
 import sys
 import time
@@ -131,7 +130,6 @@ def _run_offset(offset_mm, kicks, seed, partial_dir, robot_factory, camera_width
 
 def _versions() -> dict[str, str]:
     import gymnasium
-    import pybullet  # noqa: F401  (its version is only known through pip metadata)
     from importlib import metadata
 
     import rldt_course

@@ -19,7 +19,6 @@ from pathlib import Path
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from rldt_course.envs.penalty_kick import MOVE_OUT, NaoPenaltyKickEnv  # noqa: E402
 from rldt_course.nao import vision  # noqa: E402

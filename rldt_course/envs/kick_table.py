@@ -27,7 +27,6 @@ come from ``self.np_random`` in blocks.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
