@@ -66,7 +66,7 @@ class Sizes:
 
 
 FULL = Sizes(trials=30, episodes_fixed=100, episodes_random=1500)
-QUICK = Sizes(trials=6, episodes_fixed=100, episodes_random=150)
+QUICK = Sizes(trials=4, episodes_fixed=60, episodes_random=150)
 GRIDWORLD_FULL = Sizes(trials=30, episodes_fixed=60, episodes_random=0)
 GRIDWORLD_QUICK = Sizes(trials=8, episodes_fixed=40, episodes_random=0)
 
