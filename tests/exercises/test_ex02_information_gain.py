@@ -3,7 +3,6 @@
 import math
 from collections import Counter
 
-import numpy as np
 import pytest
 import scipy.stats
 from exercise_cases import graded, gridworld_experiences, labelled_inputs

@@ -7,13 +7,13 @@ its own, whatever the state of exercise 2.
 import gymnasium as gym
 import numpy as np
 import pytest
-from exercise_cases import graded, gridworld_experiences, labelled_inputs, reference_splitter
+from exercise_cases import graded, labelled_inputs, reference_splitter
 from hypothesis import given, strategies as st
 
 from rldt_course.agents import RLDT
 from rldt_course.envs.gridworld import GridWorldEnv
 from rldt_course.experiments import run_episode
-from rldt_course.trees import C45Tree, Leaf, Split
+from rldt_course.trees import C45Tree, Leaf
 
 
 def assert_same_tree(student, reference, path="root"):

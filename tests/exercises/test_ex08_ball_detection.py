@@ -6,7 +6,7 @@ import pytest
 from exercise_cases import graded
 from hypothesis import given, strategies as st
 
-from rldt_course.envs.penalty_kick import NaoPenaltyKickEnv, ball_bin
+from rldt_course.envs.penalty_kick import ball_bin
 from rldt_course.nao import vision
 
 # Colours of the scene (measured in the head camera: ball lit to shadowed, carpet, goal, lines, keeper)
