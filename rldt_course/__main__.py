@@ -54,11 +54,11 @@ def reproduce_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", choices=sorted(ENVIRONMENTS), default="table",
                         help="table: the penalty kick sampled from the calibrated kick table (default, fast); "
                              "pybullet: the PyBullet Nao itself (slow); gridworld: the Fig. 2 gridworld demonstration")
-    parser.add_argument("--trials", type=_positive, help="trials per algorithm (default 30, quick 4)")
+    parser.add_argument("--trials", type=_positive, help="trials per algorithm (default 30, quick 10)")
     parser.add_argument("--fixed-episodes", type=_positive,
-                        help="episodes of experiment 1, ball 30 mm (default 100, quick 60)")
+                        help="episodes of experiment 1, ball 30 mm (default 100, quick 100)")
     parser.add_argument("--random-episodes", type=_positive,
-                        help="episodes of experiment 2, random ball (default 1500, quick 150)")
+                        help="episodes of experiment 2, random ball (default 1500, quick 200)")
     parser.add_argument("--seed", type=_seed, default=0, help="seed of the experiments (default 0)")
     parser.add_argument("--out", default="results", help="output directory (default results/); a rerun resumes")
     parser.add_argument("--jobs", type=_jobs, default=-1, help="worker processes (default -1: every core)")

@@ -66,7 +66,7 @@ class Sizes:
 
 
 FULL = Sizes(trials=30, episodes_fixed=100, episodes_random=1500)
-QUICK = Sizes(trials=4, episodes_fixed=60, episodes_random=150)
+QUICK = Sizes(trials=10, episodes_fixed=100, episodes_random=200)
 GRIDWORLD_FULL = Sizes(trials=30, episodes_fixed=60, episodes_random=0)
 GRIDWORLD_QUICK = Sizes(trials=8, episodes_fixed=40, episodes_random=0)
 

@@ -87,6 +87,7 @@ class RLDT:
         self.mode_ = EXPLORATION
         self.mode_history_: list[str] = []  # the mode at each act, for the notebooks
         self._arrays: ModelArrays | None = None
+        self._reachable: dict[int, np.ndarray] = {}  # reachable_states per start state, until the model changes
         self._model_changed = True  # CH: plan before the first action
         self._bonus: np.ndarray | None = None  # which state-actions got the exploration bonus
 
@@ -119,6 +120,7 @@ class RLDT:
         changed = self.model_.add(state, action, reward, next_state, terminated)
         if changed:
             self._arrays = None
+            self._reachable = {}
         return changed
 
     def check_policy(self, state: int) -> bool:
@@ -153,17 +155,23 @@ class RLDT:
 
     def reachable_states(self, state: int) -> np.ndarray:
         """The states the model predicts can be reached from ``state`` (including it), by breadth-first search."""
+        cached = self._reachable.get(state)
+        if cached is not None:
+            return cached
         transitions = self.model_arrays().transitions
+        indptr, indices = transitions.indptr, transitions.indices
         seen = np.zeros(self.state_space.n_states, dtype=bool)
         seen[state] = True
         frontier = [state]
         while frontier:
-            rows = np.concatenate([np.arange(s * self.n_actions, (s + 1) * self.n_actions) for s in frontier])
-            successors = np.unique(transitions[rows].indices)
-            successors = successors[~seen[successors]]
-            seen[successors] = True
-            frontier = successors.tolist()
-        return np.flatnonzero(seen)
+            successors = set()
+            for s in frontier:  # the rows s * A .. s * A + A - 1 of P_M hold the successors of s
+                successors.update(indices[indptr[s * self.n_actions]:indptr[(s + 1) * self.n_actions]].tolist())
+            frontier = [s for s in successors if not seen[s]]
+            seen[frontier] = True
+        reachable = np.flatnonzero(seen)
+        self._reachable[state] = reachable
+        return reachable
 
     def _least_visited(self, state: int) -> np.ndarray:
         """Bool (S, A): the reachable state-actions with the fewest visits (they get the exploration bonus)."""

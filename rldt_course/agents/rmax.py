@@ -16,8 +16,9 @@ class RMax:
 
     A state-action with fewer than ``known_threshold`` (M) visits is *unknown* and worth
     Rmax / (1 - gamma); value iteration on the known part of the tabular model plus that
-    optimism gives the policy.  The model keeps counting after a state-action is known,
-    so its estimates of stochastic outcomes (a kick that scores 85 % of the time) improve.
+    optimism gives the policy.  Values are recomputed as soon as a state-action becomes known.
+    The model keeps counting after that, so its estimates of stochastic outcomes (a kick that
+    scores 85 % of the time) improve; those updates are planned with at the end of the episode.
 
     Parameters
     ----------
@@ -59,6 +60,7 @@ class RMax:
         self.model_ = TabularModel(self.state_space, self.n_actions, known_threshold)
         self.q_ = np.full((self.state_space.n_states, self.n_actions), self.rmax / (1.0 - gamma))
         self._model_changed = False
+        self._estimates_moved = False
 
     @property
     def visits_(self) -> np.ndarray:
@@ -76,10 +78,16 @@ class RMax:
         state = self.state_space.index(self.state_space.features(observation))
         next_state = self.state_space.index(self.state_space.features(next_observation))
         action = check_action(action, self.n_actions)
-        self.model_.add(state, action, float(reward), next_state, bool(terminated))
-        # Values change when a state-action becomes known, or a known one's estimate moves.
-        if self.model_.visits_[state, action] >= self.known_threshold:
+        became_known = self.model_.add(state, action, float(reward), next_state, bool(terminated))
+        if became_known:  # R-MAX replans when a state-action becomes known
             self._model_changed = True
+        elif self.model_.visits_[state, action] > self.known_threshold:
+            self._estimates_moved = True
+        # A known state-action's estimate moved (a kick that scored this time): replan once the
+        # episode ends rather than after every step, which would cost a value iteration per step.
+        if (terminated or truncated) and self._estimates_moved:
+            self._model_changed = True
+            self._estimates_moved = False
 
     def compute_values(self) -> None:
         """Value iteration on the known model, unknown state-actions worth Rmax / (1 - gamma)."""
