@@ -209,6 +209,7 @@ class TreeModel:
         columns = np.ravel_multi_index(next_features.T, self.state_space.nvec)
         probabilities = probabilities * (1.0 - terminals[rows])
         transitions = sparse.csr_matrix((probabilities, (rows, columns)), shape=(n_rows, n_states))
+        transitions.eliminate_zeros()  # rows that always end the episode lead nowhere
         return ModelArrays(
             transitions,
             rewards.reshape(n_states, self.n_actions),

@@ -113,5 +113,7 @@ class StudentRMax(RMax):
         transitions, rewards, terminals = optimistic_model(
             dense, arrays.rewards, arrays.terminals, known, self.rmax, self.gamma
         )
-        self.q_, _ = value_iteration(transitions, rewards, terminals, gamma=self.gamma, initial_q=self.q_)
+        # The learned transitions already leave out the chance that the episode ends, so the
+        # terminal probabilities are not passed again (they would be counted twice).
+        self.q_, _ = value_iteration(transitions, rewards, gamma=self.gamma, initial_q=self.q_)
         self._model_changed = False

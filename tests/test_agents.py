@@ -107,3 +107,17 @@ def test_non_discrete_spaces_are_clear_errors(agent_class):
         agent_class(box, gym.spaces.Discrete(2), rmax=1.0)
     with pytest.raises(ValueError, match="action space .* is not Discrete"):
         agent_class(gym.spaces.Discrete(3), box, rmax=1.0)
+
+
+@pytest.mark.parametrize("agent_class", [RLDT, RMax])
+def test_a_sometimes_terminal_action_is_valued_exactly(agent_class):
+    # One state, two actions. Action 0 ends the episode half the time (reward 1 either way);
+    # action 1 ends it at once with reward 0. Exact: Q(0) = 1 + 0.99 * 0.5 * Q(0) = 1 / 0.505.
+    space = gym.spaces.Discrete(1)
+    agent = agent_class(space, gym.spaces.Discrete(2), rmax=1.0, seed=0, **({"known_threshold": 1} if agent_class is RMax else {}))
+    for terminated in (True, False, True, False):
+        agent.observe(0, 0, 1.0, 0, terminated, False)
+    agent.observe(0, 1, 0.0, 0, True, False)
+    agent.compute_values()
+    assert agent.q_[0, 0] == pytest.approx(1 / 0.505, rel=1e-5)
+    assert agent.q_[0, 1] == pytest.approx(0.0, abs=1e-9)

@@ -139,9 +139,8 @@ class RLDT:
         arrays = self.model_arrays()
         if bonus is not None:
             arrays = with_optimism(arrays, bonus, self.rmax / (1.0 - self.gamma))
-        self.q_, _ = value_iteration(
-            arrays.transitions, arrays.rewards, arrays.terminals, gamma=self.gamma, initial_q=self.q_
-        )
+        # The model's transitions already leave out the chance that the episode ends there.
+        self.q_, _ = value_iteration(arrays.transitions, arrays.rewards, gamma=self.gamma, initial_q=self.q_)
         self._bonus = bonus
         self._model_changed = False
 

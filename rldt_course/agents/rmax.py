@@ -92,9 +92,8 @@ class RMax:
     def compute_values(self) -> None:
         """Value iteration on the known model, unknown state-actions worth Rmax / (1 - gamma)."""
         arrays = with_optimism(self.model_.to_arrays(), ~self.model_.known(), self.rmax / (1.0 - self.gamma))
-        self.q_, _ = value_iteration(
-            arrays.transitions, arrays.rewards, arrays.terminals, gamma=self.gamma, initial_q=self.q_
-        )
+        # The model's transitions already leave out the chance that the episode ends there.
+        self.q_, _ = value_iteration(arrays.transitions, arrays.rewards, gamma=self.gamma, initial_q=self.q_)
         self._model_changed = False
 
     def q_values(self, observation) -> np.ndarray:
