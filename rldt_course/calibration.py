@@ -47,7 +47,8 @@ def episode_seed(seed: int, offset_mm: float, leg: int, kick: int) -> int:
 
 
 def calibrate_offset(offset_mm: float, kicks: int, seed: int, robot_factory=None,
-                     camera_width: int = 160, camera_height: int = 120) -> dict[str, np.ndarray]:
+                     camera_width: int = 160, camera_height: int = 120,
+                     ball_jitter_mm: float | None = None) -> dict[str, np.ndarray]:
     """All counts of one ball offset: kick ``kicks`` times from every reachable leg position.
 
     Parameters
@@ -60,10 +61,12 @@ def calibrate_offset(offset_mm: float, kicks: int, seed: int, robot_factory=None
         The run's seed.
     robot_factory : callable, optional
         Returns the NaoRobot to use (default: the PyBullet Nao).
+    ball_jitter_mm : float, optional
+        Ball placement noise of the default robot (default: the robot's own; 0: exact placement).
     """
     robot = robot_factory() if robot_factory is not None else None
     env = NaoPenaltyKickEnv(ball_offset_mm=offset_mm, robot=robot, camera_width=camera_width,
-                            camera_height=camera_height, max_steps=10**6)
+                            camera_height=camera_height, max_steps=10**6, ball_jitter_mm=ball_jitter_mm)
     n_leg = n_leg_bins()
     counts = {name: np.zeros(n_leg, dtype=np.int64)
               for name in ("kicks", "goals", "misses", "kick_falls", "arrivals", "move_falls")}
@@ -111,16 +114,17 @@ def calibrate_offset(offset_mm: float, kicks: int, seed: int, robot_factory=None
                 episodes=np.int64(episodes))
 
 
-def _partial_path(partial_dir: Path, offset_mm: float, kicks: int, seed: int) -> Path:
-    return partial_dir / f"offset{offset_mm:+08.2f}_kicks{kicks}_seed{seed}.npz"
+def _partial_path(partial_dir: Path, offset_mm: float, kicks: int, seed: int, ball_jitter_mm=None) -> Path:
+    jitter = "" if ball_jitter_mm is None else f"_jitter{ball_jitter_mm:g}"
+    return partial_dir / f"offset{offset_mm:+08.2f}_kicks{kicks}_seed{seed}{jitter}.npz"
 
 
-def _run_offset(offset_mm, kicks, seed, partial_dir, robot_factory, camera_width, camera_height):
-    path = _partial_path(partial_dir, offset_mm, kicks, seed)
+def _run_offset(offset_mm, kicks, seed, partial_dir, robot_factory, camera_width, camera_height, ball_jitter_mm=None):
+    path = _partial_path(partial_dir, offset_mm, kicks, seed, ball_jitter_mm)
     if path.is_file():
         with np.load(path) as data:
             return {name: data[name] for name in data.files}
-    result = calibrate_offset(offset_mm, kicks, seed, robot_factory, camera_width, camera_height)
+    result = calibrate_offset(offset_mm, kicks, seed, robot_factory, camera_width, camera_height, ball_jitter_mm)
     partial_dir.mkdir(parents=True, exist_ok=True)
     temporary = path.with_suffix(".tmp.npz")
     np.savez_compressed(temporary, **result)
@@ -159,7 +163,8 @@ def robot_source_digest() -> str:
 
 def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: int = 0,
               out: str | Path = DEFAULT_TABLE, n_jobs: int = 2, robot_factory=None,
-              camera_width: int = 160, camera_height: int = 120, progress: bool = True) -> KickTable:
+              camera_width: int = 160, camera_height: int = 120, progress: bool = True,
+              ball_jitter_mm: float | None = None) -> KickTable:
     """Sweep ball offsets x leg positions in the physics penalty kick and write the kick table.
 
     Parameters
@@ -179,6 +184,9 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
         Picklable callable returning the NaoRobot to calibrate (default: the PyBullet Nao).
     progress : bool
         Show a progress bar.
+    ball_jitter_mm : float, optional
+        Ball placement noise of the default PyBullet robot, mm (default: the robot's own, 3 mm;
+        0 places the ball exactly, as the paper's simulator did in the fixed-ball experiment).
 
     Returns
     -------
@@ -194,12 +202,15 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
         raise ValueError("every offset must be a finite number of mm within +-2000 mm of the penalty mark")
     if isinstance(kicks, bool) or not isinstance(kicks, (int, np.integer)) or kicks < 1:
         raise ValueError(f"kicks={kicks!r} must be a positive integer")
+    if ball_jitter_mm is not None and robot_factory is not None:
+        raise ValueError("ball_jitter_mm sets up the default PyBullet robot: build it into robot_factory instead")
     out = Path(out)
     partial_dir = out.with_name(out.stem + ".partial")
     partial_dir.mkdir(parents=True, exist_ok=True)
     source = robot_source_digest()  # before the workers import the robot
     started = time.perf_counter()
-    jobs = (delayed(_run_offset)(o, int(kicks), int(seed), partial_dir, robot_factory, camera_width, camera_height)
+    jobs = (delayed(_run_offset)(o, int(kicks), int(seed), partial_dir, robot_factory, camera_width, camera_height,
+                                 ball_jitter_mm)
             for o in offsets)
     results = []
     runner = Parallel(n_jobs=n_jobs, return_as="generator")
@@ -229,6 +240,7 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
         "n_jobs": int(n_jobs), "seconds": round(elapsed, 1),
         "date_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "versions": _versions(), "robot": "default PyBullet Nao" if robot_factory is None else repr(robot_factory),
+        "ball_jitter_mm": _default_jitter() if ball_jitter_mm is None and robot_factory is None else ball_jitter_mm,
         "scoreable_rate": SCOREABLE_RATE,
         "robot_source_sha256": source,
     }
@@ -236,10 +248,16 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
     table.save(out)
     # The table is written: the per-offset files of this run are no longer needed.
     for offset in offsets:
-        _partial_path(partial_dir, offset, int(kicks), int(seed)).unlink(missing_ok=True)
+        _partial_path(partial_dir, offset, int(kicks), int(seed), ball_jitter_mm).unlink(missing_ok=True)
     if not any(partial_dir.iterdir()):
         partial_dir.rmdir()
     return table
+
+
+def _default_jitter() -> float:
+    from rldt_course.nao.robot import BALL_PLACEMENT_JITTER_MM
+
+    return float(BALL_PLACEMENT_JITTER_MM)
 
 
 def summary(table: KickTable, offset_mm: float = 30.0) -> str:
@@ -290,14 +308,19 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
     parser.add_argument("--out", type=Path, default=DEFAULT_TABLE, help=f"table file (default {DEFAULT_TABLE})")
     parser.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
+    parser.add_argument("--ball-jitter", type=float, default=None, metavar="MM",
+                        help="ball placement noise per axis, mm (default: the robot's own, 3 mm; "
+                             "0: the exact set-up of the paper's fixed-ball experiment)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.kicks < 1:
         parser.error("--kicks must be at least 1")
+    if args.ball_jitter is not None and not 0.0 <= args.ball_jitter <= 20.0:
+        parser.error("--ball-jitter must be a number of mm in [0, 20]")
     table = calibrate(args.offsets, kicks=args.kicks, seed=args.seed, out=args.out, n_jobs=args.jobs,
-                      progress=not args.quiet)
+                      progress=not args.quiet, ball_jitter_mm=args.ball_jitter)
     print(f"wrote {args.out} ({table.metadata['seconds']:.0f} s)")
-    print(summary(table))
+    print(summary(table, offset_mm=30.0 if 30.0 in table.offsets_mm else float(table.offsets_mm[0])))
     return 0
 
 

@@ -12,7 +12,9 @@ from gymnasium.utils.env_checker import check_env
 
 import rldt_course  # noqa: F401  (registers the environments)
 from rldt_course import calibration
-from rldt_course.envs.kick_table import DEFAULT_TABLE, PenaltyKickTableEnv, load_kick_table
+from rldt_course.envs.kick_table import (
+    DEFAULT_TABLE, FIXED_BALL_TABLE, PenaltyKickTableEnv, kick_table_path, load_kick_table,
+)
 from rldt_course.envs.penalty_kick import (
     KICK, MOVE_IN, MOVE_OUT, SCOREABLE_BALL_OFFSETS_MM, SCOREABLE_RATE, NaoPenaltyKickEnv, foot_shift_bin,
 )
@@ -262,6 +264,40 @@ def test_shipped_table_agrees_with_fresh_physics_kicks():
                 f"leg {table.foot_shifts_mm[j]:.0f} mm: table {p_table:.2f} vs fresh {p_fresh:.2f}")
     finally:
         env.close()
+
+
+@pytest.mark.skipif(not FIXED_BALL_TABLE.is_file(), reason="no fixed-ball table shipped yet")
+def test_shipped_fixed_ball_table_places_the_ball_exactly():
+    """Experiment 1's table: the ball exactly 30 mm left, 40 kicks per position, the same robot as the big table."""
+    fixed, big = load_kick_table("fixed_ball"), load_kick_table()
+    assert kick_table_path("fixed_ball") == FIXED_BALL_TABLE and kick_table_path(None) == DEFAULT_TABLE
+    assert fixed.offsets_mm.tolist() == [30.0]
+    assert fixed.metadata["ball_jitter_mm"] == 0.0 and big.metadata["ball_jitter_mm"] == 3.0
+    assert fixed.metadata["robot_source_sha256"] == big.metadata["robot_source_sha256"]
+    assert fixed.start_index == big.start_index
+    np.testing.assert_array_equal(fixed.leg_bins, big.leg_bins)
+    kicked = fixed.kicks[0] > 0
+    assert fixed.metadata["kicks_per_cell"] == 40 and np.all(fixed.kicks[0, kicked] == 40)
+    # Placed exactly, the camera sees the ball in one bin wherever the leg is; by hand, in several.
+    seen = fixed.ball_bins[0].sum(axis=1) > 0
+    assert np.all((fixed.ball_bins[0, seen] > 0).sum(axis=1) == 1)
+    assert (big.ball_bins[big.offset_index(30.0)] > 0).sum(axis=1).max() >= 3
+    env = gym.make("rldt_course/PenaltyKickTable-v0", table="fixed_ball")
+    check_env(env.unwrapped)
+    observations = {tuple(env.reset(seed=seed)[0]) for seed in range(20)}
+    assert len(observations) == 1  # every episode begins with the same state
+    with pytest.raises(ValueError, match="calibrated range 30..30"):
+        gym.make("rldt_course/PenaltyKickTable-v0", table="fixed_ball", ball_offset_mm=50.0)
+
+
+def test_calibrate_passes_the_ball_placement_noise_to_the_robot(tmp_path):
+    with pytest.raises(ValueError, match="robot_factory"):
+        calibration.calibrate([30.0], kicks=1, out=tmp_path / "t.npz", robot_factory=FakeNao, ball_jitter_mm=0.0,
+                              progress=False)
+    with pytest.raises(SystemExit):
+        calibration.main(["--ball-jitter", "-1"])
+    # The file of an interrupted run names the noise, so runs with another noise never resume from it.
+    assert calibration._partial_path(tmp_path, 30.0, 4, 0, 0.0) != calibration._partial_path(tmp_path, 30.0, 4, 0)
 
 
 def test_moves_past_the_end_of_the_range_stay_at_the_end_position():

@@ -190,6 +190,10 @@ def test_other_bad_input():
         make_env(render_mode="human")
     with pytest.raises(ValueError, match="max_steps"):
         make_env(max_steps=0)
+    with pytest.raises(ValueError, match="ball_jitter_mm"):
+        NaoPenaltyKickEnv(ball_jitter_mm=-1.0)
+    with pytest.raises(ValueError, match="give it to your robot"):
+        make_env(ball_jitter_mm=0.0)  # a robot of one's own sets its own placement noise
     env = make_env()
     with pytest.raises(RuntimeError, match="reset"):
         env.step(MOVE_OUT)
@@ -313,3 +317,18 @@ def test_physics_camera_sees_the_ball_and_moves_with_the_offset(physics_env):
         columns.append(info["ball_pixel_x"])
     # +y (the robot's left) is the image's left: the ball's column falls as the offset grows.
     assert columns[0] > columns[1] > columns[2]
+
+
+@pytest.mark.physics
+def test_physics_exact_ball_placement_gives_every_episode_the_same_ball_pixel():
+    """ball_jitter_mm=0: the paper's simulator set-up, the ball exactly where it was put; 3 mm: it varies."""
+    pytest.importorskip("rldt_course.nao.robot")
+    pixels = {}
+    for jitter in (0.0, 3.0):
+        env = NaoPenaltyKickEnv(ball_jitter_mm=jitter)
+        try:
+            pixels[jitter] = {env.reset(seed=seed)[1]["ball_pixel_x"] for seed in range(4)}
+        finally:
+            env.close()
+    assert len(pixels[0.0]) == 1
+    assert len(pixels[3.0]) > 1

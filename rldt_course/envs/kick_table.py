@@ -43,6 +43,12 @@ from rldt_course.spaces import check_action
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 DEFAULT_TABLE = DATA_DIR / "kick_table.npz"
+# Section VI's first experiment: "every episode began with this exact setup".  The ball lies exactly
+# 30 mm left of the mark (no placement noise), kicked 40 times from every leg position:
+# `python -m rldt_course calibrate --offsets 30 --kicks 40 --ball-jitter 0 --out <this file>`.
+FIXED_BALL_TABLE = DATA_DIR / "kick_table_fixed_ball.npz"
+# Names ``load_kick_table`` (and the env's ``table=``) accept for the shipped tables.
+SHIPPED_TABLES = {"default": DEFAULT_TABLE, "fixed_ball": FIXED_BALL_TABLE}
 QUANTILE_LEVELS = 256  # resolution of the per-episode ball-bin quantile
 _COUNT_FIELDS = ("kicks", "goals", "misses", "kick_falls", "arrivals", "move_falls", "ball_bins")
 
@@ -126,9 +132,23 @@ class KickTable:
         return path
 
 
+def kick_table_path(path: str | Path | None = None) -> Path:
+    """The file of a kick table: a path, or the name of a shipped table (``"default"``, ``"fixed_ball"``)."""
+    if path is None:
+        return DEFAULT_TABLE
+    if isinstance(path, str) and path in SHIPPED_TABLES:
+        return SHIPPED_TABLES[path]
+    return Path(path)
+
+
 def load_kick_table(path: str | Path | None = None) -> KickTable:
-    """Read a kick table written by ``python -m rldt_course calibrate`` (default: the shipped one)."""
-    path = Path(path) if path is not None else DEFAULT_TABLE
+    """Read a kick table written by ``python -m rldt_course calibrate``.
+
+    ``path`` is a file, or the name of a shipped table: ``"default"`` (every ball offset 0-144 mm,
+    the ball placed by hand with 3 mm of noise; used when ``path`` is None) or ``"fixed_ball"``
+    (the ball exactly 30 mm left, 40 kicks per leg position: section VI's first experiment).
+    """
+    path = kick_table_path(path)
     if not path.is_file():
         raise FileNotFoundError(
             f"kick table {path} does not exist: run `python -m rldt_course calibrate --out {path}` "
@@ -174,8 +194,11 @@ class PenaltyKickTableEnv(gym.Env):
         Ball offset left of the penalty mark (mm) within the table's calibrated range; ``None``
         draws one per episode from the table's scoreable ranges (for the shipped table:
         ``SCOREABLE_BALL_OFFSETS_MM``, as in the physics env).
-    table : KickTable or path, optional
-        The kick table (default: the one shipped in ``rldt_course/data``).
+    table : KickTable, path or name, optional
+        The kick table (default: the one shipped in ``rldt_course/data``).  ``"fixed_ball"`` is
+        the shipped table of section VI's first experiment: the ball exactly 30 mm left, as in
+        the paper's simulator ("every episode began with this exact setup"), 40 kicks per leg
+        position.
     max_steps : int
         Episodes are truncated after this many steps.
     render_mode : {None, "rgb_array"}

@@ -131,6 +131,11 @@ class NaoPenaltyKickEnv(gym.Env):
         Episodes are truncated after this many steps (not in the paper).
     render_mode : {None, "rgb_array"}
         ``"rgb_array"``: ``render()`` returns a spectator's view (H, W, 3) uint8.
+    ball_jitter_mm : float, optional
+        Standard deviation of the default robot's ball placement per axis, mm.  Default: the
+        robot's own (``BALL_PLACEMENT_JITTER_MM``, a ball put down by hand).  ``0`` is the
+        paper's simulator, where "every episode began with this exact setup" (section VI's
+        first experiment).  Only for the default PyBullet robot.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -138,8 +143,17 @@ class NaoPenaltyKickEnv(gym.Env):
 
     def __init__(self, ball_offset_mm: float | None = 30.0, robot: NaoRobot | None = None,
                  camera_width: int = 160, camera_height: int = 120, max_steps: int = DEFAULT_MAX_STEPS,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, ball_jitter_mm: float | None = None):
         self.ball_offset_mm = check_ball_offset(ball_offset_mm)
+        if ball_jitter_mm is not None:
+            if robot is not None:
+                raise ValueError("ball_jitter_mm sets up the default PyBullet robot: give it to your robot instead "
+                                 "(e.g. PyBulletNao(ball_jitter_std_mm=...)), or leave robot=None")
+            if (isinstance(ball_jitter_mm, bool) or not isinstance(ball_jitter_mm, (int, float, np.floating))
+                    or not 0.0 <= float(ball_jitter_mm) <= 20.0):
+                raise ValueError(f"ball_jitter_mm={ball_jitter_mm!r} must be a number of mm in [0, 20]")
+            ball_jitter_mm = float(ball_jitter_mm)
+        self.ball_jitter_mm = ball_jitter_mm
         if robot is not None and not isinstance(robot, NaoRobot):
             raise TypeError(
                 f"robot {robot!r} does not implement rldt_course.nao.interface.NaoRobot (reset, shift_foot, "
@@ -171,7 +185,8 @@ class NaoPenaltyKickEnv(gym.Env):
     def _make_robot(self) -> NaoRobot:
         from rldt_course.nao.robot import PyBulletNao  # PyBullet only when the simulator is used
 
-        return PyBulletNao(camera_width=self.camera_width, camera_height=self.camera_height)
+        kwargs = {} if self.ball_jitter_mm is None else {"ball_jitter_std_mm": self.ball_jitter_mm}
+        return PyBulletNao(camera_width=self.camera_width, camera_height=self.camera_height, **kwargs)
 
     def _look(self) -> None:
         """Render the head camera and find the ball: the first state feature (never the simulator's ball)."""
