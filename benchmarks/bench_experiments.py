@@ -22,9 +22,9 @@ from rldt_course.agents import QLearning, RLDT, RMax
 from rldt_course.experiments import run_trial, run_trials
 
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
-EXPERIMENTS = {  # name: (ball offset, trials, episodes, target seconds for the three agents)
-    "experiment 1 (ball 30 mm)": (30.0, 30, 100, 60.0),
-    "experiment 2 (random ball)": (None, 30, 1500, 15 * 60.0),
+EXPERIMENTS = {  # name: (ball offset, shipped table, trials, episodes, target seconds for the three agents)
+    "experiment 1 (ball 30 mm)": (30.0, "fixed_ball", 30, 100, 60.0),
+    "experiment 2 (random ball)": (None, "default", 30, 1500, 15 * 60.0),
 }
 
 
@@ -55,12 +55,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="time 4 trials of each experiment (full length) and scale to 30 trials")
     parser.add_argument("--jobs", type=int, default=-1, help="joblib workers (default: every core)")
-    parser.add_argument("--kick-table", help="a kick table other than the shipped one")
+    parser.add_argument("--kick-table", help="a kick table other than the shipped ones (for both experiments)")
     parser.add_argument("--profile", action="store_true", help="also profile one RL-DT trial of experiment 2")
     args = parser.parse_args(argv)
-    env_kwargs = {"table": args.kick_table} if args.kick_table else {}
     print(f"{os.cpu_count()} cores, n_jobs={args.jobs}" + (", quick: measured on a sample, scaled to full size" if args.quick else ""))
-    for name, (ball, n_trials, n_episodes, target) in EXPERIMENTS.items():
+    for name, (ball, shipped, n_trials, n_episodes, target) in EXPERIMENTS.items():
+        env_kwargs = {"table": args.kick_table or shipped}
         # Episodes are not cut in quick mode: RL-DT's step gets slower as its trees grow.
         trials, episodes = (4, n_episodes) if args.quick else (n_trials, n_episodes)
         seconds = time_experiment(ball, trials, episodes, args.jobs, env_kwargs)
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> None:
         report(f"{name}: all three agents" + (" (scaled)" if scale != 1 else ""), sum(seconds.values()) * scale, "s",
                f"< {target:.0f} s")
     if args.profile:
-        profile_rldt(1500, env_kwargs)
+        profile_rldt(1500, {"table": args.kick_table or "default"})
 
 
 if __name__ == "__main__":

@@ -63,7 +63,11 @@ def reproduce_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", default="results", help="output directory (default results/); a rerun resumes")
     parser.add_argument("--jobs", type=_jobs, default=-1, help="worker processes (default -1: every core)")
     parser.add_argument("--robot-log", help="a real robot's episode log (CSV from the hardware driver) for Fig. 8")
-    parser.add_argument("--kick-table", help="another kick table (.npz from `calibrate`) instead of the shipped one")
+    parser.add_argument("--kick-table", help="another kick table (.npz from `calibrate`) instead of the shipped one "
+                                              "(both experiments, unless --fixed-ball-table is given)")
+    parser.add_argument("--fixed-ball-table",
+                        help="the kick table of experiment 1 (default: the shipped one calibrated with the ball "
+                             "placed exactly 30 mm left, as in the paper's simulator)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     return parser
 
@@ -77,7 +81,7 @@ def reproduce_main(argv: list[str]) -> int:
         report = reproduce(
             args.out, env=args.env, quick=args.quick, trials=args.trials, seed=args.seed, jobs=args.jobs,
             fixed_episodes=args.fixed_episodes, random_episodes=args.random_episodes, robot_log=args.robot_log,
-            kick_table=args.kick_table, progress=not args.no_progress,
+            kick_table=args.kick_table, fixed_ball_table=args.fixed_ball_table, progress=not args.no_progress,
             command=" ".join(["python -m rldt_course reproduce", *map(shlex.quote, argv)]),
         )
     except (FileNotFoundError, ValueError) as error:

@@ -154,7 +154,7 @@ def _nearest(grid: np.ndarray, values: np.ndarray) -> np.ndarray:
 def reproduce(out_dir: str | Path = "results", *, env: str = "table", quick: bool = False, trials: int | None = None,
               seed: int = 0, jobs: int = -1, fixed_episodes: int | None = None, random_episodes: int | None = None,
               robot_log: str | Path | None = None, kick_table: str | Path | None = None,
-              progress: bool = True, command: str | None = None) -> Path:
+              fixed_ball_table: str | Path | None = None, progress: bool = True, command: str | None = None) -> Path:
     """Run the section VI experiments, draw the figures and write ``report.md``; returns its path.
 
     Parameters
@@ -177,6 +177,11 @@ def reproduce(out_dir: str | Path = "results", *, env: str = "table", quick: boo
         A real robot's episode log (the hardware driver's CSV) to draw in Fig. 8.
     kick_table : path, optional
         Another kick table for the table env and the policy analysis (default: the shipped one).
+        Given alone, it serves both experiments.
+    fixed_ball_table : path, optional
+        The kick table of experiment 1 (default: the shipped ``"fixed_ball"`` table, the ball
+        placed exactly 30 mm left as in the paper's simulator; with ``kick_table`` given, that one).
+        On ``env="pybullet"`` experiment 1 places the ball without noise instead.
     progress : bool
         Progress bars.
     command : str, optional
@@ -206,7 +211,7 @@ def reproduce(out_dir: str | Path = "results", *, env: str = "table", quick: boo
     if env == "gridworld":
         text, timings = _reproduce_gridworld(run, options)
     else:
-        text, timings = _reproduce_penalty_kick(run, options, robot, kick_table)
+        text, timings = _reproduce_penalty_kick(run, options, robot, kick_table, fixed_ball_table)
     report = out_dir / "report.md"
     report.write_text(text)
     (out_dir / "timings.json").write_text(json.dumps(timings, indent=2) + "\n")
@@ -260,39 +265,54 @@ def _header(run: dict, title: str, sizes_text: str) -> list[str]:
     return lines
 
 
-def _check_kick_table(out_dir: Path, table_path: Path) -> None:
-    """Refuse to resume trials that were run on a different kick table (e.g. before a recalibration)."""
-    digest = hashlib.sha256(table_path.read_bytes()).hexdigest()
+def _check_kick_table(out_dir: Path, *table_paths: Path) -> None:
+    """Refuse to resume trials that were run on different kick tables (e.g. before a recalibration)."""
+    digests = [hashlib.sha256(path.read_bytes()).hexdigest() for path in table_paths]
+    digest = digests[0] if len(set(digests)) == 1 else hashlib.sha256(" ".join(digests).encode()).hexdigest()
     record = out_dir / "kick_table.sha256"
     if record.exists() and record.read_text().strip() != digest:
         raise ValueError(
-            f"{out_dir} holds results made with another kick table than {table_path}; "
+            f"{out_dir} holds results made with another kick table than "
+            f"{' and '.join(str(path) for path in dict.fromkeys(table_paths))}; "
             "use another --out directory, or delete the old one to rerun on this table"
         )
     record.write_text(digest + "\n")
 
 
-def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None, kick_table) -> tuple[str, dict]:
-    from rldt_course.envs.kick_table import load_kick_table
+def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None, kick_table,
+                            fixed_ball_table=None) -> tuple[str, dict]:
+    from rldt_course.envs.kick_table import FIXED_BALL_TABLE, kick_table_path, load_kick_table
 
     sizes: Sizes = run["sizes"]
     out_dir: Path = run["out_dir"]
     env_id = run["env_id"]
-    from rldt_course.envs.kick_table import DEFAULT_TABLE
 
-    table_path = Path(kick_table).resolve() if kick_table is not None else DEFAULT_TABLE
+    table_path = kick_table_path(kick_table).resolve()
     table = load_kick_table(table_path)  # a clear FileNotFoundError if it is missing
-    # The workers load the table from its path (cheap), and the path is what the run records.
-    table_kwargs = {} if kick_table is None else {"table": str(table_path)}
-    env_kwargs = dict(table_kwargs) if run["env"] == "table" else {}
-    _check_kick_table(out_dir, table_path)
+    # Experiment 1: the paper's simulator placed the ball exactly ("every episode began with this exact
+    # setup"), so it gets its own table, calibrated without placement noise.
+    if fixed_ball_table is not None:
+        fixed_path = kick_table_path(fixed_ball_table).resolve()
+    else:
+        fixed_path = table_path if kick_table is not None else FIXED_BALL_TABLE.resolve()
+    fixed_table = load_kick_table(fixed_path)
+    fixed_table.offset_index(PAPER["fixed_ball_mm"])  # a ValueError naming its grid if 30 mm is not on it
+    # The workers load the tables from their paths (cheap), and the paths are what the run records.
+    if run["env"] == "table":
+        # The shipped tables go by name (a run folder then resumes from any checkout), others by path.
+        env_kwargs = {"table": str(table_path)} if kick_table is not None else {}
+        fixed_kwargs = ({"table": str(fixed_path)} if kick_table is not None or fixed_ball_table is not None
+                        else {"table": "fixed_ball"})
+    else:
+        env_kwargs, fixed_kwargs = {}, {"ball_jitter_mm": 0.0}
+    _check_kick_table(out_dir, table_path, fixed_path)
     table_env = _table_env({"table": table})
     start_leg_mm = float(table.foot_shifts_mm[table.start_index])
     timings: dict = {}
     agents = _agents()
 
     fixed = _run_experiment(timings, "experiment_1", agents, env_id, n_episodes=sizes.episodes_fixed,
-                            env_kwargs={**env_kwargs, "ball_offset_mm": PAPER["fixed_ball_mm"]},
+                            env_kwargs={**fixed_kwargs, "ball_offset_mm": PAPER["fixed_ball_mm"]},
                             out_dir=out_dir / "experiment1", **options)
     random_ball = _run_experiment(timings, "experiment_2", agents, env_id, n_episodes=sizes.episodes_random,
                                   env_kwargs={**env_kwargs, "ball_offset_mm": None}, out_dir=out_dir / "experiment2",
@@ -302,7 +322,8 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     tables_dir = out_dir / "tables"
     tables_dir.mkdir(exist_ok=True)
     # The task as calibrated: the value of every "shift k times, then kick" policy at 30 mm.
-    values = analysis.policy_values(analysis.kick_outcomes(table, PAPER["fixed_ball_mm"]), start_leg_mm)
+    fixed_start_mm = float(fixed_table.foot_shifts_mm[fixed_table.start_index])
+    values = analysis.policy_values(analysis.kick_outcomes(fixed_table, PAPER["fixed_ball_mm"]), fixed_start_mm)
     values.to_csv(tables_dir / "policy_values_30mm.csv", index=False)
     best_legs = analysis.best_leg_positions(values, 2)
 
@@ -313,7 +334,7 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     comparison_fixed = analysis.compare_pairs(fixed, alpha)
     comparison_fixed.to_csv(tables_dir / "significance_experiment1.csv", index=False)
     last_fixed = min(10, max(1, sizes.episodes_fixed // 2))
-    legs = table.foot_shifts_mm.astype(float)
+    legs = fixed_table.foot_shifts_mm.astype(float)
     snapped = fixed.assign(final_leg_mm=_nearest(legs, fixed["final_leg_mm"].to_numpy(dtype=float)))
     policies = analysis.final_policies(snapped, best_legs, last=last_fixed)
     policies.to_csv(tables_dir / "final_policies_experiment1.csv", index=False)
@@ -367,14 +388,21 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     claims = []
 
     lines += ["## The task as calibrated: the best policies with the ball 30 mm left", ""]
-    nearest_rows = np.argsort(np.abs(table.offsets_mm - PAPER["fixed_ball_mm"]), kind="stable")[:2]
-    kicks_near_30 = int(table.kicks[nearest_rows].max())
-    source = ("the kick table the environment samples" if run["env"] == "table" else
-              "the kick table (this run kicked the PyBullet Nao itself; the table is its calibration)")
-    lines += [f"Measured from {source} (calibrated by kicking the PyBullet Nao; "
-              f"{kicks_near_30} kicks per leg position at the calibrated offsets nearest 30 mm). "
-              f"Every episode starts with the foot {start_leg_mm:g} mm from the hip; the expected reward per episode "
-              "of 'shift k times, then kick' counts the -1 per MOVE, falls on the way, and the kick's outcome.", ""]
+    kicks_at_30 = int(fixed_table.kicks[fixed_table.offset_index(PAPER["fixed_ball_mm"])].max())
+    jitter = fixed_table.metadata.get("ball_jitter_mm")
+    placement = ("the ball placed exactly, without placement noise, as in the paper's simulator (\"every episode "
+                 "began with this exact setup\")" if jitter == 0 else
+                 f"the ball placed with {jitter:g} mm of noise" if jitter is not None else "the ball's placement noise not recorded")
+    source = ("the kick table experiment 1 samples" if run["env"] == "table" else
+              "the fixed-ball kick table (this run kicked the PyBullet Nao itself, the ball placed exactly; "
+              "the table is its calibration)")
+    lines += [f"Measured from {source}: `{fixed_path.name}`, calibrated by kicking the PyBullet Nao "
+              f"{kicks_at_30} times from each leg position with {placement}. "
+              f"Every episode starts with the foot {fixed_start_mm:g} mm from the hip; the expected reward per episode "
+              "of 'shift k times, then kick' counts the -1 per MOVE, falls on the way, and the kick's outcome. "
+              f"Experiment 2 samples `{table_path.name}` (every ball offset, the ball placed by hand"
+              + (f" with {table.metadata['ball_jitter_mm']:g} mm of noise" if table.metadata.get("ball_jitter_mm") else "")
+              + ").", ""]
     rows = []
     for rank, key in enumerate(("best", "second")):
         paper, measured = PAPER[key], values.iloc[rank]
@@ -414,6 +442,8 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     lines += [f"*Episode learned*: the first episode that starts a run of 10 in which at least 8 kick from one of "
               f"the two best leg positions. *Final policy*: the leg position a trial kicks from most often in its "
               f"last {last_fixed} episodes.", ""]
+    lines += _final_policy_section(policies, values, analysis.kick_outcomes(fixed_table, PAPER["fixed_ball_mm"]),
+                                   best_legs, names, last_fixed)
     rl_learned = learned.loc[learned["algorithm"] == "RL-DT", "episode"]
     rl_median = float(rl_learned.median()) if rl_learned.notna().any() else math.nan
     claims.append(["RL-DT learns the fixed-ball task within the first 5-10 episodes", "5-10",
@@ -542,6 +572,55 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
               "`experiment1/`, `experiment2/`: one CSV per algorithm and trial (the tidy results table); "
               "`tables/`: the analysis tables behind this report; `fig*.png`: the figures; `timings.json`: run times.", ""]
     return "\n".join(lines), timings
+
+
+def _final_policy_section(policies: pd.DataFrame, values: pd.DataFrame, outcomes: pd.DataFrame, best_legs, names,
+                          last: int) -> list[str]:
+    """Where each algorithm's trials kick from at the end, beside what each position is worth, and why RL-DT stops where it does."""
+    from rldt_course.envs.penalty_kick import FALL_REWARD, GOAL_REWARD, MISS_REWARD
+
+    kicked = policies.dropna(subset=["leg_mm"])
+    legs = sorted(set(kicked["leg_mm"].round(6)))
+    if not legs:
+        return []
+    by_leg = values.set_index(values["leg_mm"].round(6))
+    rows = []
+    for leg in legs:
+        row = [f"{leg:g}" + (" (best two)" if np.isclose(leg, best_legs).any() else "")]
+        if leg in by_leg.index:
+            rate = float(by_leg.loc[leg, "scoring_rate"])
+            row += [f"{int(by_leg.loc[leg, 'shifts']):+d}", _number(100 * rate, 1, " %"),
+                    _number(by_leg.loc[leg, "expected_reward"], 2)]
+        else:
+            row += ["—", "—", "—"]
+        row += [int(((kicked["algorithm"] == name) & np.isclose(kicked["leg_mm"], leg)).sum()) for name in names]
+        rows.append(row)
+    lines = [f"Final policies: how many trials kick from each leg position in their last {last} episodes.", "",
+             _markdown_table(["leg (mm)", "shifts", "scoring (table)", "reward/episode (table)", *names], rows), ""]
+    # RL-DT explores only until its model predicts a reward of 40 % of Rmax is reachable (section IV).
+    # A kick's expected one-step reward, from the table, tells which positions are good enough to stop at.
+    threshold = 0.4 * GOAL_REWARD
+    kick_value = dict(zip(outcomes["leg_mm"].round(6), outcomes["goal"] * GOAL_REWARD + outcomes["miss"] * MISS_REWARD
+                          + outcomes["fall"] * FALL_REWARD))
+    settled = kicked[(kicked["algorithm"] == "RL-DT") & ~kicked["best"]]
+    notes = []
+    for leg, group in settled.groupby(settled["leg_mm"].round(6)):
+        if leg not in by_leg.index or leg not in kick_value:
+            continue
+        row = by_leg.loc[leg]
+        kick_reward = float(kick_value[leg])  # the expected reward of one KICK from there
+        if kick_reward >= threshold:
+            notes.append(f"{len(group)} RL-DT trial(s) settled at {leg:g} mm ({int(row['shifts']):+d} shifts, scoring "
+                         f"{100 * row['scoring_rate']:.1f} %): a kick there is expected to give {kick_reward:.1f}, above "
+                         f"RL-DT's exploration threshold of 40 % of Rmax ({threshold:g}), so once its model has learned "
+                         "that, CHECK-POLICY switches to exploitation and the better positions beyond it stay unexplored "
+                         "(section IV: \"it may stop exploring before it has found the optimal policy\").")
+    start = values[values["shifts"] == 0]
+    if not start.empty:
+        notes.append(f"Kicking at once (no shift) scores {100 * float(start['scoring_rate'].iloc[0]):.1f} % here, "
+                     f"{float(start['expected_reward'].iloc[0]):.2f} per episode: the kicks every agent tries first, "
+                     "before it has learned anything, already score that often.")
+    return lines + [f"- {note}" for note in notes] + ([""] if notes else [])
 
 
 def _claims_section(claims: list[list], run: dict) -> list[str]:

@@ -229,6 +229,36 @@ def test_results_of_another_kick_table_are_not_resumed(penalty_kick_report, tmp_
                   kick_table=other)
 
 
+def test_experiment_1_runs_on_its_own_fixed_ball_table(tmp_path, kick_table_path):
+    """fixed_ball_table: experiment 1 and its policy analysis use it, experiment 2 the big table."""
+    import json
+
+    from rldt_course.envs.kick_table import load_kick_table
+
+    fixed = synthetic_kick_table(seed=7)
+    fixed.goals[:, :] = 0
+    fixed.goals[:, 5] = fixed.kicks[:, 5]  # only 3 shifts out scores, every time
+    fixed.misses[:] = fixed.kicks - fixed.goals - fixed.kick_falls
+    fixed_path = fixed.save(tmp_path / "fixed.npz")
+    out = tmp_path / "out"
+    text = reproduce(out, quick=True, trials=2, fixed_episodes=8, random_episodes=6, jobs=1, progress=False,
+                     kick_table=kick_table_path, fixed_ball_table=fixed_path).read_text()
+    first = json.loads((out / "experiment1" / "rl-dt-run.json").read_text())["env_kwargs"]
+    second = json.loads((out / "experiment2" / "rl-dt-run.json").read_text())["env_kwargs"]
+    assert Path(first["table"]) == fixed_path.resolve() and Path(second["table"]) == Path(kick_table_path).resolve()
+    best = next(t for t in markdown_tables(text) if "Paper: leg (mm)" in t.columns)
+    assert best["Measured: leg (mm)"].iloc[0] == f"{load_kick_table(fixed_path).foot_shifts_mm[5]:.0f}"
+    assert best["Measured: scoring"].iloc[0] == "100 %"
+    assert "`fixed.npz`" in text
+    # By default experiment 1 samples the shipped fixed-ball table; the shipped tables go by name, so a
+    # run folder does not depend on where the checkout lives.
+    default = tmp_path / "default"
+    reproduce(default, trials=1, fixed_episodes=3, random_episodes=3, jobs=1, progress=False)
+    first = json.loads((default / "experiment1" / "rl-dt-run.json").read_text())["env_kwargs"]
+    second = json.loads((default / "experiment2" / "rl-dt-run.json").read_text())["env_kwargs"]
+    assert first == {"ball_offset_mm": 30.0, "table": "fixed_ball"} and second == {"ball_offset_mm": None}
+
+
 # --- the command line -------------------------------------------------------------------------------------
 
 
