@@ -153,6 +153,7 @@ class TreeModel:
             if tree.add(x, int(next_state[i]) - int(state[i])):
                 changed = True
                 self._cache.pop(f"feature{i}", None)
+                self._cache.pop("transitions", None)
         if self.reward_tree_.add(x, float(reward)):
             changed = True
             self._cache.pop("reward", None)
@@ -182,6 +183,25 @@ class TreeModel:
 
     def to_arrays(self) -> ModelArrays:
         """The model of every state-action at once, vectorized over the (S * A) inputs (eq. 3)."""
+        n_states = self.state_space.n_states
+        changes = self._feature_transitions()
+        terminals = self._mean_prediction("terminal", self.termination_tree_)
+        rewards = self._mean_prediction("reward", self.reward_tree_)
+        # Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on.
+        transitions = changes.copy()
+        transitions.data *= np.repeat(1.0 - terminals, np.diff(transitions.indptr))
+        transitions.eliminate_zeros()  # rows that always end the episode lead nowhere
+        return ModelArrays(
+            transitions,
+            rewards.reshape(n_states, self.n_actions),
+            terminals.reshape(n_states, self.n_actions),
+        )
+
+    def _feature_transitions(self) -> sparse.csr_matrix:
+        """Eq. 3 for every state-action: P(s' | s, a) from the feature trees, before termination (cached)."""
+        cached = self._cache.get("transitions")
+        if cached is not None:
+            return cached
         n_rows = len(self._all_inputs)
         n_states = self.state_space.n_states
         # Start with every row pointing at its own state with probability 1, then apply each feature's change.
@@ -204,17 +224,11 @@ class TreeModel:
             rows = np.concatenate(new_rows)
             next_features = np.concatenate(new_features)
             probabilities = np.concatenate(new_probabilities)  # eq. 3: product over features
-        terminals = self._mean_prediction("terminal", self.termination_tree_)
-        rewards = self._mean_prediction("reward", self.reward_tree_)
         columns = np.ravel_multi_index(next_features.T, self.state_space.nvec)
-        probabilities = probabilities * (1.0 - terminals[rows])
-        transitions = sparse.csr_matrix((probabilities, (rows, columns)), shape=(n_rows, n_states))
-        transitions.eliminate_zeros()  # rows that always end the episode lead nowhere
-        return ModelArrays(
-            transitions,
-            rewards.reshape(n_states, self.n_actions),
-            terminals.reshape(n_states, self.n_actions),
-        )
+        matrix = sparse.csr_matrix((probabilities, (rows, columns)), shape=(n_rows, n_states))
+        matrix.sum_duplicates()
+        self._cache["transitions"] = matrix
+        return matrix
 
     def _feature_prediction(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         key = f"feature{i}"
