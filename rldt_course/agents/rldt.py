@@ -31,6 +31,11 @@ from rldt_course.spaces import StateSpace, check_action, n_actions_of
 
 EXPLORATION = "exploration"
 EXPLOITATION = "exploitation"
+# Value iteration stops once no value moves by more than this fraction of the largest reward of the
+# planned model: 1e-6 with a goal of +20, 2e-3 while the exploration bonus (Rmax / (1 - gamma) =
+# 2000 in the penalty kick) is in the model.  The same relative precision in both modes; a fixed
+# absolute tolerance took twice the sweeps in exploration mode for no change in the actions taken.
+RELATIVE_TOLERANCE = 1e-6
 
 
 class RLDT:
@@ -140,7 +145,9 @@ class RLDT:
         if bonus is not None:
             arrays = with_optimism(arrays, bonus, self.rmax / (1.0 - self.gamma))
         # The model's transitions already leave out the chance that the episode ends there.
-        self.q_, _ = value_iteration(arrays.transitions, arrays.rewards, gamma=self.gamma, initial_q=self.q_)
+        tolerance = RELATIVE_TOLERANCE * max(1.0, float(np.abs(arrays.rewards).max(initial=0.0)))
+        self.q_, _ = value_iteration(arrays.transitions, arrays.rewards, gamma=self.gamma, tolerance=tolerance,
+                                     initial_q=self.q_)
         self._bonus = bonus
         self._model_changed = False
 
