@@ -2,8 +2,9 @@
 
 Run with ``python -m benchmarks.bench_experiments`` (``--quick`` times 4 trials of each and
 scales to 30).  Targets (issue 4), on a 2-core machine: experiment 1
-(3 agents x 30 trials x 100 episodes, ball 30 mm) under 60 s; experiment 2 (3 x 30 x 1500,
-random ball) under 15 minutes.  ``--profile`` also profiles one RL-DT trial of experiment 2 and
+(3 agents x 30 trials x 100 episodes, ball placed exactly 30 mm left: the shipped
+``"fixed_ball"`` table) under 60 s; experiment 2 (3 x 30 x 1500, random ball: the big table)
+under 15 minutes.  ``--profile`` also profiles one RL-DT trial of experiment 2 and
 prints where its time goes.
 """
 

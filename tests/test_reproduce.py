@@ -259,6 +259,26 @@ def test_experiment_1_runs_on_its_own_fixed_ball_table(tmp_path, kick_table_path
     assert first == {"ball_offset_mm": 30.0, "table": "fixed_ball"} and second == {"ball_offset_mm": None}
 
 
+@pytest.mark.physics
+@pytest.mark.slow
+def test_pybullet_experiment_1_places_the_ball_exactly(tmp_path):
+    """--env pybullet: experiment 1 kicks the PyBullet Nao with the ball placed without noise, experiment 2 with it."""
+    import json
+
+    pytest.importorskip("rldt_course.nao.robot")
+    out = tmp_path / "physics"
+    text = reproduce(out, env="pybullet", trials=1, fixed_episodes=2, random_episodes=1, jobs=1,
+                     progress=False).read_text()
+    first = json.loads((out / "experiment1" / "rl-dt-run.json").read_text())
+    second = json.loads((out / "experiment2" / "rl-dt-run.json").read_text())
+    assert first["env_id"] == "rldt_course/NaoPenaltyKick-v0"
+    assert first["env_kwargs"] == {"ball_offset_mm": 30.0, "ball_jitter_mm": 0.0}
+    assert second["env_kwargs"] == {"ball_offset_mm": None}
+    results = pd.concat(pd.read_csv(path) for path in (out / "experiment1").glob("*-trial*.csv"))
+    assert len(results) == 3 * 2 and set(results["ball_offset_mm"]) == {30.0}
+    assert "(`--env pybullet`)" in text
+
+
 # --- the command line -------------------------------------------------------------------------------------
 
 
