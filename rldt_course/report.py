@@ -443,7 +443,7 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
               f"the two best leg positions. *Final policy*: the leg position a trial kicks from most often in its "
               f"last {last_fixed} episodes.", ""]
     lines += _final_policy_section(policies, values, analysis.kick_outcomes(fixed_table, PAPER["fixed_ball_mm"]),
-                                   best_legs, names, last_fixed)
+                                   best_legs, names, last_fixed, _reachable_states(fixed_table, PAPER["fixed_ball_mm"]))
     rl_learned = learned.loc[learned["algorithm"] == "RL-DT", "episode"]
     rl_median = float(rl_learned.median()) if rl_learned.notna().any() else math.nan
     claims.append(["RL-DT learns the fixed-ball task within the first 5-10 episodes", "5-10",
@@ -574,8 +574,17 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     return "\n".join(lines), timings
 
 
+def _reachable_states(table, offset_mm: float) -> int:
+    """How many distinct states (ball bin, leg bin) the robot can be in at one ball offset of the table."""
+    i = table.offset_index(offset_mm)
+    stood = table.ball_bins[i].sum(axis=1) > 0  # leg positions the robot stood at upright
+    states = {(int(b), int(table.leg_bins[j])) for j in np.flatnonzero(stood)
+              for b in np.flatnonzero(table.ball_bins[i, j])}
+    return len(states)
+
+
 def _final_policy_section(policies: pd.DataFrame, values: pd.DataFrame, outcomes: pd.DataFrame, best_legs, names,
-                          last: int) -> list[str]:
+                          last: int, n_states: int | None = None) -> list[str]:
     """Where each algorithm's trials kick from at the end, beside what each position is worth, and why RL-DT stops where it does."""
     from rldt_course.envs.penalty_kick import FALL_REWARD, GOAL_REWARD, MISS_REWARD
 
@@ -615,6 +624,10 @@ def _final_policy_section(policies: pd.DataFrame, values: pd.DataFrame, outcomes
                          f"RL-DT's exploration threshold of 40 % of Rmax ({threshold:g}), so once its model has learned "
                          "that, CHECK-POLICY switches to exploitation and the better positions beyond it stay unexplored "
                          "(section IV: \"it may stop exploring before it has found the optimal policy\").")
+    if n_states:
+        notes.append(f"The robot can be in {n_states} states here (ball bin, leg bin): {3 * n_states} state-actions. "
+                     f"R-MAX with M = 1 tries each of them once, and each KICK it tries ends an episode, so it explores "
+                     f"for at least {n_states} episodes; with more states (a ball seen in more camera bins) it explores longer.")
     start = values[values["shifts"] == 0]
     if not start.empty:
         notes.append(f"Kicking at once (no shift) scores {100 * float(start['scoring_rate'].iloc[0]):.1f} % here, "
