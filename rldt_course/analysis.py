@@ -245,6 +245,15 @@ class KickRewards:
     miss: float = -2.0
 
 
+def kick_values(kick_outcomes: pd.DataFrame, rewards: KickRewards = KickRewards()) -> pd.Series:
+    """The expected reward of one KICK from each leg position: goal, miss and fall weighted by their rewards.
+
+    ``kick_outcomes`` is :func:`kick_outcomes`'s table; the result is indexed by ``leg_mm``.
+    """
+    value = kick_outcomes["goal"] * rewards.goal + kick_outcomes["miss"] * rewards.miss + kick_outcomes["fall"] * rewards.fall
+    return pd.Series(value.to_numpy(dtype=float), index=kick_outcomes["leg_mm"].to_numpy(dtype=float), name="kick_value")
+
+
 def policy_values(kick_outcomes: pd.DataFrame, start_leg_mm: float,
                   rewards: KickRewards = KickRewards()) -> pd.DataFrame:
     """Expected reward per episode of each policy "shift the leg k times, then kick".
@@ -283,7 +292,7 @@ def policy_values(kick_outcomes: pd.DataFrame, start_leg_mm: float,
     if starts.size == 0:
         raise ValueError(f"start_leg_mm={start_leg_mm} is not a leg position of the table ({legs.tolist()})")
     start = int(starts[0])
-    kick_value = (table["goal"] * rewards.goal + table["miss"] * rewards.miss + table["fall"] * rewards.fall).to_numpy()
+    kick_value = kick_values(table, rewards).to_numpy()
     rows = []
     for direction in (+1, -1):
         survive, moving_reward = 1.0, 0.0  # P(no fall on the way), expected reward of the moves so far

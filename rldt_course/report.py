@@ -443,7 +443,7 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
               f"the two best leg positions. *Final policy*: the leg position a trial kicks from most often in its "
               f"last {last_fixed} episodes.", ""]
     lines += _final_policy_section(policies, values, analysis.kick_outcomes(fixed_table, PAPER["fixed_ball_mm"]),
-                                   best_legs, names, last_fixed, _reachable_states(fixed_table, PAPER["fixed_ball_mm"]))
+                                   best_legs, names, last_fixed, _n_states_seen(fixed_table, PAPER["fixed_ball_mm"]))
     rl_learned = learned.loc[learned["algorithm"] == "RL-DT", "episode"]
     rl_median = float(rl_learned.median()) if rl_learned.notna().any() else math.nan
     claims.append(["RL-DT learns the fixed-ball task within the first 5-10 episodes", "5-10",
@@ -574,7 +574,7 @@ def _reproduce_penalty_kick(run: dict, options: dict, robot: pd.DataFrame | None
     return "\n".join(lines), timings
 
 
-def _reachable_states(table, offset_mm: float) -> int:
+def _n_states_seen(table, offset_mm: float) -> int:
     """How many distinct states (ball bin, leg bin) the robot can be in at one ball offset of the table."""
     i = table.offset_index(offset_mm)
     stood = table.ball_bins[i].sum(axis=1) > 0  # leg positions the robot stood at upright
@@ -586,7 +586,8 @@ def _reachable_states(table, offset_mm: float) -> int:
 def _final_policy_section(policies: pd.DataFrame, values: pd.DataFrame, outcomes: pd.DataFrame, best_legs, names,
                           last: int, n_states: int | None = None) -> list[str]:
     """Where each algorithm's trials kick from at the end, beside what each position is worth, and why RL-DT stops where it does."""
-    from rldt_course.envs.penalty_kick import FALL_REWARD, GOAL_REWARD, MISS_REWARD
+    from rldt_course.agents.rldt import EXPLORE_THRESHOLD
+    from rldt_course.envs.penalty_kick import GOAL_REWARD
 
     kicked = policies.dropna(subset=["leg_mm"])
     legs = sorted(set(kicked["leg_mm"].round(6)))
@@ -608,20 +609,19 @@ def _final_policy_section(policies: pd.DataFrame, values: pd.DataFrame, outcomes
              _markdown_table(["leg (mm)", "shifts", "scoring (table)", "reward/episode (table)", *names], rows), ""]
     # RL-DT explores only until its model predicts a reward of 40 % of Rmax is reachable (section IV).
     # A kick's expected one-step reward, from the table, tells which positions are good enough to stop at.
-    threshold = 0.4 * GOAL_REWARD
-    kick_value = dict(zip(outcomes["leg_mm"].round(6), outcomes["goal"] * GOAL_REWARD + outcomes["miss"] * MISS_REWARD
-                          + outcomes["fall"] * FALL_REWARD))
+    threshold = EXPLORE_THRESHOLD * GOAL_REWARD  # GOAL_REWARD is the task's Rmax
+    kick_value = analysis.kick_values(outcomes).rename(index=lambda leg: round(leg, 6))
     settled = kicked[(kicked["algorithm"] == "RL-DT") & ~kicked["best"]]
     notes = []
     for leg, group in settled.groupby(settled["leg_mm"].round(6)):
-        if leg not in by_leg.index or leg not in kick_value:
+        if leg not in by_leg.index or leg not in kick_value.index:
             continue
         row = by_leg.loc[leg]
-        kick_reward = float(kick_value[leg])  # the expected reward of one KICK from there
+        kick_reward = float(kick_value.loc[leg])  # the expected reward of one KICK from there
         if kick_reward >= threshold:
             notes.append(f"{len(group)} RL-DT trial(s) settled at {leg:g} mm ({int(row['shifts']):+d} shifts, scoring "
                          f"{100 * row['scoring_rate']:.1f} %): a kick there is expected to give {kick_reward:.1f}, above "
-                         f"RL-DT's exploration threshold of 40 % of Rmax ({threshold:g}), so once its model has learned "
+                         f"RL-DT's exploration threshold of {100 * EXPLORE_THRESHOLD:g} % of Rmax ({threshold:g}), so once its model has learned "
                          "that, CHECK-POLICY switches to exploitation and the better positions beyond it stay unexplored "
                          "(section IV: \"it may stop exploring before it has found the optimal policy\").")
     if n_states:

@@ -31,6 +31,8 @@ from rldt_course.spaces import StateSpace, check_action, n_actions_of
 
 EXPLORATION = "exploration"
 EXPLOITATION = "exploitation"
+# Section IV: explore while the model predicts only rewards below 40 % of Rmax can be reached.
+EXPLORE_THRESHOLD = 0.4
 # Value iteration stops once no value moves by more than this fraction of the largest reward of the
 # planned model: 1e-6 with a goal of +20, 2e-3 while the exploration bonus (Rmax / (1 - gamma) =
 # 2000 in the penalty kick) is in the model.  The same relative precision in both modes; a fixed
@@ -70,7 +72,7 @@ class RLDT:
         action_space: spaces.Space,
         *,
         rmax: float | None = None,
-        explore_threshold: float = 0.4,
+        explore_threshold: float = EXPLORE_THRESHOLD,
         gamma: float = GAMMA,
         tree_factory=None,
         seed: int | None = None,
