@@ -106,6 +106,50 @@ def plot_grid(grid, per_state, *, policy=None, ax=None, title=None, cmap="viridi
 
 
 # ------------------------------------------------------------------------------------------------
+# Your exercises in the notebooks
+# ------------------------------------------------------------------------------------------------
+# ex03's StudentTree uses your ex02 best_split: reload it too, so an edit to either shows up.
+_EXERCISES_USED = {"ex03_c45_tree": ("ex02_information_gain",)}
+
+
+def your_exercise(name: str):
+    """Your copy of exercise module ``name``, imported afresh so your latest edits show up without a restart.
+
+    It comes from ``exercises/``, or from the folder the ``RLDT_IMPL`` environment variable names
+    (``RLDT_IMPL=solutions jupyter lab`` runs the cells with the course's own answers, which must
+    reproduce the reference's numbers exactly).  The exercises it uses are reloaded first.
+    """
+    from rldt_course.grading import IMPL_ENV_VAR, load_exercise
+
+    impl = os.environ.get(IMPL_ENV_VAR) or "exercises"
+    for used in _EXERCISES_USED.get(name, ()):
+        load_exercise(used, impl=impl, reload=True)
+    return load_exercise(name, impl=impl, reload=True)
+
+
+def your_rldt():
+    """RL-DT with your CHECK-POLICY (ex07's ``StudentRLDT``) once ex07 is written, else the reference ``RLDT``.
+
+    Returns
+    -------
+    (type, bool)
+        The agent class, and whether it runs your ex07 functions.
+    """
+    from rldt_course.agents import RLDT
+
+    ex07 = your_exercise("ex07_rldt_exploration")
+    one_state = np.zeros((1, 1))  # the smallest model: one state, one action
+    try:
+        ex07.reachable_states(one_state, 0, 1)
+        ex07.check_policy(one_state, np.array([0]), 1.0)
+        ex07.exploration_bonus(np.zeros((1, 1), dtype=int), np.array([0]))
+    except NotImplementedError as hint:
+        print("ex07 is not written yet, so RL-DT decides its mode with the reference CHECK-POLICY:", hint)
+        return RLDT, False
+    return ex07.StudentRLDT, True
+
+
+# ------------------------------------------------------------------------------------------------
 # Stepping through learning: pictures of a recorded trial (rldt_course.learning_history) and the
 # slider that redraws them.  The drawings read the history only; moving the slider never learns.
 # ------------------------------------------------------------------------------------------------
