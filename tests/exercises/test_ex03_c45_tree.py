@@ -6,13 +6,17 @@ its own, whatever the state of exercise 2.
 
 import gymnasium as gym
 import numpy as np
+import pandas as pd
 import pytest
 from exercise_cases import graded, labelled_inputs, reference_splitter
 from hypothesis import given, strategies as st
+from scipy import stats
 
+from rldt_course import analysis
 from rldt_course.agents import RLDT
 from rldt_course.envs.gridworld import GridWorldEnv
 from rldt_course.experiments import run_episode
+from rldt_course.learning_history import record_trial
 from rldt_course.trees import C45Tree, Leaf
 
 
@@ -92,7 +96,7 @@ def test_student_tree_added_one_by_one_equals_the_reference(ex, data, order_seed
     assert tree.n_experiences_ == len(Y)
 
 
-@pytest.mark.points(2)
+@pytest.mark.points(1)
 def test_rldt_on_the_student_tree_learns_the_gridworld(ex):
     env = gym.make("rldt_course/GridWorld-v0")
     agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=0,
@@ -103,3 +107,74 @@ def test_rldt_on_the_student_tree_learns_the_gridworld(ex):
     root = agent.model_.feature_trees_[0].root_
     assert (root.feature, root.kind, root.value) == (0, "categorical", 0.0)
 
+
+
+# Experiment 1 of section VI: the ball exactly 30 mm left of the mark, the fixed-ball kick table.
+KICK_ENV = "rldt_course/PenaltyKickTable-v0"
+EXPERIMENT_1 = {"ball_offset_mm": 30.0, "table": "fixed_ball"}
+KICK_TRIALS = 3  # seeded as run_comparison seeds trials 0, 1, 2 (seed 0)
+KICK_EPISODES = 30
+BAND_TRIALS = 10  # the reference's trials behind the band a differing run's reward must lie in
+
+
+def model_trees(agent):
+    model = agent.model_
+    return {**{f"feature {i}": tree for i, tree in enumerate(model.feature_trees_)},
+            "reward": model.reward_tree_, "termination": model.termination_tree_}
+
+
+def first_difference(reference, yours):
+    """Where two recorded trials first act differently: (episode, step), or None."""
+    for mine, theirs in zip(reference.episodes, yours.episodes):
+        for k, (a, b) in enumerate(zip(mine.steps, theirs.steps), start=1):
+            if a.action != b.action:
+                return mine.episode, k
+        if len(mine.steps) != len(theirs.steps):
+            return mine.episode, min(len(mine.steps), len(theirs.steps)) + 1
+    return None
+
+
+@pytest.mark.points(1)
+def test_rldt_on_the_student_tree_learns_experiment_1(ex):
+    """RL-DT on the student's tree learns the kick of experiment 1 as the reference RL-DT does, seed for seed."""
+    def run(trial, **agent_kwargs):
+        return record_trial(RLDT, KICK_ENV, trial=trial, n_episodes=KICK_EPISODES, env_kwargs=EXPERIMENT_1,
+                            agent_kwargs=agent_kwargs)
+
+    references = [run(trial) for trial in range(KICK_TRIALS)]
+    yours = [run(trial, tree_factory=lambda: ex.StudentTree(splitter=reference_splitter)) for trial in range(KICK_TRIALS)]
+    differences = [first_difference(r, y) for r, y in zip(references, yours)]
+    if not any(differences):
+        # The same actions in every step: then the trees must be the same too, node for node.
+        for trial, (reference, student) in enumerate(zip(references, yours)):
+            student_trees = model_trees(student.agent)
+            for name, tree in model_trees(reference.agent).items():
+                assert_same_tree(student_trees[name].root_, tree.root_, f"trial {trial}, {name} tree: root")
+        return
+    # Ties broken another way may legitimately lead elsewhere: then RL-DT must still learn the kick.
+    where = ", ".join(f"trial {t}: episode {d[0]}, step {d[1]}" for t, d in enumerate(differences) if d)
+    table = gym.make(KICK_ENV, **EXPERIMENT_1).unwrapped.table
+    start_leg = float(table.foot_shifts_mm[table.start_index])
+    values = analysis.policy_values(analysis.kick_outcomes(table, EXPERIMENT_1["ball_offset_mm"]), start_leg_mm=start_leg)
+    best_legs = analysis.best_leg_positions(values, 2)
+    # Each trial ends kicking from one of the two best leg positions, or from where the reference ended on that seed.
+    theirs = analysis.final_policies(pd.concat([r.results() for r in references]), best_legs, last=10)
+    mine = analysis.final_policies(pd.concat([y.results() for y in yours]), best_legs, last=10)
+    fine = mine["best"].to_numpy() | np.isclose(mine["leg_mm"].to_numpy(), theirs["leg_mm"].to_numpy())
+    assert fine.all(), (
+        f"RL-DT on your tree acts differently from the reference ({where}) and ends kicking from "
+        f"{mine['leg_mm'].tolist()} mm: neither one of the two best leg positions {best_legs} mm nor where the "
+        f"reference ended ({theirs['leg_mm'].tolist()} mm)"
+    )
+    # The mean cumulative reward of the trials lies in the band the reference's trials give a mean of that many
+    # trials (Student's t, 95 %), from BAND_TRIALS trials of the reference.
+    band_runs = references + [run(trial) for trial in range(KICK_TRIALS, BAND_TRIALS)]
+    reference_rewards = np.array([r.results()["reward"].sum() for r in band_runs])
+    half = (stats.t.ppf(0.975, len(reference_rewards) - 1) * reference_rewards.std(ddof=1)
+            * np.sqrt(1 / len(reference_rewards) + 1 / KICK_TRIALS))
+    low, high = reference_rewards.mean() - half, reference_rewards.mean() + half
+    your_mean = float(np.mean([y.results()["reward"].sum() for y in yours]))
+    assert low <= your_mean <= high, (
+        f"RL-DT on your tree acts differently from the reference ({where}); its mean cumulative reward "
+        f"{your_mean:.1f} is outside the reference's 95 % band {low:.1f}..{high:.1f}"
+    )
