@@ -3,7 +3,8 @@
 The test copies notebook 2 (and course.py) to a temporary folder, starts ``jupyter lab`` there on
 127.0.0.1 with a token, opens the notebook, runs it, drags the slider of its step-through cell from
 episode 1 to the last episode, and checks that the picture under the slider changed.  The two
-screenshots are saved (``RLDT_SCREENSHOT_DIR``, default: pytest's temporary folder) to look at.
+screenshots (and one of the whole window) are saved (``RLDT_SCREENSHOT_DIR``, default: pytest's
+temporary folder) to look at.
 
 It needs the ``chromium`` package (``apt-get install chromium``; ``.ci/run`` installs it) and
 Playwright, which is pointed at ``/usr/bin/chromium`` and never downloads a browser of its own.
@@ -56,6 +57,10 @@ def jupyter_lab(tmp_path):
         ("JUPYTER_CONFIG_DIR", "config"), ("JUPYTER_RUNTIME_DIR", "runtime"),
         ("JUPYTERLAB_SETTINGS_DIR", "settings"), ("JUPYTERLAB_WORKSPACES_DIR", "workspaces"))})
     env["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
+    # No "get notified about Jupyter news?" pop-up over the page (nor a request for the news).
+    notification = tmp_path / "settings" / "@jupyterlab" / "apputils-extension" / "notification.jupyterlab-settings"
+    notification.parent.mkdir(parents=True)
+    notification.write_text('{"fetchNews": "false"}\n')
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(NOTEBOOKS.parent), env.get("PYTHONPATH")]))
     command = [sys.executable, "-m", "jupyterlab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
                f"--ServerApp.root_dir={root}", f"--IdentityProvider.token={token}",
@@ -143,6 +148,7 @@ def test_moving_the_episode_slider_redraws_the_picture(jupyter_lab, tmp_path):
             page.wait_for_timeout(500)
             last = readout.inner_text().strip()
             after = box.screenshot(path=str(shots / f"slider_episode_{last}.png"))
+            page.screenshot(path=str(shots / "jupyterlab.png"))  # the whole window, for a look
         finally:
             browser.close()
     assert last == "10", f"the slider reads {last!r} after being dragged to its end"
