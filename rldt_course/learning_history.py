@@ -44,6 +44,8 @@ class Step:
     action : int
     reward : float
     next_observation : tuple of int
+    terminated, truncated : bool
+        How the step ended, as the env reported it.
     mode : str or None
         The agent's mode when it chose the action (RL-DT: ``"exploration"`` or ``"exploitation"``);
         None for an agent without modes.
@@ -55,6 +57,8 @@ class Step:
     action: int
     reward: float
     next_observation: tuple[int, ...]
+    terminated: bool
+    truncated: bool
     mode: str | None
     info: dict
 
@@ -144,7 +148,7 @@ def record_episode(env: gym.Env, agent, *, seed: int | None = None) -> tuple[Epi
         next_observation, reward, terminated, truncated, info = env.step(action)
         agent.observe(observation, action, reward, next_observation, terminated, truncated)
         steps.append(Step(_features(observation), int(action), float(reward), _features(next_observation),
-                          mode, dict(info)))
+                          bool(terminated), bool(truncated), mode, dict(info)))
         total += float(reward)
         observation = next_observation
         if terminated or truncated:

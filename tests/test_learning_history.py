@@ -49,6 +49,8 @@ def test_steps_chain_into_a_path_and_carry_the_mode_of_each_act():
         assert path[0] == tuple(env.unwrapped.start) and path[-1] == tuple(env.unwrapped.goal)
         for step, (here, there) in zip(record.steps, zip(path, path[1:])):
             assert env.unwrapped.transition(*here, step.action) == there
+        assert [step.terminated for step in record.steps] == [False] * (len(record.steps) - 1) + [True]
+        assert not any(step.truncated for step in record.steps)
     # The visits are a copy per episode: they add up to the steps taken so far.
     totals = np.cumsum([record.row["steps"] for record in history.episodes])
     assert [int(record.visits.sum()) for record in history.episodes] == totals.tolist()

@@ -17,6 +17,8 @@ from rldt_course.agents import RLDT
 from rldt_course.envs.gridworld import GridWorldEnv
 from rldt_course.experiments import run_episode
 from rldt_course.learning_history import record_trial
+from rldt_course.models import TreeModel
+from rldt_course.spaces import StateSpace
 from rldt_course.trees import C45Tree, Leaf
 
 
@@ -117,49 +119,68 @@ KICK_EPISODES = 30
 BAND_TRIALS = 10  # the reference's trials behind the band a differing run's reward must lie in
 
 
-def model_trees(agent):
-    model = agent.model_
+def model_trees(model):
+    """RL-DT's trees by name: one per state feature, the reward tree and the termination tree."""
     return {**{f"feature {i}": tree for i, tree in enumerate(model.feature_trees_)},
             "reward": model.reward_tree_, "termination": model.termination_tree_}
 
 
-def first_difference(reference, yours):
-    """Where two recorded trials first act differently: (episode, step), or None."""
-    for mine, theirs in zip(reference.episodes, yours.episodes):
-        for k, (a, b) in enumerate(zip(mine.steps, theirs.steps), start=1):
-            if a.action != b.action:
-                return mine.episode, k
-        if len(mine.steps) != len(theirs.steps):
-            return mine.episode, min(len(mine.steps), len(theirs.steps)) + 1
+def experiment_1_trial(trial, tree_factory=None):
+    """One trial of experiment 1, recorded: its rows, its actions per episode, its experiences and its final trees."""
+    history = record_trial(RLDT, KICK_ENV, trial=trial, n_episodes=KICK_EPISODES, env_kwargs=EXPERIMENT_1,
+                           agent_kwargs={} if tree_factory is None else {"tree_factory": tree_factory})
+    return {"results": history.results(), "actions": [[step.action for step in r.steps] for r in history.episodes],
+            "experiences": [(step.observation, step.action, step.reward, step.next_observation, step.terminated)
+                            for r in history.episodes for step in r.steps],
+            "trees": {name: tree.root_ for name, tree in model_trees(history.agent.model_).items()}}
+
+
+def c45_trees_on(experiences):
+    """The reference C4.5 trees RL-DT's model grows from these experiences."""
+    env = gym.make(KICK_ENV, **EXPERIMENT_1)
+    model = TreeModel(StateSpace.from_gym(env.observation_space), env.action_space.n)
+    for experience in experiences:
+        model.add(*experience)
+    return {name: tree.root_ for name, tree in model_trees(model).items()}
+
+
+def first_difference(reference_actions, your_actions):
+    """Where two trials first act differently: (episode, step), counted from 1, or None."""
+    for episode, (mine, theirs) in enumerate(zip(reference_actions, your_actions), start=1):
+        for step, (a, b) in enumerate(zip(mine, theirs), start=1):
+            if a != b:
+                return episode, step
+        if len(mine) != len(theirs):
+            return episode, min(len(mine), len(theirs)) + 1
     return None
 
 
 @pytest.mark.points(1)
 def test_rldt_on_the_student_tree_learns_experiment_1(ex):
-    """RL-DT on the student's tree learns the kick of experiment 1 as the reference RL-DT does, seed for seed."""
-    def run(trial, **agent_kwargs):
-        return record_trial(RLDT, KICK_ENV, trial=trial, n_episodes=KICK_EPISODES, env_kwargs=EXPERIMENT_1,
-                            agent_kwargs=agent_kwargs)
+    """RL-DT on the student's tree learns the kick of experiment 1 as the reference RL-DT does, seed for seed.
 
-    references = [run(trial) for trial in range(KICK_TRIALS)]
-    yours = [run(trial, tree_factory=lambda: ex.StudentTree(splitter=reference_splitter)) for trial in range(KICK_TRIALS)]
-    differences = [first_difference(r, y) for r, y in zip(references, yours)]
+    The student's trees must be C4.5's on the experiences they saw; then, on the same seeds, RL-DT acts
+    as the reference does.  Only where it does not (value iteration broke a tie another way) does the
+    test accept a run that still learns: a final policy among the two best, or the reference's own,
+    and a mean cumulative reward within the reference's band.
+    """
+    references = [experiment_1_trial(trial) for trial in range(KICK_TRIALS)]
+    yours = [experiment_1_trial(trial, lambda: ex.StudentTree(splitter=reference_splitter))
+             for trial in range(KICK_TRIALS)]
+    for trial, run in enumerate(yours):
+        for name, root in c45_trees_on(run["experiences"]).items():
+            assert_same_tree(run["trees"][name], root, f"trial {trial}, {name} tree after {KICK_EPISODES} episodes: root")
+    differences = [first_difference(r["actions"], y["actions"]) for r, y in zip(references, yours)]
     if not any(differences):
-        # The same actions in every step: then the trees must be the same too, node for node.
-        for trial, (reference, student) in enumerate(zip(references, yours)):
-            student_trees = model_trees(student.agent)
-            for name, tree in model_trees(reference.agent).items():
-                assert_same_tree(student_trees[name].root_, tree.root_, f"trial {trial}, {name} tree: root")
         return
-    # Ties broken another way may legitimately lead elsewhere: then RL-DT must still learn the kick.
     where = ", ".join(f"trial {t}: episode {d[0]}, step {d[1]}" for t, d in enumerate(differences) if d)
     table = gym.make(KICK_ENV, **EXPERIMENT_1).unwrapped.table
     start_leg = float(table.foot_shifts_mm[table.start_index])
     values = analysis.policy_values(analysis.kick_outcomes(table, EXPERIMENT_1["ball_offset_mm"]), start_leg_mm=start_leg)
     best_legs = analysis.best_leg_positions(values, 2)
     # Each trial ends kicking from one of the two best leg positions, or from where the reference ended on that seed.
-    theirs = analysis.final_policies(pd.concat([r.results() for r in references]), best_legs, last=10)
-    mine = analysis.final_policies(pd.concat([y.results() for y in yours]), best_legs, last=10)
+    theirs = analysis.final_policies(pd.concat([r["results"] for r in references]), best_legs, last=10)
+    mine = analysis.final_policies(pd.concat([y["results"] for y in yours]), best_legs, last=10)
     fine = mine["best"].to_numpy() | np.isclose(mine["leg_mm"].to_numpy(), theirs["leg_mm"].to_numpy())
     assert fine.all(), (
         f"RL-DT on your tree acts differently from the reference ({where}) and ends kicking from "
@@ -168,12 +189,12 @@ def test_rldt_on_the_student_tree_learns_experiment_1(ex):
     )
     # The mean cumulative reward of the trials lies in the band the reference's trials give a mean of that many
     # trials (Student's t, 95 %), from BAND_TRIALS trials of the reference.
-    band_runs = references + [run(trial) for trial in range(KICK_TRIALS, BAND_TRIALS)]
-    reference_rewards = np.array([r.results()["reward"].sum() for r in band_runs])
+    band_runs = references + [experiment_1_trial(trial) for trial in range(KICK_TRIALS, BAND_TRIALS)]
+    reference_rewards = np.array([r["results"]["reward"].sum() for r in band_runs])
     half = (stats.t.ppf(0.975, len(reference_rewards) - 1) * reference_rewards.std(ddof=1)
             * np.sqrt(1 / len(reference_rewards) + 1 / KICK_TRIALS))
     low, high = reference_rewards.mean() - half, reference_rewards.mean() + half
-    your_mean = float(np.mean([y.results()["reward"].sum() for y in yours]))
+    your_mean = float(np.mean([y["results"]["reward"].sum() for y in yours]))
     assert low <= your_mean <= high, (
         f"RL-DT on your tree acts differently from the reference ({where}); its mean cumulative reward "
         f"{your_mean:.1f} is outside the reference's 95 % band {low:.1f}..{high:.1f}"
