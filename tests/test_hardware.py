@@ -93,6 +93,7 @@ class FakeMemory:
         self.data = {
             "Device/SubDeviceList/InertialSensor/AngleX/Sensor/Value": 0.0,
             TORSO_ANGLE_Y_KEY: 0.0,
+            FALL_FLAG_KEY: None,  # ALMotion declares the event at start-up; it holds no value until raised
         }
 
     def getData(self, key):
@@ -848,3 +849,140 @@ def test_episode_rewards_and_columns_agree_with_the_env_and_the_experiment_runne
 
         if hasattr(experiments, "COLUMNS"):
             assert tuple(experiments.COLUMNS) == EPISODE_LOG_COLUMNS
+
+
+# ---------------------------------------------------------------------------------------------
+# Unknown sensor data and errors mid-motion (issue 14): unknown is unsafe, any error stops safely
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("angles", [(math.nan, 1.3), (math.nan, 0.0), (0.0, math.nan), (math.inf, 0.0)])
+def test_a_nan_torso_angle_counts_as_fallen_and_no_move_is_sent(angles):
+    robot, session = make_robot("")
+    robot.reset(30.0, np.random.default_rng(0))
+    session.memory.data["Device/SubDeviceList/InertialSensor/AngleX/Sensor/Value"] = angles[0]
+    session.memory.data[TORSO_ANGLE_Y_KEY] = angles[1]
+    sent = len(session.interpolations())
+    assert robot.has_fallen()
+    with pytest.raises(RobotFallenError, match="unknown|tilted"):
+        robot.shift_foot(+1)
+    with pytest.raises(RobotFallenError):
+        robot.kick()
+    assert len(session.interpolations()) == sent
+
+
+def test_a_nan_torso_angle_after_placement_refuses_the_episode():
+    robot, session = make_robot("", "")
+    original = session.memory.getData
+
+    def nan_angle(key):
+        value = original(key)
+        placed = any(call[0] == "operator" for call in session.calls)
+        return math.nan if placed and key == TORSO_ANGLE_Y_KEY else value
+    session.memory.getData = nan_angle
+    with pytest.raises(RobotFallenError, match="not upright.*unknown"):
+        robot.reset(30.0, np.random.default_rng(0))
+    # Nothing lifted a foot: the last pose sent is both feet down.
+    assert len(session.interpolations()) == 1
+
+
+def test_an_unreadable_torso_angle_is_unknown_and_unsafe_but_the_motors_keep_holding():
+    robot, session = make_robot("")
+    robot.reset(30.0, np.random.default_rng(0))
+    del session.memory.data[TORSO_ANGLE_Y_KEY]  # getData now raises, as NAOqi does for a lost key
+    assert robot.has_fallen()
+    with pytest.raises(RobotFallenError, match="unknown"):
+        robot.shift_foot(+1)
+    # A robot whose tilt is unknown may still stand on one leg: its stiffness is not released.
+    assert session.motion.stiffness == 1.0
+
+
+def test_a_failed_read_of_the_fall_flag_counts_as_unknown_and_unsafe():
+    robot, session = make_robot("")
+    robot.reset(30.0, np.random.default_rng(0))
+    assert not robot.has_fallen()
+    del session.memory.data[FALL_FLAG_KEY]  # reset() wrote it, so a failed read is a real failure
+    sent = len(session.interpolations())
+    assert robot.has_fallen()
+    with pytest.raises(RobotFallenError, match="fall flag"):
+        robot.kick()
+    assert len(session.interpolations()) == sent
+
+
+class ConnectionDropped(RuntimeError):
+    pass
+
+
+def test_a_dropped_connection_mid_kick_attempts_the_safe_stop_then_reraises():
+    robot, session = make_robot("")
+    robot.reset(30.0, np.random.default_rng(0))
+    robot.shift_foot(+1)
+    original = session.motion.angleInterpolation
+    kick_keyframes = len(KickStance().kick_keyframes)
+
+    def drop_once(names, angles, times, absolute):
+        original(names, angles[:1] if len(angles[0]) == kick_keyframes else angles, times, absolute)
+        if len(angles[0]) == kick_keyframes:
+            session.motion.angleInterpolation = original  # the link comes back for the safe stop
+            raise ConnectionDropped("angleInterpolation: socket closed")
+    session.motion.angleInterpolation = drop_once
+    with pytest.raises(ConnectionDropped, match="socket closed"):
+        robot.kick()
+    assert_safe_pose(session)
+    assert_within_limits(session)
+
+
+def test_when_the_safe_stop_fails_too_the_first_error_propagates_with_a_note():
+    robot, session = make_robot("")
+    robot.reset(30.0, np.random.default_rng(0))
+
+    def gone(*args):
+        raise ConnectionDropped("the connection is gone")
+    session.motion.angleInterpolation = gone
+    session.motion.killAll = gone
+    with pytest.raises(ConnectionDropped) as caught:
+        robot.shift_foot(+1)
+    assert any("safe stop" in note for note in getattr(caught.value, "__notes__", []))
+
+
+def test_refusals_send_nothing_and_do_not_trigger_the_safe_stop():
+    robot, session = make_robot()
+    with pytest.raises(RuntimeError, match="reset"):
+        robot.kick()
+    assert not any(call[1] == "killAll" for call in session.calls if call[0] == "ALMotion")
+
+
+@pytest.mark.parametrize("still", [1.3, math.nan])
+def test_after_the_operator_overrules_a_sensed_fall_the_tilt_is_read_again_before_legs_move(still):
+    robot, session = make_robot("", "n", "g")  # place; "has it fallen?" no; the kick scored
+    robot.reset(30.0, np.random.default_rng(0))
+    original = session.motion.angleInterpolation
+
+    def kick_and_tilt(names, angles, times, absolute):
+        original(names, angles, times, absolute)
+        if len(angles[0]) > 1:
+            session.memory.data[TORSO_ANGLE_Y_KEY] = still  # the sensors still say: tilted (or unknown)
+    session.motion.angleInterpolation = kick_and_tilt
+    result = robot.kick()
+    assert result.outcome == GOAL  # the operator's word on the kick stands
+    after_kick = session.interpolations()[len(kick_commands(session)) and
+                                          session.interpolations().index(kick_commands(session)[-1]) + 1:]
+    assert after_kick == []  # no leg motion on a robot whose sensors say it is not upright
+    assert robot.has_fallen()
+    with pytest.raises(RobotFallenError):
+        robot.shift_foot(+1)
+
+
+def test_after_the_operator_overrules_a_sensed_fall_an_upright_robot_puts_its_feet_down():
+    robot, session = make_robot("", "n", "g")
+    robot.reset(30.0, np.random.default_rng(0))
+    original = session.motion.angleInterpolation
+
+    def kick_and_flag(names, angles, times, absolute):
+        original(names, angles, times, absolute)
+        if len(angles[0]) > 1:
+            session.memory.data[FALL_FLAG_KEY] = 1  # a false alarm: the tilt stays 0
+    session.motion.angleInterpolation = kick_and_flag
+    assert robot.kick().outcome == GOAL
+    last = session.interpolations()[-1]
+    assert last[3] == [[value] for value in (KickStance().two_feet_pose()[n] for n in last[2])]

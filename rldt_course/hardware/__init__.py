@@ -33,6 +33,7 @@ from rldt_course.hardware.driver import (
     NaoqiRobot,
     NaoqiUnavailableError,
     RobotFallenError,
+    RobotNotReadyError,
     check_joint_command,
     connect_naoqi,
     naoqi_image_to_rgb,
@@ -55,6 +56,7 @@ __all__ = [
     "CommandLog", "DryRunSession", "EPISODE_LOG_COLUMNS", "EpisodeRecord", "EpisodeRewards", "FALL_ANGLE_RAD",
     "FALL_FLAG_KEY", "JOINT_LIMITS", "JOINT_NAMES", "JointLimit", "JointLimitError", "KickStance", "NaoqiRobot",
     "NaoqiUnavailableError", "OperatorConsole", "OperatorStop", "RecordingRobot", "RobotFallenError",
-    "TORSO_ANGLE_X_KEY", "TORSO_ANGLE_Y_KEY", "check_joint_command", "connect_naoqi", "episode_log_frame",
+    "RobotNotReadyError", "TORSO_ANGLE_X_KEY", "TORSO_ANGLE_Y_KEY", "check_joint_command", "connect_naoqi",
+    "episode_log_frame",
     "leg_fk", "leg_ik", "naoqi_image_to_rgb", "read_command_log", "read_episode_log", "write_episode_log",
 ]

@@ -21,9 +21,15 @@ Safety, in one place
 * **Fallen means stop.**  Once the robot has fallen (torso tilt from ALMemory, NAOqi's fall
   flag, or the operator's word) it refuses to move or kick (:class:`RobotFallenError`) until
   :meth:`reset`, where the operator stands it up.
-* **Ctrl-C.**  A ``KeyboardInterrupt`` during any call (or inside ``with NaoqiRobot(...)``)
-  stops the running motion, puts both feet down, crouches, ramps the stiffness to zero, then
-  re-raises.  Typing ``stop`` at the operator console takes the same path.
+* **Unknown means unsafe.**  A torso angle that is NaN or cannot be read, and a fall flag that
+  cannot be read, count as a fall: the driver does not move a robot whose state it does not
+  know.  When the operator overrules a sensed fall, the tilt is read again before a leg moves.
+* **Ctrl-C, and any other error.**  A ``KeyboardInterrupt`` during any call (or inside
+  ``with NaoqiRobot(...)``) stops the running motion, puts both feet down, crouches, ramps the
+  stiffness to zero, then re-raises.  Typing ``stop`` at the operator console takes the same
+  path, and so does any other exception during a motion (a dropped connection in the middle of
+  a kick): the safe stop is attempted, then the error propagates.  Refusals (a joint limit, a
+  fallen robot, a call before :meth:`reset`) send nothing and leave the robot as it stands.
 
 The foot shift
 --------------
@@ -87,6 +93,10 @@ class JointLimitError(ValueError):
 
 class RobotFallenError(RuntimeError):
     """The robot has fallen: it must be reset (stood up by the operator) before it moves again."""
+
+
+class RobotNotReadyError(RuntimeError):
+    """The call needs a robot standing on its right leg (after :meth:`NaoqiRobot.reset`), or an open driver."""
 
 
 class NaoqiUnavailableError(ImportError):
@@ -454,9 +464,11 @@ class NaoqiRobot:
             self._state.standing_on_one_leg = False
             self.operator.place_robot_and_ball(float(ball_offset_mm))
             self.sleep(self.settle_s)
-            if self._torso_tilted():
+            tilt = self._tilt_problem()
+            if tilt is not None:
                 raise RobotFallenError(
-                    "the robot is not upright after placement: stand it on both feet, facing the goal, and reset again"
+                    f"the robot is not upright after placement ({tilt}): stand it on both feet, facing the goal, "
+                    "check the inertial unit's readings, and reset again"
                 )
             self._call("ALMemory", "insertData", FALL_FLAG_KEY, 0)  # a fall flag from an earlier episode
             # Weight over the right foot, then lift the left one to the start shift (section V).
@@ -502,11 +514,17 @@ class NaoqiRobot:
     def has_fallen(self) -> bool:
         """True once the torso tilts past ``fall_angle_rad``, NAOqi's fall flag rises, or a MOVE left the workspace."""
         if self._state.fallen_reason is None and not self._closed:
-            angle_x, angle_y = self.torso_angles()
-            if max(abs(angle_x), abs(angle_y)) > self.fall_angle_rad:
-                self._mark_fallen(f"torso tilted (AngleX {angle_x:+.2f}, AngleY {angle_y:+.2f} rad)")
-            elif self._fall_flag():
-                self._mark_fallen(f"ALMemory {FALL_FLAG_KEY}")
+            tilt = self._tilt_problem()
+            if tilt is not None:
+                # A robot tilted past the limit lies on the ground; one whose tilt is unknown may
+                # still stand, so its motors keep holding it until the operator has looked.
+                self._mark_fallen(tilt, toppled=not tilt.startswith("unknown"))
+            else:
+                flag = self._fall_flag()
+                if flag is None:
+                    self._mark_fallen(f"unknown: NAOqi's fall flag ({FALL_FLAG_KEY}) could not be read", toppled=False)
+                elif flag:
+                    self._mark_fallen(f"ALMemory {FALL_FLAG_KEY}")
         return self._state.fallen_reason is not None
 
     def kick(self) -> KickResult:
@@ -518,10 +536,18 @@ class NaoqiRobot:
             self.sleep(self.settle_s)
             if self.has_fallen():
                 outcome = FALL if self.operator.confirm_fall() else self.operator.kick_outcome(allow_fall=False)
-                if outcome != FALL:  # the operator overrules the sensors: hold the robot again
+                if outcome != FALL:  # the operator overrules the sensors
+                    overruled = self._state.fallen_reason
                     self._state.fallen_reason, self._state.toppled = None, False
+                    tilt = self._tilt_problem()  # read again: no leg moves on the sensed fall's old reading
+                    if tilt is not None:
+                        self._state.fallen_reason = (f"{tilt}, after the operator overruled the sensed fall "
+                                                     f"({overruled}): no leg motion sent")
+                        self._log("overrule_refused", reason=self._state.fallen_reason)
+                        self._log("kick_outcome", outcome=outcome)
+                        return KickResult(outcome=outcome, ball_path=None)
                     self._read_pose()
-                    self._stiffness(1.0, duration_s=1.0)
+                    self._stiffness(1.0, duration_s=1.0)  # hold the robot again
             else:
                 outcome = self.operator.kick_outcome()
                 if outcome == FALL:
@@ -587,31 +613,45 @@ class NaoqiRobot:
     def _safe_on_interrupt(self) -> Iterator[None]:
         try:
             yield
-        except KeyboardInterrupt:
-            # Ctrl-C (or the operator typing "stop"): safe pose first, then let it propagate.
-            self._log("interrupted", where="episode")
-            self.rest()
+        except (JointLimitError, RobotFallenError, RobotNotReadyError):
+            raise  # a refusal: nothing was sent, the robot stands as it stood
+        except BaseException as error:
+            # Ctrl-C, the operator typing "stop", or anything else mid-motion (a dropped
+            # connection): attempt the safe pose first, then let the error propagate.
+            interrupted = isinstance(error, KeyboardInterrupt)
+            self._log("interrupted" if interrupted else "error", where="episode",
+                      **({} if interrupted else {"error": f"{type(error).__name__}: {error}"}))
+            try:
+                self.rest()
+            except Exception as stop_error:  # the safe stop failed too (e.g. the connection is gone)
+                if hasattr(error, "add_note"):
+                    error.add_note(f"the safe stop after it failed as well ({type(stop_error).__name__}: "
+                                   f"{stop_error}): check the robot by hand before touching it")
             raise
 
     def _check_open(self) -> None:
         if self._closed:
-            raise RuntimeError("this NaoqiRobot is closed: create a new one to talk to the robot again")
+            raise RobotNotReadyError("this NaoqiRobot is closed: create a new one to talk to the robot again")
 
     def _check_ready_to_move(self, what: str) -> None:
         self._check_open()
-        if self.has_fallen():
+        # A fall already known is refused before anything is read; then the robot must stand on
+        # one leg; then the sensors are read afresh.
+        known_fall = self._state.fallen_reason is not None
+        if not known_fall and not self._state.standing_on_one_leg:
+            raise RobotNotReadyError(f"cannot {what} before reset() has put the robot on its right leg")
+        if known_fall or self.has_fallen():
             raise RobotFallenError(
-                f"refusing to {what}: the robot has fallen ({self._state.fallen_reason}); "
+                f"refusing to {what}: the robot has fallen or its state is unknown ({self._state.fallen_reason}); "
                 "call reset() so the operator can stand it up"
             )
-        if not self._state.standing_on_one_leg:
-            raise RuntimeError(f"cannot {what} before reset() has put the robot on its right leg")
 
-    def _mark_fallen(self, reason: str) -> None:
-        self._state.fallen_reason, self._state.toppled = reason, True
+    def _mark_fallen(self, reason: str, toppled: bool = True) -> None:
+        self._state.fallen_reason, self._state.toppled = reason, toppled
         self._log("fallen", reason=reason)
-        # A fallen robot's motors should not fight the ground (NAOqi's fall manager does the same).
-        self._stiffness(0.0, duration_s=0.2)
+        if toppled:
+            # A fallen robot's motors should not fight the ground (NAOqi's fall manager does the same).
+            self._stiffness(0.0, duration_s=0.2)
 
     def _both_feet_down(self) -> None:
         if self._state.standing_on_one_leg:
@@ -634,14 +674,35 @@ class NaoqiRobot:
         _, lateral, _ = leg_fk(float(hip_roll), float(hip_pitch), float(knee))
         return 2 * HIP_OFFSET_Y_MM + lateral  # the free hip is 100 mm left of the stance hip
 
-    def _torso_tilted(self) -> bool:
-        return max(abs(a) for a in self.torso_angles()) > self.fall_angle_rad
-
-    def _fall_flag(self) -> bool:
+    def _tilt_problem(self) -> str | None:
+        """Why the torso reading is unsafe (tilted past ``fall_angle_rad``, NaN, unreadable), or None if upright."""
         try:
-            return bool(self._call("ALMemory", "getData", FALL_FLAG_KEY))
-        except RuntimeError:  # the key does not exist until the fall manager first raises it
-            return False
+            angle_x, angle_y = self.torso_angles()
+        except Exception as error:  # noqa: BLE001  (any failed read: the tilt is unknown)
+            return f"unknown: the torso angles could not be read ({type(error).__name__}: {error})"
+        if not (math.isfinite(angle_x) and math.isfinite(angle_y)):
+            # max() and > are both False on NaN: an unknown angle must never read as upright.
+            return f"unknown: the torso angle reads AngleX {angle_x}, AngleY {angle_y}"
+        if max(abs(angle_x), abs(angle_y)) > self.fall_angle_rad:
+            return f"torso tilted (AngleX {angle_x:+.2f}, AngleY {angle_y:+.2f} rad)"
+        return None
+
+    def _torso_tilted(self) -> bool:
+        """True if the torso is tilted past the limit or its tilt is unknown."""
+        return self._tilt_problem() is not None
+
+    def _fall_flag(self) -> bool | None:
+        """NAOqi's fall flag, or None if it cannot be read (unknown, which counts as unsafe)."""
+        try:
+            value = self._call("ALMemory", "getData", FALL_FLAG_KEY)
+        except Exception:  # noqa: BLE001  (reset() writes the key, so a failed read is a real failure)
+            return None
+        try:
+            if isinstance(value, float) and not math.isfinite(value):
+                return None
+            return bool(value)
+        except Exception:  # noqa: BLE001  (a value that is not a flag)
+            return None
 
     # -- the one gate every joint command passes ---------------------------------------------
 
