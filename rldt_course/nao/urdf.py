@@ -32,11 +32,17 @@ REQUIRED_LINKS = (TORSO_LINK, "Head", CAMERA_BOTTOM_LINK, CAMERA_TOP_LINK, LEFT_
 
 # Environment variable that points at another URDF (e.g. a modified copy for an experiment).
 URDF_ENV_VARIABLE = "RLDT_NAO_URDF"
-_DEFAULT_URDF = Path(__file__).resolve().parents[2] / "robots" / "nao_urdf" / "nao.urdf"
+# robots/nao_urdf/ of a checkout is the source, used whenever it is there; an installed wheel has no
+# robots/ folder and carries a copy as package data instead (copied by setup.py when the wheel is
+# built, never committed, so it cannot drift from the source).
+CHECKOUT_URDF = Path(__file__).resolve().parents[2] / "robots" / "nao_urdf" / "nao.urdf"
+PACKAGED_URDF = Path(__file__).resolve().parents[1] / "data" / "nao_urdf" / "nao.urdf"
+_DEFAULT_URDF = CHECKOUT_URDF if CHECKOUT_URDF.is_file() else PACKAGED_URDF
 
 
 def urdf_path(path: str | os.PathLike | None = None) -> Path:
-    """The Nao URDF to load: ``path`` if given, else ``$RLDT_NAO_URDF``, else ``robots/nao_urdf/nao.urdf``.
+    """The Nao URDF to load: ``path`` if given, else ``$RLDT_NAO_URDF``, else ``robots/nao_urdf/nao.urdf``
+    (in an installed wheel: its copy ``rldt_course/data/nao_urdf/nao.urdf``).
 
     Raises
     ------
