@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import os
 import platform
 import sys
 import time
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rldt_course.envs.kick_table import DEFAULT_TABLE, KickTable
+from rldt_course.envs.kick_table import KickTable
 from rldt_course.envs.penalty_kick import (
     FOOT_SHIFT_RANGE_MM, KICK, MOVE_IN, MOVE_OUT, SCOREABLE_RATE, NaoPenaltyKickEnv, foot_shift_bin, n_leg_bins,
 )
@@ -38,6 +39,10 @@ from rldt_course.nao.interface import FALL, GOAL, MISS
 
 DEFAULT_OFFSETS_MM = tuple(float(v) for v in range(0, 145, 6))  # 0, 6, ..., 144 mm (30 mm included)
 DEFAULT_KICKS = 10
+# The command writes into the current folder by default: an installed package's own folder
+# (site-packages) is not the user's to write.  In a checkout, `--out rldt_course/data/kick_table.npz`
+# replaces the shipped table.
+DEFAULT_OUT = Path("kick_table.npz")
 
 
 def episode_seed(seed: int, offset_mm: float, leg: int, kick: int) -> int:
@@ -153,7 +158,12 @@ def robot_source_digest() -> str:
 
     root = Path(__file__).resolve().parent
     files = [root / "nao" / name for name in ("robot.py", "kick_engine.py", "scene.py", "camera.py", "vision.py")]
-    files.append(root.parent / "robots" / "nao_urdf" / "nao.urdf")
+    from rldt_course.nao.urdf import urdf_path
+
+    try:
+        files.append(urdf_path())  # the URDF the robot loads (a checkout's robots/ or the wheel's copy)
+    except FileNotFoundError:
+        files.append(root.parent / "robots" / "nao_urdf" / "nao.urdf")
     digest = hashlib.sha256()
     for path in files:
         digest.update(path.name.encode())
@@ -162,7 +172,7 @@ def robot_source_digest() -> str:
 
 
 def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: int = 0,
-              out: str | Path = DEFAULT_TABLE, n_jobs: int = 2, robot_factory=None,
+              out: str | Path = DEFAULT_OUT, n_jobs: int = 2, robot_factory=None,
               camera_width: int = 160, camera_height: int = 120, progress: bool = True,
               ball_jitter_mm: float | None = None) -> KickTable:
     """Sweep ball offsets x leg positions in the physics penalty kick and write the kick table.
@@ -202,6 +212,10 @@ def calibrate(offsets_mm=DEFAULT_OFFSETS_MM, kicks: int = DEFAULT_KICKS, seed: i
         raise ValueError("every offset must be a finite number of mm within +-2000 mm of the penalty mark")
     if isinstance(kicks, bool) or not isinstance(kicks, (int, np.integer)) or kicks < 1:
         raise ValueError(f"kicks={kicks!r} must be a positive integer")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed={seed!r} must be a non-negative integer")
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs == 0 or n_jobs < -1:
+        raise ValueError(f"n_jobs={n_jobs!r}: use a positive number of processes, or -1 for every core")
     if ball_jitter_mm is not None and robot_factory is not None:
         raise ValueError("ball_jitter_mm sets up the default PyBullet robot: build it into robot_factory instead")
     out = Path(out)
@@ -296,6 +310,37 @@ def _parse_offsets(text: str) -> list[float]:
         ) from None
 
 
+def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Every argument of the command, checked before a worker starts (``parser.error`` names the bad one)."""
+    from rldt_course.envs.penalty_kick import MAX_BALL_OFFSET_MM
+
+    offsets = args.offsets
+    if not offsets:
+        parser.error("--offsets gives no offset: use start:stop:step in mm (e.g. 0:150:2) or a comma list (e.g. 0,30,80)")
+    if not all(np.isfinite(v) for v in offsets):
+        parser.error(f"--offsets {offsets}: every offset must be a finite number of mm")
+    if any(abs(v) > MAX_BALL_OFFSET_MM for v in offsets):
+        parser.error(f"--offsets {offsets}: every offset must lie within +-{MAX_BALL_OFFSET_MM:g} mm of the penalty mark")
+    if any(b <= a for a, b in zip(offsets, offsets[1:])):
+        parser.error(f"--offsets {offsets}: list the offsets in increasing order, each once (e.g. 10,30)")
+    if args.kicks < 1:
+        parser.error("--kicks must be at least 1")
+    if args.seed < 0:
+        parser.error(f"--seed {args.seed}: a seed is a non-negative whole number")
+    if args.jobs == 0 or args.jobs < -1:
+        parser.error(f"--jobs {args.jobs}: use a positive number of processes, or -1 for every core")
+    if args.ball_jitter is not None and not 0.0 <= args.ball_jitter <= 20.0:
+        parser.error("--ball-jitter must be a number of mm in [0, 20]")
+    out = args.out
+    if out.exists() and not out.is_file():
+        parser.error(f"--out {out} exists and is not a file: give the path of the .npz table to write")
+    folder = out.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        parser.error(f"--out {out}: cannot write in {folder}; give a path in a folder you can write to")
+
+
 def main(argv=None) -> int:
     """The ``calibrate`` command."""
     parser = argparse.ArgumentParser(
@@ -306,17 +351,16 @@ def main(argv=None) -> int:
                         help="ball offsets, mm: start:stop:step or a comma list (default 0:144:6)")
     parser.add_argument("--kicks", type=int, default=DEFAULT_KICKS, help=f"kicks per cell (default {DEFAULT_KICKS})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_TABLE, help=f"table file (default {DEFAULT_TABLE})")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"table file (default ./{DEFAULT_OUT}; in a checkout, rldt_course/data/kick_table.npz "
+                             "replaces the shipped table)")
     parser.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     parser.add_argument("--ball-jitter", type=float, default=None, metavar="MM",
                         help="ball placement noise per axis, mm (default: the robot's own, 3 mm; "
                              "0: the exact set-up of the paper's fixed-ball experiment)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    if args.kicks < 1:
-        parser.error("--kicks must be at least 1")
-    if args.ball_jitter is not None and not 0.0 <= args.ball_jitter <= 20.0:
-        parser.error("--ball-jitter must be a number of mm in [0, 20]")
+    _check_arguments(parser, args)
     table = calibrate(args.offsets, kicks=args.kicks, seed=args.seed, out=args.out, n_jobs=args.jobs,
                       progress=not args.quiet, ball_jitter_mm=args.ball_jitter)
     print(f"wrote {args.out} ({table.metadata['seconds']:.0f} s)")
