@@ -77,6 +77,8 @@ def reproduce_main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     from rldt_course.report import reproduce
 
+    from rldt_course.experiments import FolderInUseError, kept_trials
+
     try:
         report = reproduce(
             args.out, env=args.env, quick=args.quick, trials=args.trials, seed=args.seed, jobs=args.jobs,
@@ -86,6 +88,13 @@ def reproduce_main(argv: list[str]) -> int:
         )
     except (FileNotFoundError, ValueError) as error:
         parser.error(str(error))
+    except FolderInUseError as error:
+        print(f"{parser.prog}: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        # Every finished trial is on disk already: say so, and how to go on, instead of a traceback.
+        print(f"\ninterrupted: {kept_trials(args.out)} trials kept; rerun the same command to resume", file=sys.stderr)
+        return 130
     print(f"wrote {report}")
     return 0
 

@@ -18,17 +18,28 @@ numpy's ``SeedSequence``, so the numbers do not depend on how many workers ran t
 ``out_dir`` every finished trial is written there at once (one CSV per trial); a run that was
 interrupted, or where one trial crashed, is resumed by calling ``run_trials`` again with the same
 arguments: only the missing trials run.
+
+Results are never silently wrong.  Each trial file gets an integrity record written after it
+(``<file>.check``: its row count and SHA-256); a file whose record is missing or does not match
+is run again, and the log names it.  An ``out_dir`` is locked while a run uses it, so a second
+run on the same folder is told it is in use instead of doing the same work.  Worker processes
+exit when the process that started them dies.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import inspect
 import json
+import logging
 import math
 import os
 import re
-import tempfile
-from collections.abc import Callable, Sequence
+import secrets
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,6 +60,8 @@ DTYPES = {
 }
 TERMINATED = "terminated"
 TRUNCATED = "truncated"
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -220,6 +233,11 @@ def load_results(path: str | os.PathLike) -> pd.DataFrame:
         raise FileNotFoundError(f"{path} holds no trial files (*-trial*.csv): run run_trials with out_dir={str(path)!r}")
     frames = []
     for file in files:
+        if check_path(file).exists():  # a trial file run_trials wrote: it must match its integrity record
+            problem = trial_file_problem(file)
+            if problem is not None:
+                raise ValueError(f"{file} cannot be trusted: {problem}; run the same run_trials (or reproduce) "
+                                 "command again with this out_dir to recompute it")
         frame = pd.read_csv(file, float_precision="round_trip")
         if tuple(frame.columns) != COLUMNS:
             raise ValueError(f"{file} has the columns {list(frame.columns)}; a results table has exactly {list(COLUMNS)}")
@@ -236,31 +254,168 @@ def trial_path(out_dir: str | os.PathLike, algorithm: str, trial: int) -> Path:
     return Path(out_dir) / f"{_slug(algorithm)}-trial{int(trial):03d}.csv"
 
 
-def _write_atomically(frame: pd.DataFrame, path: Path) -> None:
-    # Write to a temporary file and rename, so an interrupted write never leaves half a trial behind.
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+# --- trial files and their integrity records -------------------------------------------------------
+
+
+def check_path(path: str | os.PathLike) -> Path:
+    """The integrity record of a trial file: ``<file>.check`` (JSON: file, rows, sha256)."""
+    path = Path(path)
+    return path.with_name(path.name + ".check")
+
+
+def _replace_atomically(path: Path, data: bytes) -> None:
+    # Write a temporary file and rename it, so an interrupted write never leaves half a file behind.
+    # (Opened with open(), so its mode follows the umask like every other output: 0644, not mkstemp's 0600.)
+    temporary = path.with_name(f"{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     try:
-        with os.fdopen(handle, "w", newline="") as stream:
-            frame.to_csv(stream, index=False)
+        with open(temporary, "xb") as stream:
+            stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())
         os.replace(temporary, path)
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        temporary.unlink(missing_ok=True)
         raise
 
 
-def _read_finished_trial(path: Path, algorithm: str, trial: int, n_episodes: int) -> pd.DataFrame | None:
-    """A trial file from an earlier run, or None if it is missing or not a complete trial."""
-    if not path.exists():
-        return None
+def _write_atomically(frame: pd.DataFrame, path: Path) -> None:
+    """Write one trial's table, then its integrity record (so a record always describes a whole file)."""
+    data = frame.to_csv(index=False, lineterminator="\n").encode()
+    _replace_atomically(path, data)
+    record = {"file": path.name, "rows": int(len(frame)), "sha256": hashlib.sha256(data).hexdigest()}
+    _replace_atomically(check_path(path), (json.dumps(record, sort_keys=True) + "\n").encode())
+
+
+def trial_file_problem(path: str | os.PathLike) -> str | None:
+    """Why a trial file cannot be trusted (missing, no integrity record, damaged), or None if it is whole."""
+    path = Path(path)
+    if not path.is_file():
+        return "missing"
+    record_path = check_path(path)
     try:
-        frame = pd.read_csv(path, float_precision="round_trip")
-    except (ValueError, OSError, pd.errors.ParserError):
+        record = json.loads(record_path.read_text())
+        rows, digest = int(record["rows"]), str(record["sha256"])
+    except FileNotFoundError:
+        return f"it has no integrity record {record_path.name} (the run stopped while writing it, or an older version wrote it)"
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        return f"its integrity record {record_path.name} is unreadable ({error})"
+    data = path.read_bytes()
+    if hashlib.sha256(data).hexdigest() != digest:
+        return f"its contents do not match its integrity record {record_path.name} (the file was changed or damaged)"
+    lines = data.count(b"\n")
+    if lines != rows + 1:  # the header and one line per row
+        return f"it holds {lines - 1} rows where its integrity record says {rows}"
+    return None
+
+
+def _read_finished_trial(path: Path, algorithm: str, trial: int, n_episodes: int) -> pd.DataFrame | None:
+    """A trial file from an earlier run, or None if it is missing or not a whole, matching trial (logged)."""
+    problem = trial_file_problem(path)
+    if problem == "missing":
         return None
-    if tuple(frame.columns) != COLUMNS or len(frame) != n_episodes:
-        return None
-    if not ((frame["trial"] == trial).all() and (frame["algorithm"] == algorithm).all()):
+    frame = None
+    if problem is None:
+        try:
+            frame = pd.read_csv(path, float_precision="round_trip")
+        except (ValueError, OSError, pd.errors.ParserError) as error:
+            problem = f"it cannot be read ({error})"
+    if frame is not None:
+        if tuple(frame.columns) != COLUMNS or len(frame) != n_episodes:
+            problem = f"it holds {len(frame)} episodes with the columns {list(frame.columns)}, not {n_episodes}"
+        elif not ((frame["trial"] == trial).all() and (frame["algorithm"] == algorithm).all()):
+            problem = f"it does not hold trial {trial} of {algorithm}"
+    if problem is not None:
+        log.warning("%s: %s; running trial %d of %s again", path, problem, trial, algorithm)
         return None
     return results_frame(frame)
+
+
+def kept_trials(out_dir: str | os.PathLike) -> int:
+    """How many whole trial files (integrity record matching) ``out_dir`` and its subfolders hold."""
+    out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        return 0
+    return sum(trial_file_problem(path) is None for path in out_dir.rglob("*-trial*.csv"))
+
+
+# --- the run folder: made once, locked while in use -----------------------------------------------
+
+
+class FolderInUseError(RuntimeError):
+    """Another run holds the lock of this results folder."""
+
+
+def prepare_folder(path: str | os.PathLike, what: str = "out_dir") -> Path:
+    """Create the results folder ``path`` (and its parents); a ValueError that says why if it cannot be one."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what} {str(path)!r} exists and is not a folder: give the path of a folder for the results "
+                         "(it is created if it does not exist)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"cannot create the results folder {str(path)!r} ({error.strerror or error}): "
+                         f"give another {what}") from None
+    return path
+
+
+@contextlib.contextmanager
+def lock_folder(path: str | os.PathLike) -> Iterator[Path]:
+    """Hold ``path/.lock`` (an exclusive ``fcntl`` lock) while the block runs; FolderInUseError if another run holds it.
+
+    The lock goes with the process: a run that is killed releases it, so there is no stale lock to
+    delete by hand.  (Where ``fcntl`` does not exist, e.g. on Windows, the block runs unlocked.)
+    """
+    path = prepare_folder(path)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover  (not on POSIX)
+        yield path
+        return
+    lock_path = path / ".lock"
+    stream = open(lock_path, "a+")
+    try:
+        try:
+            fcntl.flock(stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            stream.seek(0)
+            holder = stream.read().strip() or "another process"
+            raise FolderInUseError(
+                f"{path} is in use by another run ({holder}): wait for it to finish, or give another output folder"
+            ) from None
+        stream.seek(0)
+        stream.truncate()
+        stream.write(f"pid {os.getpid()}\n")
+        stream.flush()
+        yield path
+    finally:
+        stream.close()  # closing releases the lock
+
+
+# --- worker processes exit with their parent ------------------------------------------------------
+
+_watched_parent: int | None = None
+
+
+def _exit_with_parent(parent_pid: int | None) -> None:
+    """In a worker process started by ``parent_pid``: exit as soon as that process is gone.
+
+    joblib's workers outlive a parent that was killed (SIGKILL gives it no chance to stop them),
+    and go on computing trials nobody will read.  A daemon thread notices that the worker was
+    handed to another parent and ends the process.  Not started in the parent itself (n_jobs=1)
+    or in workers that were never its children (a remote backend such as dask).
+    """
+    global _watched_parent
+    if parent_pid is None or _watched_parent is not None or os.getpid() == parent_pid or os.getppid() != parent_pid:
+        return
+    _watched_parent = parent_pid
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="rldt-exit-with-parent", daemon=True).start()
 
 
 def _check_run_record(out_dir: Path, algorithm: str, record: dict) -> None:
@@ -288,13 +443,16 @@ def _jsonable(value: Any) -> Any:
 
 def run_trial(agent, env_id: str, *, trial: int, n_episodes: int, seed: int = 0, env_kwargs: dict | None = None,
               agent_kwargs: dict | None = None, algorithm: str | None = None,
-              out_path: str | os.PathLike | None = None) -> pd.DataFrame:
+              out_path: str | os.PathLike | None = None, parent_pid: int | None = None) -> pd.DataFrame:
     """Run one trial: a fresh agent learning for ``n_episodes`` episodes; returns its rows of the table.
 
     The env is reset with the trial's env seed before the first episode and then left to its own
     generator; the agent is built with the trial's agent seed (see :func:`trial_seeds`).
-    If ``out_path`` is given, the trial's table is written there (atomically) when it finishes.
+    If ``out_path`` is given, the trial's table is written there (atomically, with its integrity
+    record) when it finishes.  ``parent_pid``: the process that hands out the trials; a worker
+    process it started exits when it dies.
     """
+    _exit_with_parent(parent_pid)
     env_seed, agent_seed = trial_seeds(seed, trial)
     algorithm = algorithm or algorithm_name(agent)
     env = _make_env(env_id, env_kwargs)
@@ -353,8 +511,10 @@ def run_trials(
         Passed to the agent (e.g. ``{"known_threshold": 5}`` for R-MAX, or ``{"rmax": 10}``).
     out_dir : path, optional
         Directory for the results: every trial is written there as it finishes
-        (``<algorithm>-trial<NNN>.csv``); trials already there from an interrupted run with the
-        same set-up are read back instead of run again.
+        (``<algorithm>-trial<NNN>.csv``, with its integrity record ``.csv.check``); trials already
+        there from an interrupted run with the same set-up are read back instead of run again, and
+        damaged ones are run again (the log names them).  The folder is locked while the run uses
+        it: a second run on it raises :class:`FolderInUseError`.
     n_jobs : int
         joblib workers (-1: one per core; 1: no worker processes).  Any joblib backend works,
         e.g. ``with joblib.parallel_config(backend="dask"): run_trials(...)``.
@@ -379,11 +539,19 @@ def run_trials(
     env_kwargs, agent_kwargs = dict(env_kwargs or {}), dict(agent_kwargs or {})
     algorithm = algorithm or algorithm_name(agent, env_id, env_kwargs, agent_kwargs)
 
+    if out_dir is None:
+        return _run_trials(agent, env_id, n_trials, n_episodes, seed, env_kwargs, agent_kwargs, None, n_jobs,
+                           algorithm, progress)
+    with lock_folder(out_dir) as out_dir:
+        return _run_trials(agent, env_id, n_trials, n_episodes, seed, env_kwargs, agent_kwargs, out_dir, n_jobs,
+                           algorithm, progress)
+
+
+def _run_trials(agent, env_id: str, n_trials: int, n_episodes: int, seed: int, env_kwargs: dict, agent_kwargs: dict,
+                out_dir: Path | None, n_jobs: int, algorithm: str, progress: bool) -> pd.DataFrame:
     finished: dict[int, pd.DataFrame] = {}
     paths: dict[int, Path | None] = {trial: None for trial in range(n_trials)}
     if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
         record = _jsonable({"algorithm": algorithm, "env_id": env_id, "env_kwargs": env_kwargs,
                             "agent_kwargs": agent_kwargs, "n_episodes": int(n_episodes), "seed": int(seed)})
         _check_run_record(out_dir, algorithm, record)
@@ -396,7 +564,8 @@ def run_trials(
     missing = [trial for trial in range(n_trials) if trial not in finished]
     jobs = (
         delayed(run_trial)(agent, env_id, trial=trial, n_episodes=n_episodes, seed=seed, env_kwargs=env_kwargs,
-                           agent_kwargs=agent_kwargs, algorithm=algorithm, out_path=paths[trial])
+                           agent_kwargs=agent_kwargs, algorithm=algorithm, out_path=paths[trial],
+                           parent_pid=os.getpid())
         for trial in missing
     )
     with tqdm(total=n_trials, initial=len(finished), desc=f"{algorithm} on {env_id}", unit="trial",

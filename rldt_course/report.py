@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from rldt_course import analysis, figures
-from rldt_course.experiments import load_results, results_frame, run_trials
+from rldt_course.experiments import load_results, lock_folder, prepare_folder, results_frame, run_trials
 
 GRIDWORLD_ID = "rldt_course/GridWorld-v0"
 ENVIRONMENTS = {
@@ -189,22 +189,33 @@ def reproduce(out_dir: str | Path = "results", *, env: str = "table", quick: boo
     """
     if env not in ENVIRONMENTS:
         raise ValueError(f"env={env!r} is not one of {sorted(ENVIRONMENTS)}: use 'table' (default), 'pybullet' or 'gridworld'")
+    sizes = _run_sizes(env, quick, trials, fixed_episodes, random_episodes)
+    robot = None
+    if robot_log is not None:
+        robot = _read_robot_log(robot_log)
+    with lock_folder(prepare_folder(out_dir, "--out")) as out_dir:  # a second run on this folder is told it is in use
+        return _reproduce_in(out_dir, env, quick, sizes, seed, jobs, robot, kick_table, fixed_ball_table, progress,
+                             command)
+
+
+def _run_sizes(env: str, quick: bool, trials, fixed_episodes, random_episodes) -> Sizes:
+    """The run's sizes: the defaults of ``env`` and ``quick``, overridden by the arguments that are given (not None)."""
     if env == "gridworld":
         sizes = GRIDWORLD_QUICK if quick else GRIDWORLD_FULL
     else:
         sizes = QUICK if quick else FULL
-    sizes = Sizes(trials=trials or sizes.trials, episodes_fixed=fixed_episodes or sizes.episodes_fixed,
-                  episodes_random=random_episodes or sizes.episodes_random)
-    for label, value in (("trials", sizes.trials), ("fixed_episodes", sizes.episodes_fixed)):
-        if value < 1:
-            raise ValueError(f"{label}={value} must be at least 1")
-    if env != "gridworld" and sizes.episodes_random < 1:
-        raise ValueError(f"random_episodes={sizes.episodes_random} must be at least 1")
-    robot = None
-    if robot_log is not None:
-        robot = _read_robot_log(robot_log)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    given = {"trials": trials, "fixed_episodes": fixed_episodes, "random_episodes": random_episodes}
+    for label, value in given.items():
+        # 0 is a mistake to report, not a request for the default.
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+            raise ValueError(f"{label}={value!r} must be a positive whole number (or None for the default)")
+    return Sizes(trials=sizes.trials if trials is None else int(trials),
+                 episodes_fixed=sizes.episodes_fixed if fixed_episodes is None else int(fixed_episodes),
+                 episodes_random=sizes.episodes_random if random_episodes is None else int(random_episodes))
+
+
+def _reproduce_in(out_dir: Path, env: str, quick: bool, sizes: Sizes, seed: int, jobs: int, robot, kick_table,
+                  fixed_ball_table, progress: bool, command: str | None) -> Path:
     options = {"seed": seed, "n_jobs": jobs, "progress": progress, "n_trials": sizes.trials}
     run = {"env": env, "env_id": ENVIRONMENTS[env], "quick": quick, "sizes": sizes, "seed": seed,
            "command": command or "python -m rldt_course reproduce", "out_dir": out_dir}
