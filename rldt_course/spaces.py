@@ -8,6 +8,7 @@ models and value iteration), and back.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,7 +60,7 @@ class StateSpace:
 
     @property
     def n_states(self) -> int:
-        return int(np.prod(self.nvec, dtype=np.int64))
+        return math.prod(self.nvec)  # exact: numpy's int64 product would wrap around for huge spaces
 
     def features(self, observation) -> tuple[int, ...]:
         """The observation as a tuple of feature values counted from 0; a ValueError if it is outside the space."""
@@ -97,6 +98,60 @@ class StateSpace:
         if self.single:
             return f"Discrete({self.nvec[0]}, start={self.start[0]})" if self.start[0] else f"Discrete({self.nvec[0]})"
         return f"MultiDiscrete({list(self.nvec)})"
+
+
+# Dense per-state-action tables (values, visits, model rewards) larger than this are refused before
+# they are allocated: a space that big needs a different representation, not a MemoryError.
+MAX_TABLE_BYTES = 2 * 1024**3
+
+
+def check_table_size(state_space: StateSpace, n_actions: int, n_tables: int, agent: str) -> None:
+    """Refuse a state space whose dense (S, A) tables would not fit, with the estimate in the message."""
+    needed = state_space.n_states * n_actions * 8 * n_tables  # float64 / int64 entries
+    if needed > MAX_TABLE_BYTES:
+        raise ValueError(
+            f"{agent} would need about {needed / 1024**3:.3g} GiB for its tables on the state space "
+            f"{state_space.describe()} ({state_space.n_states:.3g} states x {n_actions} actions; the limit is "
+            f"{MAX_TABLE_BYTES / 1024**3:g} GiB): discretize the observations more coarsely"
+        )
+
+
+def check_rmax(rmax, agent: str) -> float:
+    """``rmax`` as a float; a ValueError unless it is a positive finite number."""
+    if rmax is None:
+        raise ValueError(f"{agent} needs rmax, the maximum one-step reward: pass rmax=env.unwrapped.max_reward")
+    try:
+        value = float(rmax)
+    except (TypeError, ValueError):
+        raise ValueError(f"rmax={rmax!r} is not a number: pass the maximum one-step reward, e.g. rmax=20") from None
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(
+            f"rmax={rmax!r} must be a positive finite number (the maximum one-step reward): {agent}'s "
+            "optimism and exploration are measured against it; pass rmax=env.unwrapped.max_reward"
+        )
+    return value
+
+
+def check_gamma(gamma, *, allow_one: bool = False) -> float:
+    """The discount factor as a float in [0, 1) (or [0, 1] with ``allow_one``); a ValueError otherwise."""
+    try:
+        value = float(gamma)
+    except (TypeError, ValueError):
+        raise ValueError(f"gamma={gamma!r} is not a number: pass a discount factor such as 0.99") from None
+    upper_ok = value <= 1.0 if allow_one else value < 1.0
+    if not (math.isfinite(value) and value >= 0.0 and upper_ok):
+        interval = "[0, 1]" if allow_one else "[0, 1): planning values unknown state-actions at rmax / (1 - gamma)"
+        raise ValueError(f"gamma={gamma!r} must lie in {interval}; the paper uses 0.99")
+    return value
+
+
+def check_reward(reward) -> float:
+    """A reward as a float; a ValueError if it is NaN or infinite (a broken env, not something to learn)."""
+    value = float(reward)
+    if not math.isfinite(value):
+        raise ValueError(f"reward {reward!r} is not a finite number: check the environment's step(); "
+                         "the agents learn only from finite rewards")
+    return value
 
 
 def n_actions_of(action_space: spaces.Space) -> int:

@@ -7,7 +7,7 @@ from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
 from rldt_course.planning import GAMMA
-from rldt_course.spaces import StateSpace, check_action, n_actions_of
+from rldt_course.spaces import StateSpace, check_action, check_gamma, check_reward, check_table_size, n_actions_of
 
 
 class QLearning:
@@ -47,17 +47,20 @@ class QLearning:
         seed: int | None = None,
         rmax: float | None = None,
     ):
+        self.state_space = StateSpace.from_gym(observation_space)
+        self.n_actions = n_actions_of(action_space)
+        check_table_size(self.state_space, self.n_actions, 2, "Q-LEARNING")
         if not 0.0 < alpha <= 1.0:
             raise ValueError(f"alpha={alpha} must be in (0, 1]")
         if not 0.0 <= epsilon <= 1.0:
             raise ValueError(f"epsilon={epsilon} must be a probability in [0, 1]")
+        if not np.isfinite(initial_q):
+            raise ValueError(f"initial_q={initial_q!r} must be a finite number (section III: 0)")
         self.alpha = alpha
         self.epsilon = epsilon
-        self.gamma = gamma
+        self.gamma = check_gamma(gamma, allow_one=True)  # no planning: an undiscounted episodic task is fine
         self.initial_q = initial_q
         self.seed = seed
-        self.state_space = StateSpace.from_gym(observation_space)
-        self.n_actions = n_actions_of(action_space)
         self.rng_ = np.random.default_rng(seed)
         self.q_ = np.full((self.state_space.n_states, self.n_actions), float(initial_q))
         self.visits_ = np.zeros((self.state_space.n_states, self.n_actions), dtype=np.int64)
@@ -71,6 +74,7 @@ class QLearning:
 
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """The Q-learning update: Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))."""
+        reward = check_reward(reward)
         state = self.state_space.index(self.state_space.features(observation))
         next_state = self.state_space.index(self.state_space.features(next_observation))
         action = check_action(action, self.n_actions)

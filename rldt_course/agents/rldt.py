@@ -27,7 +27,9 @@ from gymnasium import spaces
 from rldt_course.agents.action_selection import greedy_action
 from rldt_course.models import ModelArrays, TreeModel, with_optimism
 from rldt_course.planning import GAMMA, value_iteration
-from rldt_course.spaces import StateSpace, check_action, n_actions_of
+from rldt_course.spaces import (
+    StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
+)
 
 EXPLORATION = "exploration"
 EXPLOITATION = "exploitation"
@@ -77,15 +79,17 @@ class RLDT:
         tree_factory=None,
         seed: int | None = None,
     ):
-        if rmax is None:
-            raise ValueError("RL-DT needs rmax, the maximum one-step reward: pass rmax=env.unwrapped.max_reward")
-        self.rmax = float(rmax)
-        self.explore_threshold = explore_threshold
-        self.gamma = gamma
-        self.tree_factory = tree_factory
-        self.seed = seed
+        # The spaces first: on an env the agents cannot learn (a Box space), that is the real problem.
         self.state_space = StateSpace.from_gym(observation_space)
         self.n_actions = n_actions_of(action_space)
+        check_table_size(self.state_space, self.n_actions, 4, "RL-DT")
+        self.rmax = check_rmax(rmax, "RL-DT")
+        if not (isinstance(explore_threshold, (int, float, np.number)) and 0.0 <= explore_threshold <= 1.0):
+            raise ValueError(f"explore_threshold={explore_threshold!r} must be a fraction of rmax in [0, 1] (paper: 0.4)")
+        self.explore_threshold = explore_threshold
+        self.gamma = check_gamma(gamma)
+        self.tree_factory = tree_factory
+        self.seed = seed
         self.rng_ = np.random.default_rng(seed)
         n_states = self.state_space.n_states
         self.visits_ = np.zeros((n_states, self.n_actions), dtype=np.int64)  # Algorithm 1, line 3
@@ -115,6 +119,7 @@ class RLDT:
 
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """Lines 6-8: count the visit and UPDATE-MODEL with the experience."""
+        reward = check_reward(reward)
         state_features = self.state_space.features(observation)
         next_features = self.state_space.features(next_observation)
         action = check_action(action, self.n_actions)

@@ -8,7 +8,9 @@ from gymnasium import spaces
 from rldt_course.agents.action_selection import greedy_action
 from rldt_course.models import TabularModel, with_optimism
 from rldt_course.planning import GAMMA, value_iteration
-from rldt_course.spaces import StateSpace, check_action, n_actions_of
+from rldt_course.spaces import (
+    StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
+)
 
 
 class RMax:
@@ -48,14 +50,16 @@ class RMax:
         gamma: float = GAMMA,
         seed: int | None = None,
     ):
-        if rmax is None:
-            raise ValueError("R-MAX needs rmax, the maximum one-step reward: pass rmax=env.unwrapped.max_reward")
-        self.rmax = float(rmax)
-        self.known_threshold = known_threshold
-        self.gamma = gamma
-        self.seed = seed
+        # The spaces first: on an env the agents cannot learn (a Box space), that is the real problem.
         self.state_space = StateSpace.from_gym(observation_space)
         self.n_actions = n_actions_of(action_space)
+        check_table_size(self.state_space, self.n_actions, 4, "R-MAX")
+        self.rmax = check_rmax(rmax, "R-MAX")
+        if isinstance(known_threshold, bool) or not isinstance(known_threshold, (int, np.integer)) or known_threshold < 1:
+            raise ValueError(f"known_threshold={known_threshold!r} must be a positive integer (M, visits until known)")
+        self.known_threshold = known_threshold
+        self.gamma = gamma = check_gamma(gamma)
+        self.seed = seed
         self.rng_ = np.random.default_rng(seed)
         self.model_ = TabularModel(self.state_space, self.n_actions, known_threshold)
         self.q_ = np.full((self.state_space.n_states, self.n_actions), self.rmax / (1.0 - gamma))
@@ -75,6 +79,7 @@ class RMax:
 
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """Count the experience in the tabular model."""
+        reward = check_reward(reward)
         state = self.state_space.index(self.state_space.features(observation))
         next_state = self.state_space.index(self.state_space.features(next_observation))
         action = check_action(action, self.n_actions)

@@ -33,6 +33,38 @@ MOVES = {LEFT: (-1, 0), UP: (0, 1), RIGHT: (1, 0), DOWN: (0, -1)}
 DEFAULT_EAST_WALLS = ((2, 0), (2, 1), (2, 3), (2, 4))
 
 
+def _is_whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _check_layout(width, height, start, goal, east_walls, north_walls, step_reward, goal_reward, max_steps) -> None:
+    """A ValueError that says what to change if the grid's arguments cannot make an MDP."""
+    if not (_is_whole(width) and _is_whole(height)) or width < 2 or height < 1:
+        raise ValueError(f"a {width!r} x {height!r} grid is not possible: use whole numbers, width >= 2 and height >= 1")
+
+    def on_grid(cell) -> bool:
+        return (len(tuple(cell)) == 2 and all(_is_whole(v) for v in cell)
+                and 0 <= cell[0] < width and 0 <= cell[1] < height)
+
+    for name, cell in (("start", start), ("goal", goal)):
+        if not on_grid(cell):
+            raise ValueError(f"{name} {cell!r} is outside the {width} x {height} grid: use a cell (x, y) with "
+                             f"0 <= x < {width} and 0 <= y < {height}")
+    if tuple(start) == tuple(goal):
+        raise ValueError(f"the goal {tuple(goal)} is the start: an episode would have no step to learn from; "
+                         "put the goal somewhere else")
+    for name, walls in (("east_walls", east_walls), ("north_walls", north_walls)):
+        off = [tuple(cell) for cell in walls if not on_grid(cell)]
+        if off:
+            raise ValueError(f"{name} {off} lie outside the {width} x {height} grid: a wall belongs to a cell (x, y) "
+                             "of the grid (it blocks that cell's east or north side)")
+    for name, value in (("step_reward", step_reward), ("goal_reward", goal_reward)):
+        if not isinstance(value, (int, float, np.number)) or isinstance(value, bool) or not np.isfinite(value):
+            raise ValueError(f"{name}={value!r} must be a finite number")
+    if not _is_whole(max_steps) or max_steps < 1:
+        raise ValueError(f"max_steps={max_steps!r} must be a positive whole number of steps per episode")
+
+
 class GridWorldEnv(gym.Env):
     """The Fig. 2 gridworld: reach the goal cell; walls block some moves.
 
@@ -69,11 +101,7 @@ class GridWorldEnv(gym.Env):
         max_steps: int = 100,
         render_mode: str | None = None,
     ):
-        if width < 2 or height < 1:
-            raise ValueError(f"a {width} x {height} grid is too small: use width >= 2 and height >= 1")
-        for name, cell in (("start", start), ("goal", goal)):
-            if not (0 <= cell[0] < width and 0 <= cell[1] < height):
-                raise ValueError(f"{name} {cell} is outside the {width} x {height} grid")
+        _check_layout(width, height, start, goal, east_walls, north_walls, step_reward, goal_reward, max_steps)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r} is not supported: use None or 'rgb_array'")
         self.width, self.height = width, height

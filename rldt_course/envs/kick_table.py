@@ -155,17 +155,25 @@ def load_kick_table(path: str | Path | None = None) -> KickTable:
             "(or pass the path of a table it wrote)"
         )
     try:
-        with np.load(path) as data:
+        with np.load(path, allow_pickle=False) as data:
             arrays = {name: np.asarray(data[name]) for name in data.files}
+        _check_whole_counts(arrays)
         table = KickTable(
             offsets_mm=arrays["offsets_mm"].astype(float), foot_shifts_mm=arrays["foot_shifts_mm"].astype(float),
             leg_bins=arrays["leg_bins"].astype(np.int64), start_index=int(arrays["start_index"]),
             **{name: arrays[name].astype(np.int64) for name in _COUNT_FIELDS},
         )
-    except (KeyError, ValueError, OSError) as error:
-        raise ValueError(f"{path} is not a kick table ({error}): recreate it with `python -m rldt_course calibrate`") from error
+    except Exception as error:  # noqa: BLE001  (a damaged file fails in many ways: BadZipFile, EOFError, zlib.error...)
+        raise ValueError(
+            f"{path} is not a kick table ({type(error).__name__}: {error}): it may be truncated or "
+            "damaged; recreate it with `python -m rldt_course calibrate --out <file>`, or pass another table"
+        ) from None
     meta = path.with_suffix(".json")
-    table.metadata = json.loads(meta.read_text()) if meta.is_file() else {}
+    try:
+        table.metadata = json.loads(meta.read_text()) if meta.is_file() else {}
+    except ValueError as error:
+        raise ValueError(f"{meta}, the metadata of {path.name}, is not valid JSON ({error}): recreate the table") from None
+    validate_kick_table(table, path)
     n_off, n_leg = len(table.offsets_mm), len(table.foot_shifts_mm)
     for name in _COUNT_FIELDS:
         shape = getattr(table, name).shape
@@ -173,6 +181,54 @@ def load_kick_table(path: str | Path | None = None) -> KickTable:
             raise ValueError(f"{path}: {name} has shape {shape}, expected ({n_off}, {n_leg}, ...): recalibrate")
     if n_off < 1 or np.any(np.diff(table.offsets_mm) <= 0):
         raise ValueError(f"{path}: the offsets must be increasing: recalibrate")
+    return table
+
+
+def _check_whole_counts(arrays: dict) -> None:
+    # Counts stored as floats (or with fractions) would be truncated silently by astype(int64).
+    for name in (*_COUNT_FIELDS, "leg_bins", "start_index"):
+        values = np.asarray(arrays[name])
+        if values.dtype.kind not in "iu" and not (values.dtype.kind == "f" and np.all(np.isfinite(values))
+                                                 and np.all(values == np.round(values))):
+            raise ValueError(f"{name} holds {values.dtype} values, not whole counts")
+
+
+def validate_kick_table(table: KickTable, source: str | Path = "the kick table") -> KickTable:
+    """Check that a kick table's counts can be outcomes of real kicks; a ValueError naming the first problem.
+
+    Called on every table the env loads or is given, so that a damaged or hand-edited file fails
+    at once with the reason, not later with a wrong probability.
+    """
+    def fail(problem: str):
+        raise ValueError(f"{source}: {problem}; recreate the table with `python -m rldt_course calibrate`")
+
+    offsets, shifts = np.asarray(table.offsets_mm), np.asarray(table.foot_shifts_mm)
+    if offsets.ndim != 1 or len(offsets) < 1 or not np.all(np.isfinite(offsets)) or np.any(np.diff(offsets) <= 0):
+        fail("the offsets must be a non-empty, finite, increasing list of mm")
+    if shifts.ndim != 1 or len(shifts) < 1 or not np.all(np.isfinite(shifts)) or np.any(np.diff(shifts) <= 0):
+        fail("the leg positions (foot_shifts_mm) must be a non-empty, finite, increasing list of mm")
+    n_off, n_leg = len(offsets), len(shifts)
+    if not (isinstance(table.start_index, (int, np.integer)) and 0 <= table.start_index < n_leg):
+        fail(f"start_index={table.start_index!r} is not one of the {n_leg} leg positions (0..{n_leg - 1})")
+    leg_bins = np.asarray(table.leg_bins)
+    if leg_bins.shape != (n_leg,) or np.any(leg_bins < 0) or np.any(leg_bins >= n_leg_bins()):
+        fail(f"leg_bins must hold one leg feature in 0..{n_leg_bins() - 1} per leg position")
+    for name in _COUNT_FIELDS:
+        counts = np.asarray(getattr(table, name))
+        expected = (n_off, n_leg) if name != "ball_bins" else (n_off, n_leg, "n_ball_bins + 1")
+        if counts.ndim != len(expected) or counts.shape[:2] != (n_off, n_leg):
+            fail(f"{name} has shape {counts.shape}, expected {expected}")
+        if np.any(counts < 0):
+            fail(f"{name} holds negative counts")
+    if table.ball_bins.shape[2] < 2:
+        fail("ball_bins needs at least one ball bin and the 'no ball in view' bin")
+    if np.any(table.goals + table.misses + table.kick_falls != table.kicks):
+        cell = np.argwhere(table.goals + table.misses + table.kick_falls != table.kicks)[0]
+        fail(f"at offset {offsets[cell[0]]:g} mm, leg position {cell[1]}: goals + misses + falls "
+             f"({table.goals[tuple(cell)]} + {table.misses[tuple(cell)]} + {table.kick_falls[tuple(cell)]}) "
+             f"is not the number of kicks ({table.kicks[tuple(cell)]})")
+    if np.any(table.move_falls > table.arrivals):
+        fail("some leg position has more falls on arrival than arrivals")
     return table
 
 
@@ -210,7 +266,7 @@ class PenaltyKickTableEnv(gym.Env):
 
     def __init__(self, ball_offset_mm: float | None = 30.0, table: KickTable | str | Path | None = None,
                  max_steps: int = DEFAULT_MAX_STEPS, render_mode: str | None = None):
-        self.table = table if isinstance(table, KickTable) else load_kick_table(table)
+        self.table = validate_kick_table(table) if isinstance(table, KickTable) else load_kick_table(table)
         if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
             raise ValueError(f"max_steps={max_steps!r} must be a positive integer")
         if render_mode not in (None, "rgb_array"):

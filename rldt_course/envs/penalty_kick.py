@@ -271,6 +271,16 @@ class NaoPenaltyKickEnv(gym.Env):
             return third_person()
         return self.robot.camera_image()  # a robot without a spectator camera (hardware): its own view
 
+    # --- copies (issue 14): a copy would share the PyBullet client and its robot ----------------
+    def _refuse_copy(self, *args):
+        raise TypeError(
+            "NaoPenaltyKickEnv cannot be pickled or copied: it drives a live PyBullet simulation, and a copy "
+            "would move the same robot (and closing it would disconnect the original). Make another env "
+            "instead, e.g. gymnasium.make('rldt_course/NaoPenaltyKick-v0', ...) with the same arguments and seed"
+        )
+
+    __getstate__ = __reduce_ex__ = __copy__ = __deepcopy__ = _refuse_copy
+
     def close(self):
         if self.robot is not None and self._owns_robot:
             self.robot.close()
