@@ -40,3 +40,12 @@ exercises: $(STAMP)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache
+
+## As users install it (issue 14): the wheel in a fresh venv outside the checkout, and every
+## dependency at its floor (both also run in CI; each prints its timings).
+.PHONY: wheel-check floors
+wheel-check:
+	bash .ci/wheel_check $(PYTHON)
+
+floors:
+	bash .ci/lowest_versions $(PYTHON)

@@ -75,9 +75,8 @@ def reproduce_parser() -> argparse.ArgumentParser:
 def reproduce_main(argv: list[str]) -> int:
     parser = reproduce_parser()
     args = parser.parse_args(argv)
-    from rldt_course.report import reproduce
-
     from rldt_course.experiments import FolderInUseError, kept_trials
+    from rldt_course.report import reproduce
 
     try:
         report = reproduce(

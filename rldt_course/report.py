@@ -186,6 +186,13 @@ def reproduce(out_dir: str | Path = "results", *, env: str = "table", quick: boo
         Progress bars.
     command : str, optional
         The command line to quote in the report.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (sizes below 1, an ``out_dir`` that is not a folder, a damaged kick table).
+    rldt_course.experiments.FolderInUseError
+        If another run is using ``out_dir`` (the folder is locked while a run writes to it).
     """
     if env not in ENVIRONMENTS:
         raise ValueError(f"env={env!r} is not one of {sorted(ENVIRONMENTS)}: use 'table' (default), 'pybullet' or 'gridworld'")
