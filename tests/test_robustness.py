@@ -243,6 +243,18 @@ def test_trial_files_are_written_0644_like_every_other_output(tmp_path):
 
 def test_a_second_run_on_the_same_folder_is_told_it_is_in_use(tmp_path):
     """Finding: two reproduce runs with the same --out both did all the work."""
+    with lock_folder(tmp_path):  # the first run
+        with pytest.raises(FolderInUseError, match=f"{re.escape(str(tmp_path))} is in use by another run \\(pid {os.getpid()}\\)"):
+            reproduce(tmp_path, env="gridworld", quick=True, jobs=1, progress=False)
+        with pytest.raises(FolderInUseError, match="in use"):
+            run_trials(QLearning, GRID, n_trials=1, n_episodes=1, out_dir=tmp_path, progress=False)
+        assert not list(tmp_path.rglob("*-trial*.csv"))  # nothing was run
+    with lock_folder(tmp_path):  # free again once the first run is done
+        pass
+
+
+@pytest.mark.slow
+def test_the_command_line_says_the_folder_is_in_use_and_a_killed_run_leaves_no_stale_lock(tmp_path):
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(f"""
             import sys, time
@@ -253,21 +265,15 @@ def test_a_second_run_on_the_same_folder_is_told_it_is_in_use(tmp_path):
         """)], stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
     try:
         assert holder.stdout.readline().strip() == "locked"
-        with pytest.raises(FolderInUseError, match=f"{re.escape(str(tmp_path))} is in use by another run \\(pid {holder.pid}\\)"):
-            reproduce(tmp_path, env="gridworld", quick=True, jobs=1, progress=False)
-        with pytest.raises(FolderInUseError, match="in use"):
-            run_trials(QLearning, GRID, n_trials=1, n_episodes=1, out_dir=tmp_path, progress=False)
-        assert not list(tmp_path.rglob("*-trial*.csv"))  # nothing was run
         result = subprocess.run([sys.executable, "-m", "rldt_course", "reproduce", "--env", "gridworld", "--quick",
                                  "--out", str(tmp_path)], capture_output=True, text=True, timeout=120,
                                 env={**os.environ, "PYTHONPATH": str(REPO)})
-        assert result.returncode == 1 and "is in use by another run" in result.stderr
-        assert "Traceback" not in result.stderr
+        assert result.returncode == 1 and f"is in use by another run (pid {holder.pid})" in result.stderr
+        assert "Traceback" not in result.stderr and not list(tmp_path.rglob("*-trial*.csv"))
     finally:
         holder.kill()
         holder.wait()
-    # A run that was killed leaves no stale lock behind.
-    with lock_folder(tmp_path):
+    with lock_folder(tmp_path):  # the killed run's lock went with it
         pass
 
 
