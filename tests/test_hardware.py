@@ -986,3 +986,17 @@ def test_after_the_operator_overrules_a_sensed_fall_an_upright_robot_puts_its_fe
     assert robot.kick().outcome == GOAL
     last = session.interpolations()[-1]
     assert last[3] == [[value] for value in (KickStance().two_feet_pose()[n] for n in last[2])]
+
+
+def test_a_fall_the_operator_confirms_after_an_unknown_reading_releases_the_motors():
+    robot, session = make_robot("", "y")  # place; "has it fallen?" yes
+    robot.reset(30.0, np.random.default_rng(0))
+    original = session.motion.angleInterpolation
+
+    def kick_and_lose_the_tilt(names, angles, times, absolute):
+        original(names, angles, times, absolute)
+        if len(angles[0]) > 1:
+            session.memory.data[TORSO_ANGLE_Y_KEY] = math.nan
+    session.motion.angleInterpolation = kick_and_lose_the_tilt
+    assert robot.kick().outcome == FALL
+    assert session.motion.stiffness == 0.0 and robot.has_fallen()

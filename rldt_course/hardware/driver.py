@@ -536,6 +536,9 @@ class NaoqiRobot:
             self.sleep(self.settle_s)
             if self.has_fallen():
                 outcome = FALL if self.operator.confirm_fall() else self.operator.kick_outcome(allow_fall=False)
+                if outcome == FALL and not self._state.toppled:
+                    # The sensors did not know (unknown reading); the operator saw it fall: release the motors.
+                    self._mark_fallen(f"the operator confirmed a fall ({self._state.fallen_reason})")
                 if outcome != FALL:  # the operator overrules the sensors
                     overruled = self._state.fallen_reason
                     self._state.fallen_reason, self._state.toppled = None, False
