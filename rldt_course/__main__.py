@@ -43,7 +43,7 @@ def _seed(text: str) -> int:
 
 
 def reproduce_parser() -> argparse.ArgumentParser:
-    from rldt_course.report import ENVIRONMENTS
+    from rldt_course.report import ENVIRONMENTS, STAGES
 
     parser = argparse.ArgumentParser(
         prog="python -m rldt_course reproduce",
@@ -68,6 +68,10 @@ def reproduce_parser() -> argparse.ArgumentParser:
     parser.add_argument("--fixed-ball-table",
                         help="the kick table of experiment 1 (default: the shipped one calibrated with the ball "
                              "placed exactly 30 mm left, as in the paper's simulator)")
+    parser.add_argument("--stage", choices=STAGES, default="all",
+                        help="all: run, analyse and render (default); run: the experiments only; analyse: the numbers "
+                             "from the results already in --out, then render; render: report.md and the figures from "
+                             "--out's numbers.json")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     return parser
 
@@ -82,6 +86,7 @@ def reproduce_main(argv: list[str]) -> int:
             args.out, env=args.env, quick=args.quick, trials=args.trials, seed=args.seed, jobs=args.jobs,
             fixed_episodes=args.fixed_episodes, random_episodes=args.random_episodes, robot_log=args.robot_log,
             kick_table=args.kick_table, fixed_ball_table=args.fixed_ball_table, progress=not args.no_progress,
+            stage=args.stage,
             command=" ".join(["python -m rldt_course reproduce", *map(shlex.quote, argv)]),
         )
     except (FileNotFoundError, ValueError) as error:

@@ -384,8 +384,12 @@ def run_trials(
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+        # A configured agent (a factory with its own constructor arguments, such as R-MAX's M) records
+        # them too, so trials of another M are never resumed as this one's.
+        configured = getattr(agent, "agent_kwargs", None)
+        recorded_kwargs = {**configured, **agent_kwargs} if isinstance(configured, dict) else agent_kwargs
         record = _jsonable({"algorithm": algorithm, "env_id": env_id, "env_kwargs": env_kwargs,
-                            "agent_kwargs": agent_kwargs, "n_episodes": int(n_episodes), "seed": int(seed)})
+                            "agent_kwargs": recorded_kwargs, "n_episodes": int(n_episodes), "seed": int(seed)})
         _check_run_record(out_dir, algorithm, record)
         for trial in range(n_trials):
             paths[trial] = trial_path(out_dir, algorithm, trial)

@@ -42,13 +42,21 @@ def _axes(ax, figsize=(6.4, 4.2)):
     return ax.figure, ax
 
 
+def _curves(results_or_curves: pd.DataFrame, confidence: float) -> pd.DataFrame:
+    # A table that already has the mean and its band (what analysis.cumulative_reward returns) is drawn as it is.
+    if "mean" in results_or_curves.columns:
+        return results_or_curves
+    return cumulative_reward(results_or_curves, confidence)
+
+
 def plot_cumulative_reward(results: pd.DataFrame, *, title: str | None = None, ax=None, confidence: float = 0.95):
     """Cumulative reward per episode: the mean over trials as a line, its ``confidence`` band shaded (Figs. 5, 6).
 
     Parameters
     ----------
     results : pandas.DataFrame
-        The results table (any number of algorithms).
+        The results table (any number of algorithms), or what
+        :func:`rldt_course.analysis.cumulative_reward` returned for it.
     title : str, optional
         The axes' title.
     ax : matplotlib.axes.Axes, optional
@@ -61,8 +69,8 @@ def plot_cumulative_reward(results: pd.DataFrame, *, title: str | None = None, a
     matplotlib.figure.Figure
     """
     figure, ax = _axes(ax)
-    curves = cumulative_reward(results, confidence)
-    for index, algorithm in enumerate(algorithms_in(results)):
+    curves = _curves(results, confidence)
+    for index, algorithm in enumerate(algorithms_in(curves)):
         curve = curves[curves["algorithm"] == algorithm]
         style = style_of(algorithm, index)
         n_trials = int(curve["n_trials"].iloc[0])
@@ -136,10 +144,12 @@ def plot_simulator_and_robot(simulator: pd.DataFrame, robot: pd.DataFrame | None
     Parameters
     ----------
     simulator : pandas.DataFrame
-        The results table of the simulator runs (only ``algorithm``'s rows are drawn).
+        The results table of the simulator runs (only ``algorithm``'s rows are drawn), or its
+        :func:`rldt_course.analysis.cumulative_reward`.
     robot : pandas.DataFrame, optional
-        A real robot's episode log in the same table format (the hardware driver writes it);
-        each trial in it is drawn as its own line.  Without it only the simulator half is drawn.
+        A real robot's episode log in the same table format (the hardware driver writes it), or
+        one with a ``cumulative`` column already summed; each trial in it is drawn as its own
+        line.  Without it only the simulator half is drawn.
 
     Returns
     -------
@@ -149,7 +159,7 @@ def plot_simulator_and_robot(simulator: pd.DataFrame, robot: pd.DataFrame | None
     if rows.empty:
         raise ValueError(f"the simulator results hold no {algorithm} rows; they hold {algorithms_in(simulator)}")
     figure, ax = _axes(ax)
-    curve = cumulative_reward(rows)
+    curve = _curves(rows, 0.95)
     style = style_of(algorithm)
     n_trials = int(curve["n_trials"].iloc[0])
     ax.plot(curve["episode"], curve["mean"], label=f"{algorithm}, simulator (mean of {n_trials} trials)",
@@ -159,7 +169,8 @@ def plot_simulator_and_robot(simulator: pd.DataFrame, robot: pd.DataFrame | None
         for trial, group in robot.groupby("trial"):
             group = group.sort_values("episode")
             episodes = np.arange(1, len(group) + 1)  # a log may count from 0; draw it from episode 1
-            ax.plot(episodes, group["reward"].cumsum(), color="black", linewidth=1.6, marker="o", markersize=2.5,
+            cumulative = group["cumulative"] if "cumulative" in group.columns else group["reward"].cumsum()
+            ax.plot(episodes, cumulative, color="black", linewidth=1.6, marker="o", markersize=2.5,
                     label=f"{algorithm}, real robot (trial {trial})")
     else:
         ax.text(0.02, 0.95, "no real-robot log given: simulator half only", transform=ax.transAxes, fontsize=8,

@@ -336,3 +336,54 @@ def test_reproduce_quick_end_to_end(tmp_path):
     # A rerun resumes from the trials on disk and gives the same report.
     again = subprocess.run(command, capture_output=True, text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
     assert again.returncode == 0 and (out / "report.md").read_text() == text
+
+
+# --- the pipeline's stages and R-MAX's M --------------------------------------------------------------------
+
+
+def test_each_stage_reruns_alone_and_renders_the_same_report(penalty_kick_report):
+    """analyse and render read only what the earlier stages left on disk, and give the same report."""
+    out, text = penalty_kick_report
+    numbers = (out / "numbers.json").read_text()
+    (out / "report.md").unlink()
+    (out / "fig5_cumulative_reward_fixed_ball.png").unlink()
+    assert reproduce(out, stage="render").read_text() == text
+    assert_png(out / "fig5_cumulative_reward_fixed_ball.png")
+    assert reproduce(out, stage="analyse").read_text() == text
+    assert (out / "numbers.json").read_text() == numbers
+    with pytest.raises(ValueError, match="stage='draw'"):
+        reproduce(out, stage="draw")
+    with pytest.raises(FileNotFoundError, match="numbers.json"):
+        reproduce(out / "empty", stage="render")
+
+
+def test_the_m_sweep_runs_experiment_1_for_every_m_and_the_default_is_recorded(penalty_kick_report):
+    import json
+
+    from rldt_course.section_vi import config
+
+    out, text = penalty_kick_report
+    record = json.loads((out / "experiment1" / "r-max-run.json").read_text())
+    assert record["agent_kwargs"] == {"known_threshold": config.RMAX_KNOWN_THRESHOLD}
+    for m in config.M_SWEEP:
+        sweep = json.loads((out / "experiment1_m_sweep" / f"r-max-m-{m}-run.json").read_text())
+        assert sweep["agent_kwargs"] == {"known_threshold": m} and sweep["env_kwargs"] == record["env_kwargs"]
+    table = next(t for t in markdown_tables(text) if "Measured: final policies (leg mm: trials)" in t.columns)
+    assert table["M"].tolist() == [f"{m}" + (" (default)" if m == config.RMAX_KNOWN_THRESHOLD else "")
+                                   for m in config.M_SWEEP]
+    # The default M's row is experiment 1's R-MAX: the same seeds, so the same numbers.
+    exp1 = next(t for t in markdown_tables(text) if "Paper: final policy one of the two best" in t.columns)
+    default = table[table["M"].str.endswith("(default)")].iloc[0]
+    assert default.iloc[1] == exp1.loc[exp1["Algorithm"].str.startswith("R-MAX")].iloc[0, 1]
+    # The reason for the default is written before the results, with the chances computed.
+    assert text.index("chosen before any result was seen") < text.index("![M sweep]")
+    assert f"{100 * config.write_off_chance(2):.2g} % for M = 2" in text
+
+
+def test_m_sets_the_visits_after_which_rmax_knows_a_state_action():
+    from rldt_course.section_vi import config
+
+    assert config.smallest_reliable_m(0.01, 0.15) == 3 and config.write_off_chance(3, 0.15) < 0.01 < config.write_off_chance(2, 0.15)
+    rmax = [agent for agent in config.agents(5) if agent.name == "R-MAX"][0]
+    assert rmax.agent_kwargs == {"known_threshold": 5}
+    assert [agent.name for agent in config.m_sweep_agents((1, 2))] == ["R-MAX (M = 1)", "R-MAX (M = 2)"]
