@@ -295,7 +295,8 @@ def analyse_penalty_kick(setup, results: dict[str, pd.DataFrame], robot: pd.Data
         "fig8": fig8_numbers(results["experiment_1"], robot),
     }
     numbers["claims"] = claims.all_claims(numbers)
-    numbers["reasons"] = claims.experiment_1_reasons(task, numbers["experiment_1"], numbers["m_sweep"])
+    numbers["reasons"] = {**claims.experiment_1_reasons(task, numbers["experiment_1"], numbers["m_sweep"]),
+                          **claims.experiment_2_reasons(numbers["experiment_2"])}
     return numbers
 
 
@@ -328,3 +329,53 @@ def read_numbers(out_dir: Path) -> dict:
     if not path.is_file():
         raise FileNotFoundError(f"{out_dir} holds no numbers.json: analyse the results first (--stage analyse)")
     return json.loads(path.read_text())
+
+
+# --- the best policy's sensitivity to the ball's place (section VI, the real robot) ---------------------------
+
+
+def _mixed_rows(offsets: np.ndarray, offset: float) -> list[tuple[float, float]]:
+    """The calibrated offsets the table env samples for ``offset``, with their weights (as :func:`analysis.kick_outcomes`)."""
+    exact = np.flatnonzero(np.isclose(offsets, offset, atol=1e-6))
+    if exact.size:
+        return [(float(offsets[exact[0]]), 1.0)]
+    upper = int(np.searchsorted(offsets, offset))
+    share = (offset - offsets[upper - 1]) / (offsets[upper] - offsets[upper - 1])
+    return [(float(offsets[upper - 1]), float(1.0 - share)), (float(offsets[upper]), float(share))]
+
+
+def ball_sensitivity(best_leg_mm: float, shift_mm: float = 4.0,
+                     tables=(config.EXPERIMENT_1_TABLE, config.EXPERIMENT_2_TABLE)) -> pd.DataFrame:
+    """The scoring rate from ``best_leg_mm`` with the ball 30 mm left and ``shift_mm`` to either side.
+
+    The paper: its best policy scored 85 %, and 65 % or 75 % with the ball 4 mm either way.  The rates
+    come from the first of ``tables`` calibrated over that whole range of offsets.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``ball_offset_mm, goals_pct`` (one kick from ``best_leg_mm``), ``table`` (its file),
+        ``ball_jitter_mm`` (the table's placement noise), ``mixes`` (the calibrated offsets the
+        table env samples for this offset, and their weights) and ``kicks`` (kicks behind the rate).
+    """
+    from rldt_course.envs.kick_table import kick_table_path, load_kick_table
+
+    centre = PAPER["fixed_ball_mm"]
+    wanted = (centre - shift_mm, centre, centre + shift_mm)
+    for name in tables:
+        table = load_kick_table(name)
+        offsets = np.asarray(table.offsets_mm, dtype=float)
+        if offsets[0] - 1e-9 <= wanted[0] and wanted[-1] <= offsets[-1] + 1e-9:
+            break
+    else:
+        raise ValueError(f"none of the tables {list(tables)} is calibrated from {wanted[0]:g} to {wanted[-1]:g} mm")
+    leg = int(np.flatnonzero(np.isclose(table.foot_shifts_mm, best_leg_mm))[0])
+    rows = []
+    for offset in wanted:
+        outcomes = analysis.kick_outcomes(table, offset)
+        mixes = _mixed_rows(offsets, offset)
+        rows.append({"ball_offset_mm": offset, "goals_pct": 100 * float(outcomes["goal"].iloc[leg]),
+                     "table": kick_table_path(name).name, "ball_jitter_mm": table.metadata.get("ball_jitter_mm"),
+                     "mixes": " + ".join(f"{o:g} mm x {w:.2f}" for o, w in mixes),
+                     "kicks": int(sum(table.kicks[table.offset_index(o), leg] for o, _ in mixes))})
+    return pd.DataFrame(rows)

@@ -57,12 +57,13 @@ def experiment_1_claims(task: dict, numbers: dict) -> list[dict]:
     order = _ordered(summaries)
     claims.append(_claim("RL-DT has the highest cumulative reward, fixed ball", "RL-DT (section VIII)", " > ".join(order),
                          order[0] == "RL-DT", "settled"))
+    smaller = numbers["episodes"] < PAPER["episodes_fixed"] or any(s["n_trials"] < PAPER["trials"] for s in summaries.values())
     for name, summary in summaries.items():
         if name in PAPER["final_best"]:
             share, paper_share = summary["best"] / summary["n_trials"], PAPER["final_best"][name] / PAPER["trials"]
             claims.append(_claim(f"{name}'s final policy is one of the two best", f"{PAPER['final_best'][name]}/30",
                                  f"{summary['best']}/{summary['n_trials']}", abs(share - paper_share) <= SHARE_TOLERANCE,
-                                 "settled" if name == "RL-DT" else None))
+                                 "settled" if name == "RL-DT" else "size" if smaller else None))
     return claims
 
 
@@ -78,18 +79,20 @@ def experiment_2_claims(numbers: dict) -> list[dict]:
     if {"Q-LEARNING", "RL-DT"} <= set(summaries):
         ahead = numbers["q_ahead"]
         claims.append(_claim("Q-LEARNING does well early with a random ball (ahead of RL-DT at first)", "yes (Fig. 6)",
-                             f"ahead in {len(ahead)} episodes, last {max(ahead)}" if ahead else "never ahead", bool(ahead)))
+                             f"ahead in {len(ahead)} episodes, last {max(ahead)}" if ahead else "never ahead", bool(ahead),
+                             "no_shift"))
         q = summaries["Q-LEARNING"]
         others = [summaries[n] for n in ("RL-DT", "R-MAX") if n in summaries]
         no_shift = [o["no_shift_pct"] for o in others if o["no_shift_pct"] is not None]
         claims.append(_claim("Q-LEARNING scores where no shift is needed (about as well as the model-based agents)",
                              "yes (Fig. 7)", f"{_percent(q['no_shift_pct'])} vs {', '.join(map(_percent, no_shift))}",
-                             bool(no_shift) and q["no_shift_pct"] is not None and q["no_shift_pct"] >= max(no_shift) - 10))
+                             bool(no_shift) and q["no_shift_pct"] is not None and q["no_shift_pct"] >= max(no_shift) - 10,
+                             "no_shift"))
         hard = [o["hard_pct"] for o in others if o["hard_pct"] is not None]
         low, high = PAPER["hard_band_mm"]
         claims.append(_claim(f"Q-LEARNING fails at {low:g}-{high:g} mm, where the model-based agents score", "yes (Fig. 7)",
                              f"{_percent(q['hard_pct'])} vs {', '.join(map(_percent, hard))}",
-                             bool(hard) and q["hard_pct"] is not None and q["hard_pct"] < min(hard)))
+                             bool(hard) and q["hard_pct"] is not None and q["hard_pct"] < min(hard), "hard_band"))
     if {"R-MAX", "RL-DT"} <= set(summaries):
         mine, theirs = summaries["RL-DT"], summaries["R-MAX"]
         claims.append(_claim("RL-DT's final policy is better than R-MAX's (random ball)", "yes",
@@ -155,4 +158,20 @@ def experiment_1_reasons(task: dict, numbers: dict, sweep: dict | None = None) -
                    "known_threshold": (sweep or {}).get("default", config.RMAX_KNOWN_THRESHOLD),
                    "rmax_learned": (rmax or {}).get("learned_median"), "sweep": (sweep or {}).get("rows", [])},
     }
+    reasons["size"] = {"episodes": numbers["episodes"], "n_trials": max(s["n_trials"] for s in numbers["summaries"].values()),
+                       "learned": {name: s["learned_median"] for name, s in numbers["summaries"].items()}}
     return reasons
+
+
+def experiment_2_reasons(numbers: dict) -> dict:
+    """The measured reasons behind experiment 2's differences: what the kick table asks for at each ball offset."""
+    low, high = PAPER["hard_band_mm"]
+    band = [row for row in numbers["per_offset"] if low - 1e-9 <= row["offset_mm"] <= high + 1e-9]
+    return {
+        "no_shift": {"n_no_shift": numbers["n_no_shift_offsets"], "n_offsets": numbers["n_offsets"],
+                     "q_ahead": len(numbers["q_ahead"])},
+        "hard_band": {"offsets": [{"offset_mm": r["offset_mm"], "shifts": int(r["best_shifts"]),
+                                   "scoring_pct": r["best_scoring_pct"]} for r in band],
+                      "goals_pct": {name: s["hard_pct"] for name, s in numbers["summaries"].items()},
+                      "last": numbers["last"]},
+    }

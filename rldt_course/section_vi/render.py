@@ -286,7 +286,31 @@ def _states_reason(r: dict) -> list[str]:
             f"episode {PAPER['rmax_same_from']})." + (f" Measured per M: {learned}." if learned else "")]
 
 
-REASONS = {"window": _window_reason, "settled": _settled_reason, "start": _start_reason, "states": _states_reason}
+def _no_shift_reason(r: dict) -> list[str]:
+    return [f"{r['n_no_shift']} of the {r['n_offsets']} calibrated scoreable offsets score best with no shift at all "
+            "(kick table): a learner that only kicks at once already scores there, which is what Q-learning learns first."]
+
+
+def _hard_band_reason(r: dict) -> list[str]:
+    low, high = PAPER["hard_band_mm"]
+    offsets = ", ".join(f"{o['offset_mm']:g} mm: {o['shifts']:+d} ({o['scoring_pct']:.0f} %)" for o in r["offsets"])
+    goals = r["goals_pct"]
+    q = goals.get("Q-LEARNING")
+    behind = [name for name, pct in goals.items() if name != "Q-LEARNING" and None not in (pct, q) and pct <= q]
+    return [f"The best policy at {low:g}-{high:g} mm, from the kick table (shifts, scoring): {offsets}. Goals there in "
+            f"the last {r['last']} episodes: " + ", ".join(f"{name} {number(pct, 0, ' %')}" for name, pct in goals.items())
+            + (f"; {' and '.join(behind)} scored no more than Q-learning there." if behind else ".")]
+
+
+def _size_reason(r: dict) -> list[str]:
+    learned = ", ".join(f"{name} at {episode(v)}" for name, v in r["learned"].items())
+    return [f"This run is smaller than the paper's: {r['n_trials']} trials x {r['episodes']} episodes (the paper: "
+            f"{PAPER['trials']} x {PAPER['episodes_fixed']}). The median episode learned was {learned}; a final policy "
+            f"read before an agent has learned is not the one it converges to."]
+
+
+REASONS = {"size": _size_reason, "window": _window_reason, "settled": _settled_reason, "start": _start_reason, "states": _states_reason,
+           "no_shift": _no_shift_reason, "hard_band": _hard_band_reason}
 
 
 def differences(claims: list[dict], reasons: dict) -> list[str]:
