@@ -19,8 +19,9 @@ import time
 
 import rldt_course  # noqa: F401
 from benchmarks.timing import report
-from rldt_course.agents import QLearning, RLDT, RMax
+from rldt_course.agents import RLDT
 from rldt_course.experiments import run_trial, run_trials
+from rldt_course.section_vi.config import agents
 
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
 EXPERIMENTS = {  # name: (ball offset, shipped table, trials, episodes, target seconds for the three agents)
@@ -32,7 +33,7 @@ EXPERIMENTS = {  # name: (ball offset, shipped table, trials, episodes, target s
 def time_experiment(ball_offset_mm, n_trials: int, n_episodes: int, n_jobs: int, env_kwargs: dict) -> dict[str, float]:
     """Wall seconds of ``n_trials`` x ``n_episodes`` for each agent (one joblib pool per agent, as reproduce runs them)."""
     seconds = {}
-    for agent in (RLDT, RMax, QLearning):
+    for agent in agents():  # as reproduce configures them (R-MAX with the experiments' M)
         started = time.perf_counter()
         run_trials(agent, ENV_ID, n_trials=n_trials, n_episodes=n_episodes, n_jobs=n_jobs, progress=False,
                    env_kwargs={**env_kwargs, "ball_offset_mm": ball_offset_mm})
