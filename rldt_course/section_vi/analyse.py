@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -281,8 +282,6 @@ def fig8_numbers(fixed: pd.DataFrame, robot: pd.DataFrame | None) -> dict:
 
 def analyse_penalty_kick(setup, results: dict[str, pd.DataFrame], robot: pd.DataFrame | None) -> dict:
     """Every number of the report, from the run's results (see :func:`rldt_course.section_vi.run.load_penalty_kick`)."""
-    from dataclasses import asdict
-
     from rldt_course.section_vi import claims
 
     task = task_numbers(setup.fixed_table, setup.random_table)

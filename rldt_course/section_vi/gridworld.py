@@ -6,23 +6,24 @@ learning numbers for it, so the report's **Paper** columns stay empty.
 
 from __future__ import annotations
 
+import json
+from dataclasses import asdict
 from pathlib import Path
 
+import gymnasium as gym
 import pandas as pd
 
 from rldt_course import analysis, figures
 from rldt_course.experiments import load_results
 from rldt_course.section_vi import config, render
 from rldt_course.section_vi.analyse import records
-from rldt_course.section_vi.run import run_agents
+from rldt_course.section_vi.run import run_agents, write_setup
 
 FOLDER = "gridworld"
 
 
 def run_gridworld(setup, out_dir: Path, *, n_jobs: int = -1, progress: bool = True) -> dict:
     """Run the three agents on the gridworld into ``out_dir/gridworld``; returns the timings."""
-    from rldt_course.section_vi.run import write_setup
-
     write_setup(setup, out_dir)
     timings: dict = {}
     run_agents(config.agents(setup.known_threshold), config.GRIDWORLD_ID, n_trials=setup.sizes.trials,
@@ -33,10 +34,6 @@ def run_gridworld(setup, out_dir: Path, *, n_jobs: int = -1, progress: bool = Tr
 
 def analyse_gridworld(setup, out_dir: Path) -> dict:
     """Cumulative reward, the pairs' significance and the episode the optimal return is reached from."""
-    import gymnasium as gym
-    from dataclasses import asdict
-    import json
-
     results = load_results(Path(out_dir) / FOLDER)
     names = [agent.name for agent in config.agents(setup.known_threshold)]
     results = results[results["trial"] < setup.sizes.trials]
