@@ -28,7 +28,8 @@ from rldt_course.experiments import load_results
 from rldt_course.section_vi import analyse, gridworld, render
 from rldt_course.section_vi import run as run_stage
 from rldt_course.section_vi.config import (  # noqa: F401  (the names notebooks and the command line import from here)
-    ALGORITHMS, ENVIRONMENTS, FULL, GRIDWORLD_FULL, GRIDWORLD_ID, GRIDWORLD_QUICK, PAPER, QUICK, SHARE_TOLERANCE, Sizes,
+    ALGORITHMS, ENVIRONMENTS, FULL, GRIDWORLD_FULL, GRIDWORLD_ID, GRIDWORLD_KNOWN_THRESHOLD, GRIDWORLD_QUICK, PAPER, QUICK,
+    SHARE_TOLERANCE, Sizes,
 )
 
 STAGES = ("all", "run", "analyse", "render")
@@ -39,7 +40,8 @@ def reproduce(out_dir: str | Path = "results", *, env: str = "table", quick: boo
               robot_log: str | Path | None = None, kick_table: str | Path | None = None,
               fixed_ball_table: str | Path | None = None, progress: bool = True, command: str | None = None,
               stage: str = "all") -> Path:
-    """Run the section VI experiments, draw the figures and write ``report.md``; returns its path.
+    """Run the section VI experiments, draw the figures and write ``report.md``; returns its path
+    (with ``stage="run"``, the output directory: no report is written).
 
     Parameters
     ----------
@@ -90,7 +92,7 @@ def reproduce(out_dir: str | Path = "results", *, env: str = "table", quick: boo
         timings = run_stage.run_penalty_kick(setup, out_dir, n_jobs=jobs, progress=progress)
     if stage == "run":
         (out_dir / "timings.json").write_text(json.dumps(timings, indent=2) + "\n")
-        return out_dir / "report.md"
+        return out_dir
     started = time.perf_counter()
     _analyse(setup, out_dir, robot)
     report = _render(out_dir)
@@ -118,7 +120,8 @@ def _setup(env, quick, trials, fixed_episodes, random_episodes, seed, kick_table
     command = command or "python -m rldt_course reproduce"
     if env == "gridworld":
         return run_stage.RunSetup(env=env, env_id=ENVIRONMENTS[env], quick=quick, sizes=sizes, seed=seed, command=command,
-                                  random_table="", fixed_table="", random_env_kwargs={}, fixed_env_kwargs={})
+                                  random_table="", fixed_table="", random_env_kwargs={}, fixed_env_kwargs={},
+                                  known_threshold=GRIDWORLD_KNOWN_THRESHOLD, m_sweep=())
     return run_stage.setup_run(env, sizes, quick=quick, seed=seed, command=command, kick_table=kick_table,
                                fixed_ball_table=fixed_ball_table)
 

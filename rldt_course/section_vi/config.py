@@ -56,6 +56,8 @@ EXPERIMENT_2_TABLE = "default"
 #    say how many there were, and M = 1 would need about 35 of them.
 # The sweep below shows what other values of M do; it does not choose this one.
 RMAX_KNOWN_THRESHOLD = 3
+# The Fig. 2 gridworld is deterministic: one visit to a state-action is the truth there (reason 1 does not apply).
+GRIDWORLD_KNOWN_THRESHOLD = 1
 M_SWEEP = (1, 2, 3, 5)
 # The probability that all M kicks from the paper's best position (85 %) miss, for the report.
 PAPER_BEST_MISS = 1.0 - PAPER["best"]["scoring_pct"] / 100.0

@@ -67,7 +67,7 @@ def render_gridworld(numbers: dict) -> str:
     lines += ["The paper uses this gridworld only to illustrate the decision tree of Fig. 2 and reports no "
               "learning numbers for it, so the **Paper** columns are empty; `--env table` runs the paper's experiments.", "",
               "![gridworld](gridworld_cumulative_reward.png)", ""]
-    rows = [[name, render.band(s), f"{render.number(s['learned_median'], 0)} ({s['n_learned']}/{s['n_trials']} trials)", "—"]
+    rows = [[name + (f" (M = {setup['known_threshold']})" if name == "R-MAX" else ""), render.band(s), f"{render.number(s['learned_median'], 0)} ({s['n_learned']}/{s['n_trials']} trials)", "—"]
             for name, s in numbers["summaries"].items()]
     lines += [render.markdown_table(
         ["Algorithm", f"Measured: cumulative reward at episode {sizes['episodes_fixed']} (mean [95 % band])",
