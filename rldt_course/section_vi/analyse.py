@@ -234,11 +234,15 @@ def experiment_2_numbers(results: pd.DataFrame, random_table: str) -> dict:
     curves = analysis.cumulative_reward(results)
     performance = analysis.final_performance(results, last).set_index("algorithm")
     by_episode = curves.pivot(index="episode", columns="algorithm", values="mean")
+    # Episodes that ended neither in a kick nor in a fall were cut at the env's step limit.
+    cut = ~results["outcome"].isin((*analysis.KICKED, "fall"))
     summaries = {}
     for name in analysis.algorithms_in(results):
         end = curves[curves["algorithm"] == name].iloc[-1]
         mine = tail["algorithm"] == name
         summaries[name] = {"mean": float(end["mean"]), "lower": float(end["lower"]), "upper": float(end["upper"]),
+                           "cut_pct": float(100 * cut[results["algorithm"] == name].mean()),
+                           "mean_steps": float(results.loc[results["algorithm"] == name, "steps"].mean()),
                            "scoring_pct": float(performance.loc[name, "scoring_pct"]),
                            "mean_reward": float(performance.loc[name, "mean_reward"]),
                            "no_shift_pct": _goal_pct(tail[mine & no_shift]), "hard_pct": _goal_pct(tail[mine & hard])}

@@ -173,5 +173,6 @@ def experiment_2_reasons(numbers: dict) -> dict:
         "hard_band": {"offsets": [{"offset_mm": r["offset_mm"], "shifts": int(r["best_shifts"]),
                                    "scoring_pct": r["best_scoring_pct"]} for r in band],
                       "goals_pct": {name: s["hard_pct"] for name, s in numbers["summaries"].items()},
+                      "cut_pct": {name: s["cut_pct"] for name, s in numbers["summaries"].items()},
                       "last": numbers["last"]},
     }

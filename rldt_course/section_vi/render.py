@@ -203,12 +203,14 @@ def experiment_2_section(numbers: dict) -> list[str]:
              "![Fig. 6](fig6_cumulative_reward_random_ball.png)", "", "![Fig. 7](fig7_scoring_by_ball_position.png)", ""]
     summaries = numbers["summaries"]
     rows = [[name, band(summaries[name], 0), number(summaries[name]["scoring_pct"], 1, " %"),
-             number(summaries[name]["no_shift_pct"], 1, " %"), number(summaries[name]["hard_pct"], 1, " %"), "—"]
+             number(summaries[name]["no_shift_pct"], 1, " %"), number(summaries[name]["hard_pct"], 1, " %"),
+             f"{number(summaries[name]['cut_pct'], 1, ' %')} ({summaries[name]['mean_steps']:.1f} steps)", "—"]
             for name in _names(summaries)]
     lines += [markdown_table(
         ["Algorithm", f"Measured: cumulative reward at episode {numbers['episodes']} (mean [95 % band])",
          f"Measured: goals, last {numbers['last']} episodes", "Measured: goals where no shift is needed",
-         f"Measured: goals at {low:g}-{high:g} mm", "Paper: numbers"], rows), ""]
+         f"Measured: goals at {low:g}-{high:g} mm", "Measured: episodes cut at the step limit (mean steps per episode)",
+         "Paper: numbers"], rows), ""]
     return lines + [f"*No shift needed*: ball offsets whose best policy (from the kick table) kicks at once "
                     f"({numbers['n_no_shift_offsets']} of {numbers['n_offsets']} calibrated scoreable offsets). The paper "
                     "gives Figs. 6 and 7 as plots only, so its column holds no numbers.", ""]
@@ -299,7 +301,9 @@ def _hard_band_reason(r: dict) -> list[str]:
     behind = [name for name, pct in goals.items() if name != "Q-LEARNING" and None not in (pct, q) and pct <= q]
     return [f"The best policy at {low:g}-{high:g} mm, from the kick table (shifts, scoring): {offsets}. Goals there in "
             f"the last {r['last']} episodes: " + ", ".join(f"{name} {number(pct, 0, ' %')}" for name, pct in goals.items())
-            + (f"; {' and '.join(behind)} scored no more than Q-learning there." if behind else ".")]
+            + (f"; {' and '.join(behind)} scored no more than Q-learning there." if behind else ".")
+            + " Episodes cut at the step limit over the whole run (the agent never kicked): "
+            + ", ".join(f"{name} {number(pct, 1, ' %')}" for name, pct in r["cut_pct"].items()) + "."]
 
 
 def _size_reason(r: dict) -> list[str]:
