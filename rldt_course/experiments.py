@@ -377,6 +377,10 @@ def run_trials(
         raise TypeError(f"agent must be an agent class (RLDT, RMax, QLearning) or a factory f(env, seed), got {agent!r}")
     _check_env_id(env_id)
     env_kwargs, agent_kwargs = dict(env_kwargs or {}), dict(agent_kwargs or {})
+    # A configured agent (a factory with its own constructor arguments, such as R-MAX's M) is run and recorded
+    # with them, so trials of another M are never resumed as this one's.
+    configured = getattr(agent, "agent_kwargs", None)
+    agent_kwargs = {**configured, **agent_kwargs} if isinstance(configured, dict) else agent_kwargs
     algorithm = algorithm or algorithm_name(agent, env_id, env_kwargs, agent_kwargs)
 
     finished: dict[int, pd.DataFrame] = {}
@@ -384,12 +388,8 @@ def run_trials(
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        # A configured agent (a factory with its own constructor arguments, such as R-MAX's M) records
-        # them too, so trials of another M are never resumed as this one's.
-        configured = getattr(agent, "agent_kwargs", None)
-        recorded_kwargs = {**configured, **agent_kwargs} if isinstance(configured, dict) else agent_kwargs
         record = _jsonable({"algorithm": algorithm, "env_id": env_id, "env_kwargs": env_kwargs,
-                            "agent_kwargs": recorded_kwargs, "n_episodes": int(n_episodes), "seed": int(seed)})
+                            "agent_kwargs": agent_kwargs, "n_episodes": int(n_episodes), "seed": int(seed)})
         _check_run_record(out_dir, algorithm, record)
         for trial in range(n_trials):
             paths[trial] = trial_path(out_dir, algorithm, trial)
