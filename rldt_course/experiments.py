@@ -537,6 +537,10 @@ def run_trials(
         raise TypeError(f"agent must be an agent class (RLDT, RMax, QLearning) or a factory f(env, seed), got {agent!r}")
     _check_env_id(env_id)
     env_kwargs, agent_kwargs = dict(env_kwargs or {}), dict(agent_kwargs or {})
+    # A configured agent (a factory with its own constructor arguments, such as R-MAX's M) is run and recorded
+    # with them, so trials of another M are never resumed as this one's.
+    configured = getattr(agent, "agent_kwargs", None)
+    agent_kwargs = {**configured, **agent_kwargs} if isinstance(configured, dict) else agent_kwargs
     algorithm = algorithm or algorithm_name(agent, env_id, env_kwargs, agent_kwargs)
 
     if out_dir is None:
