@@ -23,7 +23,6 @@ default ``grow_tree`` uses your ``best_split`` from exercise 2).
 
 from __future__ import annotations
 
-import importlib
 from collections import Counter
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
@@ -62,9 +61,9 @@ Splitter = Callable[[np.ndarray, Sequence[Hashable]], object]
 
 def default_splitter() -> Splitter:
     """Your ``best_split`` from exercise 2 (imported from the same folder as this file)."""
-    if __package__:
-        return importlib.import_module(f"{__package__}.ex02_information_gain").best_split
-    return importlib.import_module("ex02_information_gain").best_split
+    from .ex02_information_gain import best_split  # the same folder's exercise 2, imported when first needed
+
+    return best_split
 
 
 def passes(node: SplitNode, x: Sequence[float]) -> bool:
@@ -243,8 +242,10 @@ class StudentTree:
     def _replace(self, parent: SplitNode | None, branch: str, node: Node) -> None:
         if parent is None:
             self.root_ = node
+        elif branch == "true_branch":
+            parent.true_branch = node
         else:
-            setattr(parent, branch, node)
+            parent.false_branch = node
 
     def _check(self) -> None:
         if self.root_ is None:

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from rldt_course import grading
+from rldt_course.grading.__main__ import main as grading_main
 
 ROOT = grading.COURSE_ROOT
 
@@ -96,9 +97,9 @@ def test_generate_and_check_round_trip(tmp_path):
     assert grading.check(solutions, exercises) == []
     (exercises / "ex99_demo.py").write_text("edited by hand\n")
     assert grading.check(solutions, exercises) == ["exercises/ex99_demo.py differs from what solutions/ex99_demo.py generates"]
-    assert grading.main(["check", "--solutions", str(solutions), "--exercises", str(exercises)]) == 1
-    assert grading.main(["generate", "--solutions", str(solutions), "--exercises", str(exercises)]) == 0
-    assert grading.main(["check", "--solutions", str(solutions), "--exercises", str(exercises)]) == 0
+    assert grading_main(["check", "--solutions", str(solutions), "--exercises", str(exercises)]) == 1
+    assert grading_main(["generate", "--solutions", str(solutions), "--exercises", str(exercises)]) == 0
+    assert grading_main(["check", "--solutions", str(solutions), "--exercises", str(exercises)]) == 0
 
 
 # --- loading an implementation --------------------------------------------------------------------
@@ -167,7 +168,11 @@ def test_gradescope_json(tmp_path):
     assert data["score"] == 2
     assert data["output"] == grading.format_summary(grading.summarize(results()))
     assert [t["max_score"] for t in data["tests"]] == [2, 3, 1, 4]
-    assert data["tests"][0] == {"name": "ex01_value_iteration: a", "score": 2, "max_score": 2, "output": "passed"}
+    assert data["tests"][0] == {"name": "ex01_value_iteration: a", "score": 2, "max_score": 2, "output": "passed",
+                                "status": "passed", "visibility": "visible",
+                                "extra_data": {"status": "passed", "seconds": 0.0}}
+    assert data["tests"][1]["status"] == "failed" and data["tests"][1]["output"] == "assert 1 == 2"
+    assert data["visibility"] == "visible" and isinstance(data["execution_time"], int)
     assert data["tests"][2]["output"].startswith("not done yet")
 
 

@@ -7,7 +7,13 @@ from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rldt_course.envs.gridworld import GridWorldEnv
+from rldt_course.grading import Exercise
 from rldt_course.planning import greedy_policy, value_iteration
+
+EXERCISE = Exercise(
+    "ex01_value_iteration",
+    graded_reference=["rldt_course.planning:value_iteration", "rldt_course.planning:greedy_policy"],
+)
 
 q_tables = arrays(
     np.float64,

@@ -9,7 +9,10 @@ from exercise_cases import graded, gridworld_experiences, labelled_inputs
 from hypothesis import given, strategies as st
 
 from rldt_course.envs.gridworld import LEFT
+from rldt_course.grading import Exercise
 from rldt_course.trees import C45Tree, Split
+
+EXERCISE = Exercise("ex02_information_gain", graded_reference=["rldt_course.trees:C45Tree"])
 
 outcome_lists = st.lists(st.sampled_from([-1, 0, 1, 2]), max_size=40) | st.lists(st.booleans(), max_size=40)
 

@@ -1,7 +1,8 @@
 """Exercise 3 (building and querying a C4.5 tree), graded against rldt_course.trees.C45Tree.
 
 The student's grow_tree gets the reference's split chooser here, so this exercise is graded on
-its own, whatever the state of exercise 2.
+its own, whatever the state of exercise 2.  The functions named ``*_in_child`` run in the
+student's child process (``ex.run``): they build the student's trees there and return plain data.
 """
 
 import gymnasium as gym
@@ -13,16 +14,24 @@ from hypothesis import given, strategies as st
 from rldt_course.agents import RLDT
 from rldt_course.envs.gridworld import GridWorldEnv
 from rldt_course.experiments import run_episode
+from rldt_course.grading import Exercise
 from rldt_course.trees import C45Tree, Leaf
+
+EXERCISE = Exercise(
+    "ex03_c45_tree",
+    graded_reference=["rldt_course.trees:C45Tree"],
+    siblings=["ex02_information_gain"],
+)
 
 
 def assert_same_tree(student, reference, path="root"):
-    """The student's nodes mirror the reference's: same tests, same leaf counts."""
+    """The student's nodes (as returned by the child) mirror the reference's: same tests, same leaf counts."""
+    kind = getattr(student, "type_name", type(student).__name__)
     if isinstance(reference, Leaf):
-        assert type(student).__name__ == "LeafNode", f"{path}: expected a leaf {reference.counts}, got {student}"
+        assert kind == "LeafNode", f"{path}: expected a leaf {reference.counts}, got {student}"
         assert dict(student.counts) == dict(reference.counts), f"{path}: leaf counts differ"
         return
-    assert type(student).__name__ == "SplitNode", f"{path}: expected the split {reference.describe()}, got a leaf"
+    assert kind == "SplitNode", f"{path}: expected the split {reference.describe()}, got {student}"
     assert (student.feature, student.kind, float(student.value)) == (reference.feature, reference.kind, reference.value), (
         f"{path}: expected the split {reference.describe()}"
     )
@@ -43,10 +52,13 @@ def queries(X, n=20, seed=0):
 @given(feature=st.integers(0, 2), kind=st.sampled_from(["numeric", "categorical"]), value=st.integers(0, 3),
        x=st.lists(st.integers(0, 4), min_size=3, max_size=3))
 def test_passes(ex, feature, kind, value, x):
-    leaf = ex.LeafNode({0: 1})
-    node = ex.SplitNode(feature, kind, float(value), 1.0, leaf, leaf)
     expected = x[feature] > value if kind == "numeric" else x[feature] == value
-    assert ex.passes(node, x) == expected
+    assert ex.run(passes_in_child, feature, kind, value, x) == expected
+
+
+def passes_in_child(student, feature, kind, value, x):
+    leaf = student.LeafNode({0: 1})
+    return bool(student.passes(student.SplitNode(feature, kind, float(value), 1.0, leaf, leaf), x))
 
 
 @pytest.mark.points(3)
@@ -63,15 +75,21 @@ def test_grow_tree_builds_the_reference_tree(ex, data):
 def test_predict_and_predict_mean_match_the_reference(ex, data):
     X, Y = data
     reference = C45Tree.from_data(X, Y)
-    tree = ex.grow_tree(X, Y, reference_splitter)
-    for x in queries(X):
+    Q = queries(X)
+    answers = ex.run(predictions_in_child, X, Y, Q)
+    for x, (got, leaf, mean) in zip(Q, answers):
         expected = reference.predict(x)
-        got = ex.predict(tree, x)
         assert set(got) == set(expected) and all(got[k] == pytest.approx(p) for k, p in expected.items()), (
             f"predict({x.tolist()}) = {got}, expected {expected}"
         )
-        assert type(ex.leaf_for(tree, x)).__name__ == "LeafNode"
-        assert ex.predict_mean(tree, x) == pytest.approx(reference.predict_mean(x))
+        assert leaf == "LeafNode", f"leaf_for({x.tolist()}) returned a {leaf}"
+        assert mean == pytest.approx(reference.predict_mean(x)), f"predict_mean({x.tolist()})"
+
+
+def predictions_in_child(student, X, Y, Q):
+    tree = student.grow_tree(X, Y, reference_splitter)
+    return [(student.predict(tree, x), type(student.leaf_for(tree, x)).__name__, student.predict_mean(tree, x))
+            for x in Q]
 
 
 @pytest.mark.points(2)
@@ -80,26 +98,36 @@ def test_predict_and_predict_mean_match_the_reference(ex, data):
 def test_student_tree_added_one_by_one_equals_the_reference(ex, data, order_seed):
     X, Y = data
     order = np.random.default_rng(order_seed).permutation(len(Y))
-    tree = ex.StudentTree(splitter=reference_splitter)
-    for i in order:
-        tree.add(X[i], Y[i])
     reference = C45Tree.from_data(X, Y)
     Q = queries(X)
-    outcomes, probabilities = tree.predict_many(Q)
+    outcomes, probabilities, n_experiences = ex.run(student_tree_in_child, X, Y, order, Q)
     ref_outcomes, ref_probabilities = reference.predict_many(Q)
     assert list(outcomes) == list(ref_outcomes)
     np.testing.assert_allclose(probabilities, ref_probabilities)
-    assert tree.n_experiences_ == len(Y)
+    assert n_experiences == len(Y)
+
+
+def student_tree_in_child(student, X, Y, order, Q):
+    tree = student.StudentTree(splitter=reference_splitter)
+    for i in order:
+        tree.add(X[i], Y[i])
+    outcomes, probabilities = tree.predict_many(Q)
+    return list(outcomes), probabilities, tree.n_experiences_
 
 
 @pytest.mark.points(2)
 def test_rldt_on_the_student_tree_learns_the_gridworld(ex):
-    env = gym.make("rldt_course/GridWorld-v0")
-    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=0,
-                 tree_factory=lambda: ex.StudentTree(splitter=reference_splitter))
-    returns = [run_episode(env, agent, seed=episode).reward for episode in range(8)]
+    returns, root = ex.run(rldt_on_student_trees_in_child)
     assert returns[-3:] == [GridWorldEnv().optimal_return()] * 3, f"returns per episode: {returns}"
     # The learned change-in-x tree has the Fig. 2 shape: its first test is the action LEFT.
+    assert root == (0, "categorical", 0.0), f"the change-in-x tree's first test is {root}, expected the action LEFT"
+
+
+def rldt_on_student_trees_in_child(student):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=0,
+                 tree_factory=lambda: student.StudentTree(splitter=reference_splitter))
+    returns = [run_episode(env, agent, seed=episode).reward for episode in range(8)]
     root = agent.model_.feature_trees_[0].root_
-    assert (root.feature, root.kind, root.value) == (0, "categorical", 0.0)
+    return returns, (getattr(root, "feature", None), getattr(root, "kind", None), getattr(root, "value", None))
 

@@ -6,10 +6,19 @@ import pytest
 from exercise_cases import graded, gridworld_experiences
 from hypothesis import given, strategies as st
 
+from rldt_course.agents import RLDT
 from rldt_course.envs.gridworld import GridWorldEnv
 from rldt_course.experiments import run_episode
+from rldt_course.grading import Exercise
 from rldt_course.models import TreeModel
 from rldt_course.spaces import StateSpace
+
+EXERCISE = Exercise(
+    "ex04_relative_effects",
+    may_import={"rldt_course.agents": ["RLDT"], "rldt_course.models": ["ModelArrays", "TreeModel"]},
+    graded_reference=["rldt_course.models:TreeModel.predict", "rldt_course.models:TreeModel.to_arrays",
+                      "rldt_course.models:TreeModel._feature_transitions"],
+)
 
 
 class GivenPrediction:
@@ -95,13 +104,23 @@ def test_predict_next_states_matches_the_tree_model(ex, seed, n_steps):
 
 @pytest.mark.points(2)
 def test_rldt_planning_with_the_student_model_learns_the_gridworld(ex):
-    env = gym.make("rldt_course/GridWorld-v0")
-    agent = ex.rldt_with_student_model(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=0)
-    returns = [run_episode(env, agent, seed=episode).reward for episode in range(8)]
+    returns, mine = ex.run(rldt_with_student_model_in_child)
     assert returns[-3:] == [GridWorldEnv().optimal_return()] * 3, f"returns per episode: {returns}"
-    # The student's model arrays are the reference's for the same trees.
-    reference = TreeModel.to_arrays(agent.model_)
-    mine = agent.model_.to_arrays()
-    np.testing.assert_allclose(mine.transitions.toarray(), reference.transitions.toarray(), atol=1e-12)
-    np.testing.assert_allclose(mine.rewards, reference.rewards)
-    np.testing.assert_allclose(mine.terminals, reference.terminals)
+    # The same seed with the reference's model: the same episodes and the same model arrays.
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=0)
+    expected = [run_episode(env, agent, seed=episode).reward for episode in range(8)]
+    assert returns == expected, "RL-DT planning with your model acts differently from the reference"
+    reference = agent.model_.to_arrays()
+    np.testing.assert_allclose(mine["transitions"], reference.transitions.toarray(), atol=1e-12)
+    np.testing.assert_allclose(mine["rewards"], reference.rewards)
+    np.testing.assert_allclose(mine["terminals"], reference.terminals)
+
+
+def rldt_with_student_model_in_child(student):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = student.rldt_with_student_model(env.observation_space, env.action_space,
+                                            rmax=env.unwrapped.max_reward, seed=0)
+    returns = [run_episode(env, agent, seed=episode).reward for episode in range(8)]
+    arrays = agent.model_.to_arrays()
+    return returns, {"transitions": arrays.transitions, "rewards": arrays.rewards, "terminals": arrays.terminals}

@@ -10,8 +10,16 @@ from hypothesis.extra.numpy import arrays
 
 from rldt_course.agents import RMax
 from rldt_course.experiments import run_episode
+from rldt_course.grading import Exercise
 from rldt_course.models import ModelArrays, TabularModel, with_optimism
 from rldt_course.spaces import StateSpace
+
+EXERCISE = Exercise(
+    "ex06_rmax",
+    may_import={"rldt_course.agents": ["RMax"], "rldt_course.planning": ["value_iteration"]},
+    graded_reference=["rldt_course.models:with_optimism", "rldt_course.models:TabularModel.known",
+                      "rldt_course.agents:RMax.compute_values"],
+)
 
 
 @st.composite
@@ -52,22 +60,36 @@ def test_optimistic_model_matches_with_optimism(ex, case):
     originals = [a.copy() for a in (transitions, rewards, terminals)]
     arrays_ = ModelArrays(sparse.csr_matrix(transitions.reshape(n_states * n_actions, n_states)), rewards, terminals)
     expected = with_optimism(arrays_, ~known, rmax / (1 - gamma))
-    got_transitions, got_rewards, got_terminals = ex.optimistic_model(transitions, rewards, terminals, known, rmax, gamma)
+    (got_transitions, got_rewards, got_terminals), after = ex.run(optimistic_model_in_child, transitions, rewards,
+                                                                  terminals, known, rmax, gamma)
     np.testing.assert_allclose(np.asarray(got_transitions).reshape(n_states * n_actions, n_states),
                                expected.transitions.toarray(), err_msg="transitions")
     np.testing.assert_allclose(got_rewards, expected.rewards, err_msg="rewards")
     np.testing.assert_allclose(got_terminals, expected.terminals, err_msg="terminals")
-    for original, now in zip(originals, (transitions, rewards, terminals)):
+    for original, now in zip(originals, after):
         np.testing.assert_array_equal(original, now, err_msg="optimistic_model must not change its inputs")
+
+
+def optimistic_model_in_child(student, transitions, rewards, terminals, known, rmax, gamma):
+    result = student.optimistic_model(transitions, rewards, terminals, known, rmax, gamma)
+    return tuple(result), (transitions, rewards, terminals)
 
 
 @pytest.mark.points(3)
 def test_student_rmax_follows_the_reference_on_the_gridworld(ex):
     env = gym.make("rldt_course/GridWorld-v0")
     for known_threshold in (1, 2):
-        agents = [cls(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward,
-                      known_threshold=known_threshold, seed=3) for cls in (RMax, ex.StudentRMax)]
-        returns = [[run_episode(env, agent, seed=episode).reward for episode in range(12)] for agent in agents]
-        assert returns[1] == returns[0], f"M = {known_threshold}: returns differ from the reference R-MAX's"
-        np.testing.assert_allclose(agents[1].q_, agents[0].q_, atol=1e-6)
-        assert returns[1][-1] == env.unwrapped.optimal_return()
+        mine, q = ex.run(student_rmax_in_child, known_threshold)
+        agent = RMax(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward,
+                     known_threshold=known_threshold, seed=3)
+        expected = [run_episode(env, agent, seed=episode).reward for episode in range(12)]
+        assert mine == expected, f"M = {known_threshold}: returns differ from the reference R-MAX's"
+        np.testing.assert_allclose(q, agent.q_, atol=1e-6)
+        assert mine[-1] == env.unwrapped.optimal_return()
+
+
+def student_rmax_in_child(student, known_threshold):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = student.StudentRMax(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward,
+                                known_threshold=known_threshold, seed=3)
+    return [run_episode(env, agent, seed=episode).reward for episode in range(12)], agent.q_

@@ -10,7 +10,15 @@ from hypothesis.extra.numpy import arrays
 
 from rldt_course.agents import RLDT
 from rldt_course.experiments import run_episode
+from rldt_course.grading import Exercise
 from rldt_course.models import ModelArrays
+
+EXERCISE = Exercise(
+    "ex07_rldt_exploration",
+    may_import={"rldt_course.agents": ["RLDT"]},
+    graded_reference=["rldt_course.agents:RLDT.check_policy", "rldt_course.agents:RLDT.reachable_states",
+                      "rldt_course.agents:RLDT._least_visited"],
+)
 
 
 @st.composite
@@ -74,11 +82,18 @@ def test_exploration_bonus_matches_the_reference(ex, model):
 
 @pytest.mark.points(3)
 def test_student_rldt_behaves_like_the_reference_on_the_gridworld(ex):
+    returns, modes = ex.run(student_rldt_in_child)
     env = gym.make("rldt_course/GridWorld-v0")
-    agents = [cls(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=5)
-              for cls in (RLDT, ex.StudentRLDT)]
-    returns = [[run_episode(env, agent, seed=episode).reward for episode in range(6)] for agent in agents]
-    assert agents[1].mode_history_ == agents[0].mode_history_, "the exploration / exploitation modes differ"
-    assert returns[1] == returns[0]
-    assert "exploration" in agents[1].mode_history_ and agents[1].mode_history_[-1] == "exploitation"
-    assert returns[1][-1] == env.unwrapped.optimal_return()
+    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=5)
+    expected = [run_episode(env, agent, seed=episode).reward for episode in range(6)]
+    assert list(modes) == list(agent.mode_history_), "the exploration / exploitation modes differ"
+    assert returns == expected
+    assert "exploration" in modes and modes[-1] == "exploitation"
+    assert returns[-1] == env.unwrapped.optimal_return()
+
+
+def student_rldt_in_child(student):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = student.StudentRLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=5)
+    returns = [run_episode(env, agent, seed=episode).reward for episode in range(6)]
+    return returns, list(agent.mode_history_)

@@ -7,7 +7,15 @@ from exercise_cases import graded
 from hypothesis import given, strategies as st
 
 from rldt_course.envs.penalty_kick import ball_bin
+from rldt_course.grading import Exercise
 from rldt_course.nao import vision
+
+EXERCISE = Exercise(
+    "ex08_ball_detection",
+    may_import={"rldt_course.envs.penalty_kick": ["NaoPenaltyKickEnv"]},
+    graded_reference=["rldt_course.nao.vision:orange_mask", "rldt_course.nao.vision:find_ball",
+                      "rldt_course.nao.vision:ball_image_x", "rldt_course.envs.penalty_kick:ball_bin"],
+)
 
 # Colours of the scene (measured in the head camera: ball lit to shadowed, carpet, goal, lines, keeper)
 # and a few near the thresholds.
@@ -99,17 +107,23 @@ def test_ball_x_in_real_head_camera_images(ex, kick_env):
 @pytest.mark.points(1)
 @pytest.mark.physics
 def test_the_kick_env_sees_through_the_students_vision(ex, kick_env):
-    env = ex.StudentVisionKickEnv()
+    episodes = ((0, [0, 0, 1]), (4, [1, 0]))
+    mine = ex.run(student_vision_env_in_child, episodes)
+    assert mine == [observation_trace(kick_env.unwrapped, seed, actions) for seed, actions in episodes]
+
+
+def observation_trace(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    trace = [obs.tolist()]
+    for action in actions:
+        obs, *_ = env.step(action)
+        trace.append(obs.tolist())
+    return trace
+
+
+def student_vision_env_in_child(student, episodes):
+    env = student.StudentVisionKickEnv()
     try:
-        for seed, actions in ((0, [0, 0, 1]), (4, [1, 0])):
-            observations = []
-            for which in (kick_env.unwrapped, env):
-                obs, _ = which.reset(seed=seed)
-                trace = [obs.tolist()]
-                for action in actions:
-                    obs, *_ = which.step(action)
-                    trace.append(obs.tolist())
-                observations.append(trace)
-            assert observations[1] == observations[0]
+        return [observation_trace(env, seed, actions) for seed, actions in episodes]
     finally:
         env.close()

@@ -10,6 +10,15 @@ from hypothesis.extra.numpy import arrays
 from rldt_course import analysis
 from rldt_course.agents import QLearning, RLDT, RMax
 from rldt_course.experiments import results_frame, run_comparison
+from rldt_course.grading import Exercise
+
+EXERCISE = Exercise(
+    "ex09_analysis",
+    may_import={"pandas": ["*"]},
+    graded_reference=["rldt_course.analysis:mean_band", "rldt_course.analysis:cumulative_reward",
+                      "rldt_course.analysis:kick_positions", "rldt_course.analysis:final_policies",
+                      "rldt_course.analysis:final_policy_counts", "rldt_course.analysis:_per_trial"],
+)
 
 ALGORITHMS = ["RL-DT", "R-MAX", "Q-LEARNING"]
 
