@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test test-exercises lab bench exercises clean
+.PHONY: reproduce test test-exercises lab bench exercises autograder clean
 
 $(STAMP): environment.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -38,5 +38,9 @@ bench: $(STAMP)
 exercises: $(STAMP)
 	$(BIN)/python -m rldt_course.grading generate
 
+## The Gradescope autograder zip, dist/autograder.zip (no solutions/); HIDDEN=DIR adds an instructor's hidden tests.
+autograder: $(STAMP)
+	$(BIN)/python -m rldt_course.grading.autograder build --out dist/autograder.zip $(if $(HIDDEN),--hidden-tests $(HIDDEN))
+
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results dist .pytest_cache

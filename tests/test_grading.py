@@ -223,7 +223,7 @@ def test_a_broken_copy_is_graded_exercise_by_exercise(tmp_path):
     run = run_grader(f"--impl={copy}", "tests/exercises/test_ex01_value_iteration.py",
                      "tests/exercises/test_ex02_information_gain.py", "tests/exercises/test_ex04_relative_effects.py",
                      "tests/exercises/test_ex05_q_learning.py",
-                     "--exercise-timeout=2", f"--gradescope={out}")
+                     "--exercise-timeout=8", f"--gradescope={out}")
     tests = json.loads(out.read_text())["tests"]
     by_exercise = {}
     for test in tests:
@@ -235,7 +235,7 @@ def test_a_broken_copy_is_graded_exercise_by_exercise(tmp_path):
     q_tests = {t["name"].split(": ")[1]: t for t in by_exercise["ex05_q_learning"]}
     for name in ("test_epsilon_greedy_draws_like_the_reference_agent", "test_epsilon_greedy_explores_epsilon_of_the_time",
                  "test_student_q_learning_follows_the_reference_on_the_gridworld"):
-        assert q_tests[name]["score"] == 0 and "timed out after 2 s" in q_tests[name]["output"]
+        assert q_tests[name]["score"] == 0 and "timed out after 8 s" in q_tests[name]["output"]
     assert q_tests["test_q_learning_update_matches_the_reference_agent"]["score"] == 3
     assert any(line.split()[:2] == ["ex05_q_learning", "4/10"] for line in run.stdout.splitlines()), run.stdout[-2000:]
 

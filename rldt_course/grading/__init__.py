@@ -14,7 +14,7 @@ Command line::
 
     python -m rldt_course.grading generate   # rewrite exercises/ from solutions/
     python -m rldt_course.grading check      # exit 1 if exercises/ is not what generate would write
-    python -m rldt_course.grading autograder --out dist/autograder.zip   # the Gradescope zip
+    python -m rldt_course.grading.autograder build --out dist/autograder.zip   # the Gradescope zip (make autograder)
 """
 
 from rldt_course.grading.loading import DEFAULT_IMPL, IMPL_ENV_VAR, exercise_names, impl_directory, load_exercise

@@ -35,6 +35,17 @@ import traceback
 import types
 
 HEADER = struct.Struct("!Q")
+# Audit events that start, replace or signal processes, or watch the interpreter: never the student's to raise.
+PROCESS_EVENTS = frozenset({
+    "subprocess.Popen", "os.system", "os.exec", "os.spawn", "os.posix_spawn", "os.fork", "os.forkpty", "os.kill",
+    "os.killpg", "signal.pthread_kill", "sys.settrace", "sys.setprofile", "sys.addaudithook",
+})
+# Audit events that change a file system path (their first argument): never inside the checkout.
+PATH_EVENTS = frozenset({
+    "os.chmod", "os.chown", "os.remove", "os.rename", "os.rmdir", "os.mkdir", "os.symlink", "os.link",
+    "os.truncate", "os.utime", "shutil.rmtree", "shutil.copyfile", "shutil.move",
+})
+WATCHED_EVENTS = frozenset({"import", "open", "exec", "compile"}) | PROCESS_EVENTS | PATH_EVENTS
 
 
 def _library_prefixes() -> tuple[str, ...]:
@@ -107,7 +118,7 @@ class Child:
 
     # --- the audit hook -----------------------------------------------------------------------
     def audit(self, event: str, args: tuple) -> None:
-        if self.in_hook or event not in ("import", "open", "exec", "compile"):
+        if self.in_hook or event not in WATCHED_EVENTS:
             return
         self.in_hook = True
         try:
@@ -119,7 +130,7 @@ class Child:
         if event == "import":
             name = str(args[0])
             if name == "solutions" or name.startswith("solutions."):
-                self.violation(f"imports {name}, the reference solutions")
+                self.violation(f"the submission imported {name}, the reference solutions")
             return
         caller = sys._getframe(2)  # 0: _audit, 1: audit, 2: the code that caused the event
         if event == "open":
@@ -130,19 +141,35 @@ class Child:
                 path = os.fsdecode(path)
             real = os.path.realpath(os.path.join(os.getcwd(), str(path)))
             if any(real == d or real.startswith(d + os.sep) for d in self.solutions):
-                self.violation(f"reads {real}, a file of the reference solutions")
-            if self.in_trusted_code or not any(real.startswith(d + os.sep) for d in self.protected):
+                self.violation(f"the submission read {real}, a file of the reference solutions")
+            if self.in_trusted_code or not any(real == d or real.startswith(d + os.sep) for d in self.protected):
                 return
-            if _inside_import(caller):
+            mode = str(args[1]) if len(args) > 1 and args[1] is not None else "r"
+            writing = any(c in mode for c in "wax+")
+            if not writing and _inside_import(caller):
                 return  # the import system loading an allowed module (imports are checked on their own)
             who = self.nearest_caller(caller)
             if who is not None and self.is_submission(who):
-                self.violation(f"reads {real}, a file of the course's reference")
+                if writing:
+                    self.violation(f"the submission tried to write {real}, in the course checkout")
+                self.violation(f"the submission read {real}, a file of the course's reference")
+            return
+        if event in PATH_EVENTS:
+            paths = [a for a in args[:2] if isinstance(a, (str, bytes, os.PathLike))]
+            for path in paths:
+                real = os.path.realpath(os.path.join(os.getcwd(), os.fsdecode(path)))
+                if any(real == d or real.startswith(d + os.sep) for d in self.protected):
+                    self.violation(f"the submission tried to change {real} ({event}), in the course checkout")
+            return
+        if event in PROCESS_EVENTS:
+            who = self.nearest_caller(caller)
+            if who is not None and self.is_submission(who):
+                self.violation(f"the submission started or signalled a process ({event}), which graded code may not do")
             return
         # exec / compile straight from the submission: code built from strings.
         filename = caller.f_code.co_filename
         if self.is_submission(self.real(filename)):
-            self.violation(f"calls {event}() on code built at run time, which graded code may not do")
+            self.violation(f"the submission called {event}() on code built at run time, which graded code may not do")
 
     # --- guards on the graded reference -------------------------------------------------------
     def guard(self, targets: list[str]) -> None:
@@ -183,7 +210,7 @@ class Child:
         def guard(*args, **kwargs):
             who = child.nearest_caller(sys._getframe(1))
             if who is not None and child.is_submission(who):
-                child.violation(f"calls {target.replace(':', '.')}, the graded reference: write it yourself")
+                child.violation(f"the submission called {target.replace(':', '.')}, the graded reference: write it yourself")
             return function(*args, **kwargs)
 
         guard.__name__ = getattr(raw, "__name__", "guard")
@@ -267,8 +294,7 @@ class Child:
             try:
                 value_json = encode(value)
             except (EncodingError, RecursionError, TypeError, ValueError) as error:
-                self.send({"kind": "raised", "type": "UnsendableResult", "message": str(error)[:500],
-                           "not_done": False, "where": ""})
+                self.send({"kind": "unsendable", "message": f"{str(error)[:400]}: return less, or plain numbers"})
                 continue
             self.send({"kind": "ok"}, value_json)
 

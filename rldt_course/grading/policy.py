@@ -34,7 +34,7 @@ from pathlib import Path
 COMMON_MODULES = frozenset({
     "__future__", "abc", "bisect", "collections", "collections.abc", "copy", "dataclasses", "decimal",
     "enum", "fractions", "functools", "heapq", "itertools", "math", "numbers", "random", "statistics",
-    "typing", "numpy", "scipy",
+    "time", "typing", "numpy", "scipy",
 })
 # Names a submission may not use at all: each reaches code or data by a string, or touches files.
 FORBIDDEN_NAMES = frozenset({
@@ -130,9 +130,9 @@ def check_source(exercise: Exercise, folder: Path) -> list[str]:
             tree = ast.parse(path.read_text(encoding="utf-8", errors="replace"), filename=path.name)
         except (SyntaxError, ValueError):
             continue
-        prefix = "" if module == exercise.name else f"{path.name} (imported by {exercise.name}): "
+        prefix = f"{path.name}" if module == exercise.name else f"{path.name} (imported by {exercise.name})"
         found, imported_siblings = _problems_in(tree, exercise)
-        problems += [prefix + p for p in found]
+        problems += [f"{prefix}, {p}" for p in found]
         queue += [s for s in imported_siblings if s in exercise.siblings]
     return problems
 
@@ -188,7 +188,7 @@ def _problems_in(tree: ast.AST, exercise: Exercise) -> tuple[list[str], list[str
             for alias in node.names:
                 if (module, alias.name) in graded and alias.name not in (allowed or ()):
                     problems.append(f"{where(node)}: imports {alias.name} from {module}, the graded reference "
-                                    f"of {exercise.name}: write it yourself")
+                                    f"of this exercise: write it yourself")
                 elif allowed is None or ("*" not in allowed and alias.name not in allowed):
                     problems.append(f"{where(node)}: imports {alias.name} from {module}, which {exercise.name} "
                                     "may not use" + _may_use(exercise))

@@ -28,7 +28,7 @@ from rldt_course.grading.policy import Exercise
 from rldt_course.grading.sandbox import CheckoutWatch, Limits, ReferenceUseError, StudentModule, isolation_mode
 
 EXERCISE_TESTS = COURSE_ROOT / "tests" / "exercises"
-PRESTART = 3  # children started ahead of the exercise being graded (they import meanwhile)
+PRESTART = 8  # children started ahead of the exercise being graded (they import meanwhile; idle ones cost no CPU)
 
 _STATE = pytest.StashKey[dict]()
 
@@ -159,8 +159,12 @@ def _student_module(config, test_file: Path, module) -> StudentModule:
         if state["watch"] is None:
             state["watch"] = CheckoutWatch(COURSE_ROOT, [state["directory"]])
         extra = [state["hidden"]] if state["hidden"] is not None else []
+        protected = [COURSE_ROOT] + extra
+        results = config.getoption("--gradescope")
+        if results:  # the results file's folder, too: only this process writes there
+            protected.append(Path(results).resolve().parent)
         modules[test_file] = StudentModule(
-            module.EXERCISE, state["directory"], test_file, state["limits"], protected=[COURSE_ROOT],
+            module.EXERCISE, state["directory"], test_file, state["limits"], protected=protected,
             extra_paths=extra, watch=state["watch"],
         )
     return modules[test_file]
@@ -281,7 +285,7 @@ def final_results(config) -> list[scoring.TestResult]:
     state = _state(config)
     results = list(state["results"].values())
     for exercise, reason in state.get("disqualified", {}).items():
-        line = f"0 points for this exercise: the submission {reason}"
+        line = f"0 points for this exercise: {reason}"
         for result in results:
             if result.exercise == exercise:
                 result.status, result.output, result.score = scoring.REFERENCE_USE, line, 0.0

@@ -125,18 +125,27 @@ class Limits:
 # ------------------------------------------------------------------------------------------------
 # The checkout's signature
 # ------------------------------------------------------------------------------------------------
-SIGNED_FOLDERS = ("rldt_course", "tests", "solutions", "exercises")
+# What a submission could change to fool a later run: the package, the graded tests, the
+# solutions, and the files pytest reads its configuration and plugins from.
+SIGNED_FOLDERS = ("rldt_course", "tests/exercises", "solutions", "exercises")
+SIGNED_FILES = ("conftest.py", "tests/conftest.py", "pyproject.toml", "pytest.ini", "setup.cfg", "tox.ini")
 
 
 def checkout_signature(root: Path = COURSE_ROOT, exclude: Sequence[Path] = ()) -> dict[str, tuple[int, int]]:
     """``relative path -> (size, mtime_ns)`` of every file a submission must not change.
 
     Cheap enough to take around every child (a stat per file); a write, a new file (a conftest
-    dropped into ``tests/``) or a removed one all show.  ``exclude`` are folders left out (the
-    submission itself, when it lives in the checkout: the student may keep editing it).
+    dropped into ``tests/exercises``) or a removed one all show.  ``exclude`` are folders left
+    out (the submission itself, when it lives in the checkout: the student may keep editing it).
     """
     signature = {}
     excluded = {os.path.realpath(p) for p in exclude}
+    for name in SIGNED_FILES:
+        try:
+            status = os.lstat(Path(root) / name)
+        except OSError:
+            continue
+        signature[name] = (status.st_size, status.st_mtime_ns)
     for folder in SIGNED_FOLDERS:
         base = Path(root) / folder
         if not base.is_dir() or os.path.realpath(base) in excluded:
@@ -405,10 +414,13 @@ class StudentModule:
         self.submission = Path(submission)
         self.test_module = Path(test_module).resolve()
         self.limits = limits
-        self.protected = [Path(p).resolve() for p in protected] or [COURSE_ROOT]
+        scratch = Path(tempfile.gettempdir()).resolve()  # where the children's own folders go: never read-only
+        self.protected = [p for p in (Path(p).resolve() for p in protected) if not scratch.is_relative_to(p)]
+        self.protected = self.protected or [COURSE_ROOT]
         self.extra_paths = [Path(p).resolve() for p in extra_paths]
         self.used_seconds = 0.0
-        self.test_deadline = float("inf")
+        self._test_seconds = limits.test_seconds
+        self._test_used = 0.0
         self._process: _Process | None = None
         self._starting: _Process | None = None  # started, its import not yet confirmed
         self._folder: Path | None = None
@@ -430,9 +442,13 @@ class StudentModule:
         return self._ask(("run", (str(module_path), child_side.__qualname__), args, kwargs))
 
     def start_test(self, seconds: float | None = None) -> None:
-        """Start the clock of one graded test (the plugin calls it before each test)."""
-        self.test_deadline = time.monotonic() + (self.limits.test_seconds if seconds is None else seconds)
+        """Start the clock of one graded test (the plugin calls it before each test).
+
+        The test's calls into the child may take ``seconds`` (default ``limits.test_seconds``)
+        together; the time the test spends computing the reference here does not count.
+        """
         self._test_seconds = self.limits.test_seconds if seconds is None else seconds
+        self._test_used = 0.0
 
     def close(self) -> None:
         """End the child and check the checkout is as it was."""
@@ -460,22 +476,24 @@ class StudentModule:
         process = self._process
         started = time.monotonic()
         budget_end = started + max(0.0, self.limits.exercise_seconds - self.used_seconds)
-        deadline = min(self.test_deadline, budget_end)
+        test_end = started + max(0.0, self._test_seconds - self._test_used)
         process.request(message)
         try:
-            answer = process.read(deadline)
+            answer = process.read(min(test_end, budget_end))
         except TimeoutError:
             self._end_child()
-            if deadline == budget_end and budget_end < self.test_deadline:
+            if budget_end < test_end:
                 self._final = ExerciseTimeout(
                     f"timed out: the exercise's {self.limits.exercise_seconds:g} s were used up")
                 raise self._final from None
-            raise ExerciseTimeout(f"timed out after {getattr(self, '_test_seconds', self.limits.test_seconds):g} s") from None
+            raise ExerciseTimeout(f"timed out after {self._test_seconds:g} s") from None
         except StudentCrash:
             self._end_child()
             raise
         finally:
-            self.used_seconds += time.monotonic() - started
+            elapsed = time.monotonic() - started
+            self.used_seconds += elapsed
+            self._test_used += elapsed
         return self._answer(answer)
 
     def _answer(self, answer: dict):
@@ -490,6 +508,8 @@ class StudentModule:
             if answer.get("not_done"):
                 raise NotImplementedError(message)
             raise StudentError(str(answer.get("type", "Exception"))[:100], message, str(answer.get("where", ""))[:200])
+        if kind == "unsendable":
+            raise StudentCrash(f"the answer could not be sent back: {str(answer.get('message', ''))[:300]}")
         if kind == "violation":
             self._end_child()
             self._final = ReferenceUseError(str(answer.get("reason", "broke the exercise's rules"))[:300])
@@ -572,7 +592,7 @@ class StudentModule:
     def _check_checkout(self) -> None:
         changes = self.watch.changes()
         if changes:
-            self._final = ReferenceUseError(f"changed the course checkout: {', '.join(changes[:3])}"
+            self._final = ReferenceUseError(f"the submission changed the course checkout: {', '.join(changes[:3])}"
                                             + (f" and {len(changes) - 3} more" if len(changes) > 3 else ""))
 
 

@@ -93,7 +93,7 @@ def describe_failure(error: BaseException) -> tuple[str, str | None]:
         A short message to show instead of the traceback, or None to keep the assertion's report.
     """
     if isinstance(error, ReferenceUseError):
-        return REFERENCE_USE, f"0 points for this exercise: the submission {error}"
+        return REFERENCE_USE, f"0 points for this exercise: {error}"
     if isinstance(error, NotImplementedError):
         return NOT_DONE, f"not done yet: {error}" if str(error) else "not done yet"
     if isinstance(error, ExerciseImportError):
