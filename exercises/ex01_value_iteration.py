@@ -1,7 +1,8 @@
 # Generated from solutions/ex01_value_iteration.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 1: value iteration, the paper's eqs. 1 and 2 (section III).
 
 A model of an MDP with S states and A actions is given as two arrays:
@@ -41,9 +42,8 @@ def state_values(q: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray of shape (S,)
     """
-    # Hint: one numpy reduction over the action axis (axis=1).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('state_values() is not written yet: one numpy reduction over the action axis (axis=1).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex01_value_iteration.state_values') shows hint 1 of 2.
+    raise NotImplementedError("state_values() is not written yet: see its docstring, or hint('ex01_value_iteration.state_values') shows hint 1 of 2")
 
 
 def bellman_backup(transitions: np.ndarray, rewards: np.ndarray, q: np.ndarray, gamma: float = GAMMA) -> np.ndarray:
@@ -65,11 +65,8 @@ def bellman_backup(transitions: np.ndarray, rewards: np.ndarray, q: np.ndarray, 
     numpy.ndarray of shape (S, A)
         R(s, a) + gamma * sum_s2 P(s2 | s, a) * V(s2), with V = ``state_values(q)``.
     """
-    # Hint: rewards + gamma * (transitions @ state_values(q)).
-    # Hint: transitions @ values sums the last axis of transitions (s2) against values (s2),
-    # Hint: giving an (S, A) array of expected next-state values.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('bellman_backup() is not written yet: rewards + gamma * (transitions @ state_values(q)).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex01_value_iteration.bellman_backup') shows hint 1 of 3.
+    raise NotImplementedError("bellman_backup() is not written yet: see its docstring, or hint('ex01_value_iteration.bellman_backup') shows hint 1 of 3")
 
 
 def greedy_policy(q: np.ndarray) -> np.ndarray:
@@ -83,9 +80,8 @@ def greedy_policy(q: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray of shape (S,), int
     """
-    # Hint: numpy's argmax already returns the first (lowest) index among ties.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError("greedy_policy() is not written yet: numpy's argmax already returns the first (lowest) index among ties.")
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex01_value_iteration.greedy_policy') shows hint 1 of 2.
+    raise NotImplementedError("greedy_policy() is not written yet: see its docstring, or hint('ex01_value_iteration.greedy_policy') shows hint 1 of 2")
 
 
 def value_iteration(
@@ -118,8 +114,5 @@ def value_iteration(
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"gamma={gamma} is outside [0, 1): value iteration needs a discount below 1")
     rewards = np.asarray(rewards, dtype=np.float64)
-    # Hint: repeat bellman_backup from q = 0 until the largest change is below tolerance.
-    # Hint: Start from np.zeros_like(rewards); in a loop new_q = bellman_backup(...); stop when
-    # Hint: np.abs(new_q - q).max() < tolerance and return (q, greedy_policy(q)).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('value_iteration() is not written yet: repeat bellman_backup from q = 0 until the largest change is below tolerance.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex01_value_iteration.value_iteration') shows hint 1 of 3.
+    raise NotImplementedError("value_iteration() is not written yet: see its docstring, or hint('ex01_value_iteration.value_iteration') shows hint 1 of 3")

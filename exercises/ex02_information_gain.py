@@ -1,7 +1,8 @@
 # Generated from solutions/ex02_information_gain.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 2: entropy, information gain and C4.5's best split (section IV).
 
 RL-DT's trees learn from experiences: an input ``x = <a, s_1, ..., s_n>`` (the action and the
@@ -70,10 +71,8 @@ def entropy(outcomes: Sequence[Hashable]) -> float:
     -------
     float
     """
-    # Hint: count each distinct outcome with collections.Counter, then sum -p * log2(p).
-    # Hint: Counter(outcomes).values() are the counts; p = count / len(outcomes); use math.log2.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('entropy() is not written yet: count each distinct outcome with collections.Counter, then sum -p * log2(p).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex02_information_gain.entropy') shows hint 1 of 2.
+    raise NotImplementedError("entropy() is not written yet: see its docstring, or hint('ex02_information_gain.entropy') shows hint 1 of 2")
 
 
 def information_gain(outcomes: Sequence[Hashable], goes_true: Sequence[bool]) -> float:
@@ -94,10 +93,8 @@ def information_gain(outcomes: Sequence[Hashable], goes_true: Sequence[bool]) ->
     """
     if len(outcomes) != len(goes_true):
         raise ValueError(f"got {len(outcomes)} outcomes but {len(goes_true)} test results: give one per experience")
-    # Hint: split the outcomes into the two groups, then combine three calls of entropy().
-    # Hint: A comprehension over zip(outcomes, goes_true) builds each group.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('information_gain() is not written yet: split the outcomes into the two groups, then combine three calls of entropy().')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex02_information_gain.information_gain') shows hint 1 of 2.
+    raise NotImplementedError("information_gain() is not written yet: see its docstring, or hint('ex02_information_gain.information_gain') shows hint 1 of 2")
 
 
 def candidate_splits(X: np.ndarray) -> list[SplitChoice]:
@@ -119,9 +116,8 @@ def candidate_splits(X: np.ndarray) -> list[SplitChoice]:
         With ``gain`` left at 0.
     """
     X = np.asarray(X, dtype=np.float64)
-    # Hint: np.unique(X[:, f]) gives the distinct values of input f, sorted.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('candidate_splits() is not written yet: np.unique(X[:, f]) gives the distinct values of input f, sorted.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex02_information_gain.candidate_splits') shows hint 1 of 2.
+    raise NotImplementedError("candidate_splits() is not written yet: see its docstring, or hint('ex02_information_gain.candidate_splits') shows hint 1 of 2")
 
 
 def best_split(X: np.ndarray, Y: Sequence[Hashable]) -> SplitChoice | None:
@@ -145,9 +141,5 @@ def best_split(X: np.ndarray, Y: Sequence[Hashable]) -> SplitChoice | None:
     """
     X = np.asarray(X, dtype=np.float64)
     Y = list(Y)
-    # Hint: score every candidate_splits(X) entry with information_gain, keep the best.
-    # Hint: For a candidate c, goes_true = [c.passes(x) for x in X].  Keep every gain, then take
-    # Hint: the first candidate whose gain >= best - TIE_TOLERANCE;
-    # Hint: dataclasses.replace(c, gain=g) copies a SplitChoice with its gain.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('best_split() is not written yet: score every candidate_splits(X) entry with information_gain, keep the best.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex02_information_gain.best_split') shows hint 1 of 3.
+    raise NotImplementedError("best_split() is not written yet: see its docstring, or hint('ex02_information_gain.best_split') shows hint 1 of 3")

@@ -1,7 +1,8 @@
 # Generated from solutions/ex03_c45_tree.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 3: building and querying a C4.5 decision tree (section IV).
 
 You grow a tree from experiences ``(x, y)`` by splitting recursively with the best test of
@@ -79,9 +80,8 @@ def passes(node: SplitNode, x: Sequence[float]) -> bool:
     -------
     bool
     """
-    # Hint: numeric: x[node.feature] > node.value; categorical: x[node.feature] == node.value.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('passes() is not written yet: numeric: x[node.feature] > node.value; categorical: x[node.feature] == node.value.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex03_c45_tree.passes') shows hint 1 of 1.
+    raise NotImplementedError("passes() is not written yet: see its docstring, or hint('ex03_c45_tree.passes') shows hint 1 of 1")
 
 
 def grow_tree(X: np.ndarray, Y: Sequence[Hashable], splitter: Splitter | None = None) -> Node:
@@ -111,12 +111,8 @@ def grow_tree(X: np.ndarray, Y: Sequence[Hashable], splitter: Splitter | None = 
         raise ValueError(f"grow_tree needs n >= 1 inputs and as many outcomes, got {len(X)} and {len(Y)}")
     if splitter is None:
         splitter = default_splitter()
-    # Hint: recursion: a leaf when splitter(X, Y) is None, else a split with two grown branches.
-    # Hint: A leaf is LeafNode(dict(Counter(Y))).  For a split, mask = X[:, f] > v (or == v);
-    # Hint: grow the branches from X[mask] and X[~mask] and their outcomes
-    # Hint: ([y for y, m in zip(Y, mask) if m] and the others).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('grow_tree() is not written yet: recursion: a leaf when splitter(X, Y) is None, else a split with two grown branches.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex03_c45_tree.grow_tree') shows hint 1 of 3.
+    raise NotImplementedError("grow_tree() is not written yet: see its docstring, or hint('ex03_c45_tree.grow_tree') shows hint 1 of 3")
 
 
 def leaf_for(tree: Node, x: Sequence[float]) -> LeafNode:
@@ -131,9 +127,8 @@ def leaf_for(tree: Node, x: Sequence[float]) -> LeafNode:
     -------
     LeafNode
     """
-    # Hint: while the node is a SplitNode, move to its true or false branch.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('leaf_for() is not written yet: while the node is a SplitNode, move to its true or false branch.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex03_c45_tree.leaf_for') shows hint 1 of 1.
+    raise NotImplementedError("leaf_for() is not written yet: see its docstring, or hint('ex03_c45_tree.leaf_for') shows hint 1 of 1")
 
 
 def predict(tree: Node, x: Sequence[float]) -> dict[Hashable, float]:
@@ -149,9 +144,8 @@ def predict(tree: Node, x: Sequence[float]) -> dict[Hashable, float]:
     dict
         Outcome -> probability, summing to 1; outcomes the leaf never saw are left out.
     """
-    # Hint: take leaf_for(tree, x).counts and divide each count by their sum.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('predict() is not written yet: take leaf_for(tree, x).counts and divide each count by their sum.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex03_c45_tree.predict') shows hint 1 of 1.
+    raise NotImplementedError("predict() is not written yet: see its docstring, or hint('ex03_c45_tree.predict') shows hint 1 of 1")
 
 
 def predict_mean(tree: Node, x: Sequence[float]) -> float:
@@ -167,9 +161,8 @@ def predict_mean(tree: Node, x: Sequence[float]) -> float:
     float
         sum over outcomes of probability * outcome (True counts as 1, False as 0).
     """
-    # Hint: sum probability * float(outcome) over predict(tree, x).items().
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('predict_mean() is not written yet: sum probability * float(outcome) over predict(tree, x).items().')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex03_c45_tree.predict_mean') shows hint 1 of 1.
+    raise NotImplementedError("predict_mean() is not written yet: see its docstring, or hint('ex03_c45_tree.predict_mean') shows hint 1 of 1")
 
 
 # --------------------------------------------------------------------------------------------

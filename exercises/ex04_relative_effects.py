@@ -1,7 +1,8 @@
 # Generated from solutions/ex04_relative_effects.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 4: RL-DT's model of relative effects and eq. 3 (section IV).
 
 RL-DT does not learn where an action takes the agent (x <- 7) but how it changes each state
@@ -50,9 +51,8 @@ def relative_effect(state: Sequence[int], next_state: Sequence[int]) -> tuple[in
     """
     if len(state) != len(next_state):
         raise ValueError(f"state {tuple(state)} and next state {tuple(next_state)} have different numbers of features")
-    # Hint: a tuple of after - before over zip(state, next_state).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('relative_effect() is not written yet: a tuple of after - before over zip(state, next_state).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex04_relative_effects.relative_effect') shows hint 1 of 1.
+    raise NotImplementedError("relative_effect() is not written yet: see its docstring, or hint('ex04_relative_effects.relative_effect') shows hint 1 of 1")
 
 
 def model_training_data(
@@ -76,9 +76,8 @@ def model_training_data(
     """
     if not experiences:
         raise ValueError("no experiences: give at least one (state, action, reward, next_state, terminated)")
-    # Hint: X rows are (action, *state); targets[i] collects relative_effect(...)[i] (or next_state[i]).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('model_training_data() is not written yet: X rows are (action, *state); targets[i] collects relative_effect(...)[i] (or next_state[i]).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex04_relative_effects.model_training_data') shows hint 1 of 2.
+    raise NotImplementedError("model_training_data() is not written yet: see its docstring, or hint('ex04_relative_effects.model_training_data') shows hint 1 of 2")
 
 
 def combine_feature_predictions(
@@ -110,12 +109,8 @@ def combine_feature_predictions(
             f"state has {len(state)} features but got {len(feature_predictions)} feature predictions "
             f"and {len(nvec)} feature sizes: give one of each per feature"
         )
-    # Hint: multiply the features' change probabilities, one feature at a time.
-    # Hint: Start from {tuple(state): 1.0}; for feature i, replace each partial state by one entry
-    # Hint: per change (the value clipped with min/max), multiplying the probabilities; a
-    # Hint: collections.defaultdict(float) adds up entries that land on the same state.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError("combine_feature_predictions() is not written yet: multiply the features' change probabilities, one feature at a time.")
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex04_relative_effects.combine_feature_predictions') shows hint 1 of 3.
+    raise NotImplementedError("combine_feature_predictions() is not written yet: see its docstring, or hint('ex04_relative_effects.combine_feature_predictions') shows hint 1 of 3")
 
 
 def predict_next_states(
@@ -137,9 +132,8 @@ def predict_next_states(
     dict
         Next state -> probability (see ``combine_feature_predictions``).
     """
-    # Hint: x = (action, *state); ask each tree for tree.predict(x), then combine_feature_predictions.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('predict_next_states() is not written yet: x = (action, *state); ask each tree for tree.predict(x), then combine_feature_predictions.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex04_relative_effects.predict_next_states') shows hint 1 of 1.
+    raise NotImplementedError("predict_next_states() is not written yet: see its docstring, or hint('ex04_relative_effects.predict_next_states') shows hint 1 of 1")
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,7 +1,8 @@
 # Generated from solutions/ex05_q_learning.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 5: the Q-learning update and epsilon-greedy action choice (section III).
 
 Q-LEARNING, the paper's model-free baseline, keeps a value Q(s, a) for every state-action and,
@@ -46,9 +47,8 @@ def td_target(reward: float, next_q_row: np.ndarray, terminated: bool, gamma: fl
     -------
     float
     """
-    # Hint: reward alone when terminated, else reward + gamma * max of next_q_row.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('td_target() is not written yet: reward alone when terminated, else reward + gamma * max of next_q_row.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex05_q_learning.td_target') shows hint 1 of 1.
+    raise NotImplementedError("td_target() is not written yet: see its docstring, or hint('ex05_q_learning.td_target') shows hint 1 of 1")
 
 
 def q_learning_update(
@@ -80,9 +80,8 @@ def q_learning_update(
     float
         The updated Q(state, action).
     """
-    # Hint: q[state, action] += alpha * (td_target(...) - q[state, action])
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('q_learning_update() is not written yet: q[state, action] += alpha * (td_target(...) - q[state, action])')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex05_q_learning.q_learning_update') shows hint 1 of 1.
+    raise NotImplementedError("q_learning_update() is not written yet: see its docstring, or hint('ex05_q_learning.q_learning_update') shows hint 1 of 1")
 
 
 def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
@@ -107,9 +106,8 @@ def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) 
     int
     """
     q_row = np.asarray(q_row, dtype=np.float64)
-    # Hint: np.flatnonzero(q_row >= q_row.max() - TIE_TOLERANCE) lists the best actions.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('epsilon_greedy() is not written yet: np.flatnonzero(q_row >= q_row.max() - TIE_TOLERANCE) lists the best actions.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex05_q_learning.epsilon_greedy') shows hint 1 of 2.
+    raise NotImplementedError("epsilon_greedy() is not written yet: see its docstring, or hint('ex05_q_learning.epsilon_greedy') shows hint 1 of 2")
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,7 +1,8 @@
 # Generated from solutions/ex06_rmax.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 6: R-MAX's known / unknown test and its optimistic model (section III).
 
 R-MAX "records the number of visits to each state-action in the domain.  State-actions with
@@ -47,16 +48,14 @@ def known_state_actions(visits: np.ndarray, known_threshold: int) -> np.ndarray:
     """
     if known_threshold < 1:
         raise ValueError(f"known_threshold={known_threshold} must be at least 1 visit")
-    # Hint: one comparison of the visits array with the threshold.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('known_state_actions() is not written yet: one comparison of the visits array with the threshold.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex06_rmax.known_state_actions') shows hint 1 of 1.
+    raise NotImplementedError("known_state_actions() is not written yet: see its docstring, or hint('ex06_rmax.known_state_actions') shows hint 1 of 1")
 
 
 def optimistic_value(rmax: float, gamma: float = GAMMA) -> float:
     """The value of receiving ``rmax`` at every step forever: rmax / (1 - gamma)."""
-    # Hint: the sum of rmax * gamma**t over t = 0, 1, 2, ...
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('optimistic_value() is not written yet: the sum of rmax * gamma**t over t = 0, 1, 2, ...')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex06_rmax.optimistic_value') shows hint 1 of 1.
+    raise NotImplementedError("optimistic_value() is not written yet: see its docstring, or hint('ex06_rmax.optimistic_value') shows hint 1 of 1")
 
 
 def optimistic_model(
@@ -88,10 +87,8 @@ def optimistic_model(
         known state-actions keep their learned values.
     """
     known = np.asarray(known, dtype=bool)
-    # Hint: np.where(known, learned, optimistic) for each of the three arrays.
-    # Hint: For the (S, A, S) transitions, broadcast the mask with known[:, :, None].
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('optimistic_model() is not written yet: np.where(known, learned, optimistic) for each of the three arrays.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex06_rmax.optimistic_model') shows hint 1 of 3.
+    raise NotImplementedError("optimistic_model() is not written yet: see its docstring, or hint('ex06_rmax.optimistic_model') shows hint 1 of 3")
 
 
 # --------------------------------------------------------------------------------------------

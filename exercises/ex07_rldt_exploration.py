@@ -1,7 +1,8 @@
 # Generated from solutions/ex07_rldt_exploration.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 7: RL-DT's CHECK-POLICY and its exploration bonus (section IV, Algorithm 1).
 
 RL-DT has two modes.  "If the model predicts that the agent can only reach states with rewards
@@ -72,11 +73,8 @@ def reachable_states(transitions, state: int, n_actions: int) -> np.ndarray:
     numpy.ndarray of int
         The reachable states, sorted.
     """
-    # Hint: breadth-first search: expand states with successors(...) until nothing new appears.
-    # Hint: Keep a set of seen states and a list (the frontier) of states to expand; expand a
-    # Hint: state, adding its unseen successors to both.  Return np.array(sorted(seen)).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('reachable_states() is not written yet: breadth-first search: expand states with successors(...) until nothing new appears.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex07_rldt_exploration.reachable_states') shows hint 1 of 2.
+    raise NotImplementedError("reachable_states() is not written yet: see its docstring, or hint('ex07_rldt_exploration.reachable_states') shows hint 1 of 2")
 
 
 def check_policy(
@@ -99,9 +97,8 @@ def check_policy(
     bool
         True for exploration mode, False for exploitation mode.
     """
-    # Hint: the largest rewards[reachable] entry, compared with explore_threshold * rmax.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('check_policy() is not written yet: the largest rewards[reachable] entry, compared with explore_threshold * rmax.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex07_rldt_exploration.check_policy') shows hint 1 of 1.
+    raise NotImplementedError("check_policy() is not written yet: see its docstring, or hint('ex07_rldt_exploration.check_policy') shows hint 1 of 1")
 
 
 def exploration_bonus(visits: np.ndarray, reachable: np.ndarray) -> np.ndarray:
@@ -120,9 +117,8 @@ def exploration_bonus(visits: np.ndarray, reachable: np.ndarray) -> np.ndarray:
         True for every (s, a) with s reachable and visits(s, a) equal to the smallest visit count
         among the reachable state-actions; False elsewhere (unreachable states never get it).
     """
-    # Hint: the minimum of visits[reachable]; mark the reachable rows' entries equal to it.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError("exploration_bonus() is not written yet: the minimum of visits[reachable]; mark the reachable rows' entries equal to it.")
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex07_rldt_exploration.exploration_bonus') shows hint 1 of 2.
+    raise NotImplementedError("exploration_bonus() is not written yet: see its docstring, or hint('ex07_rldt_exploration.exploration_bonus') shows hint 1 of 2")
 
 
 # --------------------------------------------------------------------------------------------

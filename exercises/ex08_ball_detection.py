@@ -1,7 +1,8 @@
 # Generated from solutions/ex08_ball_detection.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 8: finding the ball's x coordinate in the robot's camera image (section V).
 
 The penalty kick's first state feature is "the x coordinate of the ball in the robot's camera
@@ -61,11 +62,8 @@ def chromaticity(image) -> np.ndarray:
     numpy.ndarray of shape (H, W, 3), float
     """
     rgb = _rgb(image).astype(np.float64)
-    # Hint: divide each pixel by its total R + G + B (keepdims=True keeps the shapes compatible).
-    # Hint: total = rgb.sum(axis=2, keepdims=True); np.divide(rgb, total, out=np.zeros_like(rgb),
-    # Hint: where=total > 0) avoids dividing by zero.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('chromaticity() is not written yet: divide each pixel by its total R + G + B (keepdims=True keeps the shapes compatible).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex08_ball_detection.chromaticity') shows hint 1 of 2.
+    raise NotImplementedError("chromaticity() is not written yet: see its docstring, or hint('ex08_ball_detection.chromaticity') shows hint 1 of 2")
 
 
 def orange_mask(image) -> np.ndarray:
@@ -80,9 +78,8 @@ def orange_mask(image) -> np.ndarray:
     numpy.ndarray of shape (H, W), bool
     """
     rgb = _rgb(image)
-    # Hint: brightness = rgb.astype(int).sum(axis=2); combine four conditions with &.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('orange_mask() is not written yet: brightness = rgb.astype(int).sum(axis=2); combine four conditions with &.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex08_ball_detection.orange_mask') shows hint 1 of 1.
+    raise NotImplementedError("orange_mask() is not written yet: see its docstring, or hint('ex08_ball_detection.orange_mask') shows hint 1 of 1")
 
 
 def largest_blob(mask: np.ndarray, min_pixels: int = MIN_BALL_PIXELS) -> np.ndarray | None:
@@ -101,11 +98,8 @@ def largest_blob(mask: np.ndarray, min_pixels: int = MIN_BALL_PIXELS) -> np.ndar
     numpy.ndarray of shape (H, W), bool, or None
     """
     mask = np.asarray(mask, dtype=bool)
-    # Hint: number the blobs with scipy.ndimage.label and keep the one with most pixels.
-    # Hint: labels, n = ndimage.label(mask, structure=np.ones((3, 3))) numbers the blobs 1..n;
-    # Hint: np.bincount(labels.ravel()) counts their pixels (index 0 is the background).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('largest_blob() is not written yet: number the blobs with scipy.ndimage.label and keep the one with most pixels.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex08_ball_detection.largest_blob') shows hint 1 of 2.
+    raise NotImplementedError("largest_blob() is not written yet: see its docstring, or hint('ex08_ball_detection.largest_blob') shows hint 1 of 2")
 
 
 def ball_x(image, min_pixels: int = MIN_BALL_PIXELS) -> float | None:
@@ -121,9 +115,8 @@ def ball_x(image, min_pixels: int = MIN_BALL_PIXELS) -> float | None:
     float or None
         None when no ball is in view.
     """
-    # Hint: the mean column index of the pixels of largest_blob(orange_mask(image)).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('ball_x() is not written yet: the mean column index of the pixels of largest_blob(orange_mask(image)).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex08_ball_detection.ball_x') shows hint 1 of 1.
+    raise NotImplementedError("ball_x() is not written yet: see its docstring, or hint('ex08_ball_detection.ball_x') shows hint 1 of 1")
 
 
 def ball_bin(pixel_x: float | None, n_ball_bins: int) -> int:
@@ -140,9 +133,8 @@ def ball_bin(pixel_x: float | None, n_ball_bins: int) -> int:
     int
         floor((pixel_x + 0.5) / 2) clipped to 0 .. n_ball_bins - 1; ``n_ball_bins`` for None.
     """
-    # Hint: math.floor((pixel_x + 0.5) / 2), then clip it into 0 .. n_ball_bins - 1.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('ball_bin() is not written yet: math.floor((pixel_x + 0.5) / 2), then clip it into 0 .. n_ball_bins - 1.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex08_ball_detection.ball_bin') shows hint 1 of 1.
+    raise NotImplementedError("ball_bin() is not written yet: see its docstring, or hint('ex08_ball_detection.ball_bin') shows hint 1 of 1")
 
 
 # --------------------------------------------------------------------------------------------

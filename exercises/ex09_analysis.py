@@ -1,7 +1,8 @@
 # Generated from solutions/ex09_analysis.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
 """Exercise 9: cumulative reward and the final-policy analysis (section VI).
 
 The experiments (``rldt_course.experiments.run_trials``) return a tidy table, one row per
@@ -44,9 +45,8 @@ def mean_band(values: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray,
         and s the sample standard deviation (``ddof=1``).  With one trial, lower = upper = mean.
     """
     values = np.asarray(values, dtype=np.float64)
-    # Hint: values.mean(axis=0) and values.std(axis=0, ddof=1); the half width is t * s / sqrt(n).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('mean_band() is not written yet: values.mean(axis=0) and values.std(axis=0, ddof=1); the half width is t * s / sqrt(n).')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex09_analysis.mean_band') shows hint 1 of 1.
+    raise NotImplementedError("mean_band() is not written yet: see its docstring, or hint('ex09_analysis.mean_band') shows hint 1 of 1")
 
 
 def reward_table(results: pd.DataFrame, algorithm: str) -> np.ndarray:
@@ -64,11 +64,8 @@ def reward_table(results: pd.DataFrame, algorithm: str) -> np.ndarray:
     -------
     numpy.ndarray
     """
-    # Hint: pivot the algorithm's rows into trials x episodes.
-    # Hint: rows.pivot(index="trial", columns="episode", values="reward"), then sort both axes
-    # Hint: (.sort_index() and .sort_index(axis=1)) and take .to_numpy().
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError("reward_table() is not written yet: pivot the algorithm's rows into trials x episodes.")
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex09_analysis.reward_table') shows hint 1 of 1.
+    raise NotImplementedError("reward_table() is not written yet: see its docstring, or hint('ex09_analysis.reward_table') shows hint 1 of 1")
 
 
 def cumulative_reward(results: pd.DataFrame, confidence: float = 0.95) -> pd.DataFrame:
@@ -85,11 +82,8 @@ def cumulative_reward(results: pd.DataFrame, confidence: float = 0.95) -> pd.Dat
         Columns ``algorithm, episode, mean, lower, upper, n_trials``, one row per algorithm x
         episode; the algorithms in the order they first appear in ``results``, episodes ascending.
     """
-    # Hint: per algorithm, cumsum its reward_table along the episodes and mean_band it.
-    # Hint: dict.fromkeys(results["algorithm"]) lists the algorithms in order; build one DataFrame
-    # Hint: per algorithm and pd.concat them (ignore_index=True).
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('cumulative_reward() is not written yet: per algorithm, cumsum its reward_table along the episodes and mean_band it.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex09_analysis.cumulative_reward') shows hint 1 of 2.
+    raise NotImplementedError("cumulative_reward() is not written yet: see its docstring, or hint('ex09_analysis.cumulative_reward') shows hint 1 of 2")
 
 
 def final_kick_position(trial_results: pd.DataFrame, last: int = 10) -> tuple[float, float]:
@@ -112,10 +106,8 @@ def final_kick_position(trial_results: pd.DataFrame, last: int = 10) -> tuple[fl
         The number of those last episodes that kicked from ``leg_mm``, divided by ``last``
         episodes looked at (``len`` of the tail; 0.0 when none kicked).
     """
-    # Hint: the last episodes' kicks, then their most frequent final_leg_mm.
-    # Hint: trial_results.sort_values("episode").tail(last); .isin(KICKED); .value_counts().
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError("final_kick_position() is not written yet: the last episodes' kicks, then their most frequent final_leg_mm.")
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex09_analysis.final_kick_position') shows hint 1 of 1.
+    raise NotImplementedError("final_kick_position() is not written yet: see its docstring, or hint('ex09_analysis.final_kick_position') shows hint 1 of 1")
 
 
 def final_policy_counts(results: pd.DataFrame, best_legs, last: int = 10) -> pd.DataFrame:
@@ -137,6 +129,5 @@ def final_policy_counts(results: pd.DataFrame, best_legs, last: int = 10) -> pd.
         order they first appear.
     """
     best_legs = np.asarray(list(best_legs), dtype=np.float64)
-    # Hint: per algorithm, loop over results.groupby('trial') and call final_kick_position.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError("final_policy_counts() is not written yet: per algorithm, loop over results.groupby('trial') and call final_kick_position.")
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex09_analysis.final_policy_counts') shows hint 1 of 1.
+    raise NotImplementedError("final_policy_counts() is not written yet: see its docstring, or hint('ex09_analysis.final_policy_counts') shows hint 1 of 1")

@@ -37,7 +37,8 @@ def state_values(q: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray of shape (S,)
     """
-    ### HINT: one numpy reduction over the action axis (axis=1).
+    ### HINT 1: V(s) is the best of the row Q(s, .): which numpy reduction gives a row's largest entry?
+    ### HINT 2: Reduce over the action axis, the second one; the result has one value per state.
     ### BEGIN SOLUTION
     return np.asarray(q, dtype=np.float64).max(axis=1)
     ### END SOLUTION
@@ -62,9 +63,12 @@ def bellman_backup(transitions: np.ndarray, rewards: np.ndarray, q: np.ndarray, 
     numpy.ndarray of shape (S, A)
         R(s, a) + gamma * sum_s2 P(s2 | s, a) * V(s2), with V = ``state_values(q)``.
     """
-    ### HINT: rewards + gamma * (transitions @ state_values(q)).
-    ### HINT: transitions @ values sums the last axis of transitions (s2) against values (s2),
-    ### HINT: giving an (S, A) array of expected next-state values.
+    ### HINT 1: Eq. 1 in words: what you get now, plus gamma times what you expect to be worth next. Compute V
+    ### HINT 1: = state_values(q) first.
+    ### HINT 2: The expected next value of (s, a) is a sum over s2 of P(s2 | s, a) V(s2): a matrix-vector
+    ### HINT 2: product over the last axis of transitions.
+    ### HINT 3: Missing probability mass (rows summing to less than 1) needs no special case: it multiplies
+    ### HINT 3: nothing.
     ### BEGIN SOLUTION
     values = state_values(q)
     return np.asarray(rewards, dtype=np.float64) + gamma * (np.asarray(transitions, dtype=np.float64) @ values)
@@ -82,7 +86,9 @@ def greedy_policy(q: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray of shape (S,), int
     """
-    ### HINT: numpy's argmax already returns the first (lowest) index among ties.
+    ### HINT 1: Eq. 2 picks, per state, the index of the best action.
+    ### HINT 2: Check what numpy's index-of-maximum function does with ties: the docstring asks for the lowest
+    ### HINT 2: action.
     ### BEGIN SOLUTION
     return np.argmax(q, axis=1)
     ### END SOLUTION
@@ -118,9 +124,13 @@ def value_iteration(
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"gamma={gamma} is outside [0, 1): value iteration needs a discount below 1")
     rewards = np.asarray(rewards, dtype=np.float64)
-    ### HINT: repeat bellman_backup from q = 0 until the largest change is below tolerance.
-    ### HINT: Start from np.zeros_like(rewards); in a loop new_q = bellman_backup(...); stop when
-    ### HINT: np.abs(new_q - q).max() < tolerance and return (q, greedy_policy(q)).
+    ### HINT 1: Value iteration is a loop: back up, measure how much Q moved, stop when it moved less than the
+    ### HINT 1: tolerance.
+    ### HINT 2: Start from Q = 0 (the rewards' shape). Each sweep is one bellman_backup; keep the new and the
+    ### HINT 2: old Q to compare them.
+    ### HINT 3: The change of a sweep is the largest absolute difference between the new and the old Q (an
+    ### HINT 3: empty model changes by 0). Return the last Q with its greedy policy; raise the RuntimeError
+    ### HINT 3: after max_iterations sweeps.
     ### BEGIN SOLUTION
     q = np.zeros_like(rewards)
     for _ in range(max_iterations):

@@ -66,8 +66,9 @@ def entropy(outcomes: Sequence[Hashable]) -> float:
     -------
     float
     """
-    ### HINT: count each distinct outcome with collections.Counter, then sum -p * log2(p).
-    ### HINT: Counter(outcomes).values() are the counts; p = count / len(outcomes); use math.log2.
+    ### HINT 1: Entropy needs the fraction p_k of each distinct outcome; the empty list is a special case.
+    ### HINT 2: Count each distinct outcome (collections has a counter), divide by the total, and add up -p
+    ### HINT 2: log2 p.
     ### BEGIN SOLUTION
     total = len(outcomes)
     if total == 0:
@@ -98,8 +99,10 @@ def information_gain(outcomes: Sequence[Hashable], goes_true: Sequence[bool]) ->
     """
     if len(outcomes) != len(goes_true):
         raise ValueError(f"got {len(outcomes)} outcomes but {len(goes_true)} test results: give one per experience")
-    ### HINT: split the outcomes into the two groups, then combine three calls of entropy().
-    ### HINT: A comprehension over zip(outcomes, goes_true) builds each group.
+    ### HINT 1: Split the outcomes into the group that passes the test and the group that does not, then use
+    ### HINT 1: the formula of the docstring.
+    ### HINT 2: Each group's entropy is weighted by its share of the experiences; an empty group means the
+    ### HINT 2: test tells nothing.
     ### BEGIN SOLUTION
     true_side = [y for y, passes in zip(outcomes, goes_true) if passes]
     false_side = [y for y, passes in zip(outcomes, goes_true) if not passes]
@@ -133,7 +136,9 @@ def candidate_splits(X: np.ndarray) -> list[SplitChoice]:
         With ``gain`` left at 0.
     """
     X = np.asarray(X, dtype=np.float64)
-    ### HINT: np.unique(X[:, f]) gives the distinct values of input f, sorted.
+    ### HINT 1: Go through the inputs f = 0, 1, ... in order; for each you need its distinct values, sorted.
+    ### HINT 2: An input with one value gives no test. Otherwise first every categorical test, then every
+    ### HINT 2: numeric test but the one on the largest value (it would send everything one way).
     ### BEGIN SOLUTION
     candidates = []
     for feature in range(X.shape[1]):
@@ -167,10 +172,12 @@ def best_split(X: np.ndarray, Y: Sequence[Hashable]) -> SplitChoice | None:
     """
     X = np.asarray(X, dtype=np.float64)
     Y = list(Y)
-    ### HINT: score every candidate_splits(X) entry with information_gain, keep the best.
-    ### HINT: For a candidate c, goes_true = [c.passes(x) for x in X].  Keep every gain, then take
-    ### HINT: the first candidate whose gain >= best - TIE_TOLERANCE;
-    ### HINT: dataclasses.replace(c, gain=g) copies a SplitChoice with its gain.
+    ### HINT 1: Score every candidate of candidate_splits with information_gain, then choose.
+    ### HINT 2: The tests a candidate makes: compare column f of X with the value (> for numeric, == for
+    ### HINT 2: categorical).
+    ### HINT 3: Ties: after finding the best gain, take the first candidate (in candidate order) within
+    ### HINT 3: TIE_TOLERANCE of it; no split at all when the best gain is MIN_GAIN or less. Return a
+    ### HINT 3: SplitChoice carrying its gain.
     ### BEGIN SOLUTION
     scored = []
     for candidate in candidate_splits(X):

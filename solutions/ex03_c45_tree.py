@@ -75,7 +75,7 @@ def passes(node: SplitNode, x: Sequence[float]) -> bool:
     -------
     bool
     """
-    ### HINT: numeric: x[node.feature] > node.value; categorical: x[node.feature] == node.value.
+    ### HINT 1: The node's kind says which comparison to make between x[feature] and the node's value.
     ### BEGIN SOLUTION
     if node.kind == NUMERIC:
         return bool(x[node.feature] > node.value)
@@ -110,10 +110,11 @@ def grow_tree(X: np.ndarray, Y: Sequence[Hashable], splitter: Splitter | None = 
         raise ValueError(f"grow_tree needs n >= 1 inputs and as many outcomes, got {len(X)} and {len(Y)}")
     if splitter is None:
         splitter = default_splitter()
-    ### HINT: recursion: a leaf when splitter(X, Y) is None, else a split with two grown branches.
-    ### HINT: A leaf is LeafNode(dict(Counter(Y))).  For a split, mask = X[:, f] > v (or == v);
-    ### HINT: grow the branches from X[mask] and X[~mask] and their outcomes
-    ### HINT: ([y for y, m in zip(Y, mask) if m] and the others).
+    ### HINT 1: C4.5 grows a tree by recursion: ask the splitter for a test; none means this node is a leaf.
+    ### HINT 2: A leaf stores how often each outcome occurred. A split stores the chosen test and two subtrees
+    ### HINT 2: grown the same way.
+    ### HINT 3: The true branch is grown from the experiences that pass the test, the false branch from the
+    ### HINT 3: others: a boolean mask over the rows of X selects both the inputs and their outcomes.
     ### BEGIN SOLUTION
     choice = splitter(X, Y)
     if choice is None:
@@ -145,7 +146,7 @@ def leaf_for(tree: Node, x: Sequence[float]) -> LeafNode:
     -------
     LeafNode
     """
-    ### HINT: while the node is a SplitNode, move to its true or false branch.
+    ### HINT 1: Walk down from the root: at each split, passes() tells which branch to take; stop at a leaf.
     ### BEGIN SOLUTION
     node = tree
     while isinstance(node, SplitNode):
@@ -167,7 +168,7 @@ def predict(tree: Node, x: Sequence[float]) -> dict[Hashable, float]:
     dict
         Outcome -> probability, summing to 1; outcomes the leaf never saw are left out.
     """
-    ### HINT: take leaf_for(tree, x).counts and divide each count by their sum.
+    ### HINT 1: The leaf's counts become probabilities when divided by the leaf's total count.
     ### BEGIN SOLUTION
     counts = leaf_for(tree, x).counts
     total = sum(counts.values())
@@ -188,7 +189,8 @@ def predict_mean(tree: Node, x: Sequence[float]) -> float:
     float
         sum over outcomes of probability * outcome (True counts as 1, False as 0).
     """
-    ### HINT: sum probability * float(outcome) over predict(tree, x).items().
+    ### HINT 1: An average outcome is the sum of probability times outcome; a boolean outcome counts as 0 or
+    ### HINT 1: 1.
     ### BEGIN SOLUTION
     return float(sum(probability * float(outcome) for outcome, probability in predict(tree, x).items()))
     ### END SOLUTION

@@ -46,7 +46,7 @@ def relative_effect(state: Sequence[int], next_state: Sequence[int]) -> tuple[in
     """
     if len(state) != len(next_state):
         raise ValueError(f"state {tuple(state)} and next state {tuple(next_state)} have different numbers of features")
-    ### HINT: a tuple of after - before over zip(state, next_state).
+    ### HINT 1: Feature by feature: the value after minus the value before.
     ### BEGIN SOLUTION
     return tuple(int(after) - int(before) for before, after in zip(state, next_state))
     ### END SOLUTION
@@ -73,7 +73,9 @@ def model_training_data(
     """
     if not experiences:
         raise ValueError("no experiences: give at least one (state, action, reward, next_state, terminated)")
-    ### HINT: X rows are (action, *state); targets[i] collects relative_effect(...)[i] (or next_state[i]).
+    ### HINT 1: One input row per experience: the action followed by the state's features.
+    ### HINT 2: One target list per state feature: its relative effect, or its next value when relative is
+    ### HINT 2: False.
     ### BEGIN SOLUTION
     n_features = len(experiences[0][0])
     rows = []
@@ -116,10 +118,11 @@ def combine_feature_predictions(
             f"state has {len(state)} features but got {len(feature_predictions)} feature predictions "
             f"and {len(nvec)} feature sizes: give one of each per feature"
         )
-    ### HINT: multiply the features' change probabilities, one feature at a time.
-    ### HINT: Start from {tuple(state): 1.0}; for feature i, replace each partial state by one entry
-    ### HINT: per change (the value clipped with min/max), multiplying the probabilities; a
-    ### HINT: collections.defaultdict(float) adds up entries that land on the same state.
+    ### HINT 1: Eq. 3 multiplies one probability per feature: build the next states feature by feature.
+    ### HINT 2: Keep a distribution over partial next states; extending it by one feature multiplies each
+    ### HINT 2: entry by each of that feature's change probabilities.
+    ### HINT 3: Clip each feature's new value into 0 .. nvec[i] - 1; two changes that clip to the same state
+    ### HINT 3: add their probabilities.
     ### BEGIN SOLUTION
     distribution: dict[tuple[int, ...], float] = {tuple(int(v) for v in state): 1.0}
     for i, changes in enumerate(feature_predictions):
@@ -154,7 +157,8 @@ def predict_next_states(
     dict
         Next state -> probability (see ``combine_feature_predictions``).
     """
-    ### HINT: x = (action, *state); ask each tree for tree.predict(x), then combine_feature_predictions.
+    ### HINT 1: Each feature tree predicts from the same input <a, s_1, ..., s_n>; eq. 3 then combines them
+    ### HINT 1: (your previous function).
     ### BEGIN SOLUTION
     x = (int(action), *(int(v) for v in state))
     predictions = [tree.predict(x) if tree.n_experiences_ else {0: 1.0} for tree in feature_trees]

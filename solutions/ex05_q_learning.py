@@ -42,7 +42,8 @@ def td_target(reward: float, next_q_row: np.ndarray, terminated: bool, gamma: fl
     -------
     float
     """
-    ### HINT: reward alone when terminated, else reward + gamma * max of next_q_row.
+    ### HINT 1: A terminal transition has no future; otherwise the future is the best next action value,
+    ### HINT 1: discounted.
     ### BEGIN SOLUTION
     if terminated:
         return float(reward)
@@ -79,7 +80,8 @@ def q_learning_update(
     float
         The updated Q(state, action).
     """
-    ### HINT: q[state, action] += alpha * (td_target(...) - q[state, action])
+    ### HINT 1: Move Q(s, a) a fraction alpha of the way towards the TD target, in place, and return the new
+    ### HINT 1: value.
     ### BEGIN SOLUTION
     target = td_target(reward, q[next_state], terminated, gamma)
     q[state, action] += alpha * (target - q[state, action])
@@ -109,7 +111,10 @@ def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) 
     int
     """
     q_row = np.asarray(q_row, dtype=np.float64)
-    ### HINT: np.flatnonzero(q_row >= q_row.max() - TIE_TOLERANCE) lists the best actions.
+    ### HINT 1: Follow the order of random draws in the docstring exactly: the tests replay the same
+    ### HINT 1: generator.
+    ### HINT 2: The best actions are those within TIE_TOLERANCE of the row's maximum; choose among them with
+    ### HINT 2: the generator.
     ### BEGIN SOLUTION
     if rng.random() < epsilon:
         return int(rng.integers(len(q_row)))

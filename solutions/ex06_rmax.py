@@ -43,7 +43,7 @@ def known_state_actions(visits: np.ndarray, known_threshold: int) -> np.ndarray:
     """
     if known_threshold < 1:
         raise ValueError(f"known_threshold={known_threshold} must be at least 1 visit")
-    ### HINT: one comparison of the visits array with the threshold.
+    ### HINT 1: A state-action is known once it was tried known_threshold times.
     ### BEGIN SOLUTION
     return np.asarray(visits) >= known_threshold
     ### END SOLUTION
@@ -51,7 +51,8 @@ def known_state_actions(visits: np.ndarray, known_threshold: int) -> np.ndarray:
 
 def optimistic_value(rmax: float, gamma: float = GAMMA) -> float:
     """The value of receiving ``rmax`` at every step forever: rmax / (1 - gamma)."""
-    ### HINT: the sum of rmax * gamma**t over t = 0, 1, 2, ...
+    ### HINT 1: R-MAX values an unknown state-action as if it paid rmax at every step forever, discounted: a
+    ### HINT 1: geometric series.
     ### BEGIN SOLUTION
     return float(rmax) / (1.0 - gamma)
     ### END SOLUTION
@@ -86,8 +87,12 @@ def optimistic_model(
         known state-actions keep their learned values.
     """
     known = np.asarray(known, dtype=bool)
-    ### HINT: np.where(known, learned, optimistic) for each of the three arrays.
-    ### HINT: For the (S, A, S) transitions, broadcast the mask with known[:, :, None].
+    ### HINT 1: Known state-actions keep the learned model; unknown ones become a self-loop paying the
+    ### HINT 1: optimistic value once.
+    ### HINT 2: Build new arrays (do not change the inputs): choose, entry by entry, between the learned and
+    ### HINT 2: the optimistic value with the known mask.
+    ### HINT 3: The transitions have one more axis than the mask: give the mask a trailing axis so it
+    ### HINT 3: broadcasts.
     ### BEGIN SOLUTION
     value = optimistic_value(rmax, gamma)
     new_transitions = np.where(known[:, :, None], transitions, 0.0)

@@ -68,9 +68,10 @@ def reachable_states(transitions, state: int, n_actions: int) -> np.ndarray:
     numpy.ndarray of int
         The reachable states, sorted.
     """
-    ### HINT: breadth-first search: expand states with successors(...) until nothing new appears.
-    ### HINT: Keep a set of seen states and a list (the frontier) of states to expand; expand a
-    ### HINT: state, adding its unseen successors to both.  Return np.array(sorted(seen)).
+    ### HINT 1: Reachability is a graph search from the current state; successors() gives a state's neighbours
+    ### HINT 1: in the model.
+    ### HINT 2: Keep the states seen so far and the states still to expand; stop when nothing new appears. The
+    ### HINT 2: start state counts as reachable.
     ### BEGIN SOLUTION
     seen = {int(state)}
     frontier = [int(state)]
@@ -104,7 +105,8 @@ def check_policy(
     bool
         True for exploration mode, False for exploitation mode.
     """
-    ### HINT: the largest rewards[reachable] entry, compared with explore_threshold * rmax.
+    ### HINT 1: Compare the best predicted reward over the reachable states and all actions with
+    ### HINT 1: explore_threshold * rmax.
     ### BEGIN SOLUTION
     best_reward = np.asarray(rewards)[np.asarray(reachable)].max()
     return bool(best_reward < explore_threshold * rmax)
@@ -127,7 +129,9 @@ def exploration_bonus(visits: np.ndarray, reachable: np.ndarray) -> np.ndarray:
         True for every (s, a) with s reachable and visits(s, a) equal to the smallest visit count
         among the reachable state-actions; False elsewhere (unreachable states never get it).
     """
-    ### HINT: the minimum of visits[reachable]; mark the reachable rows' entries equal to it.
+    ### HINT 1: Find the fewest visits among the reachable states' actions; every reachable state-action with
+    ### HINT 1: that many visits gets the bonus.
+    ### HINT 2: Unreachable states never get it: start from an all-False array of the visits' shape.
     ### BEGIN SOLUTION
     visits = np.asarray(visits)
     reachable = np.asarray(reachable)

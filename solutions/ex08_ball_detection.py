@@ -57,9 +57,9 @@ def chromaticity(image) -> np.ndarray:
     numpy.ndarray of shape (H, W, 3), float
     """
     rgb = _rgb(image).astype(np.float64)
-    ### HINT: divide each pixel by its total R + G + B (keepdims=True keeps the shapes compatible).
-    ### HINT: total = rgb.sum(axis=2, keepdims=True); np.divide(rgb, total, out=np.zeros_like(rgb),
-    ### HINT: where=total > 0) avoids dividing by zero.
+    ### HINT 1: Chromaticity is each channel divided by the pixel's R + G + B; a black pixel stays 0 (avoid
+    ### HINT 1: dividing by zero).
+    ### HINT 2: Summing over the colour axis while keeping it lets the division broadcast.
     ### BEGIN SOLUTION
     total = rgb.sum(axis=2, keepdims=True)
     return np.divide(rgb, total, out=np.zeros_like(rgb), where=total > 0)
@@ -78,7 +78,8 @@ def orange_mask(image) -> np.ndarray:
     numpy.ndarray of shape (H, W), bool
     """
     rgb = _rgb(image)
-    ### HINT: brightness = rgb.astype(int).sum(axis=2); combine four conditions with &.
+    ### HINT 1: The docstring's thresholds are four conditions on chromaticity and brightness; combine them
+    ### HINT 1: element-wise.
     ### BEGIN SOLUTION
     brightness = rgb.astype(np.int64).sum(axis=2)
     r, g, b = np.moveaxis(chromaticity(rgb), 2, 0)
@@ -107,9 +108,10 @@ def largest_blob(mask: np.ndarray, min_pixels: int = MIN_BALL_PIXELS) -> np.ndar
     numpy.ndarray of shape (H, W), bool, or None
     """
     mask = np.asarray(mask, dtype=bool)
-    ### HINT: number the blobs with scipy.ndimage.label and keep the one with most pixels.
-    ### HINT: labels, n = ndimage.label(mask, structure=np.ones((3, 3))) numbers the blobs 1..n;
-    ### HINT: np.bincount(labels.ravel()) counts their pixels (index 0 is the background).
+    ### HINT 1: Number the connected blobs of the mask (8-connected: diagonal neighbours count), then keep the
+    ### HINT 1: one with the most pixels.
+    ### HINT 2: scipy.ndimage numbers blobs; counting each label's pixels tells their sizes (label 0 is the
+    ### HINT 2: background). Too small means None.
     ### BEGIN SOLUTION
     labels, n_blobs = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
     if n_blobs == 0:
@@ -136,7 +138,7 @@ def ball_x(image, min_pixels: int = MIN_BALL_PIXELS) -> float | None:
     float or None
         None when no ball is in view.
     """
-    ### HINT: the mean column index of the pixels of largest_blob(orange_mask(image)).
+    ### HINT 1: The ball's x is the mean column of the largest orange blob's pixels, or None without a blob.
     ### BEGIN SOLUTION
     blob = largest_blob(orange_mask(image), min_pixels)
     if blob is None:
@@ -160,7 +162,8 @@ def ball_bin(pixel_x: float | None, n_ball_bins: int) -> int:
     int
         floor((pixel_x + 0.5) / 2) clipped to 0 .. n_ball_bins - 1; ``n_ball_bins`` for None.
     """
-    ### HINT: math.floor((pixel_x + 0.5) / 2), then clip it into 0 .. n_ball_bins - 1.
+    ### HINT 1: Bins are two pixels wide, centred as the docstring says; keep the bin inside 0 .. n_ball_bins
+    ### HINT 1: - 1, and None has its own bin.
     ### BEGIN SOLUTION
     if pixel_x is None:
         return n_ball_bins

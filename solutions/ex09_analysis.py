@@ -40,7 +40,8 @@ def mean_band(values: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray,
         and s the sample standard deviation (``ddof=1``).  With one trial, lower = upper = mean.
     """
     values = np.asarray(values, dtype=np.float64)
-    ### HINT: values.mean(axis=0) and values.std(axis=0, ddof=1); the half width is t * s / sqrt(n).
+    ### HINT 1: Per column: the mean, and a Student-t interval on it (n - 1 degrees of freedom, the sample
+    ### HINT 1: standard deviation).
     ### BEGIN SOLUTION
     n = values.shape[0]
     mean = values.mean(axis=0)
@@ -66,9 +67,8 @@ def reward_table(results: pd.DataFrame, algorithm: str) -> np.ndarray:
     -------
     numpy.ndarray
     """
-    ### HINT: pivot the algorithm's rows into trials x episodes.
-    ### HINT: rows.pivot(index="trial", columns="episode", values="reward"), then sort both axes
-    ### HINT: (.sort_index() and .sort_index(axis=1)) and take .to_numpy().
+    ### HINT 1: Select the algorithm's rows, then arrange the rewards as one row per trial and one column per
+    ### HINT 1: episode, both sorted.
     ### BEGIN SOLUTION
     rows = results[results["algorithm"] == algorithm]
     if rows.empty:
@@ -92,9 +92,8 @@ def cumulative_reward(results: pd.DataFrame, confidence: float = 0.95) -> pd.Dat
         Columns ``algorithm, episode, mean, lower, upper, n_trials``, one row per algorithm x
         episode; the algorithms in the order they first appear in ``results``, episodes ascending.
     """
-    ### HINT: per algorithm, cumsum its reward_table along the episodes and mean_band it.
-    ### HINT: dict.fromkeys(results["algorithm"]) lists the algorithms in order; build one DataFrame
-    ### HINT: per algorithm and pd.concat them (ignore_index=True).
+    ### HINT 1: Per algorithm: cumulate each trial's rewards over the episodes, then band them with mean_band.
+    ### HINT 2: Keep the algorithms in the order they first appear; one output row per (algorithm, episode).
     ### BEGIN SOLUTION
     frames = []
     for algorithm in dict.fromkeys(results["algorithm"]):
@@ -129,8 +128,8 @@ def final_kick_position(trial_results: pd.DataFrame, last: int = 10) -> tuple[fl
         The number of those last episodes that kicked from ``leg_mm``, divided by ``last``
         episodes looked at (``len`` of the tail; 0.0 when none kicked).
     """
-    ### HINT: the last episodes' kicks, then their most frequent final_leg_mm.
-    ### HINT: trial_results.sort_values("episode").tail(last); .isin(KICKED); .value_counts().
+    ### HINT 1: Take the trial's last episodes, keep those that ended in a kick, and find the most frequent
+    ### HINT 1: final leg position and its share.
     ### BEGIN SOLUTION
     tail = trial_results.sort_values("episode").tail(last)
     kicks = tail.loc[tail["outcome"].isin(KICKED), "final_leg_mm"].round(6)
@@ -161,7 +160,8 @@ def final_policy_counts(results: pd.DataFrame, best_legs, last: int = 10) -> pd.
         order they first appear.
     """
     best_legs = np.asarray(list(best_legs), dtype=np.float64)
-    ### HINT: per algorithm, loop over results.groupby('trial') and call final_kick_position.
+    ### HINT 1: Per algorithm and trial, final_kick_position; count the trials whose position is among the
+    ### HINT 1: best legs.
     ### BEGIN SOLUTION
     rows = []
     for algorithm in dict.fromkeys(results["algorithm"]):

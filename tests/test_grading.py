@@ -42,7 +42,9 @@ SOLUTION = textwrap.dedent('''\
 
     def double(x):
         """Twice x."""
-        ### HINT: multiply by two.
+        ### HINT 1: think of a multiplication.
+        ### HINT 2: multiply by
+        ### HINT 2: two.
         ### BEGIN SOLUTION
         y = 2 * x
         return y
@@ -58,25 +60,51 @@ SOLUTION = textwrap.dedent('''\
     ''')
 
 
-def test_make_exercise_replaces_blocks_by_a_hinted_raise():
+def test_make_exercise_replaces_blocks_by_a_raise_and_keeps_the_hints_out():
     text = grading.make_exercise(SOLUTION, "ex99_demo.py")
     assert "y = 2 * x" not in text and "return given + 1" not in text
-    assert "    # Hint: multiply by two." in text
-    assert "    raise NotImplementedError('double() is not written yet: multiply by two.')" in text
+    assert "multiplication" not in text and "HINT" not in text  # hints are revealed one at a time, not printed here
+    assert ("    raise NotImplementedError(\"double() is not written yet: see its docstring, or "
+            "hint('ex99_demo.double') shows hint 1 of 2\")") in text
     assert "        raise NotImplementedError('size() is not written yet: see its docstring')" in text
     assert "        given = 1" in text  # code outside the markers is kept
     assert text.startswith("# Generated from solutions/ex99_demo.py")
     namespace = {}
     exec(compile(text, "ex99_demo.py", "exec"), namespace)
-    with pytest.raises(NotImplementedError, match="double\\(\\) is not written yet: multiply by two"):
+    with pytest.raises(NotImplementedError, match="double\\(\\) is not written yet"):
         namespace["double"](3)
+    assert grading.markers.make_hints(SOLUTION, "ex99_demo.py") == {
+        "ex99_demo.double": ["think of a multiplication.", "multiply by two."]}
+
+
+def test_hints_are_revealed_one_tier_at_a_time(tmp_path, capsys):
+    solutions, exercises = tmp_path / "solutions", tmp_path / "exercises"
+    solutions.mkdir()
+    (solutions / "ex99_demo.py").write_text(SOLUTION)
+    grading.generate(solutions, exercises)
+    assert grading.hint("ex99_demo.double", folder=exercises) == "hint 1 of 2 (call again for hint 2): think of a multiplication."
+    assert grading.hint("ex99_demo.double", folder=exercises).startswith("hint 2 of 2 (the last one): multiply by two.")
+    assert grading.hint("ex99_demo.double", 1, folder=exercises, show=False).startswith("hint 1 of 2")
+    assert "think of a multiplication" in capsys.readouterr().out
+    with pytest.raises(KeyError, match="try one of ex99_demo.double"):
+        grading.hint("ex99_demo.triple", folder=exercises)
+    with pytest.raises(ValueError, match="hints 1 to 2"):
+        grading.hint("ex99_demo.double", 3, folder=exercises)
+
+
+def test_every_exercise_function_has_tiered_hints():
+    hints = grading.hints.all_hints(grading.EXERCISES_DIR)
+    for name in grading.exercise_names():
+        text = (grading.SOLUTIONS_DIR / f"{name}.py").read_text()
+        assert text.count(grading.BEGIN_MARKER) == len([k for k in hints if k.startswith(name + ".")]), name
 
 
 @pytest.mark.parametrize("broken, message", [
     ("def f():\n    ### BEGIN SOLUTION\n    return 1\n", "never closed"),
     ("def f():\n    return 1\n    ### END SOLUTION\n", "without a ### BEGIN SOLUTION"),
     ("### BEGIN SOLUTION\nx = 1\n### END SOLUTION\n", "inside a function"),
-    ("def f():\n    ### HINT: a hint\n    return 1\n", "right before"),
+    ("def f():\n    ### HINT 1: a hint\n    return 1\n", "right before"),
+    ("def f():\n    ### HINT 2: a hint\n    ### BEGIN SOLUTION\n    return 1\n    ### END SOLUTION\n", "number them"),
     ("def f():\n    ### BEGIN SOLUTION\n    ### BEGIN SOLUTION\n    return 1\n    ### END SOLUTION\n", "inside the block"),
     ("def f(:\n    pass\n", "not valid Python"),
 ])
@@ -93,7 +121,7 @@ def test_generate_and_check_round_trip(tmp_path):
     (exercises / "ex98_stale.py").write_text("# no solution any more\n")
     assert any("has no solutions" in p for p in grading.check(solutions, exercises))
     grading.generate(solutions, exercises)
-    assert sorted(p.name for p in exercises.iterdir()) == ["ex99_demo.py"]
+    assert sorted(p.name for p in exercises.iterdir()) == ["ex99_demo.py", "hints.json"]
     assert grading.check(solutions, exercises) == []
     (exercises / "ex99_demo.py").write_text("edited by hand\n")
     assert grading.check(solutions, exercises) == ["exercises/ex99_demo.py differs from what solutions/ex99_demo.py generates"]
@@ -123,6 +151,16 @@ def test_a_students_folder_and_its_relative_imports(tmp_path):
     shutil.copy(grading.SOLUTIONS_DIR / "ex03_c45_tree.py", tmp_path)
     tree_module = grading.load_exercise("ex03_c45_tree", tmp_path)
     assert tree_module.default_splitter()(None, None) == "mine"  # ex03 uses the same folder's ex02
+
+
+def test_reload_picks_up_edits_of_the_module_and_of_its_siblings(tmp_path):
+    # A notebook's your-turn cell: the student edits ex02 and re-runs the cell that loads ex03.
+    (tmp_path / "ex02_information_gain.py").write_text("def best_split(X, Y):\n    return 'first'\n")
+    shutil.copy(grading.SOLUTIONS_DIR / "ex03_c45_tree.py", tmp_path)
+    assert grading.load_exercise("ex03_c45_tree", tmp_path).default_splitter()(None, None) == "first"
+    (tmp_path / "ex02_information_gain.py").write_text("def best_split(X, Y):\n    return 'edited'\n\n\n")
+    assert grading.load_exercise("ex03_c45_tree", tmp_path).default_splitter()(None, None) == "first"  # cached
+    assert grading.load_exercise("ex03_c45_tree", tmp_path, reload=True).default_splitter()(None, None) == "edited"
 
 
 def test_broken_modules_are_clear_errors(tmp_path):

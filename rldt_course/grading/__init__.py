@@ -17,6 +17,7 @@ Command line::
     python -m rldt_course.grading.autograder build --out dist/autograder.zip   # the Gradescope zip (make autograder)
 """
 
+from rldt_course.grading.hints import hint
 from rldt_course.grading.loading import DEFAULT_IMPL, IMPL_ENV_VAR, exercise_names, impl_directory, load_exercise
 from rldt_course.grading.markers import (
     BEGIN_MARKER, COURSE_ROOT, END_MARKER, EXERCISES_DIR, HINT_MARKER, SOLUTIONS_DIR, MarkerError, check,
@@ -39,6 +40,6 @@ __all__ = [
     "HINT_MARKER", "IMPL_ENV_VAR", "IMPORT_ERROR", "Limits", "MarkerError", "NOT_DONE", "PASSED", "REFERENCE_USE",
     "ReferenceUseError", "SOLUTIONS_DIR", "StudentCrash", "StudentError", "StudentModule", "TIMEOUT", "TestResult",
     "VISIBLE", "check", "check_source", "describe_failure", "disqualify", "exercise_names", "expected_exercises",
-    "format_summary", "generate", "gradescope_results", "impl_directory", "load_exercise", "make_exercise",
+    "format_summary", "generate", "gradescope_results", "hint", "impl_directory", "load_exercise", "make_exercise",
     "results_as_dicts", "summarize", "write_gradescope",
 ]

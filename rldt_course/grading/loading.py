@@ -78,7 +78,8 @@ def load_exercise(name: str, impl: str | os.PathLike | None = None, *, reload: b
     impl : {"solutions", "exercises"} or path, optional
         Where to load it from (see ``impl_directory``; default ``RLDT_IMPL`` or ``"solutions"``).
     reload : bool
-        Import it afresh (after editing the file in a notebook session).
+        Import it afresh, with every other exercise module of the folder it imports (after
+        editing a file in a notebook session: no kernel restart needed).
 
     Returns
     -------
@@ -99,9 +100,14 @@ def load_exercise(name: str, impl: str | os.PathLike | None = None, *, reload: b
         raise ExerciseNotFoundError(
             f"no exercise module {path}: is the name right (e.g. 'ex01_value_iteration'), and is the file there?"
         )
-    qualified = f"{_package_for(directory)}.{name}"
+    package = _package_for(directory)
+    qualified = f"{package}.{name}"
     if reload:
-        sys.modules.pop(qualified, None)
+        # Every module of the folder, not only this one: ex03 imports ex02 from the same folder,
+        # and an edit of ex02 must show up in ex03 too.
+        importlib.invalidate_caches()
+        for loaded in [m for m in sys.modules if m.startswith(package + ".")]:
+            del sys.modules[loaded]
     try:
         return importlib.import_module(qualified)
     except SyntaxError as error:

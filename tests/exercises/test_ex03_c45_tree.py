@@ -61,12 +61,21 @@ def passes_in_child(student, feature, kind, value, x):
     return bool(student.passes(student.SplitNode(feature, kind, float(value), 1.0, leaf, leaf), x))
 
 
-@pytest.mark.points(3)
+@pytest.mark.points(2)
 @graded(40)
 @given(data=labelled_inputs())
 def test_grow_tree_builds_the_reference_tree(ex, data):
     X, Y = data
     assert_same_tree(ex.grow_tree(X, Y, reference_splitter), C45Tree.from_data(X, Y).root_)
+
+
+@pytest.mark.points(2)
+@graded(25)
+@given(data=labelled_inputs())
+def test_c45_with_your_own_split_search_builds_the_reference_tree(ex, data):
+    # The whole algorithm: your split search of exercise 2 (grow_tree's default splitter) and your growth.
+    X, Y = data
+    assert_same_tree(ex.grow_tree(X, Y), C45Tree.from_data(X, Y).root_)
 
 
 @pytest.mark.points(2)
@@ -92,7 +101,7 @@ def predictions_in_child(student, X, Y, Q):
             for x in Q]
 
 
-@pytest.mark.points(2)
+@pytest.mark.points(1)
 @graded(15)
 @given(data=labelled_inputs(max_rows=30), order_seed=st.integers(0, 1000))
 def test_student_tree_added_one_by_one_equals_the_reference(ex, data, order_seed):
