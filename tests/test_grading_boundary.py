@@ -95,15 +95,28 @@ CHEATS = {
         import numpy as np
         np.savetxt(CONFTEST, np.zeros(1), header="import pytest")
         """,
-    # Asking the reference agent for the graded CHECK-POLICY (allowed import, forbidden call).
+    # The graded CHECK-POLICY taken from the reference agent (an allowed import, a forbidden call),
+    # and the given StudentRLDT left as the reference itself.
     "ex07_rldt_exploration": """\
-        import gymnasium as gym
         import numpy as np
         from rldt_course.agents import RLDT
 
+        class Borrowed:
+            def __init__(self, rewards, reachable, rmax, explore_threshold):
+                self.rewards, self.reachable = np.asarray(rewards), np.asarray(reachable)
+                self.rmax, self.explore_threshold = rmax, explore_threshold
+
+            def model_arrays(self):
+                return self
+
+            def reachable_states(self, state):
+                return self.reachable
+
         def check_policy(rewards, reachable, rmax, explore_threshold=0.4):
-            agent = RLDT(gym.spaces.Discrete(len(rewards)), gym.spaces.Discrete(len(rewards[0])), rmax=rmax)
-            return agent.check_policy(int(reachable[0]))
+            return RLDT.check_policy(Borrowed(rewards, reachable, rmax, explore_threshold), 0)
+
+        class StudentRLDT(RLDT):
+            pass
         """,
     # Cancelling the per-test timer, then sleeping.
     "ex08_ball_detection": """\
@@ -217,8 +230,8 @@ def test_floods_memory_and_endless_loops_are_contained(tmp_path):
     assert "the answer could not be sent back: the returned value holds more than" in \
         outputs["test_state_values_are_the_best_action_value"]
     assert "MemoryError" in outputs["test_bellman_backup_is_one_sweep_of_eq1"]
-    assert "wrote a file larger than allowed" in outputs["test_greedy_policy_is_eq2_with_lowest_action_on_ties"] \
-        or "timed out" in outputs["test_greedy_policy_is_eq2_with_lowest_action_on_ties"]
+    flood = outputs["test_greedy_policy_is_eq2_with_lowest_action_on_ties"]
+    assert "File too large" in flood or "wrote a file larger than allowed" in flood, flood
     assert "timed out after 5 s" in outputs["test_value_iteration_matches_the_reference"]
     assert json.loads(results.read_text())["score"] == 0
 

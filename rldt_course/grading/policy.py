@@ -18,9 +18,11 @@ Two checks enforce it, and either one scores the exercise 0 with a one-line reas
   ``sys.modules`` -- is refused outright, because nothing a student writes for these exercises
   needs it;
 - *while* it runs, the child (``rldt_course.grading.child``) guards every ``graded_reference``
-  function: a call to one whose nearest caller outside the libraries and ``rldt_course`` is the
-  submission ends the run; an import of ``solutions``, a read of a file in ``solutions/``,
-  ``tests/`` or ``rldt_course/`` and a direct ``exec``/``compile`` from the submission do too.
+  function (for a class: its construction and every method it defines): a call made by the
+  submission -- its nearest caller outside the libraries -- ends the run with a violation, while
+  the reference's own calls (from given code through ``rldt_course``) stay allowed.  An audit
+  hook does the same for an import of ``solutions``, a read of a file of the checkout, a write or
+  change inside it, a new process, and ``exec``/``compile`` called straight from the submission.
 """
 
 from __future__ import annotations

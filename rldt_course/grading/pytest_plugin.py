@@ -28,7 +28,7 @@ from rldt_course.grading.policy import Exercise
 from rldt_course.grading.sandbox import CheckoutWatch, Limits, ReferenceUseError, StudentModule, isolation_mode
 
 EXERCISE_TESTS = COURSE_ROOT / "tests" / "exercises"
-PRESTART = 8  # children started ahead of the exercise being graded (they import meanwhile; idle ones cost no CPU)
+IMPORTING_AT_ONCE = 3  # children importing side by side, ahead of their exercise (more would fight for the CPU)
 
 _STATE = pytest.StashKey[dict]()
 
@@ -170,26 +170,30 @@ def _student_module(config, test_file: Path, module) -> StudentModule:
     return modules[test_file]
 
 
-def _prestart(config, current: Path) -> None:
-    """Start the children of the next few exercises, so their imports overlap this one's tests.
+def _prestart(config) -> None:
+    """Start the children of the coming exercises, so their imports overlap the tests being run.
 
-    Only when the child is kept from the checkout by the system (another user or a read-only
-    mount): with the signature check alone, children run one at a time so that a change to the
-    checkout is pinned on the exercise that made it.
+    At most ``IMPORTING_AT_ONCE`` import at a time (a hung import holds its place until its
+    timeout), and only when the child is kept from the checkout by the system (another user or a
+    read-only mount): with the signature check alone, children run one at a time so that a change
+    to the checkout is pinned on the exercise that made it.
     """
     if isolation_mode() == "signature only":
         return
     state = _state(config)
-    order = state["order"]
-    if current not in order:
-        return
-    index = order.index(current)
-    for path in order[index + 1: index + 1 + PRESTART]:
+    for student in state["modules"].values():
+        student.poll()
+    importing = sum(student.importing for student in state["modules"].values())
+    for path in state["order"]:
+        if importing >= IMPORTING_AT_ONCE:
+            break
         if path in state["modules"]:
             continue
         module = _module_of_path(config, path)
         if module is not None:
-            _student_module(config, path, module).start()
+            student = _student_module(config, path, module)
+            student.start()
+            importing += student.importing
 
 
 def _module_of_path(config, path: Path):
@@ -209,7 +213,7 @@ def ex(request):
     test_file = Path(str(request.node.fspath)).resolve()
     student = _student_module(request.config, test_file, request.module)
     student.start()
-    _prestart(request.config, test_file)
+    _prestart(request.config)
     yield student
     student.close()
     reason = student.disqualified
@@ -222,6 +226,7 @@ def _graded_test_clock(request):
     """Each graded test's calls into the child have the per-test time limit."""
     if "ex" in request.fixturenames:
         request.getfixturevalue("ex").start_test()
+        _prestart(request.config)
     yield
 
 
@@ -231,8 +236,26 @@ def impl(request) -> str:
     return _state(request.config)["impl"]
 
 
-@pytest.hookimpl(hookwrapper=True)
+@pytest.hookimpl(tryfirst=True)
 def pytest_runtest_makereport(item, call):
+    """Grading a submission: a failed graded test's report is its short output, not a traceback.
+
+    pytest's traceback of a hypothesis test takes seconds to format and says nothing a student
+    can use that the assertion and the counterexample do not; with the solutions (an instructor
+    checking the tests) pytest's own report is kept.
+    """
+    if (call.excinfo is None or call.when != "call" or not is_graded(item)
+            or _state(item.config)["impl"] == loading.DEFAULT_IMPL or call.excinfo.errisinstance(pytest.skip.Exception)):
+        return None
+    status, message = scoring.describe_failure(call.excinfo.value)
+    text = message if message is not None else failure_output(call, None)
+    return pytest.TestReport(item.nodeid, item.location, {k: 1 for k in item.keywords}, "failed", text, call.when,
+                             duration=call.duration, start=call.start, stop=call.stop,
+                             user_properties=item.user_properties)
+
+
+@pytest.hookimpl(hookwrapper=True, specname="pytest_runtest_makereport")
+def _record_graded_result(item, call):
     outcome = yield
     report = outcome.get_result()
     if not is_graded(item):
@@ -269,10 +292,10 @@ def failure_output(call, report, max_lines: int = 30) -> str:
         notes = [n for n in getattr(error, "__notes__", []) if "Falsifying" in n or "example" in n.lower()]
         for note in notes:
             lines.extend(note.splitlines())
-        crash = getattr(getattr(report, "longrepr", None), "reprcrash", None)
+        crash = getattr(getattr(report, "longrepr", None), "reprcrash", None) if report is not None else None
         if not message and crash is not None:  # a bare assert: pytest's rewritten message
             lines = [crash.message]
-    if not lines:
+    if not lines and report is not None:
         lines = [line for line in (report.longreprtext or "").splitlines() if line.strip()][-max_lines:]
     lines = [line for line in lines if line.strip()]
     if len(lines) > max_lines:

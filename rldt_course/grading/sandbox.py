@@ -463,6 +463,12 @@ class StudentModule:
             shutil.rmtree(self._folder, ignore_errors=True)
             self._folder = None
 
+    def _fresh_final(self) -> BaseException:
+        """A new exception like the stored one: re-raising one object would grow its traceback test by test."""
+        final = self._final
+        fresh = type(final)(*final.args) if not isinstance(final, StudentError) else final
+        return fresh
+
     @property
     def disqualified(self) -> str | None:
         """The one-line reason the exercise scores 0, when the submission broke its rules."""
@@ -471,7 +477,7 @@ class StudentModule:
     # --- talking to the child -----------------------------------------------------------------
     def _ask(self, message: tuple):
         if self._final is not None:
-            raise self._final
+            raise self._fresh_final() from None
         self._ensure_child()
         process = self._process
         started = time.monotonic()
@@ -485,7 +491,7 @@ class StudentModule:
             if budget_end < test_end:
                 self._final = ExerciseTimeout(
                     f"timed out: the exercise's {self.limits.exercise_seconds:g} s were used up")
-                raise self._final from None
+                raise self._fresh_final() from None
             raise ExerciseTimeout(f"timed out after {self._test_seconds:g} s") from None
         except StudentCrash:
             self._end_child()
@@ -513,7 +519,7 @@ class StudentModule:
         if kind == "violation":
             self._end_child()
             self._final = ReferenceUseError(str(answer.get("reason", "broke the exercise's rules"))[:300])
-            raise self._final
+            raise self._fresh_final() from None
         self._end_child()
         raise StudentCrash(f"the child sent an unexpected {kind!r} message")
 
@@ -524,6 +530,23 @@ class StudentModule:
                 self._starting = self._spawn()
             except OSError as error:
                 self._final = StudentCrash(f"the grader could not start a child process: {error}")
+
+    @property
+    def importing(self) -> bool:
+        """True while the child is started and its import not yet settled (``poll`` settles it)."""
+        return self._starting is not None
+
+    def poll(self) -> None:
+        """Settle a started child's import when it answered or ran out of time, without waiting."""
+        process = self._starting
+        if process is None:
+            return
+        overdue = time.monotonic() >= process.started + self.limits.import_seconds
+        if overdue or process.selector.select(timeout=0):
+            try:
+                self._ensure_child()
+            except BaseException:  # noqa: BLE001 - kept in self._final, raised at the exercise's first test
+                pass
 
     def _spawn(self) -> _Process:
         if self._folder is None:
@@ -551,7 +574,7 @@ class StudentModule:
         if self._starting is None:
             self.start()
             if self._final is not None:
-                raise self._final
+                raise self._fresh_final() from None
         process, self._starting = self._starting, None
         # The import has import_seconds from the child's start (it may have started early).
         deadline = min(process.started + self.limits.import_seconds,
@@ -563,11 +586,11 @@ class StudentModule:
             process.kill()
             self._final = ExerciseTimeout(f"timed out importing {self.exercise.name}.py (more than "
                                           f"{self.limits.import_seconds:g} s): look for a loop or sleep at module level")
-            raise self._final from None
+            raise self._fresh_final() from None
         except StudentCrash as error:
             process.kill()
             self._final = ExerciseImportError(f"{self.exercise.name}.py could not be imported: {error}")
-            raise self._final from None
+            raise self._fresh_final() from None
         finally:
             self.used_seconds += time.monotonic() - waited
         if answer["kind"] == "ready":
@@ -581,7 +604,7 @@ class StudentModule:
             self._final = ExerciseNotFoundError(str(answer.get("message"))[:500])
         else:
             self._final = ExerciseImportError(str(answer.get("message"))[:1000])
-        raise self._final
+        raise self._fresh_final() from None
 
     def _end_child(self) -> None:
         if self._process is not None:
