@@ -74,6 +74,8 @@ def pytest_configure(config):
         import_seconds=_option(config, "--import-timeout", defaults.import_seconds),
         exercise_seconds=_option(config, "--exercise-budget", defaults.exercise_seconds),
     )
+    if not config.pluginmanager.has_plugin("rldt_course_grading_recorder"):
+        config.pluginmanager.register(_Recorder(), "rldt_course_grading_recorder")
     config.stash[_STATE] = {
         "impl": impl, "directory": directory, "hidden": hidden_dir, "limits": limits, "results": {},
         "modules": {}, "order": [], "started": time.monotonic(), "watch": None,
@@ -254,32 +256,36 @@ def pytest_runtest_makereport(item, call):
                              user_properties=item.user_properties)
 
 
-@pytest.hookimpl(hookwrapper=True, specname="pytest_runtest_makereport")
-def _record_graded_result(item, call):
-    outcome = yield
-    report = outcome.get_result()
-    if not is_graded(item):
-        return
-    results = _state(item.config)["results"]
-    points = float(item.get_closest_marker("points").args[0])
-    result = results.get(item.nodeid)
-    if result is None:
-        result = scoring.TestResult(item.nodeid, exercise_of(item), points, 0.0, scoring.PASSED,
-                                    visibility=_visibility(item))
-        results[item.nodeid] = result
-    result.seconds += report.duration
-    if report.failed:
-        error = call.excinfo.value if call.excinfo is not None else None
-        status, message = scoring.describe_failure(error) if error is not None else (scoring.ERROR, None)
-        if message is not None:
-            report.longrepr = message  # one line instead of a traceback
-        if result.status == scoring.PASSED:  # keep the first problem of the test
-            result.status = status
-            result.output = message if message is not None else failure_output(call, report)
-    elif report.skipped and result.status == scoring.PASSED:
-        result.status, result.output = scoring.ERROR, "skipped"
-    if report.when == "teardown" or (report.when == "setup" and report.failed):
-        result.score = points if result.status == scoring.PASSED else 0.0
+class _Recorder:
+    """Records each graded test's result from its report (a plugin object of its own, because the
+    module's ``pytest_runtest_makereport`` already makes the reports of graded failures)."""
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_makereport(self, item, call):
+        outcome = yield
+        report = outcome.get_result()
+        if not is_graded(item):
+            return
+        results = _state(item.config)["results"]
+        points = float(item.get_closest_marker("points").args[0])
+        result = results.get(item.nodeid)
+        if result is None:
+            result = scoring.TestResult(item.nodeid, exercise_of(item), points, 0.0, scoring.PASSED,
+                                        visibility=_visibility(item))
+            results[item.nodeid] = result
+        result.seconds += report.duration
+        if report.failed:
+            error = call.excinfo.value if call.excinfo is not None else None
+            status, message = scoring.describe_failure(error) if error is not None else (scoring.ERROR, None)
+            if message is not None:
+                report.longrepr = message  # one line instead of a traceback
+            if result.status == scoring.PASSED:  # keep the first problem of the test
+                result.status = status
+                result.output = message if message is not None else failure_output(call, report)
+        elif report.skipped and result.status == scoring.PASSED:
+            result.status, result.output = scoring.ERROR, "skipped"
+        if report.when == "teardown" or (report.when == "setup" and report.failed):
+            result.score = points if result.status == scoring.PASSED else 0.0
 
 
 def failure_output(call, report, max_lines: int = 30) -> str:

@@ -430,6 +430,9 @@ class StudentModule:
             self._final = ReferenceUseError(self.problems[0])
         self.watch = watch if watch is not None else CheckoutWatch(self.protected[0], [self.submission])
 
+    def __repr__(self) -> str:
+        return f"<the student's {self.exercise.name}>"
+
     # --- the tests' interface -----------------------------------------------------------------
     def __getattr__(self, name: str):
         if name.startswith("_"):
