@@ -44,3 +44,12 @@ autograder: $(STAMP)
 
 clean:
 	rm -rf $(VENV) results dist .pytest_cache
+
+## As users install it (issue 14): the wheel in a fresh venv outside the checkout, and every
+## dependency at its floor (both also run in CI; each prints its timings).
+.PHONY: wheel-check floors
+wheel-check:
+	bash .ci/wheel_check $(PYTHON)
+
+floors:
+	bash .ci/lowest_versions $(PYTHON)

@@ -86,8 +86,10 @@ def test_a_stub_scores_zero(tmp_path, autograder_zip):
     root = gradescope_layout(tmp_path, autograder_zip, grading.EXERCISES_DIR, nested="exercises")
     data = run_autograder(root)
     assert_gradescope_format(data)
-    assert data["score"] == 0 and len(data["tests"]) >= 47
+    assert data["score"] == 0, "a stub passed a test: " + str([t["name"] for t in data["tests"] if t["score"]])
+    assert {t["name"].split(":")[0] for t in data["tests"]} == set(grading.exercise_names())  # every exercise listed
     assert all(t["output"].startswith("not done yet") for t in data["tests"]), {t["output"][:60] for t in data["tests"]}
+    assert data["output"].splitlines()[-1].split() == ["TOTAL", f"0/{sum(t['max_score'] for t in data['tests']):g}"]
 
 
 @pytest.mark.slow

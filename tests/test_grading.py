@@ -234,20 +234,6 @@ def run_grader(*args, timeout=600, **env_vars):
 
 
 @pytest.mark.slow
-def test_unfilled_exercises_score_zero_and_every_exercise_is_listed(tmp_path):
-    out = tmp_path / "results.json"
-    run = run_grader("--impl=exercises", "tests/exercises", f"--gradescope={out}")
-    assert run.returncode == 1, run.stdout[-3000:] + run.stderr[-3000:]
-    data = json.loads(out.read_text())
-    assert data["score"] == 0, "a stub passed a test: " + str([t["name"] for t in data["tests"] if t["score"]])
-    listed = {t["name"].split(":")[0] for t in data["tests"]}
-    assert listed == set(grading.exercise_names())
-    assert all(t["output"].startswith("not done yet") for t in data["tests"]), [t["output"] for t in data["tests"]]
-    assert "Traceback" not in run.stdout and "TOTAL" in run.stdout
-    assert data["output"].splitlines()[-1].split() == ["TOTAL", f"0/{sum(t['max_score'] for t in data['tests']):g}"]
-
-
-@pytest.mark.slow
 def test_a_broken_copy_is_graded_exercise_by_exercise(tmp_path):
     copy = tmp_path / "student"
     shutil.copytree(grading.SOLUTIONS_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))

@@ -36,8 +36,8 @@ from rldt_course.grading import scoring
 from rldt_course.grading.markers import COURSE_ROOT
 
 # What the zip holds, relative to the course root (folders are walked; caches left out).
-CONTENTS = ("rldt_course", "robots", "tests/conftest.py", "tests/exercises", "pyproject.toml", "environment.txt",
-            "README.md")
+CONTENTS = ("rldt_course", "robots", "tests/conftest.py", "tests/exercises", "pyproject.toml", "setup.py",
+            "environment.txt", "README.md")
 LEFT_OUT = ("solutions", "exercises", ".venv", "results")
 HIDDEN_FOLDER = "hidden_tests"
 EXERCISE_FILE = re.compile(r"^ex\d\d_\w+\.py$")
