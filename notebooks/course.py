@@ -108,23 +108,17 @@ def plot_grid(grid, per_state, *, policy=None, ax=None, title=None, cmap="viridi
 # ------------------------------------------------------------------------------------------------
 # Your exercises in the notebooks
 # ------------------------------------------------------------------------------------------------
-# ex03's StudentTree uses your ex02 best_split: reload it too, so an edit to either shows up.
-_EXERCISES_USED = {"ex03_c45_tree": ("ex02_information_gain",)}
-
-
 def your_exercise(name: str):
     """Your copy of exercise module ``name``, imported afresh so your latest edits show up without a restart.
 
     It comes from ``exercises/``, or from the folder the ``RLDT_IMPL`` environment variable names
     (``RLDT_IMPL=solutions jupyter lab`` runs the cells with the course's own answers, which must
-    reproduce the reference's numbers exactly).  The exercises it uses are reloaded first.
+    reproduce the reference's numbers exactly).  The other exercises it imports (ex03 uses your
+    ex02) are imported afresh too.
     """
     from rldt_course.grading import IMPL_ENV_VAR, load_exercise
 
-    impl = os.environ.get(IMPL_ENV_VAR) or "exercises"
-    for used in _EXERCISES_USED.get(name, ()):
-        load_exercise(used, impl=impl, reload=True)
-    return load_exercise(name, impl=impl, reload=True)
+    return load_exercise(name, impl=os.environ.get(IMPL_ENV_VAR) or "exercises", reload=True)
 
 
 def your_rldt():
