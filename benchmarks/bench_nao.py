@@ -7,9 +7,10 @@ machines are shared, so besides the wall-clock median it prints the median CPU t
 process per episode (what one free core would take).
 
 ``python -m benchmarks.bench_nao --scoring`` instead measures the kick's outcomes per leg position
-(the table in robots/nao_urdf/README.md): seeded kicks from each number of MOVE-OUTs (negative:
-MOVE-INs), without the camera, printing goals, falls, the measured foot shift and the ball's
-heading.
+(the table in robots/nao_urdf/README.md): seeded kicks of the physics robot from each number of
+MOVE-OUTs (negative: MOVE-INs) in the foot's workspace, without the camera, the ball placed
+exactly (section VI's first experiment; ``--ball-jitter`` for the hand-placed ball), printing
+goals, falls, the commanded and measured foot shift and the ball's heading.
 """
 
 from __future__ import annotations
@@ -89,19 +90,24 @@ def ball_heading_deg(path: np.ndarray, distance: float = 0.25) -> float:
     return math.degrees(math.atan2(end[1], end[0]))
 
 
-def scoring_table(ball_offset_mm: float = 30.0, positions=range(-2, 9), kicks: int = 20, seed: int = 0,
-                  robot: PyBulletNao | None = None) -> list[dict]:
+def scoring_table(ball_offset_mm: float = 30.0, positions=None, kicks: int = 20, seed: int = 0,
+                  robot: PyBulletNao | None = None, ball_jitter_mm: float = 0.0) -> list[dict]:
     """Goals and falls of ``kicks`` seeded kicks from each leg position (MOVE-OUTs from the start).
 
     Kick ``i`` of every position uses the generator ``default_rng([seed, i])``: the same ball
     placement and kick variation at each position, so positions differ only by the leg.
+    ``positions`` defaults to every position of the foot's workspace.
     """
     own = robot is None
-    robot = PyBulletNao() if own else robot
+    robot = PyBulletNao(ball_jitter_std_mm=ball_jitter_mm) if own else robot
     rows = []
     try:
+        if positions is None:
+            low, high = robot.foot_shift_range_mm
+            start = 1000 * robot.kick_parameters.start_foot_shift
+            positions = range(-round((start - low) / 4), round((high - start) / 4) + 1)
         for position in positions:
-            outcomes, shifts, headings = [], [], []
+            outcomes, shifts, measured, headings = [], [], [], []
             for i in range(kicks):
                 robot.reset(ball_offset_mm, np.random.default_rng([seed, i]))
                 for _ in range(abs(position)):
@@ -109,6 +115,7 @@ def scoring_table(ball_offset_mm: float = 30.0, positions=range(-2, 9), kicks: i
                     if robot.has_fallen():
                         break
                 shifts.append(robot.foot_shift_mm())
+                measured.append(robot.measured_foot_shift_mm())
                 if robot.has_fallen():
                     outcomes.append("fall")
                     continue
@@ -116,12 +123,14 @@ def scoring_table(ball_offset_mm: float = 30.0, positions=range(-2, 9), kicks: i
                 outcomes.append(result.outcome)
                 if result.outcome != "fall":
                     headings.append(ball_heading_deg(result.ball_path))
-            row = {"position": position, "shift_mm": float(np.mean(shifts)), "kicks": kicks,
+            row = {"position": position, "shift_mm": float(np.mean(shifts)),
+                   "measured_shift_mm": float(np.mean(measured)), "kicks": kicks,
                    "goals": outcomes.count("goal"), "falls": outcomes.count("fall"),
                    "heading_deg": float(np.mean(headings)) if headings else float("nan"),
                    "heading_std_deg": float(np.std(headings)) if headings else float("nan")}
             rows.append(row)
-            print(f"{position:+3d} MOVE-OUTs  shift {row['shift_mm']:6.1f} mm  goals {row['goals']:3d}/{kicks}  "
+            print(f"{position:+3d} MOVE-OUTs  shift {row['shift_mm']:6.1f} mm (measured {row['measured_shift_mm']:6.1f})  "
+                  f"goals {row['goals']:3d}/{kicks} ({100 * row['goals'] / kicks:3.0f} %)  "
                   f"falls {row['falls']:3d}  heading {row['heading_deg']:6.1f} +- {row['heading_std_deg']:4.1f} deg",
                   flush=True)
     finally:
@@ -135,8 +144,12 @@ if __name__ == "__main__":
     parser.add_argument("--scoring", action="store_true", help="measure goals per leg position instead of speed")
     parser.add_argument("--offset", type=float, default=30.0, help="ball offset, mm left of the mark")
     parser.add_argument("--kicks", type=int, default=20, help="seeded kicks per leg position")
+    parser.add_argument("--ball-jitter", type=float, default=0.0, metavar="MM",
+                        help="ball placement noise per axis for --scoring, mm (default 0: placed exactly)")
     arguments = parser.parse_args()
     if arguments.scoring:
-        scoring_table(arguments.offset, kicks=arguments.kicks)
+        print(f"ball {arguments.offset:g} mm left of the mark, placement noise {arguments.ball_jitter:g} mm, "
+              f"{arguments.kicks} seeded kicks per leg position")
+        scoring_table(arguments.offset, kicks=arguments.kicks, ball_jitter_mm=arguments.ball_jitter)
     else:
         main()

@@ -6,6 +6,9 @@ and count what happened:
 
 * per (offset, leg position): kicks, goals, misses, falls while kicking, the ball's image bin
   (what the head camera and the vision gave), MOVEs that arrived there and how many fell;
+* the leg positions are the bins of the leg feature, the robot's commanded foot shift over its
+  workspace (``FOOT_SHIFT_RANGE_MM``): a position is the start plus its number of MOVEs, the
+  same in the physics env and the table (a MOVE past the workspace is a fall in both);
 * positions farther out (or in) are tried until every episode heading there fell on the way.
 
 The table (``rldt_course/data/kick_table.npz`` and ``.json`` metadata: seed, kicks, versions,
@@ -76,6 +79,13 @@ def calibrate_offset(offset_mm: float, kicks: int, seed: int, robot_factory=None
     try:
         _, info = env.reset(seed=episode_seed(seed, offset_mm, -1, 0))
         start = foot_shift_bin(info["foot_shift_mm"])
+        workspace = getattr(env.robot, "foot_shift_range_mm", None)
+        if workspace is not None and not np.allclose(workspace, FOOT_SHIFT_RANGE_MM, atol=1e-6):
+            raise ValueError(
+                f"the robot's foot workspace {tuple(round(v, 3) for v in workspace)} mm is not the leg feature's "
+                f"range FOOT_SHIFT_RANGE_MM {FOOT_SHIFT_RANGE_MM}: the table's positions must be the robot's "
+                "(set FOOT_SHIFT_RANGE_MM in rldt_course/envs/penalty_kick.py to the workspace)"
+            )
         for direction, action in ((+1, MOVE_OUT), (-1, MOVE_IN)):
             first = start if direction > 0 else start - 1
             last = n_leg - 1 if direction > 0 else 0
@@ -304,7 +314,8 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--offsets", type=_parse_offsets, default=list(DEFAULT_OFFSETS_MM),
                         help="ball offsets, mm: start:stop:step or a comma list (default 0:144:6)")
-    parser.add_argument("--kicks", type=int, default=DEFAULT_KICKS, help=f"kicks per cell (default {DEFAULT_KICKS})")
+    parser.add_argument("--kicks", type=int, default=None,
+                        help=f"kicks per cell (default {DEFAULT_KICKS}; with --identify, per position: 40)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
     parser.add_argument("--out", type=Path, default=DEFAULT_TABLE, help=f"table file (default {DEFAULT_TABLE})")
     parser.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
@@ -312,7 +323,32 @@ def main(argv=None) -> int:
                         help="ball placement noise per axis, mm (default: the robot's own, 3 mm; "
                              "0: the exact set-up of the paper's fixed-ball experiment)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--identify", action="store_true",
+                        help="instead of a table: identify the robot's unknowns (placement, kick noise, start "
+                             "stance, toe) from the paper's measurements of its kick, by kicking, and print each "
+                             "target beside its value (rldt_course/identification.py); --kicks sets the kicks per "
+                             "position of the final check (default 40)")
+    parser.add_argument("--check", action="store_true",
+                        help="with --identify: only kick the shipped robot and compare it with the targets")
     args = parser.parse_args(argv)
+    if args.check and not args.identify:
+        parser.error("--check goes with --identify")
+    if args.identify:
+        from rldt_course import identification
+
+        kicks = 40 if args.kicks is None else args.kicks
+        if kicks < 1:
+            parser.error("--kicks must be at least 1")
+        if args.check:
+            unknowns = identification.identified()
+            achieved = identification.verify(unknowns, kicks=kicks, seed=args.seed, progress=not args.quiet)
+            for line in identification.report_lines(unknowns, achieved):
+                print(line)
+        else:
+            identification.identify(kicks=kicks, seed=args.seed, progress=not args.quiet)
+        return 0
+    if args.kicks is None:
+        args.kicks = DEFAULT_KICKS
     if args.kicks < 1:
         parser.error("--kicks must be at least 1")
     if args.ball_jitter is not None and not 0.0 <= args.ball_jitter <= 20.0:

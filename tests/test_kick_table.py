@@ -27,7 +27,7 @@ KICKS = 8
 
 @pytest.fixture(scope="module")
 def fake_table(tmp_path_factory):
-    """A table calibrated on the scripted robot (kick noise 3 mm, falls at 128 and 188 mm)."""
+    """A table calibrated on the scripted robot (kick noise 3 mm, stands at 142..170 mm, falls arriving at 174 mm)."""
     out = tmp_path_factory.mktemp("table") / "fake_table.npz"
     factory = functools.partial(FakeNao, kick_noise_mm=3.0)
     calibration.calibrate(OFFSETS, kicks=KICKS, seed=0, out=out, n_jobs=1, robot_factory=factory, progress=False)
@@ -48,27 +48,27 @@ def test_calibration_counts(fake_table):
     table = load_kick_table(fake_table)
     assert table.offsets_mm.tolist() == OFFSETS
     start = table.start_index
-    assert table.foot_shifts_mm[start] == 152.0 and table.leg_bins[start] == foot_shift_bin(152.0)
+    assert table.foot_shifts_mm[start] == 146.0 and table.leg_bins[start] == foot_shift_bin(146.0)
+    np.testing.assert_array_equal(table.leg_bins, np.arange(len(table.foot_shifts_mm)))  # position = feature bin
     np.testing.assert_array_equal(table.goals + table.misses + table.kick_falls, table.kicks)
-    # Every position the scripted robot stands at (132..184 mm) got KICKS kicks at every offset ...
-    standing = (table.foot_shifts_mm > 130) & (table.foot_shifts_mm < 186)
+    # Every position the scripted robot stands at (142..170 mm) got KICKS kicks at every offset ...
+    standing = (table.foot_shifts_mm >= 142) & (table.foot_shifts_mm <= 170)
     assert np.all(table.kicks[:, standing] == KICKS)
-    # ... and where it falls (128 and 188 mm) every arrival was a fall, so nothing farther was tried.
-    for shift in (128.0, 188.0):
-        j = int(np.nonzero(table.foot_shifts_mm == shift)[0][0])
-        assert table.arrivals[:, j].sum() > 0 and np.all(table.move_falls[:, j] == table.arrivals[:, j])
-        assert np.all(table.kicks[:, j] == 0)
-    assert table.arrivals[:, table.foot_shifts_mm > 188].sum() == 0
-    assert table.arrivals[:, table.foot_shifts_mm < 128].sum() == 0
-    # The scripted robot scores best 138 + offset mm from the hip.
+    # ... and where it falls (174 mm) every arrival was a fall, so nothing farther was tried.
+    j = int(np.nonzero(table.foot_shifts_mm == 174.0)[0][0])
+    assert table.arrivals[:, j].sum() > 0 and np.all(table.move_falls[:, j] == table.arrivals[:, j])
+    assert np.all(table.kicks[:, j] == 0)
+    assert table.arrivals[:, table.foot_shifts_mm > 174].sum() == 0
+    # The scripted robot scores best 132 + offset mm from the hip (where it can stand there).
     rates = table.goal_rate()
     for i, offset in enumerate(OFFSETS):
-        best = table.foot_shifts_mm[np.nanargmax(rates[i])]
-        assert abs(best - (138 + offset)) <= 4
+        if 142 <= 132 + offset <= 170:
+            best = table.foot_shifts_mm[np.nanargmax(rates[i])]
+            assert abs(best - (132 + offset)) <= 4
     # The ball bins seen in each cell sum to the upright visits there.
     assert table.ball_bins[:, standing].sum() > 0
     assert table.metadata["seed"] == 0 and table.metadata["kicks_per_cell"] == KICKS
-    assert table.scoreable_ranges() == [(0.0, 40.0)]
+    assert table.scoreable_ranges() == [(10.0, 40.0)]  # at 0 mm it would have to stand at 132 mm
 
 
 def test_calibration_is_per_episode_seeded_and_resumes(tmp_path, fake_table):
@@ -115,26 +115,28 @@ def test_table_env_rewards_and_info(fake_table):
     env = PenaltyKickTableEnv(table=fake_table)
     observation, info, steps = run(env, [MOVE_OUT, MOVE_OUT, MOVE_OUT, KICK], seed=0)
     assert set(info) == {"outcome", "foot_shift_mm", "ball_offset_mm", "ball_pixel_x"}
-    assert info["foot_shift_mm"] == 152.0 and info["ball_offset_mm"] == 30.0
+    assert info["foot_shift_mm"] == 146.0 and info["ball_offset_mm"] == 30.0
     assert [s[1] for s in steps[:3]] == [-1.0, -1.0, -1.0]
-    assert [s[4]["foot_shift_mm"] for s in steps[:3]] == [156.0, 160.0, 164.0]
+    assert [s[4]["foot_shift_mm"] for s in steps[:3]] == [150.0, 154.0, 158.0]
     assert [s[0][1] for s in steps[:3]] == [observation[1] + 1, observation[1] + 2, observation[1] + 3]
     last = steps[-1]
     assert last[2] and last[4]["outcome"] in (GOAL, MISS)
     assert last[1] == {GOAL: 20.0, MISS: -2.0}[last[4]["outcome"]]
     np.testing.assert_array_equal(last[0], steps[2][0])  # terminal observation: the kick's state
-    # Moving out until the robot falls: -1 per move, then -20 at 188 mm, as the scripted robot did.
+    # Moving out until the robot falls: -1 per move, then -20 at 174 mm, as the scripted robot did.
     _, _, steps = run(env, [MOVE_OUT] * 30, seed=1)
-    assert [s[1] for s in steps] == [-1.0] * 8 + [-20.0]
-    assert steps[-1][4]["outcome"] == FALL and steps[-1][4]["foot_shift_mm"] == 188.0
+    assert [s[1] for s in steps] == [-1.0] * 6 + [-20.0]
+    assert steps[-1][4]["outcome"] == FALL and steps[-1][4]["foot_shift_mm"] == 174.0
+    # Moving in past the workspace (the feature's first bin, 142 mm) is a fall.
     _, _, steps = run(env, [MOVE_IN] * 30, seed=1)
-    assert [s[1] for s in steps] == [-1.0] * 5 + [-20.0]
+    assert [s[1] for s in steps] == [-1.0] * 1 + [-20.0]
+    assert steps[-1][4]["outcome"] == FALL and steps[-1][4]["foot_shift_mm"] == 142.0
 
 
 def test_table_env_kick_frequencies_follow_the_table(fake_table):
     table = load_kick_table(fake_table)
     env = PenaltyKickTableEnv(table=fake_table)
-    i, j = table.offset_index(30.0), int(np.nonzero(table.foot_shifts_mm == 164.0)[0][0])
+    i, j = table.offset_index(30.0), int(np.nonzero(table.foot_shifts_mm == 158.0)[0][0])
     n = 4000
     goals = sum(run(env, [MOVE_OUT] * 3 + [KICK], seed=s)[2][-1][4]["outcome"] == GOAL for s in range(n))
     expected = table.goals[i, j] / table.kicks[i, j]
@@ -157,7 +159,7 @@ def test_table_env_ball_feature_and_pixels(fake_table):
 def test_table_env_offsets_between_grid_points_mix_the_neighbours(fake_table):
     table = load_kick_table(fake_table)
     rates = table.goal_rate()
-    j = int(np.nonzero(table.foot_shifts_mm == 160.0)[0][0])
+    j = int(np.nonzero(table.foot_shifts_mm == 154.0)[0][0])
     env = PenaltyKickTableEnv(table=fake_table, ball_offset_mm=25.0)
     n = 3000
     goals = sum(run(env, [MOVE_OUT, MOVE_OUT, KICK], seed=s)[2][-1][4]["outcome"] == GOAL for s in range(n))
@@ -169,7 +171,7 @@ def test_table_env_offsets_between_grid_points_mix_the_neighbours(fake_table):
 def test_table_env_random_offsets_and_seeds(fake_table):
     env = PenaltyKickTableEnv(table=fake_table, ball_offset_mm=None)
     offsets = [env.reset(seed=s)[1]["ball_offset_mm"] for s in range(100)]
-    assert all(0.0 <= o <= 40.0 for o in offsets) and len(set(offsets)) > 50
+    assert all(10.0 <= o <= 40.0 for o in offsets) and len(set(offsets)) > 50
     trace = [repr(run(env, [MOVE_OUT, MOVE_IN, MOVE_OUT, KICK], seed=9)) for _ in range(2)]
     assert trace[0] == trace[1]
     assert repr(run(env, [MOVE_OUT, KICK], seed=9)) != repr(run(env, [MOVE_OUT, KICK], seed=10))
@@ -300,21 +302,24 @@ def test_calibrate_passes_the_ball_placement_noise_to_the_robot(tmp_path):
     assert calibration._partial_path(tmp_path, 30.0, 4, 0, 0.0) != calibration._partial_path(tmp_path, 30.0, 4, 0)
 
 
-def test_moves_past_the_end_of_the_range_stay_at_the_end_position():
-    """A hand-made table: the robot never falls; one offset; 3 leg positions, start in the middle."""
+def test_moves_past_the_ends_of_the_workspace_are_falls():
+    """A hand-made table: the robot never falls on its own; one offset; start one bin from the outer end."""
     from rldt_course.envs.kick_table import KickTable
-    from rldt_course.envs.penalty_kick import n_leg_bins
+    from rldt_course.envs.penalty_kick import FOOT_SHIFT_RANGE_MM, n_leg_bins
 
     n_leg, n_bins = n_leg_bins(), 81
     ones = np.ones((1, n_leg), dtype=np.int64)
     ball_bins = np.zeros((1, n_leg, n_bins), dtype=np.int64)
     ball_bins[0, :, 40] = 1
-    table = KickTable(offsets_mm=np.array([30.0]), foot_shifts_mm=120.0 + 4.0 * np.arange(n_leg),
+    table = KickTable(offsets_mm=np.array([30.0]), foot_shifts_mm=FOOT_SHIFT_RANGE_MM[0] + 4.0 * np.arange(n_leg),
                       leg_bins=np.arange(n_leg), start_index=n_leg - 2, kicks=ones * 4, goals=ones * 4,
                       misses=ones * 0, kick_falls=ones * 0, arrivals=ones * 5, move_falls=ones * 0,
                       ball_bins=ball_bins)
     env = PenaltyKickTableEnv(table=table)
-    _, _, steps = run(env, [MOVE_OUT] * 4 + [KICK], seed=0)
-    assert [s[1] for s in steps] == [-1.0] * 4 + [20.0]
-    assert [int(s[0][1]) for s in steps] == [n_leg - 1] * 5
-    assert steps[-2][4]["foot_shift_mm"] == 200.0
+    _, _, steps = run(env, [MOVE_OUT] * 4, seed=0)
+    assert [s[1] for s in steps] == [-1.0, -20.0]  # to the last bin, then past it: a fall
+    assert steps[-1][4]["outcome"] == FALL and [int(s[0][1]) for s in steps] == [n_leg - 1] * 2
+    assert steps[-1][4]["foot_shift_mm"] == FOOT_SHIFT_RANGE_MM[1]
+    _, _, steps = run(env, [MOVE_IN] * (n_leg + 2), seed=0)
+    assert [s[1] for s in steps] == [-1.0] * (n_leg - 2) + [-20.0]
+    assert int(steps[-1][0][1]) == 0 and steps[-1][4]["foot_shift_mm"] == FOOT_SHIFT_RANGE_MM[0]

@@ -106,35 +106,55 @@ def test_the_ball_is_in_the_bottom_camera_image(robot):
 
 @pytest.mark.physics
 def test_move_out_and_in_shift_the_foot_by_four_mm(robot):
+    """The commanded shift moves exactly 4 mm per MOVE; the simulated foot follows it."""
     robot.reset(30.0, np.random.default_rng(0))
-    start = robot.foot_shift_mm()
-    shifts = []
+    start, measured_start = robot.foot_shift_mm(), robot.measured_foot_shift_mm()
+    shifts, measured = [], []
     for _ in range(3):
         robot.shift_foot(+1)
         shifts.append(robot.foot_shift_mm())
-    steps = np.diff([start, *shifts])
-    assert np.mean(steps) == pytest.approx(FOOT_SHIFT_STEP_MM, abs=0.6)
-    assert np.all(np.abs(steps - FOOT_SHIFT_STEP_MM) < 1.8)
+        measured.append(robot.measured_foot_shift_mm())
+    assert np.diff([start, *shifts]) == pytest.approx([FOOT_SHIFT_STEP_MM] * 3, abs=1e-9)
+    steps = np.diff([measured_start, *measured])
+    assert np.mean(steps) == pytest.approx(FOOT_SHIFT_STEP_MM, abs=0.8)
+    assert np.all(np.abs(steps - FOOT_SHIFT_STEP_MM) < 2.0)
     robot.shift_foot(-1)
-    assert robot.foot_shift_mm() - shifts[-1] == pytest.approx(-FOOT_SHIFT_STEP_MM, abs=1.8)
+    assert robot.foot_shift_mm() - shifts[-1] == pytest.approx(-FOOT_SHIFT_STEP_MM, abs=1e-9)
+    assert robot.measured_foot_shift_mm() - measured[-1] == pytest.approx(-FOOT_SHIFT_STEP_MM, abs=2.0)
     assert not robot.has_fallen()
 
 
 @pytest.mark.physics
-def test_shifting_in_too_far_tips_the_robot_over(robot):
-    """Physically: the free foot runs into the stance foot, pushes it, and the robot topples."""
+def test_the_workspace_ends_before_the_feet_touch_and_where_the_ankle_cannot_level_the_foot(robot):
+    """Section V's falls "by shifting its leg too far in either direction", from stated limits."""
     robot.reset(30.0, np.random.default_rng(0))
     engine = robot.engine
-    touched = False
-    for move in range(40):
+    inner, outer = engine.foot_shift_limits()
+    step = FOOT_SHIFT_STEP_MM / 1000
+    # Inward: the last target keeps the soles' inner edges apart, the next would drive them together.
+    touching = engine.stance_ankle_xy[1] + 2 * kick_engine.FOOT_INNER_Y
+    assert inner > touching and inner - step <= touching
+    # Outward: the free ankle roll can still level the sole at the last target, not at the next.
+    lower = engine.motors["LAnkleRoll"][0]
+    assert engine.stance_joint_angles(outer)["LAnkleRoll"] >= lower > engine.stance_joint_angles(outer + step)["LAnkleRoll"]
+    assert robot.foot_shift_range_mm == pytest.approx((1000 * inner, 1000 * outer))
+    # Walking the foot in to the limit: it stands, its sole clear of the stance foot ...
+    while robot.foot_shift_mm() > 1000 * inner + 1e-6:
         robot.shift_foot(-1)
-        contacts = p.getContactPoints(bodyA=robot.body_id, bodyB=robot.body_id, physicsClientId=robot.client_id)
-        touched |= any({c[3], c[4]} == {engine.links["LFoot"], engine.links["RFoot"]} for c in contacts)
-        if robot.has_fallen():
-            break
-    assert robot.has_fallen(), "40 MOVE-INs did not tip the robot over"
-    assert touched and move >= 5  # the feet met first; the robot stood until pushed far enough
-    assert engine.torso_tilt() > kick_engine.FALL_TILT_RAD or engine.torso_height() < kick_engine.FALL_TORSO_HEIGHT_M
+        assert not robot.has_fallen()
+    contacts = p.getContactPoints(bodyA=robot.body_id, bodyB=robot.body_id, physicsClientId=robot.client_id)
+    assert not any({c[3], c[4]} == {engine.links["LFoot"], engine.links["RFoot"]} for c in contacts)
+    # ... one MOVE-IN more is a fall, and the foot is not driven into the other.
+    robot.shift_foot(-1)
+    assert robot.has_fallen() and engine.left_workspace
+    assert robot.foot_shift_mm() == pytest.approx(1000 * inner)
+    # Outward the same: it stands at the limit, and one MOVE-OUT more is a fall.
+    robot.reset(30.0, np.random.default_rng(0))
+    while robot.foot_shift_mm() < 1000 * outer - 1e-6:
+        robot.shift_foot(+1)
+        assert not robot.has_fallen()
+    robot.shift_foot(+1)
+    assert robot.has_fallen() and robot.foot_shift_mm() == pytest.approx(1000 * outer)
 
 
 @pytest.mark.physics
@@ -206,15 +226,15 @@ def test_seeded_episodes_are_bit_identical_whatever_came_before(robot):
 
 
 @pytest.mark.physics
-def test_default_placement_puts_the_kicking_foot_in_front_of_the_30_mm_ball(robot):
-    from rldt_course.nao.robot import KICKING_FOOT_START_Y_M
+def test_default_placement_is_the_identified_one_15_cm_behind_the_mark(robot):
+    from rldt_course.nao.robot import FEET_CENTRE_Y_M
 
     robot.reset(30.0, np.random.default_rng(0))
     engine = robot.engine
-    free, stance = engine.link_position("LSole_frame"), engine.link_position("RSole_frame")
-    assert free[1] == pytest.approx(KICKING_FOOT_START_Y_M, abs=0.002)  # the ball's line, 30 mm left
+    free, stance = engine.joint_position("LAnkleRoll"), engine.joint_position("RAnkleRoll")
     assert (free[0] + stance[0]) / 2 == pytest.approx(-ROBOT_BEHIND_MARK_M, abs=0.005)  # 15 cm behind the mark
-    assert (free[1] + stance[1]) / 2 == pytest.approx(robot.feet_centre_xy[1], abs=0.002)
+    assert (free[1] + stance[1]) / 2 == pytest.approx(FEET_CENTRE_Y_M, abs=0.002)
+    assert robot.feet_centre_xy == (-ROBOT_BEHIND_MARK_M, FEET_CENTRE_Y_M)
 
 
 @pytest.mark.physics
@@ -268,24 +288,3 @@ def test_closed_robot_refuses_politely():
     with pytest.raises(RuntimeError, match="closed"):
         nao.reset(30.0, np.random.default_rng(0))
     assert math.isfinite(kick_engine.FALL_TILT_RAD)
-
-
-@pytest.mark.physics
-def test_moving_out_ends_at_the_legs_reach_and_the_robot_stands(robot):
-    """Outward the free hip roll's limit ends the motion; the documented efforts hold the robot up."""
-    robot.reset(30.0, np.random.default_rng(0))
-    engine = robot.engine
-    reach = engine.max_foot_shift()
-    angles = engine.stance_joint_angles(reach)
-    assert angles["LHipRoll"] == pytest.approx(engine.motors["LHipRoll"][1], abs=1e-6)
-    shifts = []
-    for _ in range(50):
-        robot.shift_foot(+1)
-        shifts.append(robot.foot_shift_mm())
-    assert engine.foot_shift_target == pytest.approx(reach)
-    assert not robot.has_fallen()
-    assert 250.0 < shifts[-1] < 300.0 and abs(shifts[-1] - shifts[-5]) < 1.5  # it stopped moving
-    stance_hip_roll = p.getJointState(robot.body_id, engine.joints["RHipRoll"], physicsClientId=robot.client_id)[3]
-    assert abs(stance_hip_roll) <= engine.motors["RHipRoll"][2] + 1e-6  # within its 3.348 N m
-    robot.shift_foot(-1)
-    assert robot.foot_shift_mm() < shifts[-1] - 0.5  # one MOVE-IN comes straight back in

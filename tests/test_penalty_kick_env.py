@@ -21,18 +21,19 @@ from rldt_course.nao.vision import find_ball
 class FakeNao:
     """A scripted NaoRobot for tests: no physics, the geometry of the task in a few lines.
 
-    The free foot starts 152 mm from the stance hip (as the PyBullet Nao's) and moves 4 mm per
-    MOVE; the robot falls outside (fall_in_mm, fall_out_mm).  The camera shows an orange disc
-    whose column moves 0.5 px per mm of ball offset (out of view past about 160 mm).  A kick
-    scores when the foot shift, plus Gaussian noise of ``kick_noise_mm``, is within 4 mm of
-    ``138 + offset`` (four MOVE-OUTs for the paper's 30 mm ball).
+    The free foot starts 146 mm from the stance hip (as the PyBullet Nao's) and moves 4 mm per
+    MOVE; the robot falls outside (fall_in_mm, fall_out_mm), so by default it stands at 142..170
+    mm and falls arriving at 174 mm (inside the leg feature's 142..178 mm) or 138 mm (past its
+    end).  The camera shows an orange disc whose column moves 0.5 px per mm of ball offset (out
+    of view past about 160 mm).  A kick scores when the foot shift, plus Gaussian noise of
+    ``kick_noise_mm``, is within 4 mm of ``132 + offset`` (four MOVE-OUTs for the paper's 30 mm ball).
     """
 
-    def __init__(self, width=160, height=120, fall_in_mm=130.0, fall_out_mm=186.0, kick_noise_mm=0.0):
+    def __init__(self, width=160, height=120, fall_in_mm=138.0, fall_out_mm=174.0, kick_noise_mm=0.0):
         self.width, self.height = width, height
         self.fall_in_mm, self.fall_out_mm = fall_in_mm, fall_out_mm
         self.kick_noise_mm = kick_noise_mm
-        self.shift, self.offset, self.jitter, self.fallen = 152.0, 0.0, 0.0, False
+        self.shift, self.offset, self.jitter, self.fallen = 146.0, 0.0, 0.0, False
         self.rng = None
         self.closed = False
 
@@ -40,11 +41,15 @@ class FakeNao:
         self.rng = rng
         self.offset = float(ball_offset_mm)
         self.jitter = float(rng.normal(0.0, 0.5))
-        self.shift, self.fallen = 152.0, False
+        self.shift, self.fallen = 146.0, False
 
     def shift_foot(self, direction):
         self.shift += 4.0 * direction
         self.fallen = not (self.fall_in_mm < self.shift < self.fall_out_mm)
+
+    @property
+    def foot_shift_range_mm(self):
+        return FOOT_SHIFT_RANGE_MM
 
     def foot_shift_mm(self):
         return self.shift
@@ -54,7 +59,7 @@ class FakeNao:
 
     def kick(self):
         noise = self.rng.normal(0.0, self.kick_noise_mm) if self.kick_noise_mm else 0.0
-        scored = abs(self.shift + noise - (138.0 + self.offset)) <= 4.0
+        scored = abs(self.shift + noise - (132.0 + self.offset)) <= 4.0
         return KickResult(GOAL if scored else MISS)
 
     def ball_column(self):
@@ -108,8 +113,8 @@ def test_observation_is_ball_pixel_bin_and_leg_bin():
     detection = find_ball(robot.camera_image())
     assert abs(detection.x - robot.ball_column()) < 0.6
     assert observation[0] == ball_bin(detection.x, 80)
-    assert observation[1] == foot_shift_bin(152.0)
-    assert info == {"outcome": None, "foot_shift_mm": 152.0, "ball_offset_mm": 30.0, "ball_pixel_x": detection.x}
+    assert observation[1] == foot_shift_bin(146.0) == 1
+    assert info == {"outcome": None, "foot_shift_mm": 146.0, "ball_offset_mm": 30.0, "ball_pixel_x": detection.x}
 
 
 def test_paper_rewards_goal_after_four_moves_out():
@@ -120,7 +125,7 @@ def test_paper_rewards_goal_after_four_moves_out():
         observation, reward, terminated, truncated, info = env.step(MOVE_OUT)
         assert (reward, terminated, truncated, info["outcome"]) == (-1.0, False, False, None)
         assert observation[1] == leg + k + 1
-    assert info["foot_shift_mm"] == 168.0
+    assert info["foot_shift_mm"] == 162.0
     kicked_from = observation.copy()
     observation, reward, terminated, truncated, info = env.step(KICK)
     assert (reward, terminated, info["outcome"]) == (20.0, True, GOAL)
@@ -140,12 +145,12 @@ def test_paper_rewards_miss_and_fall():
         rewards.append(reward)
         if terminated:
             break
-    assert rewards == [-1.0] * 8 + [-20.0]  # 156 ... 184 stand, 188 falls
-    assert info["outcome"] == FALL and info["foot_shift_mm"] == 188.0
+    assert rewards == [-1.0] * 6 + [-20.0]  # 150 ... 170 stand, 174 falls
+    assert info["outcome"] == FALL and info["foot_shift_mm"] == 174.0
 
     env.reset(seed=0)
-    rewards = [env.step(MOVE_IN)[1] for _ in range(6)]
-    assert rewards == [-1.0] * 5 + [-20.0]  # 148 ... 132 stand, 128 falls
+    rewards = [env.step(MOVE_IN)[1] for _ in range(2)]
+    assert rewards == [-1.0] * 1 + [-20.0]  # 142 stands, 138 falls
 
 
 def test_no_ball_in_view_is_a_defined_state():
@@ -332,3 +337,25 @@ def test_physics_exact_ball_placement_gives_every_episode_the_same_ball_pixel():
             env.close()
     assert len(pixels[0.0]) == 1
     assert len(pixels[3.0]) > 1
+
+
+@pytest.mark.physics
+def test_physics_leg_feature_is_markov_monotone_and_spans_the_workspace(physics_env):
+    """The leg feature is the commanded shift: one bin per MOVE, over exactly the robot's workspace, a fall beyond."""
+    robot_range = physics_env.robot.foot_shift_range_mm if physics_env.robot else None
+    for action, step in ((MOVE_IN, -1), (MOVE_OUT, +1)):
+        observation, info = physics_env.reset(seed=5)
+        legs, shifts = [int(observation[1])], [info["foot_shift_mm"]]
+        for _ in range(n_leg_bins() + 1):
+            observation, reward, terminated, truncated, info = physics_env.step(action)
+            if terminated:
+                break
+            legs.append(int(observation[1]))
+            shifts.append(info["foot_shift_mm"])
+        assert np.all(np.diff(legs) == step), legs  # never stuck, never aliased
+        assert np.diff(shifts) == pytest.approx([4.0 * step] * (len(shifts) - 1))
+        assert legs[-1] == (0 if step < 0 else n_leg_bins() - 1)  # it walked the whole range upright ...
+        assert (reward, info["outcome"]) == (-20.0, FALL)  # ... and one MOVE past its end is a fall
+        assert observation[1] == legs[-1]
+    assert physics_env.robot.foot_shift_range_mm == pytest.approx(FOOT_SHIFT_RANGE_MM)
+    assert robot_range is None or robot_range == pytest.approx(FOOT_SHIFT_RANGE_MM)

@@ -140,8 +140,8 @@ def rolled_out(cid, scene, seconds=12.0):
     for step in range(int(seconds * 240)):
         p.stepSimulation(physicsClientId=cid)
         x, y, z = scene.ball_position()
-        if x >= S.GOAL_LINE_X_M:
-            return GOAL if abs(y) < 0.7 and z < 0.8 else MISS
+        if x >= S.GOAL_LINE_X_M + S.BALL_RADIUS_M:  # the whole ball over the line
+            return GOAL if abs(y) < 0.7 and z + S.BALL_RADIUS_M <= 0.8 else MISS
         if step > 10 and np.linalg.norm(p.getBaseVelocity(scene.ball_id, physicsClientId=cid)[0]) < 0.003:
             return MISS
     return MISS
@@ -167,14 +167,31 @@ def test_referee_on_scripted_kicks(world, offset, speed, angle, expected):
     launch(cid, scene, offset, speed, angle)
     decision, steps = referee(cid, scene)
     assert decision == expected
-    if expected == GOAL and angle == 10.0:
-        assert scene.ball_position()[0] < S.GOAL_LINE_X_M - 0.5  # decided early, long before the line
+    if expected == GOAL:
+        # A goal is given only once the whole ball is over the line, never predicted.
+        assert scene.ball_position()[0] >= S.GOAL_LINE_X_M + S.BALL_RADIUS_M
+
+
+def test_a_ball_stopping_short_is_no_goal(world):
+    """A ball rolling straight at the open goal but too slowly stops in front of it: a miss, however close."""
+    cid, scene = world
+    for speed in (1.05, 1.15, 1.18):  # on this carpet 1.2 m/s just reaches the line
+        launch(cid, scene, 0.03, speed, 14.0)
+        decision, _ = referee(cid, scene)
+        assert decision == MISS, f"{speed} m/s"
+        assert scene.ball_position()[0] < S.GOAL_LINE_X_M + S.BALL_RADIUS_M
+    # A ball at rest with its centre over the line but not the whole ball is not in.
+    scene.place_ball(0.0, np.random.default_rng(0))
+    p.resetBasePositionAndOrientation(scene.ball_id, (S.GOAL_LINE_X_M + 0.01, 0.3, S.BALL_RADIUS_M), (0, 0, 0, 1),
+                                      physicsClientId=cid)
+    assert scene.outcome(cid, kick_over=True) == MISS
 
 
 def test_referee_line_crossing(world):
     cid, scene = world
-    cases = [((1.81, 0.3, S.BALL_RADIUS_M), GOAL), ((1.81, 0.72, 0.3), MISS), ((1.81, 0.2, 0.85), MISS),
-             ((1.81, -0.69, 0.4), GOAL)]
+    past = S.GOAL_LINE_X_M + S.BALL_RADIUS_M + 0.005  # the whole ball over the line
+    cases = [((past, 0.3, S.BALL_RADIUS_M), GOAL), ((past, 0.72, 0.3), MISS), ((past, 0.2, 0.85), MISS),
+             ((past, -0.69, 0.4), GOAL), ((past, 0.2, 0.78), MISS)]  # the last touches the bar's height
     for position, expected in cases:
         scene.place_ball(0.0, np.random.default_rng(0))
         p.resetBasePositionAndOrientation(scene.ball_id, position, (0, 0, 0, 1), physicsClientId=cid)
@@ -207,8 +224,9 @@ def test_early_decisions_agree_with_rolling_the_ball_out(world):
         launch(cid, scene, 0.03, speed, angle, rolling)
         decision, _ = referee(cid, scene)
         early = scene.ball_position()[0] < S.GOAL_LINE_X_M
+        assert not (early and decision == GOAL)  # goals are never predicted
         launch(cid, scene, 0.03, speed, angle, rolling)
         truth = rolled_out(cid, scene)
         assert decision == truth, f"speed {speed:.2f} m/s, angle {angle:.1f} deg, rolling {rolling}"
         decided_early += early
-    assert decided_early >= 20  # most kicks are decided before the ball reaches the line
+    assert decided_early >= 8  # misses (short, wide, at the keeper) are called before the line

@@ -13,8 +13,8 @@ what happened; this environment replays those frequencies:
 * **MOVE.**  Arriving at a leg position, the robot falls with the frequency the physics robot
   fell on arriving there (pooled over ball offsets, which do not change how the robot stands);
   positions the physics robot never reached upright are falls.  The table's leg positions are
-  the bins of the foot-shift feature; a MOVE past either end is treated as arriving at the end
-  position again (the physics env's feature also stops at its end bins).
+  the bins of the foot-shift feature (the commanded shift), which spans the foot's workspace: a
+  MOVE past either end is a fall, as in the physics env.
 * **KICK.**  Goal, miss or fall with the cell's frequencies.
 * **Offsets between grid points** (the random-ball experiment draws them from a continuum) use
   one of the two neighbouring grid offsets, chosen with probability proportional to closeness.
@@ -62,7 +62,8 @@ class KickTable:
     offsets_mm : (n_offsets,) float
         Calibrated ball offsets, increasing.
     foot_shifts_mm : (n_legs,) float
-        Leg positions: the foot shift reached after that many MOVEs from the start.
+        Leg positions: the commanded foot shift (mm from the stance hip) of each bin of the leg
+        feature, the foot's workspace.
     leg_bins : (n_legs,) int
         The leg feature the physics env reported at each position.
     start_index : int
@@ -378,8 +379,11 @@ class PenaltyKickTableEnv(gym.Env):
         else:
             leg = self._leg + 1 if action == MOVE_OUT else self._leg - 1
             if leg < 0 or leg > self._last_leg:
-                leg = self._leg  # past the feature's range: like the physics env, it reads as the end bin
-            if self._uniform() < self._fall_on_arrival[leg]:
+                # Past the foot's workspace (the feature's range): a fall, as in the physics env;
+                # the leg stays where it was.
+                outcome, reward, terminated = FALL, FALL_REWARD, True
+                self._state = (self._state[0], self._leg_bin[self._leg])
+            elif self._uniform() < self._fall_on_arrival[leg]:
                 self._leg = leg
                 outcome, reward, terminated = FALL, FALL_REWARD, True
                 self._state = (self._state[0], self._leg_bin[leg])

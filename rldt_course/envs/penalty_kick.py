@@ -6,8 +6,9 @@ The MDP (section V):
   The ball's image column comes from rendering the robot's bottom camera and finding the orange
   ball in the pixels (``rldt_course.nao.vision``), "discretized into bins of two pixels each"; the
   extra last value means "no ball in view" (a defined state, not an error).  The foot shift is
-  "the distance the free foot was shifted out from the robot's hip", in 4 mm bins over
-  ``FOOT_SHIFT_RANGE_MM`` (a shift outside it reads as the nearest end bin).
+  "the distance the free foot was shifted out from the robot's hip": the commanded distance of
+  the free foot from the stance hip, in 4 mm bins over ``FOOT_SHIFT_RANGE_MM``, the foot's
+  workspace (a MOVE past either end is a fall).
 * **Actions** ``Discrete(3)``: 0 MOVE-OUT and 1 MOVE-IN shift the free left foot 4 mm out from / in
   toward the hip; 2 KICK swings the leg.
 * **Rewards** exactly as the paper: -1 for each MOVE, -20 if the robot falls (the episode ends;
@@ -45,13 +46,18 @@ GOAL_REWARD = 20.0
 MISS_REWARD = -2.0
 
 BALL_BIN_PIXELS = 2  # "the ball's image coordinate was discretized into bins of two pixels each"
-# The foot-shift feature's range, mm from the stance hip, in 4 mm bins centred on 120, 124, ... 200.
-# The PyBullet Nao leans over its stance foot, so its free foot starts 152 mm from the stance hip
-# (bin 8); the range covers 8 MOVE-INs and 12 MOVE-OUTs from there (for the 30 mm ball the scoring
-# positions are 156-188 mm, best 168-176 mm).  Measured, the robot stays up over the whole range
-# (MOVE-INs press the free foot against the stance foot, so the measured shift stays near 148 mm;
-# it falls after about 30 of them).  Shifts outside the range read as its end bins.
-FOOT_SHIFT_RANGE_MM = (120.0, 200.0)
+# The foot-shift feature: the free foot's commanded distance from the stance hip, mm, in 4 mm bins
+# centred on the positions the robot can take.  The commanded shift is what the robot knows (the
+# start plus 4 mm per MOVE-OUT, minus per MOVE-IN), so the feature is Markov and the same in the
+# physics env, the hardware driver, the kick table and its calibration; the measured foot lags
+# and was pushed back by the stance foot, which aliased positions.  The range is the foot's
+# workspace (``PyBulletNao.foot_shift_range_mm``, ``KickEngine.foot_shift_limits``): the free foot
+# starts 146 mm from the stance hip (the paper's 96 mm from the middle of the hips: 112 mm after
+# four MOVE-OUTs); one MOVE-IN brings its sole next to the stance foot's, eight MOVE-OUTs bring its
+# ankle roll to its joint limit.  A MOVE past either end is a fall (section V: "shifting its leg
+# too far in either direction"), in every env alike (tests/test_penalty_kick_env.py checks the
+# physics robot's workspace against this range).
+FOOT_SHIFT_RANGE_MM = (142.0, 178.0)
 
 # Ball offsets (mm left of the penalty mark) a kick can score from, measured in this package's
 # physics with `python -m rldt_course calibrate` (an offset counts if some leg position scores at

@@ -14,13 +14,18 @@ Nao of ``robots/nao_urdf``:
 * **MOVE-OUT / MOVE-IN.**  Inverse kinematics in the frontal plane: the free foot's target moves
   4 mm sideways at constant height, the hip roll and ankle roll (and the knee, for the leg
   length) follow from planar geometry, and the foot stays level (:func:`leg_inverse_kinematics`)
-  while the ankle roll's range allows.  Outward the leg's reach ends the motion (the free hip
-  roll at its limit, :meth:`KickEngine.max_foot_shift`); inward the stance foot does, by contact.
+  (the ankle roll's range allows it throughout the foot's workspace, below).
 * **KICK.**  A backswing (hip pitch back, knee bent) and a forward swing (hip pitch forward, knee
   extending) through the ball, every joint a PyBullet ``POSITION_CONTROL`` motor limited to the
   URDF's effort and velocity.  The ball moves only by contact with the foot.
+* **The foot's workspace** (section V: the robot falls "by shifting its leg too far in either
+  direction").  Inward the free foot may not be driven into the stance foot (its target must keep
+  the soles' inner edges apart); outward the free ankle roll must still be able to hold the sole
+  level (beyond its joint limit the foot hangs tilted and the kick meets the ball with its edge).
+  A MOVE past either limit is not carried out and counts as a fall, as on the real robot
+  (``rldt_course.hardware.driver``): :meth:`KickEngine.foot_shift_limits`.
 * **Falling** is read from the torso's pose: tilted more than ``FALL_TILT_RAD`` from upright, or
-  the torso origin lower than ``FALL_TORSO_HEIGHT_M``.
+  the torso origin lower than ``FALL_TORSO_HEIGHT_M``; or a MOVE left the foot's workspace.
 
 All lengths are metres and angles radians, in the world frame of ``rldt_course.nao.scene`` (+x
 toward the goal, +y to the robot's left, z up) unless a name says otherwise.
@@ -43,7 +48,10 @@ HIP_OFFSET_Z = 0.085
 THIGH_LENGTH = 0.100
 TIBIA_LENGTH = 0.1029
 FOOT_HEIGHT = 0.04519
-SOLE_CENTRE_X = 0.020  # the middle of the 0.16 m foot lies 20 mm ahead of the ankle
+# The footprint (robots/nao_urdf/README.md): 110 mm ahead of the ankle to 47 mm behind it, 50 mm
+# outward and 38 mm inward of it.  The inner edges of the two feet meet when the ankles are
+# 2 x 38 mm apart.
+FOOT_INNER_Y = 0.038
 
 # Fall detection from the torso's pose.
 FALL_TILT_RAD = 0.6  # about 34 degrees from upright: position-controlled legs cannot recover from that
@@ -173,6 +181,37 @@ class KickParameters:
     swing_yaw_spread: float = 0.017
 
 
+@dataclass(frozen=True)
+class KickVariation:
+    """One kick's physical variation (section VI: the same leg position scores often but not always).
+
+    Attributes
+    ----------
+    speed : float
+        Fraction of the motors' top speed in the strike (1 - U(0, ``swing_speed_spread``)).
+    backswing_offset : float
+        Seconds added to the backswing (U(-``strike_timing_spread``, +``strike_timing_spread``)).
+    lateral : float
+        Where the swing puts the foot sideways, m, out for positive (hip play).
+    hip_yaw : float
+        The HipYawPitch motor's angle during the swing, rad (foot yaw).
+    """
+
+    speed: float = 1.0
+    backswing_offset: float = 0.0
+    lateral: float = 0.0
+    hip_yaw: float = 0.0
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator, parameters: "KickParameters") -> "KickVariation":
+        """A kick's variation drawn from ``rng`` with the spreads of ``parameters``."""
+        return cls(speed=1.0 - float(rng.uniform(0.0, parameters.swing_speed_spread)),
+                   backswing_offset=float(rng.uniform(-parameters.strike_timing_spread,
+                                                      parameters.strike_timing_spread)),
+                   lateral=parameters.swing_lateral_spread * float(np.clip(rng.standard_normal(), -2.5, 2.5)),
+                   hip_yaw=parameters.swing_yaw_spread * float(np.clip(rng.standard_normal(), -2.5, 2.5)))
+
+
 class KickEngine:
     """The section V kick engine for one PyBullet Nao: stance, MOVE-OUT / MOVE-IN, KICK, and falls.
 
@@ -217,7 +256,8 @@ class KickEngine:
         self._gains = {name: self.parameters.free_leg_position_gain for name in nao_urdf.LEFT_LEG_JOINTS}
         self.speed_scale = 1.0
         self.steps = 0
-        self._max_foot_shift: float | None = None
+        self._limits: tuple[float, float] | None = None
+        self.left_workspace = False  # a MOVE tried to take the foot past foot_shift_limits()
 
     # ------------------------------------------------------------------------------- geometry
     def _torso_rotation(self) -> np.ndarray:
@@ -351,6 +391,7 @@ class KickEngine:
     def stand(self, stance_sole_xy) -> None:
         """Start an episode: teleport into the stance (free foot at ``start_foot_shift``) and let it settle."""
         self.foot_shift_target = self.parameters.start_foot_shift
+        self.left_workspace = False
         angles = self.stance_joint_angles()
         self._reset_pose(angles, stance_sole_xy)
         self.command(angles)
@@ -359,13 +400,17 @@ class KickEngine:
     def shift_foot(self, direction: int) -> None:
         """MOVE-OUT (+1) or MOVE-IN (-1): move the free foot 4 mm sideways and wait until the robot is still.
 
-        The robot stands or falls by itself: the engine only moves the foot's target.
+        The engine only moves the foot's target; the robot stands or falls by itself.  A MOVE whose
+        target lies outside :meth:`foot_shift_limits` is not carried out: it is a fall (section V,
+        "shifting its leg too far in either direction"), as the real robot's driver reports it.
         """
         prm = self.parameters
-        # Outward the leg's reach ends the motion (the free hip roll at its limit); inward the
-        # stance foot does, by contact.
-        self.foot_shift_target = min(self.foot_shift_target + direction * FOOT_SHIFT_STEP_MM / 1000.0,
-                                     self.max_foot_shift())
+        target = self.foot_shift_target + direction * FOOT_SHIFT_STEP_MM / 1000.0
+        inner, outer = self.foot_shift_limits()
+        if not inner - 1e-9 <= target <= outer + 1e-9:
+            self.left_workspace = True
+            return
+        self.foot_shift_target = target
         self.command(self.stance_joint_angles())
         self.step(prm.move_time, until=self.has_fallen)
         elapsed = prm.move_time
@@ -373,23 +418,27 @@ class KickEngine:
             self.step(0.05, until=self.has_fallen)
             elapsed += 0.05
 
-    def max_foot_shift(self) -> float:
-        """The free foot's farthest target from the stance hip (m): where the free hip roll reaches its limit.
+    def foot_shift_limits(self) -> tuple[float, float]:
+        """The foot's workspace: the closest and farthest free-foot targets from the stance hip (m).
 
-        Found once by bisection on the stance's inverse kinematics (the free ankle's roll has hit
-        its own limit long before, so the foot is no longer level out there).
+        Both lie on the 4 mm grid of targets reachable from ``start_foot_shift``:
+
+        * inward, the last target whose sole stays clear of the stance foot (inner edges apart:
+          ankles more than ``2 * FOOT_INNER_Y`` apart sideways);
+        * outward, the last target at which the free ankle roll, inside its joint limit, keeps
+          the sole level (the stance's inverse kinematics).
         """
-        if self._max_foot_shift is None:
-            upper = self.motors["LHipRoll"][1]
-            low, high = self.parameters.start_foot_shift, 1.0
-            for _ in range(40):
-                middle = (low + high) / 2
-                if self.stance_joint_angles(middle)["LHipRoll"] <= upper:
-                    low = middle
-                else:
-                    high = middle
-            self._max_foot_shift = low
-        return self._max_foot_shift
+        if self._limits is None:
+            step = FOOT_SHIFT_STEP_MM / 1000.0
+            start = self.parameters.start_foot_shift
+            touching = float(self.stance_ankle_xy[1]) + 2 * FOOT_INNER_Y
+            moves_in = max(0, math.ceil((start - touching) / step - 1e-9) - 1)
+            lower = self.motors["LAnkleRoll"][0]
+            moves_out = 0
+            while moves_out < 200 and self.stance_joint_angles(start + (moves_out + 1) * step)["LAnkleRoll"] >= lower:
+                moves_out += 1
+            self._limits = (start - moves_in * step, start + moves_out * step)
+        return self._limits
 
     def _still(self) -> bool:
         _, angular = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
@@ -412,7 +461,8 @@ class KickEngine:
             strike[joint] = contact[joint] - sign * prm.overshoot
         return backswing, contact, strike
 
-    def kick(self, rng: np.random.Generator | None = None, decided=None, on_step=None, every: int = 4) -> bool:
+    def kick(self, rng: np.random.Generator | None = None, decided=None, on_step=None, every: int = 4,
+             variation: KickVariation | None = None) -> bool:
         """Swing the free leg through the ball: backswing, strike, recover.
 
         Parameters
@@ -428,6 +478,9 @@ class KickEngine:
             Called every few steps (e.g. to record the ball's path).
         every : int
             How many simulation steps between calls of ``on_step`` and ``decided``.
+        variation : KickVariation, optional
+            The kick's variation given directly (for the identification's measurements); by
+            default drawn from ``rng`` (none without one).
 
         Returns
         -------
@@ -435,13 +488,10 @@ class KickEngine:
             True if ``decided`` (or a fall) ended the kick early, False if the swing ran to its end.
         """
         prm = self.parameters
-        speed, lateral, hip_yaw = 1.0, 0.0, 0.0
-        backswing_time = prm.backswing_time
-        if rng is not None:
-            speed = 1.0 - float(rng.uniform(0.0, prm.swing_speed_spread))
-            backswing_time += float(rng.uniform(-prm.strike_timing_spread, prm.strike_timing_spread))
-            lateral = prm.swing_lateral_spread * float(np.clip(rng.standard_normal(), -2.5, 2.5))
-            hip_yaw = prm.swing_yaw_spread * float(np.clip(rng.standard_normal(), -2.5, 2.5))
+        if variation is None:
+            variation = KickVariation.draw(rng, prm) if rng is not None else KickVariation()
+        speed, lateral, hip_yaw = variation.speed, variation.lateral, variation.hip_yaw
+        backswing_time = prm.backswing_time + variation.backswing_offset
 
         def check(kick_over=False):
             if on_step is not None:
@@ -470,10 +520,15 @@ class KickEngine:
         return float(self.link_position(nao_urdf.TORSO_LINK)[2])
 
     def has_fallen(self) -> bool:
-        """Fallen: the torso tilted beyond ``FALL_TILT_RAD`` or lower than ``FALL_TORSO_HEIGHT_M``."""
-        return self.torso_tilt() > FALL_TILT_RAD or self.torso_height() < FALL_TORSO_HEIGHT_M
+        """Fallen: the torso tilted beyond ``FALL_TILT_RAD`` or lower than ``FALL_TORSO_HEIGHT_M``, or a MOVE left the workspace."""
+        return (self.left_workspace or self.torso_tilt() > FALL_TILT_RAD
+                or self.torso_height() < FALL_TORSO_HEIGHT_M)
 
-    def foot_shift_mm(self) -> float:
+    def commanded_foot_shift_mm(self) -> float:
+        """The free foot's commanded distance from the stance hip, mm: the start plus 4 mm per MOVE-OUT, minus per MOVE-IN."""
+        return 1000.0 * self.foot_shift_target
+
+    def measured_foot_shift_mm(self) -> float:
         """Measured lateral distance (mm) of the free foot's centre from the stance hip joint.
 
         Taken along the left-right axis of the stance sole (``RSole_frame``), which lies flat on

@@ -34,15 +34,11 @@ TIME_STEP = 1.0 / 240.0  # PyBullet's default step: the one-legged stance is sta
 SOLVER_ITERATIONS = 30  # enough for a stable stance and a clean foot-ball contact (bench_nao.py)
 MAX_ROLL_TIME = 8.0  # seconds a kicked ball may roll before the kick counts as decided (a miss)
 
-# Lateral placement (robots/nao_urdf/README.md, "Where the robot stands").  Section VI: with the
-# ball 30 mm left of the mark a straight kick goes into the keeper and the leg must move out 3 or
-# 4 times, so the paper's kicking foot started roughly in front of that ball.  Our balanced
-# one-leg stance puts the kicking foot 48 mm left of the feet's centre, so with the feet's centre
-# on the mark's line the 30 mm ball would lie 18 mm inside the foot.  By default the robot stands
-# so that the kicking foot's centre starts on the line KICKING_FOOT_START_Y_M left of the mark
-# (the feet's centre then lies 18 mm right of the line; 15 cm behind the mark as in the paper):
-# a departure in lateral placement only.
-KICKING_FOOT_START_Y_M = 0.030
+# Lateral placement (robots/nao_urdf/README.md, "Where the robot stands"): the feet's centre, 15 cm
+# behind the mark as in section V, this far left of the mark's line (the paper: on it).  Identified
+# from the paper's measurements of its kick (`python -m rldt_course calibrate --identify`,
+# rldt_course/identification.py), inside the few centimetres a 2009 Nao's walk to the ball misses by.
+FEET_CENTRE_Y_M = 0.0
 # Where a person (or the robot's walk) puts the ball relative to the robot: standard deviation per
 # axis, mm (normal, truncated at 3 standard deviations by the scene).  A ball is placed on a
 # painted mark by hand and rolls a little as it settles on the carpet's pile: a few millimetres.
@@ -69,10 +65,9 @@ class PyBulletNao:
     camera_link : str
         ``"CameraBottom_frame"`` (looks down at the ball, the default) or ``"CameraTop_frame"``.
     feet_centre_xy : (float, float), optional
-        Where the midpoint of the two soles stands at the start of an episode, metres.  Default:
-        15 cm behind the penalty mark (section V), sideways so that the kicking foot's centre
-        starts ``KICKING_FOOT_START_Y_M`` left of the mark's line (see that constant).
-        ``(-0.15, 0.0)`` is the feet's centre on the mark's line.
+        Where the midpoint of the two ankles stands at the start of an episode, metres.  Default:
+        15 cm behind the penalty mark (section V), ``FEET_CENTRE_Y_M`` left of the mark's line
+        (see that constant).  ``(-0.15, 0.0)`` is the paper's placement.
     ball_jitter_std_mm : float
         Standard deviation of the ball's placement per axis, mm (``BALL_PLACEMENT_JITTER_MM``),
         drawn from the episode's generator.
@@ -120,8 +115,7 @@ class PyBulletNao:
         self._build()
         self._stance_ankle_xy = self.engine.solve_balance()
         if feet_centre_xy is None:
-            # The kicking foot's centre starts half the soles' gap left of the feet's centre.
-            feet_centre_xy = (-ROBOT_BEHIND_MARK_M, KICKING_FOOT_START_Y_M - self._soles_gap() / 2.0)
+            feet_centre_xy = (-ROBOT_BEHIND_MARK_M, FEET_CENTRE_Y_M)
         self.feet_centre_xy = feet_centre_xy
         self._ready = False
         self._started = False
@@ -155,9 +149,11 @@ class PyBulletNao:
         cid = self.client_id
         # Self-collision between the legs (the free foot can run into the stance foot), not between
         # a link and its own ancestors; visual shapes are cached after the first load (halves the
-        # load time, no effect on the physics).
+        # load time, no effect on the physics).  Cylinders collide as smooth implicit cylinders:
+        # by default PyBullet facets them into 32-sided prisms, and the toe's facets made the
+        # ball's heading step from one leg position to the next.
         flags = (p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
-                 | p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
+                 | p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES | p.URDF_USE_IMPLICIT_CYLINDER)
         self.body_id = p.loadURDF(str(self.urdf_path), (-ROBOT_BEHIND_MARK_M, 0.0, 1.0), flags=flags,
                                   physicsClientId=cid)
         if self.body_id < 0:
@@ -207,20 +203,38 @@ class PyBulletNao:
         self.engine.shift_foot(int(direction))
 
     def foot_shift_mm(self) -> float:
-        """The free foot's centre from the stance hip, mm, measured in the simulation."""
+        """The free foot's commanded distance from the stance hip, mm (the state's leg feature).
+
+        What the robot knows: the start plus 4 mm per MOVE-OUT, minus 4 mm per MOVE-IN, within the
+        foot's workspace.  The measured position lags it while the foot moves and would alias
+        positions (``measured_foot_shift_mm``); the commanded one is the same in this robot, the
+        hardware driver, the kick table and its calibration.
+        """
         self._check_started()
-        return self.engine.foot_shift_mm()
+        return self.engine.commanded_foot_shift_mm()
+
+    def measured_foot_shift_mm(self) -> float:
+        """The free foot's centre from the stance hip, mm, measured in the simulation (for pictures and checks)."""
+        self._check_started()
+        return self.engine.measured_foot_shift_mm()
+
+    @property
+    def foot_shift_range_mm(self) -> tuple[float, float]:
+        """The foot's workspace, mm from the stance hip: a MOVE beyond either end is a fall."""
+        inner, outer = self.engine.foot_shift_limits()
+        return (1000.0 * inner, 1000.0 * outer)
 
     def has_fallen(self) -> bool:
-        """True when the torso is tilted past the fall angle or too low (``kick_engine.has_fallen``)."""
+        """True when the torso is tilted past the fall angle or too low, or a MOVE left the foot's workspace (``kick_engine.has_fallen``)."""
         self._check_started()
         return self.engine.has_fallen()
 
-    def kick(self) -> KickResult:
+    def kick(self, variation=None) -> KickResult:
         """Swing the free leg; simulate until the referee decides (or the robot falls) and report it.
 
         The ball's path is recorded every few steps.  The episode's kick is its last action:
-        afterwards only ``reset`` starts a new one.
+        afterwards only ``reset`` starts a new one.  ``variation`` (a ``KickVariation``) fixes
+        the kick's noise instead of drawing it from the episode's generator (for measurements).
         """
         self._check_ready()
         self._ready = False  # one kick per episode
@@ -238,7 +252,7 @@ class PyBulletNao:
             return outcome is not None
 
         if not engine.has_fallen():
-            engine.kick(self._rng, decided=decided, on_step=record)
+            engine.kick(self._rng, decided=decided, on_step=record, variation=variation)
             rolled = 0.0
             while not decision and not engine.has_fallen() and rolled < MAX_ROLL_TIME:
                 engine.step(0.05, until=lambda: (record(), decided(True))[1] or engine.has_fallen())

@@ -11,8 +11,10 @@ the project's own Nao URDF (the keeper) are loaded.  The field lines are thin vi
 so the camera sees the white penalty mark under the ball exactly as the real robot would.
 
 The referee (:meth:`PenaltyKickScene.outcome`) is called by the physics robot's kick loop every few
-simulation steps and says "goal" or "miss" as soon as the kick is decided, so no simulation time
-is spent rolling a ball whose fate is already sealed (see the method for the rules).
+simulation steps.  It gives a goal only once the whole ball is over the goal line between the
+posts and under the bar, and calls a miss as soon as one is certain (a ball that will stop short
+or pass wide), so little simulation time is spent rolling a ball that cannot score (see the
+method for the rules).
 """
 
 from __future__ import annotations
@@ -70,12 +72,12 @@ BALL_RESTITUTION = 0.6  # a street-hockey ball bounces moderately; Bullet multip
 BALL_JITTER_STD_MM = 1.5
 
 # --- Referee ------------------------------------------------------------------------------------
-# Early decisions are made only once the ball has left the kicking foot's reach (or the swing is
+# Early misses are called only once the ball has left the kicking foot's reach (or the swing is
 # over), only while it rolls freely on the ground, and with safety margins on the deceleration so a
 # prediction never disagrees with letting the ball roll (tests/test_scene.py checks this).
 EARLY_DECISION_DISTANCE_M = 0.20
 DECISION_MARGIN_M = 0.03
-DECELERATION_SAFETY = 0.35  # predictions use (1 -/+ this) x BALL_ROLLING_DECELERATION
+DECELERATION_SAFETY = 0.35  # a ball is called short only if it stops short at (1 - this) x BALL_ROLLING_DECELERATION
 BALL_AT_REST_SPEED = 0.01  # m/s
 
 CARPET_COLOR = (0.16, 0.52, 0.20, 1.0)
@@ -185,14 +187,14 @@ class PenaltyKickScene:
 
         Rules
         -----
-        * Goal: the ball's centre crosses the goal line between the posts and under the bar.
+        * Goal: the whole ball crosses the goal line between the posts and under the bar (its
+          centre a ball radius past the line, inside the posts, its top below the crossbar).
+          A goal is never predicted: the ball is simulated until it is in.
         * Miss: the ball crosses the goal line anywhere else; or, rolling freely on the ground
           (no contact but the carpet, not sliding, not in the air) it moves away from the goal,
           will stop short of the line even with little friction, or will pass wide of the goal
           posts; or it is at rest.
-        * Goal, early: rolling freely, its straight path reaches the line between the posts with
-          speed to spare and clear of the keeper and the posts.
-        Early decisions (all but the line crossing) wait until the ball is
+        Early misses (all but the line crossing) wait until the ball is
         ``EARLY_DECISION_DISTANCE_M`` from where it was placed, or until ``kick_over`` is True (the
         swing has finished, so the foot cannot touch the ball again); a ball that was never touched
         is a miss once ``kick_over`` is True.
@@ -217,10 +219,12 @@ class PenaltyKickScene:
         x, y, z = position
         vx, vy, vz = velocity
         goal = self.goal
-        # 1. The ball crossed the goal line.
-        if x >= goal.line_x:
-            scored = abs(y) < goal.inner_half_width and z < goal.crossbar_height
+        # 1. The whole ball is over the goal line: in the goal, or past the line outside it.
+        if x >= goal.line_x + BALL_RADIUS_M:
+            scored = abs(y) < goal.inner_half_width and z + BALL_RADIUS_M <= goal.crossbar_height
             return GOAL if scored else MISS
+        if x >= goal.line_x and abs(y) >= goal.inner_half_width + 2 * goal.post_radius:
+            return MISS  # on the line beside the goal
         moved = math.hypot(x - self.ball_start[0], y - self.ball_start[1])
         if not (kick_over or moved >= EARLY_DECISION_DISTANCE_M):
             return None
@@ -242,17 +246,12 @@ class PenaltyKickScene:
         path_to_line = (goal.line_x - x) / ux
         y_at_line = y + uy * path_to_line
         longest = speed**2 / (2 * BALL_ROLLING_DECELERATION * (1 - DECELERATION_SAFETY))
-        shortest = speed**2 / (2 * BALL_ROLLING_DECELERATION * (1 + DECELERATION_SAFETY))
-        if longest < path_to_line - DECISION_MARGIN_M:
-            return MISS  # stops short of the line
+        if longest < path_to_line + BALL_RADIUS_M / ux - DECISION_MARGIN_M:
+            return MISS  # stops before the whole ball is over the line
         outer = goal.inner_half_width + 2 * goal.post_radius + BALL_RADIUS_M + DECISION_MARGIN_M
         if abs(y_at_line) > outer and not self._path_hits_obstacle(x, y, ux, uy, path_to_line):
             return MISS  # passes wide of the posts
-        inner = goal.inner_half_width - BALL_RADIUS_M - DECISION_MARGIN_M
-        if (abs(y_at_line) < inner and shortest > path_to_line + DECISION_MARGIN_M
-                and not self._path_hits_obstacle(x, y, ux, uy, path_to_line)):
-            return GOAL  # a clear path into the net with speed to spare
-        return None
+        return None  # still on its way: a goal is only given once the ball is in
 
     def _touching_anything_but_ground(self, cid) -> bool:
         for contact in p.getContactPoints(bodyA=self.ball_id, physicsClientId=cid):

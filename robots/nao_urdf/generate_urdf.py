@@ -25,12 +25,25 @@ THIGH_LENGTH = 0.100
 TIBIA_LENGTH = 0.1029
 FOOT_HEIGHT = 0.04519
 
-# --- Foot (Nao foot about 0.16 m long x 0.088 m wide, rounded in front) --------------------
-FOOT_TOE_X = 0.100  # toe tip ahead of the ankle
-FOOT_HEEL_X = -0.060  # heel behind the ankle
-FOOT_HALF_WIDTH = 0.044
+# --- Foot: the Nao's footprint as published (README.md, "foot") ------------------------------
+# The sole's outline relative to the ankle, left foot (+y outward; the right foot mirrors it):
+# 110 mm ahead of the ankle to 47 mm behind it, 50 mm outward and 38 mm inward, so 157 x 88 mm
+# with the foot's middle 6 mm outboard of the ankle.  The front is rounded across the whole width.
+FOOT_TOE_X = 0.110  # toe tip ahead of the ankle
+FOOT_HEEL_X = -0.047  # heel behind the ankle
+FOOT_OUTER_Y = 0.050  # outer edge from the ankle
+FOOT_INNER_Y = 0.038  # inner edge from the ankle
+FOOT_HALF_WIDTH = (FOOT_OUTER_Y + FOOT_INNER_Y) / 2
+FOOT_CENTRE_Y = (FOOT_OUTER_Y - FOOT_INNER_Y) / 2  # the footprint's middle, outboard of the ankle
 FOOT_PLATE_HEIGHT = 0.030  # sole plate whose rounded front face meets the ball
-FOOT_TOE_RADIUS = FOOT_HALF_WIDTH  # a half-disc toe: where it meets the ball sets the direction
+# The toe's plan outline: the published footprint's front edge with both front corners rounded
+# (vertical cylinders meeting the front and the sides tangentially).  The rounding is not
+# published: it lies between a square corner and a half-disc across the whole width (radius = the
+# foot's half width, 44 mm); `python -m rldt_course calibrate --identify` measures it from the
+# paper's kicks (README.md, "The toe").  Loaded with URDF_USE_IMPLICIT_CYLINDER the corners are
+# smooth cylinders; without that flag PyBullet would facet them into 32-sided prisms.
+FOOT_TOE_CORNER_RADIUS = 0.020
+TOE_CORNER_RADIUS_RANGE = (0.010, FOOT_HALF_WIDTH)
 
 # --- Cameras relative to HeadPitch (V3.x) ---------------------------------------------------
 CAMERA_TOP_XYZ = (0.0539, 0.0, 0.0679)
@@ -214,7 +227,26 @@ def _arm(side: str) -> list[str]:
     return parts
 
 
-def _leg(side: str) -> list[str]:
+def _toe(centre_y: float, plate_z: float, corner: float) -> list[dict]:
+    """The sole plate's shapes: a box from the heel to the corners' centres, a front box between the corners, the corners."""
+    if not TOE_CORNER_RADIUS_RANGE[0] - 1e-12 <= corner <= TOE_CORNER_RADIUS_RANGE[1] + 1e-12:
+        raise ValueError(f"toe corner radius {corner} m is outside {TOE_CORNER_RADIUS_RANGE} m")
+    corner_x = FOOT_TOE_X - corner
+    flat = FOOT_HALF_WIDTH - corner  # half width of the toe's straight front edge
+    shapes = [{"kind": "box", "size": (corner_x - FOOT_HEEL_X, 2 * FOOT_HALF_WIDTH, FOOT_PLATE_HEIGHT),
+               "xyz": ((corner_x + FOOT_HEEL_X) / 2, centre_y, plate_z), "colour": "white"}]
+    if flat > 1e-6:
+        shapes.append({"kind": "box", "size": (corner, 2 * flat, FOOT_PLATE_HEIGHT),
+                       "xyz": (corner_x + corner / 2, centre_y, plate_z), "colour": "white"})
+        sides = (centre_y - flat, centre_y + flat)
+    else:
+        sides = (centre_y,)  # a half-disc across the whole width
+    shapes += [{"kind": "cylinder", "radius": corner, "length": FOOT_PLATE_HEIGHT, "xyz": (corner_x, y, plate_z),
+                "colour": "white"} for y in sides]
+    return shapes
+
+
+def _leg(side: str, toe_corner_radius: float = FOOT_TOE_CORNER_RADIUS) -> list[str]:
     s = 1.0 if side == "L" else -1.0
     parts = []
     pelvis = {"kind": "sphere", "radius": 0.018, "xyz": (0, 0, 0.0), "colour": "grey", "collide": False}
@@ -230,21 +262,16 @@ def _leg(side: str) -> list[str]:
     ankle = {"kind": "cylinder", "axis": "x", "radius": 0.02, "length": 0.04, "xyz": (0, 0, 0), "colour": "grey",
              "collide": False}
     parts.append(_shaped_link(f"{side}AnklePitch", MASS["AnklePitch"], ankle))
-    # The foot: a sole plate with a half-disc toe (rounded in front), and a block under the ankle.
+    # The foot: the sole plate with its rounded toe, and a block under the ankle.
     plate_z = -FOOT_HEIGHT + FOOT_PLATE_HEIGHT / 2
-    toe_centre_x = FOOT_TOE_X - FOOT_TOE_RADIUS
-    plate_length = toe_centre_x - FOOT_HEEL_X
-    plate = {"kind": "box", "size": (plate_length, 2 * FOOT_HALF_WIDTH, FOOT_PLATE_HEIGHT),
-             "xyz": ((toe_centre_x + FOOT_HEEL_X) / 2, 0, plate_z), "colour": "white"}
-    toe = {"kind": "cylinder", "radius": FOOT_TOE_RADIUS, "length": FOOT_PLATE_HEIGHT,
-           "xyz": (toe_centre_x, 0, plate_z), "colour": "white"}
+    centre_y = s * FOOT_CENTRE_Y  # outboard: +y on the left foot, -y on the right
     block_height = FOOT_HEIGHT - FOOT_PLATE_HEIGHT - 0.005
     block = {"kind": "box", "size": (0.07, 0.06, block_height),
              "xyz": (0.0, 0, -FOOT_HEIGHT + FOOT_PLATE_HEIGHT + block_height / 2), "colour": "grey"}
-    foot_centre = ((FOOT_TOE_X + FOOT_HEEL_X) / 2, 0, -FOOT_HEIGHT + FOOT_PLATE_HEIGHT / 2)
+    foot_centre = ((FOOT_TOE_X + FOOT_HEEL_X) / 2, centre_y, -FOOT_HEIGHT + FOOT_PLATE_HEIGHT / 2)
     foot_size = (FOOT_TOE_X - FOOT_HEEL_X, 2 * FOOT_HALF_WIDTH, FOOT_HEIGHT)
     parts.append(_link(f"{side}Foot", MASS["foot"], foot_centre, _box_inertia(MASS["foot"], foot_size),
-                       (plate, toe, block)))
+                       (*_toe(centre_y, plate_z, toe_corner_radius), block)))
     # The sole frame: centre of the foot on its sole (what the foot shift is measured from).
     parts.append(_frame_link(f"{side}Sole_frame"))
     hip_yaw_axis = (0, 0.7071068, -0.7071068) if side == "L" else (0, 0.7071068, 0.7071068)
@@ -261,12 +288,12 @@ def _leg(side: str) -> list[str]:
     parts.append(_revolute(f"{side}AnkleRoll", f"{side}AnklePitch", f"{side}Foot", (0, 0, 0), (1, 0, 0),
                            *LEG_ROLL_MOTOR))
     parts.append(_fixed(f"{side}Sole", f"{side}Foot", f"{side}Sole_frame",
-                        ((FOOT_TOE_X + FOOT_HEEL_X) / 2, 0, -FOOT_HEIGHT)))
+                        ((FOOT_TOE_X + FOOT_HEEL_X) / 2, s * FOOT_CENTRE_Y, -FOOT_HEIGHT)))
     return parts
 
 
-def build_urdf() -> str:
-    """The URDF text of the whole robot."""
+def build_urdf(toe_corner_radius: float = FOOT_TOE_CORNER_RADIUS) -> str:
+    """The URDF text of the whole robot (``toe_corner_radius``: the rounding of the toe's front corners, m)."""
     torso_shape = {"kind": "box", "size": (0.085, 0.13, 0.17), "xyz": (-0.005, 0, 0.030)}
     chest = {"kind": "box", "size": (0.005, 0.06, 0.05), "xyz": (0.038, 0, 0.06), "colour": "blue", "collide": False}
     parts = ['<?xml version="1.0"?>',
@@ -277,7 +304,7 @@ def build_urdf() -> str:
     for side in ("L", "R"):
         parts += _arm(side)
     for side in ("L", "R"):
-        parts += _leg(side)
+        parts += _leg(side, toe_corner_radius)
     parts.append("</robot>")
     return "\n".join(parts) + "\n"
 

@@ -398,27 +398,45 @@
   </link>
   <link name="LFoot">
     <inertial>
-      <origin xyz="0.02 0 -0.03019" rpy="0 0 0"/>
+      <origin xyz="0.0315 0.006 -0.03019" rpy="0 0 0"/>
       <mass value="0.16175"/>
-      <inertia ixx="0.000131909" ixy="0" ixz="0" iyy="0.000372593" iyz="0" izz="0.000449449"/>
+      <inertia ixx="0.000131909" ixy="0" ixz="0" iyy="0.000359774" iyz="0" izz="0.000436631"/>
     </inertial>
     <visual>
-      <origin xyz="-0.002 0 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.116 0.088 0.03"/></geometry>
+      <origin xyz="0.0215 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.137 0.088 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="-0.002 0 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.116 0.088 0.03"/></geometry>
+      <origin xyz="0.0215 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.137 0.088 0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.056 0 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.044" length="0.03"/></geometry>
+      <origin xyz="0.1 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.048 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.056 0 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.044" length="0.03"/></geometry>
+      <origin xyz="0.1 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.048 0.03"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.09 -0.018 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
+    </visual>
+    <collision>
+      <origin xyz="0.09 -0.018 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.09 0.03 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
+    </visual>
+    <collision>
+      <origin xyz="0.09 0.03 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 -0.010095" rpy="0 0 0"/>
@@ -482,7 +500,7 @@
   <joint name="LSole" type="fixed">
     <parent link="LFoot"/>
     <child link="LSole_frame"/>
-    <origin xyz="0.02 0 -0.04519" rpy="0 0 0"/>
+    <origin xyz="0.0315 0.006 -0.04519" rpy="0 0 0"/>
   </joint>
   <link name="RPelvis">
     <inertial>
@@ -559,27 +577,45 @@
   </link>
   <link name="RFoot">
     <inertial>
-      <origin xyz="0.02 0 -0.03019" rpy="0 0 0"/>
+      <origin xyz="0.0315 -0.006 -0.03019" rpy="0 0 0"/>
       <mass value="0.16175"/>
-      <inertia ixx="0.000131909" ixy="0" ixz="0" iyy="0.000372593" iyz="0" izz="0.000449449"/>
+      <inertia ixx="0.000131909" ixy="0" ixz="0" iyy="0.000359774" iyz="0" izz="0.000436631"/>
     </inertial>
     <visual>
-      <origin xyz="-0.002 0 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.116 0.088 0.03"/></geometry>
+      <origin xyz="0.0215 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.137 0.088 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="-0.002 0 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.116 0.088 0.03"/></geometry>
+      <origin xyz="0.0215 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.137 0.088 0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.056 0 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.044" length="0.03"/></geometry>
+      <origin xyz="0.1 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.048 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.056 0 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.044" length="0.03"/></geometry>
+      <origin xyz="0.1 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.048 0.03"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.09 -0.03 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
+    </visual>
+    <collision>
+      <origin xyz="0.09 -0.03 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.09 0.018 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
+    </visual>
+    <collision>
+      <origin xyz="0.09 0.018 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 -0.010095" rpy="0 0 0"/>
@@ -644,6 +680,6 @@
   <joint name="RSole" type="fixed">
     <parent link="RFoot"/>
     <child link="RSole_frame"/>
-    <origin xyz="0.02 0 -0.04519" rpy="0 0 0"/>
+    <origin xyz="0.0315 -0.006 -0.04519" rpy="0 0 0"/>
   </joint>
 </robot>

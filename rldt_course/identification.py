@@ -1,0 +1,374 @@
+"""System identification: the PyBullet kick's unknowns measured against the paper's own simulator.
+
+Section VI reports measurements of the paper's Webots kick.  With the ball exactly 30 mm left of
+the penalty mark the kick from the start did not score, 4 MOVE-OUTs (112 mm) scored 85 %, 3
+(108 mm) 75 %; moving the ball 4 mm either way dropped the best position to 65 % or 75 %; with
+the ball anywhere, offsets of 34-74 mm could not be scored from.  Those are targets for the
+unknowns of our robot, as one calibrates a simulator against a real robot: never a learner's
+result, only kicks.
+
+The unknowns, each inside a range a 2009 Nao makes plausible (``RANGES``, with the reasons):
+
+* where the robot stands sideways (the paper: the feet's centre 15 cm behind the mark; a walk
+  to the ball ends a few centimetres off);
+* the kick's noise: strike speed, backswing timing, the hip's sideways play and the foot's yaw;
+* the free foot's start stance (the paper: 4 MOVE-OUTs put it 112 mm from the hip, so it started
+  at 96 mm from the middle of the hips, 146 mm from the stance hip);
+* the rounding of the toe's front corners, which the published footprint does not give.
+
+The fit is cheap (two shared cores).  Kicks without the camera cost about 0.2 s.  For each toe
+a **response scan** kicks once from the start for a grid of ball offsets and foot yaws at a few
+strike speeds, with all other noise switched off: whether each kick scored, as a function of the
+ball's offset from the foot.  A leg position, a lateral placement or the hip's play only move the
+ball relative to the foot (4 mm per MOVE), so the scan predicts every position's scoring rate
+for any placement and noise by Monte Carlo over the scan, with no further kicks.  A small,
+seeded grid search picks the candidate closest to the targets; :func:`verify` then kicks the
+physics robot itself from every position with the chosen values, which is what the report shows.
+
+``python -m rldt_course calibrate --identify`` runs it and prints each target beside its value.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rldt_course.nao.interface import FOOT_SHIFT_STEP_MM, GOAL, ROBOT_BEHIND_MARK_M
+
+# The paper's measurements (section VI), the identification's targets.
+PAPER_BALL_OFFSET_MM = 30.0
+PAPER_TARGETS = {
+    "start_rate_max": 0.15,  # "the kick from the start did not score" (done-when: 15 % or less)
+    "best_moves": (3, 4),  # "shift the leg out 3 or 4 times"
+    "best_rate": 0.85,
+    "second_rate": 0.75,
+    "shifted_best_rates": (0.65, 0.75),  # ball 4 mm either way
+    "impossible_band_mm": (34.0, 74.0),
+}
+
+# Physical ranges of the unknowns (SI units) and why.
+RANGES = {
+    "feet_centre_y_m": ((-0.030, 0.030),
+                        "lateral placement of the feet's centre from the mark's line; the paper places it on "
+                        "the line, and a 2009 Nao's walk to the ball stops within a few centimetres"),
+    "start_foot_shift_m": ((0.136, 0.160),
+                           "free ankle from the stance hip at the start: from 4 mm of clearance between the "
+                           "soles to the hip width of a standing Nao (152 mm); the paper's 96 mm from the "
+                           "middle of the hips is 146 mm"),
+    "swing_speed_spread": ((0.0, 0.10),
+                           "strike speed 1 - U(0, this): a Nao's top speed drops up to 10 % with battery "
+                           "voltage and motor temperature"),
+    "strike_timing_spread": ((0.0, 0.02),
+                             "backswing length +- U(this) s: one or two 10 ms motor-command cycles"),
+    "swing_lateral_spread": ((0.0, 0.004),
+                             "standard deviation of the foot's sideways place in the swing, m: 0.5-1 deg of "
+                             "hip and ankle roll gear play at a 0.2-0.25 m leg"),
+    "swing_yaw_spread": ((0.0, 0.035),
+                         "standard deviation of the HipYawPitch angle in the swing, rad: up to 2 deg of "
+                         "play and position error of the loaded joint"),
+    "toe_corner_radius_m": ((0.010, 0.044),
+                            "rounding of the toe's front corners: between a nearly square corner and a "
+                            "half-disc across the 88 mm width (the published footprint gives neither)"),
+}
+
+
+@dataclass(frozen=True)
+class RobotUnknowns:
+    """One value of every unknown (see ``RANGES``)."""
+
+    feet_centre_y_m: float
+    start_foot_shift_m: float
+    swing_speed_spread: float
+    strike_timing_spread: float
+    swing_lateral_spread: float
+    swing_yaw_spread: float
+    toe_corner_radius_m: float
+
+    def check(self) -> None:
+        """A ValueError naming every value outside its physical range."""
+        bad = [f"{name}={getattr(self, name)!r} outside {low}..{high}"
+               for name, ((low, high), _) in RANGES.items()
+               if not low - 1e-12 <= getattr(self, name) <= high + 1e-12]
+        if bad:
+            raise ValueError("unknowns outside their physical ranges: " + "; ".join(bad))
+
+
+def identified() -> RobotUnknowns:
+    """The values the shipped robot uses (the defaults of the URDF, the kick engine and the robot)."""
+    from rldt_course.nao.kick_engine import KickParameters
+    from rldt_course.nao.robot import FEET_CENTRE_Y_M
+
+    sys.path.insert(0, str(_urdf_dir()))
+    try:
+        import generate_urdf
+    finally:
+        sys.path.pop(0)
+    prm = KickParameters()
+    return RobotUnknowns(FEET_CENTRE_Y_M, prm.start_foot_shift, prm.swing_speed_spread, prm.strike_timing_spread,
+                         prm.swing_lateral_spread, prm.swing_yaw_spread, generate_urdf.FOOT_TOE_CORNER_RADIUS)
+
+
+def _urdf_dir() -> Path:
+    return Path(__file__).resolve().parents[1] / "robots" / "nao_urdf"
+
+
+def urdf_with_toe(corner_radius_m: float, directory: str | Path | None = None) -> Path:
+    """A Nao URDF whose toe corners have the given radius (written by ``generate_urdf.build_urdf``)."""
+    sys.path.insert(0, str(_urdf_dir()))
+    try:
+        import generate_urdf
+    finally:
+        sys.path.pop(0)
+    directory = Path(directory or tempfile.gettempdir())
+    path = directory / f"nao_toe{1000 * corner_radius_m:.1f}mm.urdf"
+    path.write_text(generate_urdf.build_urdf(corner_radius_m))
+    return path
+
+
+def make_robot(unknowns: RobotUnknowns, urdf_path: str | Path | None = None):
+    """The PyBullet Nao with these unknowns, the ball placed exactly (section VI's first experiment)."""
+    from rldt_course.nao.kick_engine import KickParameters
+    from rldt_course.nao.robot import PyBulletNao
+
+    unknowns.check()
+    if urdf_path is None:
+        urdf_path = urdf_with_toe(unknowns.toe_corner_radius_m)
+    prm = KickParameters(start_foot_shift=unknowns.start_foot_shift_m,
+                         swing_speed_spread=unknowns.swing_speed_spread,
+                         strike_timing_spread=unknowns.strike_timing_spread,
+                         swing_lateral_spread=unknowns.swing_lateral_spread,
+                         swing_yaw_spread=unknowns.swing_yaw_spread)
+    return PyBulletNao(urdf_path=urdf_path, kick_parameters=prm, ball_jitter_std_mm=0.0,
+                       feet_centre_xy=(-ROBOT_BEHIND_MARK_M, unknowns.feet_centre_y_m))
+
+
+# ------------------------------------------------------------------------------ response scan
+@dataclass
+class ResponseScan:
+    """Goals of single noise-free kicks from the start, by ball offset, foot yaw and strike speed.
+
+    ``goals[i, j, k]`` is 1.0 if the kick with the ball ``offsets_mm[i]`` left of the mark, the
+    hip yaw ``yaws_rad[j]`` and the strike speed ``speeds[k]`` scored, taken with the feet's
+    centre on the mark's line; a placement ``y`` mm or ``m`` MOVE-OUTs act as the ball ``y + 4 m``
+    mm farther right.
+    """
+
+    toe_corner_radius_m: float
+    start_foot_shift_m: float
+    offsets_mm: np.ndarray
+    yaws_rad: np.ndarray
+    speeds: np.ndarray
+    goals: np.ndarray
+    workspace_mm: tuple[float, float]
+
+    def goal_probability(self, offsets_mm: np.ndarray, yaws_rad: np.ndarray, speeds: np.ndarray) -> np.ndarray:
+        """Linear interpolation of the goals in offset, nearest yaw and speed (arrays of one shape)."""
+        grid = self.offsets_mm
+        x = np.clip(offsets_mm, grid[0], grid[-1])
+        i = np.clip(np.searchsorted(grid, x) - 1, 0, len(grid) - 2)
+        w = (x - grid[i]) / (grid[i + 1] - grid[i])
+        j = np.abs(yaws_rad[..., None] - self.yaws_rad).argmin(axis=-1)
+        k = np.abs(speeds[..., None] - self.speeds).argmin(axis=-1)
+        return (1 - w) * self.goals[i, j, k] + w * self.goals[i + 1, j, k]
+
+
+def response_scan(toe_corner_radius_m: float, start_foot_shift_m: float, offsets_mm=None, yaws_rad=None,
+                  speeds=(1.0, 0.95, 0.90), progress: bool = True) -> ResponseScan:
+    """Kick once from the start for every (ball offset, yaw, speed) of the grid, noise otherwise off."""
+    from rldt_course.nao.kick_engine import KickVariation
+
+    offsets = np.asarray(np.arange(-20.0, 80.1, 2.0) if offsets_mm is None else offsets_mm, dtype=float)
+    yaws = np.asarray(np.radians([-3.0, -1.5, 0.0, 1.5, 3.0]) if yaws_rad is None else yaws_rad, dtype=float)
+    speeds = np.asarray(speeds, dtype=float)
+    unknowns = RobotUnknowns(0.0, start_foot_shift_m, 0.0, 0.0, 0.0, 0.0, toe_corner_radius_m)
+    robot = make_robot(unknowns)
+    goals = np.zeros((len(offsets), len(yaws), len(speeds)))
+    try:
+        for (i, b), (j, yaw), (k, speed) in itertools.product(enumerate(offsets), enumerate(yaws), enumerate(speeds)):
+            robot.reset(float(b), np.random.default_rng(0))
+            result = robot.kick(KickVariation(speed=float(speed), hip_yaw=float(yaw)))
+            goals[i, j, k] = float(result.outcome == GOAL)
+        workspace = robot.foot_shift_range_mm
+    finally:
+        robot.close()
+    if progress:
+        print(f"  scanned toe corner {1000 * toe_corner_radius_m:.0f} mm: {goals.size} kicks", flush=True)
+    return ResponseScan(toe_corner_radius_m, start_foot_shift_m, offsets, yaws, speeds, goals, workspace)
+
+
+def predicted_rates(scan: ResponseScan, unknowns: RobotUnknowns, positions, ball_offset_mm: float,
+                    samples: int = 4000, seed: int = 0) -> np.ndarray:
+    """Each position's goal rate predicted from the scan by Monte Carlo over the kick's noise."""
+    rng = np.random.default_rng(seed)
+    lateral = 1000 * unknowns.swing_lateral_spread * np.clip(rng.standard_normal(samples), -2.5, 2.5)
+    yaw = unknowns.swing_yaw_spread * np.clip(rng.standard_normal(samples), -2.5, 2.5)
+    speed = 1.0 - rng.uniform(0.0, unknowns.swing_speed_spread, samples)
+    rates = []
+    for m in positions:
+        equivalent = ball_offset_mm - 1000 * unknowns.feet_centre_y_m - FOOT_SHIFT_STEP_MM * m - lateral
+        rates.append(float(scan.goal_probability(equivalent, yaw, speed).mean()))
+    return np.asarray(rates)
+
+
+# ------------------------------------------------------------------------------ targets
+@dataclass
+class Achieved:
+    """What a robot's kicks gave, beside the paper's targets."""
+
+    positions: list[int]
+    rates: list[float]  # ball at 30 mm, per position (MOVE-OUTs from the start)
+    shifted_rates: tuple[float, float]  # the best position's rate with the ball 4 mm right / left
+    best_moves: int
+    second_rate: float
+    impossible_band_mm: tuple[float, float] | None = None
+
+    @property
+    def start_rate(self) -> float:
+        return self.rates[self.positions.index(0)]
+
+    @property
+    def best_rate(self) -> float:
+        return max(self.rates)
+
+    @property
+    def positions_at_70(self) -> int:
+        return sum(r >= 0.70 for r in self.rates)
+
+
+def summarize(positions, rates, shifted_rates) -> Achieved:
+    order = np.argsort(rates)[::-1]
+    return Achieved(list(positions), [float(r) for r in rates], tuple(float(v) for v in shifted_rates),
+                    int(list(positions)[order[0]]), float(rates[order[1]]))
+
+
+def loss(achieved: Achieved) -> float:
+    """Distance from the paper's shape (0 when every target is met)."""
+    t = PAPER_TARGETS
+    total = max(0.0, achieved.start_rate - t["start_rate_max"]) ** 2
+    total += 0.0 if achieved.best_moves in t["best_moves"] else 0.05
+    total += (achieved.best_rate - t["best_rate"]) ** 2 + (achieved.second_rate - t["second_rate"]) ** 2
+    low, high = t["shifted_best_rates"]
+    for rate in achieved.shifted_rates:
+        total += max(0.0, rate - high, low - rate) ** 2
+    total += 0.02 * max(0, achieved.positions_at_70 - 3)
+    return float(total)
+
+
+def search(scans: dict[float, ResponseScan], grid: dict[str, list[float]], fixed: dict[str, float],
+           positions=range(-1, 8)) -> tuple[RobotUnknowns, Achieved, float]:
+    """The grid point of ``grid`` (with ``fixed`` values) whose predicted rates are closest to the targets."""
+    best = None
+    names = list(grid)
+    for corner, scan in scans.items():
+        low, high = scan.workspace_mm
+        start = 1000 * scan.start_foot_shift_m
+        reachable = [m for m in positions if low - 1e-6 <= start + FOOT_SHIFT_STEP_MM * m <= high + 1e-6]
+        for values in itertools.product(*(grid[n] for n in names)):
+            unknowns = RobotUnknowns(**fixed, **dict(zip(names, values)), toe_corner_radius_m=corner,
+                                     start_foot_shift_m=scan.start_foot_shift_m)
+            rates = predicted_rates(scan, unknowns, reachable, PAPER_BALL_OFFSET_MM)
+            m_best = reachable[int(np.argmax(rates))]
+            shifted = [predicted_rates(scan, unknowns, [m_best], PAPER_BALL_OFFSET_MM + d)[0] for d in (-4.0, 4.0)]
+            achieved = summarize(reachable, rates, shifted)
+            score = loss(achieved)
+            if best is None or score < best[2]:
+                best = (unknowns, achieved, score)
+    return best
+
+
+def verify(unknowns: RobotUnknowns, kicks: int = 40, seed: int = 0, positions=None,
+           progress: bool = True) -> Achieved:
+    """Kick the physics robot itself from every position in its workspace (and the best with the ball 4 mm off)."""
+    robot = make_robot(unknowns)
+    try:
+        low, high = robot.foot_shift_range_mm
+        start = 1000 * unknowns.start_foot_shift_m
+        if positions is None:
+            positions = [m for m in range(-20, 40) if low - 1e-6 <= start + FOOT_SHIFT_STEP_MM * m <= high + 1e-6]
+        rates = [goal_rate(robot, PAPER_BALL_OFFSET_MM, m, kicks, seed) for m in positions]
+        if progress:
+            print("  " + "  ".join(f"{m:+d}: {r:.2f}" for m, r in zip(positions, rates)), flush=True)
+        m_best = positions[int(np.argmax(rates))]
+        shifted = [goal_rate(robot, PAPER_BALL_OFFSET_MM + d, m_best, kicks, seed) for d in (-4.0, 4.0)]
+    finally:
+        robot.close()
+    return summarize(positions, rates, shifted)
+
+
+def goal_rate(robot, ball_offset_mm: float, moves: int, kicks: int, seed: int = 0) -> float:
+    """Goals per kick of ``kicks`` seeded episodes: ``moves`` MOVE-OUTs (MOVE-INs if negative), then KICK."""
+    goals = 0
+    for i in range(kicks):
+        robot.reset(ball_offset_mm, np.random.default_rng([seed, i]))
+        for _ in range(abs(moves)):
+            robot.shift_foot(1 if moves > 0 else -1)
+            if robot.has_fallen():
+                break
+        if not robot.has_fallen() and robot.kick().outcome == GOAL:
+            goals += 1
+    return goals / kicks
+
+
+def impossible_band(table, rate: float | None = None) -> tuple[float, float] | None:
+    """The first gap between scoreable offset ranges of a kick table (None if there is none)."""
+    from rldt_course.envs.penalty_kick import SCOREABLE_RATE
+
+    ranges = table.scoreable_ranges(SCOREABLE_RATE if rate is None else rate)
+    if len(ranges) < 2:
+        return None
+    return (ranges[0][1], ranges[1][0])
+
+
+def report_lines(unknowns: RobotUnknowns, achieved: Achieved) -> list[str]:
+    """Each unknown with its range and each target beside its achieved value, as text."""
+    t = PAPER_TARGETS
+    lines = ["identified unknowns (value, physical range):"]
+    for name, ((low, high), why) in RANGES.items():
+        lines.append(f"  {name:<22} {getattr(unknowns, name):9.4f}   [{low:g}, {high:g}]   {why}")
+    lines.append(f"  placement: feet's centre {1000 * unknowns.feet_centre_y_m:+.0f} mm from the mark's line "
+                 f"(left +), {1000 * ROBOT_BEHIND_MARK_M:.0f} mm behind it; the paper: on the line, 150 mm behind")
+    rates = "  ".join(f"{m:+d}: {r:.2f}" for m, r in zip(achieved.positions, achieved.rates))
+    lines += ["targets (the paper's simulator) beside the achieved values, ball 30 mm left:",
+              f"  goals per kick by MOVE-OUTs   {rates}",
+              f"  start kick                    paper: did not score (<= {t['start_rate_max']:.2f})   "
+              f"achieved {achieved.start_rate:.2f}",
+              f"  best position                 paper: +3 or +4 at {t['best_rate']:.2f}   "
+              f"achieved {achieved.best_moves:+d} at {achieved.best_rate:.2f}",
+              f"  second best                   paper: {t['second_rate']:.2f}   achieved {achieved.second_rate:.2f}",
+              f"  positions scoring >= 70 %     paper: 1-2   achieved {achieved.positions_at_70}",
+              f"  best, ball 4 mm right / left  paper: {t['shifted_best_rates'][0]:.2f} / "
+              f"{t['shifted_best_rates'][1]:.2f} (either order)   achieved {achieved.shifted_rates[0]:.2f} / "
+              f"{achieved.shifted_rates[1]:.2f}"]
+    band = t["impossible_band_mm"]
+    lines.append(f"  impossible band (random ball) paper: {band[0]:g}-{band[1]:g} mm   achieved: "
+                 + ("see the recalibrated kick table" if achieved.impossible_band_mm is None
+                    else f"{achieved.impossible_band_mm[0]:g}-{achieved.impossible_band_mm[1]:g} mm"))
+    return lines
+
+
+def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), progress: bool = True):
+    """Scan, search and verify; returns (unknowns, achieved) and prints the comparison."""
+    start = 0.146  # the paper's own number: 4 MOVE-OUTs put the foot 112 mm from the hip (96 + 16)
+    scans = {c: response_scan(c, start, progress=progress) for c in corners_m}
+    grid = {"feet_centre_y_m": list(np.round(np.arange(-0.030, 0.0301, 0.002), 4)),
+            "swing_lateral_spread": [0.0, 0.001, 0.002, 0.003, 0.004],
+            "swing_yaw_spread": [0.0, 0.009, 0.017, 0.026, 0.035]}
+    fixed = {"swing_speed_spread": 0.05, "strike_timing_spread": 0.01}
+    unknowns, predicted, score = search(scans, grid, fixed)
+    if progress:
+        print(f"  predicted from the scans (loss {score:.4f}): " +
+              "  ".join(f"{m:+d}: {r:.2f}" for m, r in zip(predicted.positions, predicted.rates)), flush=True)
+    achieved = verify(unknowns, kicks=kicks, seed=seed, progress=progress)
+    for line in report_lines(unknowns, achieved):
+        print(line)
+    return unknowns, achieved
+
+
+def as_dict(unknowns: RobotUnknowns) -> dict:
+    return asdict(unknowns)
