@@ -17,13 +17,13 @@ The unknowns, each inside a range a 2009 Nao makes plausible (``RANGES``, with t
 * the rounding of the toe's front corners, which the published footprint does not give.
 
 The fit is cheap (two shared cores).  Kicks without the camera cost about 0.2 s.  For each toe
-a **response scan** kicks once from the start for a grid of ball offsets and foot yaws at a few
-strike speeds, with all other noise switched off: whether each kick scored, as a function of the
-ball's offset from the foot.  A leg position, a lateral placement or the hip's play only move the
-ball relative to the foot (4 mm per MOVE), so the scan predicts every position's scoring rate
-for any placement and noise by Monte Carlo over the scan, with no further kicks.  A small,
-seeded grid search picks the candidate closest to the targets; :func:`verify` then kicks the
-physics robot itself from every position with the chosen values, which is what the report shows.
+a **response scan** kicks once from the start for a grid of ball offsets, foot yaws and sideways
+plays of the swing, with the other noise at its mean: whether each kick scored.  A leg position
+or a lateral placement only moves the ball relative to the foot (4 mm per MOVE), so the scan
+predicts every position's scoring rate for any placement and noise by Monte Carlo over the
+scan, with no further kicks.  A small, seeded grid search picks the candidate closest to the
+targets; :func:`verify` then kicks the physics robot itself from every position with the chosen
+values, which is what counts (the scan's grid is coarse: its predictions are a guide).
 
 ``python -m rldt_course calibrate --identify`` runs it and prints each target beside its value.
 """
@@ -151,69 +151,123 @@ def make_robot(unknowns: RobotUnknowns, urdf_path: str | Path | None = None):
 # ------------------------------------------------------------------------------ response scan
 @dataclass
 class ResponseScan:
-    """Goals of single noise-free kicks from the start, by ball offset, foot yaw and strike speed.
+    """Goals of single kicks from the start, by ball offset, foot yaw and the hip's sideways play.
 
     ``goals[i, j, k]`` is 1.0 if the kick with the ball ``offsets_mm[i]`` left of the mark, the
-    hip yaw ``yaws_rad[j]`` and the strike speed ``speeds[k]`` scored, taken with the feet's
-    centre on the mark's line; a placement ``y`` mm or ``m`` MOVE-OUTs act as the ball ``y + 4 m``
-    mm farther right.
+    hip yaw ``yaws_rad[j]`` and the swing's sideways play ``laterals_m[k]`` scored, taken with
+    the feet's centre on the mark's line, at the mean strike speed ``speed`` and no timing jitter
+    (the scans show neither moves the outcome much).  A placement ``y`` mm or ``m`` MOVE-OUTs
+    act as the ball ``y + 4 m`` mm farther right.  The play is its own axis: it moves the foot
+    sideways *during* the swing, so the foot meets the ball moving a little sideways too, which
+    turns the ball more than moving the ball by as much would.
     """
 
     toe_corner_radius_m: float
     start_foot_shift_m: float
     offsets_mm: np.ndarray
     yaws_rad: np.ndarray
-    speeds: np.ndarray
+    laterals_m: np.ndarray
+    speed: float
     goals: np.ndarray
     workspace_mm: tuple[float, float]
 
-    def goal_probability(self, offsets_mm: np.ndarray, yaws_rad: np.ndarray, speeds: np.ndarray) -> np.ndarray:
-        """Linear interpolation of the goals in offset, nearest yaw and speed (arrays of one shape)."""
-        grid = self.offsets_mm
-        x = np.clip(offsets_mm, grid[0], grid[-1])
-        i = np.clip(np.searchsorted(grid, x) - 1, 0, len(grid) - 2)
-        w = (x - grid[i]) / (grid[i + 1] - grid[i])
-        j = np.abs(yaws_rad[..., None] - self.yaws_rad).argmin(axis=-1)
-        k = np.abs(speeds[..., None] - self.speeds).argmin(axis=-1)
-        return (1 - w) * self.goals[i, j, k] + w * self.goals[i + 1, j, k]
+    def goal_probability(self, offsets_mm: np.ndarray, yaws_rad: np.ndarray, laterals_m: np.ndarray) -> np.ndarray:
+        """Trilinear interpolation of the goals in offset, yaw and play (arrays of one shape)."""
+        result = np.zeros(np.shape(offsets_mm))
+        corners = [_weights(self.offsets_mm, offsets_mm), _weights(self.yaws_rad, yaws_rad),
+                   _weights(self.laterals_m, laterals_m)]
+        for (i, wi), (j, wj), (k, wk) in itertools.product(*corners):
+            result += wi * wj * wk * self.goals[i, j, k]
+        return result
+
+
+def _weights(grid: np.ndarray, x: np.ndarray):
+    """The two neighbouring grid indices of each x and their linear weights (x clipped to the grid)."""
+    x = np.clip(np.asarray(x, dtype=float), grid[0], grid[-1])
+    if len(grid) == 1:
+        zero = np.zeros(np.shape(x), dtype=int)
+        return [(zero, np.ones(np.shape(x)))]
+    i = np.clip(np.searchsorted(grid, x) - 1, 0, len(grid) - 2)
+    w = (x - grid[i]) / (grid[i + 1] - grid[i])
+    return [(i, 1.0 - w), (i + 1, w)]
 
 
 def response_scan(toe_corner_radius_m: float, start_foot_shift_m: float, offsets_mm=None, yaws_rad=None,
-                  speeds=(1.0, 0.95, 0.90), progress: bool = True) -> ResponseScan:
-    """Kick once from the start for every (ball offset, yaw, speed) of the grid, noise otherwise off."""
+                  laterals_m=None, speed_spread: float = 0.05, progress: bool = True) -> ResponseScan:
+    """Kick once from the start for every (ball offset, yaw, play) of the grid, noise otherwise off."""
     from rldt_course.nao.kick_engine import KickVariation
 
-    offsets = np.asarray(np.arange(-20.0, 80.1, 2.0) if offsets_mm is None else offsets_mm, dtype=float)
-    yaws = np.asarray(np.radians([-3.0, -1.5, 0.0, 1.5, 3.0]) if yaws_rad is None else yaws_rad, dtype=float)
-    speeds = np.asarray(speeds, dtype=float)
+    offsets = np.asarray(np.arange(-20.0, 100.1, 2.0) if offsets_mm is None else offsets_mm, dtype=float)
+    yaws = np.asarray(np.radians([-3.0, 0.0, 3.0]) if yaws_rad is None else yaws_rad, dtype=float)
+    laterals = np.asarray([-0.005, 0.0, 0.005] if laterals_m is None else laterals_m, dtype=float)
+    speed = 1.0 - speed_spread / 2
     unknowns = RobotUnknowns(0.0, start_foot_shift_m, 0.0, 0.0, 0.0, 0.0, toe_corner_radius_m)
     robot = make_robot(unknowns)
-    goals = np.zeros((len(offsets), len(yaws), len(speeds)))
+    goals = np.zeros((len(offsets), len(yaws), len(laterals)))
     try:
-        for (i, b), (j, yaw), (k, speed) in itertools.product(enumerate(offsets), enumerate(yaws), enumerate(speeds)):
+        for (i, b), (j, yaw), (k, lateral) in itertools.product(enumerate(offsets), enumerate(yaws),
+                                                                enumerate(laterals)):
             robot.reset(float(b), np.random.default_rng(0))
-            result = robot.kick(KickVariation(speed=float(speed), hip_yaw=float(yaw)))
+            result = robot.kick(KickVariation(speed=speed, hip_yaw=float(yaw), lateral=float(lateral)))
             goals[i, j, k] = float(result.outcome == GOAL)
         workspace = robot.foot_shift_range_mm
     finally:
         robot.close()
     if progress:
         print(f"  scanned toe corner {1000 * toe_corner_radius_m:.0f} mm: {goals.size} kicks", flush=True)
-    return ResponseScan(toe_corner_radius_m, start_foot_shift_m, offsets, yaws, speeds, goals, workspace)
+    return ResponseScan(toe_corner_radius_m, start_foot_shift_m, offsets, yaws, laterals, speed, goals, workspace)
 
 
 def predicted_rates(scan: ResponseScan, unknowns: RobotUnknowns, positions, ball_offset_mm: float,
-                    samples: int = 4000, seed: int = 0) -> np.ndarray:
-    """Each position's goal rate predicted from the scan by Monte Carlo over the kick's noise."""
+                    samples: int = 4000, seed: int = 0, jitter_mm: float = 0.0) -> np.ndarray:
+    """Each position's goal rate predicted from the scan by Monte Carlo over the kick's noise.
+
+    ``jitter_mm``: the ball's placement noise (per axis; its sideways part moves the ball).
+    """
     rng = np.random.default_rng(seed)
-    lateral = 1000 * unknowns.swing_lateral_spread * np.clip(rng.standard_normal(samples), -2.5, 2.5)
+    lateral = unknowns.swing_lateral_spread * np.clip(rng.standard_normal(samples), -2.5, 2.5)
     yaw = unknowns.swing_yaw_spread * np.clip(rng.standard_normal(samples), -2.5, 2.5)
-    speed = 1.0 - rng.uniform(0.0, unknowns.swing_speed_spread, samples)
+    ball = jitter_mm * np.clip(rng.standard_normal(samples), -3.0, 3.0)
     rates = []
     for m in positions:
-        equivalent = ball_offset_mm - 1000 * unknowns.feet_centre_y_m - FOOT_SHIFT_STEP_MM * m - lateral
-        rates.append(float(scan.goal_probability(equivalent, yaw, speed).mean()))
+        equivalent = ball_offset_mm + ball - 1000 * unknowns.feet_centre_y_m - FOOT_SHIFT_STEP_MM * m
+        rates.append(float(scan.goal_probability(equivalent, yaw, lateral).mean()))
     return np.asarray(rates)
+
+
+def predicted_band(scan: ResponseScan, unknowns: RobotUnknowns, jitter_mm: float = 3.0,
+                   rate: float | None = None) -> tuple[list[float], list[bool]]:
+    """Which ball offsets (1 mm grid, within the scan's reach) some workspace position scores from at ``rate``.
+
+    The random-ball experiment's ball is placed by hand (``jitter_mm`` per axis).
+    """
+    from rldt_course.envs.penalty_kick import SCOREABLE_RATE
+
+    rate = SCOREABLE_RATE if rate is None else rate
+    low, high = scan.workspace_mm
+    start = 1000 * scan.start_foot_shift_m
+    moves = [m for m in range(-20, 40) if low - 1e-6 <= start + FOOT_SHIFT_STEP_MM * m <= high + 1e-6]
+    shift = 1000 * unknowns.feet_centre_y_m
+    first = scan.offsets_mm[0] + shift + FOOT_SHIFT_STEP_MM * max(moves)
+    last = scan.offsets_mm[-1] + shift + FOOT_SHIFT_STEP_MM * min(moves)
+    offsets = [float(b) for b in np.arange(math.ceil(max(first, 0.0)), math.floor(last) + 1)]
+    scoreable = [bool(max(predicted_rates(scan, unknowns, moves, b, samples=1000, jitter_mm=jitter_mm)) >= rate)
+                 for b in offsets]
+    return offsets, scoreable
+
+
+def _runs(offsets, flags) -> list[tuple[float, float]]:
+    runs, start = [], None
+    for b, ok in zip(offsets, flags):
+        if ok and start is None:
+            start = b
+        if not ok and start is not None:
+            runs.append((start, previous))
+            start = None
+        previous = b
+    if start is not None:
+        runs.append((start, offsets[-1]))
+    return runs
 
 
 # ------------------------------------------------------------------------------ targets
@@ -359,11 +413,18 @@ def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), pr
     grid = {"feet_centre_y_m": list(np.round(np.arange(-0.030, 0.0301, 0.002), 4)),
             "swing_lateral_spread": [0.0, 0.001, 0.002, 0.003, 0.004],
             "swing_yaw_spread": [0.0, 0.009, 0.017, 0.026, 0.035]}
+    # The strike speed and the backswing's timing hardly move the outcome (measured: 1 of 51 kicks
+    # differed between 100 % and 90 % speed; +-10 ms of timing changed no heading by 0.2 deg):
+    # they are held at the middle of their ranges.
     fixed = {"swing_speed_spread": 0.05, "strike_timing_spread": 0.01}
     unknowns, predicted, score = search(scans, grid, fixed)
     if progress:
         print(f"  predicted from the scans (loss {score:.4f}): " +
               "  ".join(f"{m:+d}: {r:.2f}" for m, r in zip(predicted.positions, predicted.rates)), flush=True)
+        offsets, flags = predicted_band(scans[unknowns.toe_corner_radius_m], unknowns)
+        print("  predicted scoreable ball offsets with the ball placed by hand (mm): "
+              + ", ".join(f"{a:g}-{b:g}" for a, b in _runs(offsets, flags))
+              + f" (of {offsets[0]:g}-{offsets[-1]:g} within the scans)", flush=True)
     achieved = verify(unknowns, kicks=kicks, seed=seed, progress=progress)
     for line in report_lines(unknowns, achieved):
         print(line)

@@ -212,6 +212,12 @@ class PenaltyKickTableEnv(gym.Env):
     def __init__(self, ball_offset_mm: float | None = 30.0, table: KickTable | str | Path | None = None,
                  max_steps: int = DEFAULT_MAX_STEPS, render_mode: str | None = None):
         self.table = table if isinstance(table, KickTable) else load_kick_table(table)
+        if len(self.table.foot_shifts_mm) != n_leg_bins():
+            raise ValueError(
+                f"the kick table has {len(self.table.foot_shifts_mm)} leg positions but the leg feature has "
+                f"{n_leg_bins()} (the foot's workspace FOOT_SHIFT_RANGE_MM): recalibrate it with "
+                "`python -m rldt_course calibrate`"
+            )
         if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
             raise ValueError(f"max_steps={max_steps!r} must be a positive integer")
         if render_mode not in (None, "rgb_array"):

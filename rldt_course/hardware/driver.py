@@ -27,10 +27,11 @@ Safety, in one place
 
 The foot shift
 --------------
-:meth:`NaoqiRobot.foot_shift_mm` is measured as the simulator measures it: the lateral distance
-from the stance (right) hip joint to the free foot.  The real stance keeps the two soles (88 mm
-wide) at least ``foot_clearance_mm`` apart, so its workspace lies farther out than the
-simulator's: ``foot_shift_range_mm`` says where (about 159 to 200 mm with the defaults).
+:meth:`NaoqiRobot.foot_shift_mm` is the commanded lateral distance from the stance (right) hip
+joint to the free foot, as in the simulator (``PyBulletNao.foot_shift_mm``).  The real stance
+keeps the two soles (88 mm wide) at least ``foot_clearance_mm`` apart, so its workspace lies
+farther out than the simulator's: ``foot_shift_range_mm`` says where (about 159 to 200 mm with
+the defaults).
 
 The SDK (``qi``) is imported only when a connection is made, never at import time.
 """

@@ -50,8 +50,10 @@ TIBIA_LENGTH = 0.1029
 FOOT_HEIGHT = 0.04519
 # The footprint (robots/nao_urdf/README.md): 110 mm ahead of the ankle to 47 mm behind it, 50 mm
 # outward and 38 mm inward of it.  The inner edges of the two feet meet when the ankles are
-# 2 x 38 mm apart.
+# 2 x 38 mm apart; each sole's middle (its Sole_frame) lies 6 mm outboard of its ankle.
 FOOT_INNER_Y = 0.038
+FOOT_OUTER_Y = 0.050
+SOLE_OUTBOARD_Y = (FOOT_OUTER_Y - FOOT_INNER_Y) / 2
 
 # Fall detection from the torso's pose.
 FALL_TILT_RAD = 0.6  # about 34 degrees from upright: position-controlled legs cannot recover from that
@@ -132,9 +134,11 @@ class KickParameters:
     stance_leg_length: float = 0.190  # hip-to-ankle height of the stance leg (0.2029 is straight)
     torso_roll: float = 0.10  # lean of the torso toward the stance side
     foot_lift: float = 0.012  # free sole above the carpet
-    # Free foot centre from the stance hip at the start of an episode: the stance foot sits under
-    # the centre of mass, 56 mm left of the stance hip, so this leaves 8 mm between the 88 mm wide feet.
-    start_foot_shift: float = 0.152
+    # Free ankle from the stance hip at the start of an episode: section VI's 4 MOVE-OUTs put the
+    # paper's foot 112 mm from the hip, so it started 96 mm from the middle of the hips, which is
+    # 146 mm from the stance hip (identification.py; the stance foot's balance then leaves 8 mm
+    # between the soles' inner edges).
+    start_foot_shift: float = 0.146
     head_pitch: float = 0.50  # look down: the ball lies in the bottom camera's image
     arms: dict[str, float] = field(default_factory=lambda: {
         "LShoulderPitch": 1.45, "RShoulderPitch": 1.45, "LShoulderRoll": 0.15, "RShoulderRoll": -0.15,
@@ -168,17 +172,19 @@ class KickParameters:
     foot_restitution: float = 1.0  # a rigid foot: the bounce is the ball's (its restitution is set by the scene)
     # Torsional friction of the soles (m): without it the one-legged robot slowly spins on its foot.
     foot_spinning_friction: float = 0.02
-    # Kick variation (section VI: the same leg position scores often but not always).
-    swing_speed_spread: float = 0.04  # each kick's motor speed is scaled by 1 - U(0, this)
-    strike_timing_spread: float = 0.02  # seconds of uniform jitter of the backswing's end
+    # Kick variation (section VI: the same leg position scores often but not always), identified
+    # from the paper's measurements of its kick inside the ranges a 2009 Nao allows
+    # (rldt_course/identification.py, `python -m rldt_course calibrate --identify`).
+    swing_speed_spread: float = 0.05  # each kick's motor speed is scaled by 1 - U(0, this)
+    strike_timing_spread: float = 0.01  # seconds of uniform jitter of the backswing's end
     # Standard deviation (m) of where the swing puts the foot sideways, like the play of a real
-    # Nao's hip and ankle gears (normal, cut at 2.5 standard deviations).
+    # Nao's hip and ankle roll gears (normal, cut at 2.5 standard deviations).
     swing_lateral_spread: float = 0.002
     # Standard deviation (rad) of the HipYawPitch motor's angle during the swing: the gears' play
-    # and the position error of a loaded Nao joint are about a degree.  The one motor turns both
-    # hips (RHipYawPitch mimics it), so the free foot yaws and the robot turns a little on its
-    # stance foot (normal, cut at 2.5 standard deviations).
-    swing_yaw_spread: float = 0.017
+    # and the position error of a loaded Nao joint, 1.5 degrees.  The one motor turns both hips
+    # (RHipYawPitch mimics it), so the free foot yaws and the robot turns a little on its stance
+    # foot (normal, cut at 2.5 standard deviations).
+    swing_yaw_spread: float = 0.026
 
 
 @dataclass(frozen=True)

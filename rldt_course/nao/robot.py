@@ -28,7 +28,7 @@ from rldt_course.nao import camera
 from rldt_course.nao import scene as penalty_scene
 from rldt_course.nao import urdf as nao_urdf
 from rldt_course.nao.interface import FALL, KickResult, ROBOT_BEHIND_MARK_M
-from rldt_course.nao.kick_engine import KickEngine, KickParameters
+from rldt_course.nao.kick_engine import SOLE_OUTBOARD_Y, KickEngine, KickParameters
 
 TIME_STEP = 1.0 / 240.0  # PyBullet's default step: the one-legged stance is stable with it
 SOLVER_ITERATIONS = 30  # enough for a stable stance and a clean foot-ball contact (bench_nao.py)
@@ -38,7 +38,7 @@ MAX_ROLL_TIME = 8.0  # seconds a kicked ball may roll before the kick counts as 
 # behind the mark as in section V, this far left of the mark's line (the paper: on it).  Identified
 # from the paper's measurements of its kick (`python -m rldt_course calibrate --identify`,
 # rldt_course/identification.py), inside the few centimetres a 2009 Nao's walk to the ball misses by.
-FEET_CENTRE_Y_M = 0.0
+FEET_CENTRE_Y_M = 0.008
 # Where a person (or the robot's walk) puts the ball relative to the robot: standard deviation per
 # axis, mm (normal, truncated at 3 standard deviations by the scene).  A ball is placed on a
 # painted mark by hand and rolls a little as it settles on the carpet's pile: a few millimetres.
@@ -163,15 +163,20 @@ class PyBulletNao:
             self.engine.stance_ankle_xy = self._stance_ankle_xy.copy()
         self.camera_link_index = self.engine.links[self.camera_link]
 
-    def _soles_gap(self) -> float:
-        """Lateral distance between the soles' centres at the start of an episode, metres."""
-        # The free sole stands start_foot_shift to the left of the stance hip, the stance sole
+    def _ankles_gap(self) -> float:
+        """Lateral distance between the ankles at the start of an episode, metres."""
+        # The free ankle stands start_foot_shift to the left of the stance hip, the stance ankle
         # stance_ankle_xy[1] to its left.
         return self.kick_parameters.start_foot_shift - float(self._stance_ankle_xy[1])
 
     def _stance_sole_xy(self) -> tuple[float, float]:
-        """Where the stance sole goes so that the centre of both feet is at ``feet_centre_xy``."""
-        return (self.feet_centre_xy[0], self.feet_centre_xy[1] - self._soles_gap() / 2.0)
+        """Where the stance sole goes so that the centre of both feet is at ``feet_centre_xy``.
+
+        The feet's centre is the midpoint of the ankles (and of the soles' middles, each the same
+        distance outboard of its ankle); the right sole's middle lies outboard (-y) of its ankle.
+        """
+        return (self.feet_centre_xy[0],
+                self.feet_centre_xy[1] - self._ankles_gap() / 2.0 - SOLE_OUTBOARD_Y)
 
     # ---------------------------------------------------------------------------------- NaoRobot
     def reset(self, ball_offset_mm: float, rng: np.random.Generator) -> None:

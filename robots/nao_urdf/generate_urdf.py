@@ -42,7 +42,7 @@ FOOT_PLATE_HEIGHT = 0.030  # sole plate whose rounded front face meets the ball
 # foot's half width, 44 mm); `python -m rldt_course calibrate --identify` measures it from the
 # paper's kicks (README.md, "The toe").  Loaded with URDF_USE_IMPLICIT_CYLINDER the corners are
 # smooth cylinders; without that flag PyBullet would facet them into 32-sided prisms.
-FOOT_TOE_CORNER_RADIUS = 0.020
+FOOT_TOE_CORNER_RADIUS = 0.010
 TOE_CORNER_RADIUS_RANGE = (0.010, FOOT_HALF_WIDTH)
 
 # --- Cameras relative to HeadPitch (V3.x) ---------------------------------------------------

@@ -403,40 +403,40 @@
       <inertia ixx="0.000131909" ixy="0" ixz="0" iyy="0.000359774" iyz="0" izz="0.000436631"/>
     </inertial>
     <visual>
-      <origin xyz="0.0215 0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.137 0.088 0.03"/></geometry>
+      <origin xyz="0.0265 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.147 0.088 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0215 0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.137 0.088 0.03"/></geometry>
+      <origin xyz="0.0265 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.147 0.088 0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.1 0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.048 0.03"/></geometry>
+      <origin xyz="0.105 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.01 0.068 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.1 0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.048 0.03"/></geometry>
+      <origin xyz="0.105 0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.01 0.068 0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.09 -0.018 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 -0.028 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.09 -0.018 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 -0.028 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.09 0.03 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 0.04 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.09 0.03 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 0.04 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 -0.010095" rpy="0 0 0"/>
@@ -582,40 +582,40 @@
       <inertia ixx="0.000131909" ixy="0" ixz="0" iyy="0.000359774" iyz="0" izz="0.000436631"/>
     </inertial>
     <visual>
-      <origin xyz="0.0215 -0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.137 0.088 0.03"/></geometry>
+      <origin xyz="0.0265 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.147 0.088 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0215 -0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.137 0.088 0.03"/></geometry>
+      <origin xyz="0.0265 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.147 0.088 0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.1 -0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.048 0.03"/></geometry>
+      <origin xyz="0.105 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.01 0.068 0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.1 -0.006 -0.03019" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.048 0.03"/></geometry>
+      <origin xyz="0.105 -0.006 -0.03019" rpy="0 0 0"/>
+      <geometry><box size="0.01 0.068 0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.09 -0.03 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 -0.04 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.09 -0.03 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 -0.04 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.09 0.018 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 0.028 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
       <material name="white"><color rgba="0.92 0.92 0.9 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.09 0.018 -0.03019" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+      <origin xyz="0.1 0.028 -0.03019" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 -0.010095" rpy="0 0 0"/>

@@ -1,0 +1,70 @@
+"""System identification of the kick (rldt_course/identification.py): ranges, the scan's model, and the paper's shape."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rldt_course import identification as I
+from rldt_course.nao.interface import FOOT_SHIFT_STEP_MM
+
+
+def test_the_shipped_robot_uses_values_inside_their_physical_ranges():
+    unknowns = I.identified()
+    unknowns.check()
+    assert set(I.RANGES) == {f.name for f in dataclasses.fields(I.RobotUnknowns)}
+    for name, ((low, high), why) in I.RANGES.items():
+        assert low <= getattr(unknowns, name) <= high and len(why) > 30
+    with pytest.raises(ValueError, match="swing_yaw_spread"):
+        dataclasses.replace(unknowns, swing_yaw_spread=0.2).check()
+    with pytest.raises(ValueError, match="feet_centre_y_m"):
+        I.make_robot(dataclasses.replace(unknowns, feet_centre_y_m=0.1))
+
+
+def _window_scan(low_mm: float, high_mm: float) -> I.ResponseScan:
+    """A hand-made scan: a kick scores when the ball lies low..high mm left of the mark (feet centred),
+    and the hip's play turns the ball as if it lay 2 mm farther right per mm of play."""
+    offsets = np.arange(-20.0, 80.1, 1.0)
+    laterals = np.array([-0.004, 0.0, 0.004])
+    effective = offsets[:, None] - 2000 * laterals[None, :]
+    goals = ((effective >= low_mm) & (effective <= high_mm)).astype(float)[:, None, :]
+    return I.ResponseScan(0.02, 0.146, offsets, np.zeros(1), laterals, 0.975, goals, (142.0, 178.0))
+
+
+def test_predicted_rates_move_the_ball_4_mm_per_move_and_blur_with_the_hips_play():
+    scan = _window_scan(10.0, 22.0)
+    still = I.RobotUnknowns(0.0, 0.146, 0.0, 0.0, 0.0, 0.0, 0.02)
+    # Ball at 30 mm: m MOVE-OUTs act as the ball 4 m mm farther right, so 2..5 score.
+    rates = I.predicted_rates(scan, still, range(-1, 9), 30.0)
+    assert rates.tolist() == [0, 0, 0, 1, 1, 1, 1, 0, 0, 0]
+    # A placement 4 mm to the left acts like one MOVE-OUT.
+    left = dataclasses.replace(still, feet_centre_y_m=FOOT_SHIFT_STEP_MM / 1000)
+    assert I.predicted_rates(scan, left, range(-1, 8), 30.0).tolist() == rates[1:].tolist()
+    # Play of the hip (and a ball placed by hand) spreads the window's edges.
+    for blurred in (I.predicted_rates(scan, dataclasses.replace(still, swing_lateral_spread=0.002), range(-1, 9), 30.0),
+                    I.predicted_rates(scan, still, range(-1, 9), 30.0, jitter_mm=4.0)):
+        assert 0.5 < blurred.max() < 1.0 and blurred[2] > 0.0 and blurred[7] > 0.0
+
+
+def test_summary_and_loss_follow_the_targets():
+    paper = I.summarize(range(-1, 9), [0, 0, 0.1, 0.3, 0.75, 0.85, 0.3, 0, 0, 0], (0.65, 0.75))
+    assert (paper.best_moves, paper.best_rate, paper.second_rate, paper.start_rate) == (4, 0.85, 0.75, 0.0)
+    assert paper.positions_at_70 == 2 and I.loss(paper) == pytest.approx(0.0)
+    flat = I.summarize(range(-1, 9), [0.4, 0.7, 1, 1, 1, 1, 1, 0.9, 0.5, 0], (1.0, 1.0))
+    assert I.loss(flat) > 0.2
+    assert I._runs([0, 1, 2, 3, 4, 5], [True, True, False, False, True, True]) == [(0, 1), (4, 5)]
+
+
+@pytest.mark.slow
+@pytest.mark.physics
+def test_kicking_the_identified_robot_gives_the_papers_shape():
+    """Section VI's targets, kicking the physics robot itself (20 seeded kicks per position)."""
+    achieved = I.verify(I.identified(), kicks=20, seed=0, progress=False)
+    assert achieved.positions[0] < 0 < achieved.positions[-1]
+    assert achieved.start_rate <= 0.15  # the kick from the start does not score
+    assert achieved.best_moves in (3, 4)
+    assert 0.70 <= achieved.best_rate <= 0.95
+    assert achieved.positions_at_70 <= 3
+    assert max(achieved.shifted_rates) < achieved.best_rate  # the ball 4 mm either way lowers it
