@@ -33,14 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
-from rldt_course.envs.kick_table import DEFAULT_TABLE, KickTable
+from rldt_course.envs.kick_table import DEFAULT_TABLE, KickTable, load_kick_table
 from rldt_course.envs.penalty_kick import (
     FOOT_SHIFT_RANGE_MM, KICK, MOVE_IN, MOVE_OUT, SCOREABLE_RATE, NaoPenaltyKickEnv, foot_shift_bin, n_leg_bins,
 )
 from rldt_course.nao.interface import FALL, GOAL, MISS
 
-DEFAULT_OFFSETS_MM = tuple(float(v) for v in range(0, 145, 6))  # 0, 6, ..., 144 mm (30 mm included)
-DEFAULT_KICKS = 10
+DEFAULT_OFFSETS_MM = tuple(float(v) for v in range(0, 141, 10))  # 0, 10, ..., 140 mm (30 mm included)
+DEFAULT_KICKS = 8
 
 
 def episode_seed(seed: int, offset_mm: float, leg: int, kick: int) -> int:
@@ -313,7 +313,7 @@ def main(argv=None) -> int:
         description="Kick the PyBullet Nao at every ball offset and leg position; write the kick-outcome table.",
     )
     parser.add_argument("--offsets", type=_parse_offsets, default=list(DEFAULT_OFFSETS_MM),
-                        help="ball offsets, mm: start:stop:step or a comma list (default 0:144:6)")
+                        help="ball offsets, mm: start:stop:step or a comma list (default 0:140:10)")
     parser.add_argument("--kicks", type=int, default=None,
                         help=f"kicks per cell (default {DEFAULT_KICKS}; with --identify, per position: 40)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sweep (default 0)")
@@ -342,6 +342,7 @@ def main(argv=None) -> int:
         if args.check:
             unknowns = identification.identified()
             achieved = identification.verify(unknowns, kicks=kicks, seed=args.seed, progress=not args.quiet)
+            achieved.impossible_band_mm = identification.impossible_band(load_kick_table(args.out)) or ()
             for line in identification.report_lines(unknowns, achieved):
                 print(line)
         else:

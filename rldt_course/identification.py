@@ -280,7 +280,7 @@ class Achieved:
     shifted_rates: tuple[float, float]  # the best position's rate with the ball 4 mm right / left
     best_moves: int
     second_rate: float
-    impossible_band_mm: tuple[float, float] | None = None
+    impossible_band_mm: tuple | None = None  # None: not measured; (): measured, no band
 
     @property
     def start_rate(self) -> float:
@@ -395,14 +395,16 @@ def report_lines(unknowns: RobotUnknowns, achieved: Achieved) -> list[str]:
               f"  best position                 paper: +3 or +4 at {t['best_rate']:.2f}   "
               f"achieved {achieved.best_moves:+d} at {achieved.best_rate:.2f}",
               f"  second best                   paper: {t['second_rate']:.2f}   achieved {achieved.second_rate:.2f}",
-              f"  positions scoring >= 70 %     paper: 1-2   achieved {achieved.positions_at_70}",
+              f"  positions scoring >= 70 %     paper: 2 (85 %, 75 %)   achieved {achieved.positions_at_70}",
               f"  best, ball 4 mm right / left  paper: {t['shifted_best_rates'][0]:.2f} / "
               f"{t['shifted_best_rates'][1]:.2f} (either order)   achieved {achieved.shifted_rates[0]:.2f} / "
               f"{achieved.shifted_rates[1]:.2f}"]
     band = t["impossible_band_mm"]
-    lines.append(f"  impossible band (random ball) paper: {band[0]:g}-{band[1]:g} mm   achieved: "
-                 + ("see the recalibrated kick table" if achieved.impossible_band_mm is None
-                    else f"{achieved.impossible_band_mm[0]:g}-{achieved.impossible_band_mm[1]:g} mm"))
+    lines.append(f"  impossible band (random ball) paper: {band[0]:g}-{band[1]:g} mm   kick table: "
+                 + ("not measured here (recalibrate the tables, then run --identify --check)"
+                    if achieved.impossible_band_mm is None else "none, one scoreable range"
+                    if not achieved.impossible_band_mm else
+                    f"between {achieved.impossible_band_mm[0]:g} and {achieved.impossible_band_mm[1]:g} mm"))
     return lines
 
 

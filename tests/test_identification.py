@@ -60,11 +60,14 @@ def test_summary_and_loss_follow_the_targets():
 @pytest.mark.slow
 @pytest.mark.physics
 def test_kicking_the_identified_robot_gives_the_papers_shape():
-    """Section VI's targets, kicking the physics robot itself (20 seeded kicks per position)."""
-    achieved = I.verify(I.identified(), kicks=20, seed=0, progress=False)
-    assert achieved.positions[0] < 0 < achieved.positions[-1]
+    """Section VI's targets, kicking the physics robot itself: 40 seeded kicks from the start, +3 and +4.
+
+    (Every position's rate is checked on the shipped fixed-ball table, which kicked the physics env
+    40 times from each: tests/test_kick_table.py.)
+    """
+    achieved = I.verify(I.identified(), kicks=40, seed=0, positions=[0, 3, 4], progress=False)
     assert achieved.start_rate <= 0.15  # the kick from the start does not score
     assert achieved.best_moves in (3, 4)
     assert 0.70 <= achieved.best_rate <= 0.95
-    assert achieved.positions_at_70 <= 3
+    assert 0.65 <= achieved.second_rate < achieved.best_rate  # the paper: 75 %
     assert max(achieved.shifted_rates) < achieved.best_rate  # the ball 4 mm either way lowers it

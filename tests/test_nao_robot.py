@@ -231,7 +231,8 @@ def test_default_placement_is_the_identified_one_15_cm_behind_the_mark(robot):
 
     robot.reset(30.0, np.random.default_rng(0))
     engine = robot.engine
-    free, stance = engine.joint_position("LAnkleRoll"), engine.joint_position("RAnkleRoll")
+    # The soles' middles: each is as far outboard of its ankle, so their midpoint is the ankles' too.
+    free, stance = engine.link_position("LSole_frame"), engine.link_position("RSole_frame")
     assert (free[0] + stance[0]) / 2 == pytest.approx(-ROBOT_BEHIND_MARK_M, abs=0.005)  # 15 cm behind the mark
     assert (free[1] + stance[1]) / 2 == pytest.approx(FEET_CENTRE_Y_M, abs=0.002)
     assert robot.feet_centre_xy == (-ROBOT_BEHIND_MARK_M, FEET_CENTRE_Y_M)

@@ -18,6 +18,7 @@ import pytest
 from rldt_course import __main__ as cli
 from rldt_course import analysis, figures
 from rldt_course.envs.kick_table import KickTable
+from rldt_course.envs.penalty_kick import n_leg_bins
 from rldt_course.experiments import results_frame
 from rldt_course.report import PAPER, reproduce
 
@@ -28,7 +29,7 @@ def synthetic_kick_table(kicks: int = 40, seed: int = 0) -> KickTable:
     """A kick table shaped like the paper's task: at 30 mm, three shifts out is best; 36-70 mm never scores."""
     rng = np.random.default_rng(seed)
     offsets = np.arange(0.0, 152.0, 2.0)
-    shifts = 92.0 + 4.0 * np.arange(9)  # the start, 100 mm, is index 2
+    shifts = 92.0 + 4.0 * np.arange(n_leg_bins())  # the start, 100 mm, is index 2
     start = 2
     best = np.where(offsets < 36, start + np.round(offsets / 10), start + np.round((offsets - 74) / 12)).astype(int)
     rate = np.zeros((len(offsets), len(shifts)))
@@ -47,7 +48,7 @@ def synthetic_kick_table(kicks: int = 40, seed: int = 0) -> KickTable:
         for j in range(len(shifts)):
             centre = int(np.clip(60 - offset / 3 - 2 * (j - start), 0, 78))
             ball_bins[i, j, centre], ball_bins[i, j, centre + 1] = kicks // 2, kicks - kicks // 2
-    return KickTable(offsets, shifts, np.arange(len(shifts)) + 8, start, kicked, goals, kicked - goals - falls, falls,
+    return KickTable(offsets, shifts, np.arange(len(shifts)), start, kicked, goals, kicked - goals - falls, falls,
                      arrivals, move_falls, ball_bins)
 
 

@@ -145,7 +145,7 @@ def kick_table_path(path: str | Path | None = None) -> Path:
 def load_kick_table(path: str | Path | None = None) -> KickTable:
     """Read a kick table written by ``python -m rldt_course calibrate``.
 
-    ``path`` is a file, or the name of a shipped table: ``"default"`` (every ball offset 0-144 mm,
+    ``path`` is a file, or the name of a shipped table: ``"default"`` (ball offsets 0-140 mm every 10 mm,
     the ball placed by hand with 3 mm of noise; used when ``path`` is None) or ``"fixed_ball"``
     (the ball exactly 30 mm left, 40 kicks per leg position: section VI's first experiment).
     """

@@ -122,24 +122,24 @@ def small_kick_table(goal_rates=None):
 
     The agents learn on it through ``PenaltyKickTable-v0`` (``env_kwargs={"table": ...}``) without
     the physics calibration: every kick from leg position j scores ``goal_rates[j]`` of the time,
-    and moving to the first or last three positions tips the robot over.
+    and moving to the first or the last position tips the robot over (past them is a fall too).
     """
     from rldt_course.envs.kick_table import KickTable
     from rldt_course.envs.penalty_kick import n_leg_bins
 
     n_legs = n_leg_bins()
-    start = 8
+    start = 1  # as the physics robot's: one MOVE-IN from the inner end of the workspace
     if goal_rates is None:
         goal_rates = np.full(n_legs, 0.1)
         goal_rates[start + 3], goal_rates[start + 4] = 0.75, 0.85
     kicks = np.full((1, n_legs), 100, dtype=np.int64)
     goals = np.round(np.asarray(goal_rates)[None, :] * 100).astype(np.int64)
     move_falls = np.zeros((1, n_legs), dtype=np.int64)
-    move_falls[0, :3] = move_falls[0, -3:] = 100
+    move_falls[0, 0] = move_falls[0, -1] = 100
     ball_bins = np.zeros((1, n_legs, 81), dtype=np.int64)
     ball_bins[0, :, 27] = 100
     return KickTable(
-        offsets_mm=np.array([30.0]), foot_shifts_mm=120.0 + 4.0 * np.arange(n_legs), leg_bins=np.arange(n_legs),
+        offsets_mm=np.array([30.0]), foot_shifts_mm=148.0 + 4.0 * np.arange(n_legs), leg_bins=np.arange(n_legs),
         start_index=start, kicks=kicks, goals=goals, misses=kicks - goals, kick_falls=np.zeros_like(kicks),
         arrivals=np.full((1, n_legs), 100, dtype=np.int64), move_falls=move_falls, ball_bins=ball_bins,
     )
