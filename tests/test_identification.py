@@ -71,3 +71,22 @@ def test_kicking_the_identified_robot_gives_the_papers_shape():
     assert 0.70 <= achieved.best_rate <= 0.95
     assert 0.65 <= achieved.second_rate < achieved.best_rate  # the paper: 75 %
     assert max(achieved.shifted_rates) < achieved.best_rate  # the ball 4 mm either way lowers it
+
+
+@pytest.mark.slow
+@pytest.mark.physics
+def test_a_small_scan_search_and_report_run_end_to_end():
+    """The fit's pipeline on a tiny grid: scan the physics robot, search, predict the band, report."""
+    scan = I.response_scan(0.010, 0.146, offsets_mm=[0.0, 20.0, 40.0], yaws_rad=[0.0], laterals_m=[0.0],
+                           progress=False)
+    assert scan.goals.shape == (3, 1, 1) and set(np.unique(scan.goals)) <= {0.0, 1.0}
+    assert scan.workspace_mm == pytest.approx((142.0, 178.0))
+    grid = {"feet_centre_y_m": [0.0, 0.008], "swing_lateral_spread": [0.002], "swing_yaw_spread": [0.026]}
+    unknowns, predicted, score = I.search({0.010: scan}, grid, {"swing_speed_spread": 0.05,
+                                                                 "strike_timing_spread": 0.01})
+    unknowns.check()
+    assert score >= 0.0 and len(predicted.rates) == 10  # the workspace's ten positions
+    offsets, flags = I.predicted_band(scan, unknowns)
+    assert len(offsets) == len(flags) > 0
+    text = "\n".join(I.report_lines(unknowns, predicted))
+    assert "start kick" in text and "paper: +3 or +4" in text and "not measured here" in text

@@ -292,6 +292,26 @@ def test_shipped_fixed_ball_table_places_the_ball_exactly():
         gym.make("rldt_course/PenaltyKickTable-v0", table="fixed_ball", ball_offset_mm=50.0)
 
 
+@pytest.mark.skipif(not FIXED_BALL_TABLE.is_file(), reason="no fixed-ball table shipped yet")
+def test_shipped_fixed_ball_table_has_the_papers_shape():
+    """Section VI's first experiment, the physics env kicked 40 times from every leg position.
+
+    The paper: the start did not score, 4 MOVE-OUTs scored 85 % and 3 scored 75 %.  Rates are
+    frequencies of 40 kicks (standard error up to 0.08), so the start is allowed two standard
+    errors above 15 %.
+    """
+    fixed = load_kick_table("fixed_ball")
+    rates = fixed.goal_rate()[0]
+    start = fixed.start_index
+    assert np.all(fixed.kicks[0] == 40)  # every position of the workspace was kicked from
+    assert rates[start] <= 0.15 + 2 * math.sqrt(0.15 * 0.85 / 40)
+    best = int(np.nanargmax(rates))
+    assert best - start in (3, 4) and 0.70 <= rates[best] <= 0.95
+    assert np.sum(rates >= 0.70) <= 3
+    # Falls: only past the workspace's ends (the table env's rule), never on arriving inside it.
+    assert fixed.move_falls.sum() == 0 and fixed.kick_falls.sum() == 0
+
+
 def test_calibrate_passes_the_ball_placement_noise_to_the_robot(tmp_path):
     with pytest.raises(ValueError, match="robot_factory"):
         calibration.calibrate([30.0], kicks=1, out=tmp_path / "t.npz", robot_factory=FakeNao, ball_jitter_mm=0.0,
