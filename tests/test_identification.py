@@ -59,6 +59,7 @@ def test_summary_and_loss_follow_the_targets():
 
 @pytest.mark.slow
 @pytest.mark.physics
+@pytest.mark.timeout(1800)  # 200 kicks: about a minute on a free core, much more on a busy machine
 def test_kicking_the_identified_robot_gives_the_papers_shape():
     """Section VI's targets, kicking the physics robot itself: 40 seeded kicks from the start, +3 and +4.
 
@@ -75,6 +76,7 @@ def test_kicking_the_identified_robot_gives_the_papers_shape():
 
 @pytest.mark.slow
 @pytest.mark.physics
+@pytest.mark.timeout(900)
 def test_a_small_scan_search_and_report_run_end_to_end():
     """The fit's pipeline on a tiny grid: scan the physics robot, search, predict the band, report."""
     scan = I.response_scan(0.010, 0.146, offsets_mm=[0.0, 20.0, 40.0], yaws_rad=[0.0], laterals_m=[0.0],

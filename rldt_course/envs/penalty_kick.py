@@ -61,13 +61,15 @@ FOOT_SHIFT_RANGE_MM = (142.0, 178.0)
 
 # Ball offsets (mm left of the penalty mark) a kick can score from, measured in this package's
 # physics with `python -m rldt_course calibrate` (an offset counts if some leg position scores at
-# least SCOREABLE_RATE of its kicks; rldt_course/data/kick_table.json, 0-144 mm every 6 mm, 10 kicks
-# per cell).  Measured: every offset from 0 to 114 mm (from 120 mm on, the positions that would
-# score lie past the feature's 200 mm end).  The paper's Webots ranges were 0-34 mm and 74-130 mm,
-# with an unscoreable band between; this robot's kick has none.  `ball_offset_mm=None` draws
-# offsets uniformly from these ranges.
+# least SCOREABLE_RATE of its kicks; rldt_course/data/kick_table.json, 0-140 mm every 10 mm, 8 kicks
+# per cell, the ball placed by hand).  Measured: every offset from 0 to 140 mm.  The paper's Webots
+# ranges were 0-34 mm and 74-130 mm, with an unscoreable band between.  This robot has the band's
+# shape but not its emptiness: at 60-80 mm the ball lies in front of the toe's straight front from
+# every position of the workspace and goes straight on, and the best position scores only 25-38 %
+# (balls glancing past the keeper's edge), against 62-100 % at 10-50 and 90-140 mm.
+# `ball_offset_mm=None` draws offsets uniformly from these ranges.
 SCOREABLE_RATE = 0.25
-SCOREABLE_BALL_OFFSETS_MM = ((0.0, 114.0),)
+SCOREABLE_BALL_OFFSETS_MM = ((0.0, 140.0),)
 MAX_BALL_OFFSET_MM = 2000.0  # the field is 4 m wide: anything farther is off it
 
 DEFAULT_MAX_STEPS = 100  # not in the paper: a safety net for agents that never kick
