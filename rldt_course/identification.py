@@ -315,8 +315,11 @@ def loss(achieved: Achieved) -> float:
 
 
 def search(scans: dict[float, ResponseScan], grid: dict[str, list[float]], fixed: dict[str, float],
-           positions=range(-1, 8)) -> tuple[RobotUnknowns, Achieved, float]:
-    """The grid point of ``grid`` (with ``fixed`` values) whose predicted rates are closest to the targets."""
+           positions=range(-20, 40)) -> tuple[RobotUnknowns, Achieved, float]:
+    """The grid point of ``grid`` (with ``fixed`` values) whose predicted rates are closest to the targets.
+
+    Rates are predicted for the ``positions`` (MOVE-OUTs) inside each scan's workspace.
+    """
     best = None
     names = list(grid)
     for corner, scan in scans.items():

@@ -113,8 +113,78 @@ def test_standing_height_and_foot_size(loaded):
     assert head_top - sole == pytest.approx(0.58, abs=0.01)  # Nao V3.3 stands about 0.58 m tall
     low, high = p.getAABB(body, links["LFoot"], physicsClientId=cid)
     margin = 0.002  # Bullet pads each axis-aligned box by its collision margin on both sides
-    assert high[0] - low[0] - 2 * margin == pytest.approx(0.16, abs=1e-3)
+    assert high[0] - low[0] - 2 * margin == pytest.approx(0.157, abs=1e-3)  # the published footprint
     assert high[1] - low[1] - 2 * margin == pytest.approx(0.088, abs=3e-3)  # the toe cylinder pads a little more
+
+
+def test_the_foot_is_the_published_footprint_with_rounded_toe_corners():
+    """110 mm ahead of the ankle to 47 mm behind, 50 mm outward and 38 mm inward; corners rounded by cylinders."""
+    root = ET.parse(nao_urdf.urdf_path()).getroot()
+    for side, outward in (("L", 1.0), ("R", -1.0)):
+        shapes = []
+        for collision in root.findall(f"link[@name='{side}Foot']/collision"):
+            xyz = np.array([float(v) for v in collision.find("origin").get("xyz").split()])
+            shapes.append((collision.find("geometry")[0], xyz))
+        xs, ys = [], []
+        corners = []
+        for geometry, xyz in shapes:
+            if geometry.tag == "box":
+                size = np.array([float(v) for v in geometry.get("size").split()])
+                xs += [xyz[0] - size[0] / 2, xyz[0] + size[0] / 2]
+                ys += [xyz[1] - size[1] / 2, xyz[1] + size[1] / 2]
+            elif geometry.tag == "cylinder":
+                radius = float(geometry.get("radius"))
+                corners.append((xyz, radius))
+                xs.append(xyz[0] + radius)
+                ys += [xyz[1] - radius, xyz[1] + radius]
+        assert max(xs) == pytest.approx(0.110) and min(xs) == pytest.approx(-0.047)
+        assert outward * max(outward * y for y in ys) == pytest.approx(0.050 * outward)
+        assert outward * min(outward * y for y in ys) == pytest.approx(-0.038 * outward)
+        # Two corner cylinders, tangent to the straight front (x = 0.110) and to each side.
+        assert len(corners) == 2
+        for xyz, radius in corners:
+            assert xyz[0] + radius == pytest.approx(0.110)
+        outer = max(corners, key=lambda c: outward * c[0][1])
+        assert outward * (outer[0][1] + outward * outer[1]) == pytest.approx(0.050)
+
+
+CORNER_DEGREES = np.arange(-40.0, -4.0, 0.5)  # around the left toe's inner corner, from the front toward the side
+
+
+def _corner_normals(flags):
+    """Directions (deg) of the contact normal where a ball touches the left toe's inner corner at CORNER_DEGREES."""
+    cid = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(str(nao_urdf.urdf_path()), (0, 0, 1), useFixedBase=True, flags=flags, physicsClientId=cid)
+        foot = nao_urdf.link_indices(cid, body)["LFoot"]
+        ball_shape = p.createCollisionShape(p.GEOM_SPHERE, radius=0.0325, physicsClientId=cid)
+        ball = p.createMultiBody(0.0, ball_shape, -1, (1, 1, 1), physicsClientId=cid)
+        position, orientation = p.getLinkState(body, foot, physicsClientId=cid)[4:6]
+        # The inner corner's axis (the left foot's inner side is -y), in the world.
+        centre, _ = p.multiplyTransforms(position, orientation, (0.100, -0.028, -0.030), (0, 0, 0, 1))
+        angles = []
+        for degrees in CORNER_DEGREES:
+            a = np.radians(degrees)
+            place = np.array(centre) + (0.010 + 0.0325 + 0.001) * np.array([np.cos(a), np.sin(a), 0.0])
+            p.resetBasePositionAndOrientation(ball, place.tolist(), (0, 0, 0, 1), physicsClientId=cid)
+            points = p.getClosestPoints(ball, body, 0.01, linkIndexB=foot, physicsClientId=cid)
+            normal = min(points, key=lambda q: q[8])[7]  # contact normal on B, pointing from B to A
+            angles.append(np.degrees(np.arctan2(normal[1], normal[0])))
+        return np.asarray(angles)
+    finally:
+        p.disconnect(cid)
+
+
+def test_the_toe_corners_collide_as_smooth_cylinders():
+    """Loaded as the robot loads it (implicit cylinders) the normal points exactly away from the corner's axis.
+
+    PyBullet's default turns a URDF cylinder into a prism, whose normal lags and leads the true
+    one by more than a degree, facet by facet: the ball's heading would step with the leg.
+    """
+    smooth = _corner_normals(p.URDF_USE_IMPLICIT_CYLINDER)
+    faceted = _corner_normals(0)
+    assert np.max(np.abs(smooth - CORNER_DEGREES)) < 0.05
+    assert np.max(np.abs(faceted - CORNER_DEGREES)) > 0.8
 
 
 def test_generator_reproduces_the_committed_urdf():
