@@ -43,7 +43,7 @@ def _seed(text: str) -> int:
 
 
 def reproduce_parser() -> argparse.ArgumentParser:
-    from rldt_course.report import ENVIRONMENTS
+    from rldt_course.report import ENVIRONMENTS, STAGES
 
     parser = argparse.ArgumentParser(
         prog="python -m rldt_course reproduce",
@@ -68,6 +68,10 @@ def reproduce_parser() -> argparse.ArgumentParser:
     parser.add_argument("--fixed-ball-table",
                         help="the kick table of experiment 1 (default: the shipped one calibrated with the ball "
                              "placed exactly 30 mm left, as in the paper's simulator)")
+    parser.add_argument("--stage", choices=STAGES, default="all",
+                        help="all: run, analyse and render (default); run: the experiments only; analyse: the numbers "
+                             "from the results already in --out, then render; render: report.md and the figures from "
+                             "--out's numbers.json")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     return parser
 
@@ -75,6 +79,7 @@ def reproduce_parser() -> argparse.ArgumentParser:
 def reproduce_main(argv: list[str]) -> int:
     parser = reproduce_parser()
     args = parser.parse_args(argv)
+    from rldt_course.experiments import FolderInUseError, kept_trials
     from rldt_course.report import reproduce
 
     try:
@@ -82,10 +87,18 @@ def reproduce_main(argv: list[str]) -> int:
             args.out, env=args.env, quick=args.quick, trials=args.trials, seed=args.seed, jobs=args.jobs,
             fixed_episodes=args.fixed_episodes, random_episodes=args.random_episodes, robot_log=args.robot_log,
             kick_table=args.kick_table, fixed_ball_table=args.fixed_ball_table, progress=not args.no_progress,
+            stage=args.stage,
             command=" ".join(["python -m rldt_course reproduce", *map(shlex.quote, argv)]),
         )
     except (FileNotFoundError, ValueError) as error:
         parser.error(str(error))
+    except FolderInUseError as error:
+        print(f"{parser.prog}: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        # Every finished trial is on disk already: say so, and how to go on, instead of a traceback.
+        print(f"\ninterrupted: {kept_trials(args.out)} trials kept; rerun the same command to resume", file=sys.stderr)
+        return 130
     print(f"wrote {report}")
     return 0
 

@@ -34,7 +34,7 @@ import itertools
 import math
 import sys
 import tempfile
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -104,14 +104,25 @@ def identified() -> RobotUnknowns:
     from rldt_course.nao.kick_engine import KickParameters
     from rldt_course.nao.robot import FEET_CENTRE_Y_M
 
-    sys.path.insert(0, str(_urdf_dir()))
-    try:
-        import generate_urdf
-    finally:
-        sys.path.pop(0)
     prm = KickParameters()
     return RobotUnknowns(FEET_CENTRE_Y_M, prm.start_foot_shift, prm.swing_speed_spread, prm.strike_timing_spread,
-                         prm.swing_lateral_spread, prm.swing_yaw_spread, generate_urdf.FOOT_TOE_CORNER_RADIUS)
+                         prm.swing_lateral_spread, prm.swing_yaw_spread, toe_corner_radius(_shipped_urdf()))
+
+
+def toe_corner_radius(urdf: str | Path) -> float:
+    """The radius of the toe's corner cylinders in a Nao URDF (its left foot), m."""
+    import xml.etree.ElementTree as ET
+
+    radii = {float(c.get("radius")) for c in ET.parse(urdf).getroot().findall("link[@name='LFoot']/collision/geometry/cylinder")}
+    if len(radii) != 1:
+        raise ValueError(f"{urdf}: the left foot should have toe corner cylinders of one radius, found {sorted(radii)}")
+    return radii.pop()
+
+
+def _shipped_urdf() -> Path:
+    from rldt_course.nao.urdf import urdf_path
+
+    return urdf_path()
 
 
 def _urdf_dir() -> Path:
@@ -119,7 +130,15 @@ def _urdf_dir() -> Path:
 
 
 def urdf_with_toe(corner_radius_m: float, directory: str | Path | None = None) -> Path:
-    """A Nao URDF whose toe corners have the given radius (written by ``generate_urdf.build_urdf``)."""
+    """A Nao URDF whose toe corners have the given radius (the shipped one if it has it, else generated)."""
+    shipped = _shipped_urdf()
+    if abs(toe_corner_radius(shipped) - corner_radius_m) < 1e-9:
+        return shipped
+    if not (_urdf_dir() / "generate_urdf.py").is_file():
+        raise FileNotFoundError(
+            f"another toe ({1000 * corner_radius_m:g} mm) needs robots/nao_urdf/generate_urdf.py of a checkout "
+            "of rldt-course: run the identification there"
+        )
     sys.path.insert(0, str(_urdf_dir()))
     try:
         import generate_urdf
@@ -434,7 +453,3 @@ def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), pr
     for line in report_lines(unknowns, achieved):
         print(line)
     return unknowns, achieved
-
-
-def as_dict(unknowns: RobotUnknowns) -> dict:
-    return asdict(unknowns)
