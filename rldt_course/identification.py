@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -129,6 +128,16 @@ def _urdf_dir() -> Path:
     return Path(__file__).resolve().parents[1] / "robots" / "nao_urdf"
 
 
+def _load_generator():
+    """robots/nao_urdf/generate_urdf.py of the checkout, as a module (it is a script, not part of the package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("generate_urdf", _urdf_dir() / "generate_urdf.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def urdf_with_toe(corner_radius_m: float, directory: str | Path | None = None) -> Path:
     """A Nao URDF whose toe corners have the given radius (the shipped one if it has it, else generated)."""
     shipped = _shipped_urdf()
@@ -139,11 +148,7 @@ def urdf_with_toe(corner_radius_m: float, directory: str | Path | None = None) -
             f"another toe ({1000 * corner_radius_m:g} mm) needs robots/nao_urdf/generate_urdf.py of a checkout "
             "of rldt-course: run the identification there"
         )
-    sys.path.insert(0, str(_urdf_dir()))
-    try:
-        import generate_urdf
-    finally:
-        sys.path.pop(0)
+    generate_urdf = _load_generator()
     directory = Path(directory or tempfile.gettempdir())
     path = directory / f"nao_toe{1000 * corner_radius_m:.1f}mm.urdf"
     path.write_text(generate_urdf.build_urdf(corner_radius_m))

@@ -475,7 +475,9 @@ def test_every_single_bit_flip_in_a_table_is_refused_or_harmless(tmp_path):
         # A flip the zip format does not check (a timestamp, a comment) must leave the counts as they were.
         for name in ("kicks", "goals", "misses", "kick_falls", "arrivals", "move_falls", "ball_bins", "leg_bins"):
             assert np.array_equal(getattr(table, name), getattr(original, name)), (position, name)
-    assert refused > 100  # the compressed data is checked (CRC-32): nearly every flip is caught
+    # The compressed data is checked (CRC-32): every flip there is caught.  The rest land in the zip's
+    # headers (names, timestamps), a larger share of a small table (the shipped one is about 4 kB).
+    assert refused > 0.75 * 120
 
 
 def test_a_bad_kick_table_on_the_command_line_is_a_usage_error(tmp_path, capsys):
