@@ -285,6 +285,7 @@ def draw_kick_learning(history, episode, table, ball_offset_mm, *, figsize=(11, 
     path_axes.legend(handles=handles + [path_axes.collections[-1]], loc="upper right", fontsize=8)
     path_axes.set_ylim(max(len(path) - 1, 1) + 0.6, -0.6)  # step 0 (the start) at the top
     path_axes.set_ylabel("step of this\nepisode")
+    path_axes.yaxis.set_major_locator(MaxNLocator(integer=True))
     path_axes.set_xlabel("leg position: foot shift from the hip (mm)")
     path_axes.set_xlim(legs[0] - width, legs[-1] + width)
     return figure

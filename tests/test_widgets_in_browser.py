@@ -121,9 +121,17 @@ def test_moving_the_episode_slider_redraws_the_picture(jupyter_lab, tmp_path):
             page.wait_for_function("window.jupyterapp.shell.currentWidget.sessionContext.session.kernel"
                                    " && window.jupyterapp.shell.currentWidget.sessionContext.session.kernel.status"
                                    " === 'idle'", timeout=60_000)
-            page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
             box = page.locator(".jp-OutputArea-output .widget-vbox").first
-            box.wait_for(timeout=RUN_S * 1000)
+            for attempt in range(2):  # a run-all issued while the page still settles is sometimes lost: ask again
+                # Not awaited: the command's promise settles only when every cell has run.
+                page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
+                try:
+                    box.wait_for(timeout=RUN_S * 1000 // 2)
+                    break
+                except sync_api.TimeoutError:
+                    page.screenshot(path=str(shots / f"no_slider_after_run_all_{attempt + 1}.png"))
+                    if attempt == 1:
+                        raise
             picture = box.locator(".widget-output img")
             picture.wait_for(timeout=RUN_S * 1000)
             readout = box.locator(".widget-readout")
