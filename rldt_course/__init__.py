@@ -16,7 +16,15 @@ _ENVIRONMENTS = {
     # The same MDP sampled from the physics-calibrated table of kick outcomes.
     "rldt_course/PenaltyKickTable-v0": "rldt_course.envs.kick_table:PenaltyKickTableEnv",
 }
+# Gymnasium's toy-text domains with factored states, beyond the paper (Gymnasium's own step limits).
+_TOY_TEXT = {
+    "rldt_course/FactoredTaxi-v0": ("rldt_course.envs.toy_text:FactoredTaxiEnv", 200),
+    "rldt_course/FactoredFrozenLake-v0": ("rldt_course.envs.toy_text:FactoredFrozenLakeEnv", 100),
+}
 
 for _env_id, _entry_point in _ENVIRONMENTS.items():
     if _env_id not in registry:
         register(id=_env_id, entry_point=_entry_point)
+for _env_id, (_entry_point, _max_steps) in _TOY_TEXT.items():
+    if _env_id not in registry:
+        register(id=_env_id, entry_point=_entry_point, max_episode_steps=_max_steps)

@@ -1,8 +1,9 @@
-"""The command line: ``python -m rldt_course reproduce ...`` and ``python -m rldt_course calibrate ...``.
+"""The command line: ``python -m rldt_course reproduce|sweep|calibrate ...``.
 
 ``reproduce`` runs the paper's experiments (section VI) and writes figures and a report
-(:func:`rldt_course.report.reproduce`); ``calibrate`` kicks the PyBullet Nao to build the kick
-table the fast environment samples (:func:`rldt_course.calibration.main`).
+(:func:`rldt_course.report.reproduce`); ``sweep`` runs a grid of agents and environments from a
+TOML spec, on this machine or a Dask cluster (:mod:`rldt_course.sweep`); ``calibrate`` kicks the
+PyBullet Nao to build the kick table the fast environment samples (:func:`rldt_course.calibration.main`).
 """
 
 from __future__ import annotations
@@ -90,16 +91,55 @@ def reproduce_main(argv: list[str]) -> int:
     return 0
 
 
+def sweep_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m rldt_course sweep",
+        description="Run every point (agent x env) of a TOML sweep spec and write results.csv, summary.md and a "
+                    "figure. A rerun with the same --out resumes: finished trials are kept.",
+    )
+    parser.add_argument("spec", help="the sweep spec (TOML; see sweeps/ for examples)")
+    parser.add_argument("--out", required=True, help="output directory")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=_jobs, default=1, help="worker processes on this machine (default 1; -1: every core)")
+    where.add_argument("--local-cluster", type=_positive, metavar="N",
+                       help="start a Dask LocalCluster of N worker processes on this machine (needs rldt-course[cluster])")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786 (needs rldt-course[cluster])")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return parser
+
+
+def sweep_main(argv: list[str]) -> int:
+    parser = sweep_parser()
+    args = parser.parse_args(argv)
+    from rldt_course import sweep, sweep_summary
+
+    try:
+        spec = sweep.load_spec(args.spec)  # every check runs before any trial
+        if args.local_cluster is not None or args.scheduler is not None:
+            with sweep.dask_backend(scheduler=args.scheduler, local_cluster=args.local_cluster):
+                results = sweep.run_sweep(spec, args.out, n_jobs=-1, progress=not args.no_progress)
+        else:
+            results = sweep.run_sweep(spec, args.out, n_jobs=args.jobs, progress=not args.no_progress)
+        summary = sweep_summary.write_summary(
+            results, spec, args.out, command=" ".join(["python -m rldt_course sweep", *map(shlex.quote, argv)]))
+    except (FileNotFoundError, ValueError, ImportError, ConnectionError) as error:
+        parser.error(str(error))
+    print(f"wrote {summary} and {summary.parent / 'results.csv'}")
+    return 0
+
+
 COMMANDS = {
     "reproduce": "run the paper's experiments and write figures and a report",
+    "sweep": "run a grid of agents and environments from a TOML spec (on this machine or a Dask cluster)",
     "calibrate": "kick the PyBullet Nao to (re)build the kick-outcome table",
 }
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Dispatch ``reproduce`` / ``calibrate``; returns the exit status."""
+    """Dispatch ``reproduce`` / ``sweep`` / ``calibrate``; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    usage = "usage: python -m rldt_course {reproduce,calibrate} [options]   (add --help after a command for its options)"
+    usage = "usage: python -m rldt_course {reproduce,sweep,calibrate} [options]   (add --help after a command for its options)"
     if not argv or argv[0] in ("-h", "--help"):
         print(usage)
         for name, text in COMMANDS.items():
@@ -108,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     command, rest = argv[0], argv[1:]
     if command == "reproduce":
         return reproduce_main(rest)
+    if command == "sweep":
+        return sweep_main(rest)
     if command == "calibrate":
         from rldt_course import calibration
 
