@@ -19,7 +19,8 @@ Optional keys: ``[[env]]`` tables (``id``, ``kwargs``, ``name``) instead of ``en
 environments too; ``baseline`` (the agent the others are tested against, default the first);
 ``alpha`` (the significance level, default the paper's .0005); ``title``; and a ``[learned]``
 table saying when a trial has learned (``reward_at_least``, ``window``, ``share``; default the
-env's optimal return where it has one, see :func:`rldt_course.sweep_summary.learned_rule`).
+env's optimal return where it has one, see :func:`rldt_course.sweep_summary.learned_rule`), which
+an ``[[env]]`` table may override with its own ``learned = { ... }``.
 
 Every point (agent x env) runs ``trials`` trials of ``episodes`` episodes with
 :func:`rldt_course.experiments.run_trials`, seeded from ``seed`` and the trial number only, so a
@@ -54,7 +55,7 @@ SWEEP_COLUMNS = ("point", "trial", "episode", "reward", "steps")
 
 _TOP_KEYS = {"env", "trials", "episodes", "seed", "agent", "baseline", "alpha", "title", "learned"}
 _AGENT_KEYS = {"name", "class", "kwargs"}
-_ENV_KEYS = {"id", "kwargs", "name"}
+_ENV_KEYS = {"id", "kwargs", "name", "learned"}
 _LEARNED_KEYS = {"reward_at_least", "window", "share"}
 # Passed by run_trials itself, never by a spec.
 _RESERVED_AGENT_KWARGS = {"seed", "observation_space", "action_space"}
@@ -84,6 +85,7 @@ class EnvSpec:
     name: str
     env_id: str
     kwargs: dict = field(default_factory=dict)
+    learned: "LearnedRule | None" = None  # this env's own rule, instead of the spec's
 
 
 @dataclass(frozen=True)
@@ -230,7 +232,8 @@ def _parse_envs(data: dict, source: str) -> list[EnvSpec]:
         name = table.get("name", env_id.split("/")[-1])
         if not isinstance(name, str) or not name:
             raise SpecError(f"{where}: name = {name!r} must be a non-empty string")
-        envs.append(EnvSpec(name, env_id, _kwargs_table(table, where)))
+        learned = _parse_learned(table, where) if "learned" in table else None
+        envs.append(EnvSpec(name, env_id, _kwargs_table(table, where), learned))
     _unique([env.name for env in envs], f"{source}: two [[env]] tables have the name", "give each a different name")
     return envs
 
@@ -267,7 +270,7 @@ def _parse_agents(data: dict, source: str) -> list[AgentSpec]:
 
 def _parse_learned(data: dict, source: str) -> LearnedRule:
     table = data.get("learned", {})
-    where = f"{source}, [learned]"
+    where = f"{source}, learned"
     if not isinstance(table, dict):
         raise SpecError(f"{where} must be a table, e.g. learned = {{ reward_at_least = 15, window = 10, share = 0.8 }}")
     _no_unknown_keys(table, _LEARNED_KEYS, where)

@@ -67,10 +67,10 @@ class SweepNumbers:
 def learned_rule(spec: SweepSpec, env_name: str) -> tuple[float, int, float] | None:
     """(reward_at_least, window, share) for an env, or None where the spec gives none and the env has no
     ``optimal_return``."""
-    rule = spec.learned
+    env_spec = next(env for env in spec.envs if env.name == env_name)
+    rule = env_spec.learned or spec.learned
     reward = rule.reward_at_least
     if reward is None:
-        env_spec = next(env for env in spec.envs if env.name == env_name)
         env = make_env(env_spec)
         try:
             optimal = getattr(env.unwrapped, "optimal_return", None)
