@@ -127,12 +127,17 @@ class TreeModel:
     tree_factory : callable, optional
         Makes one empty tree; defaults to ``C45Tree``.  Anything with the same
         ``add`` / ``predict_many`` / ``predict_mean_many`` methods works, e.g. a student's tree.
+    relative_effects : bool
+        True (section IV): each feature tree predicts the change x_i' - x_i.  False, an ablation:
+        it predicts the next value x_i' itself, so a move learned in one state says nothing
+        about another.
     """
 
-    def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None):
+    def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None, relative_effects: bool = True):
         self.state_space = state_space
         self.n_actions = n_actions
         self.tree_factory = tree_factory
+        self.relative_effects = bool(relative_effects)
         make = tree_factory if tree_factory is not None else C45Tree
         # One tree per state feature predicting x_i^r = x_i' - x_i (section IV).
         self.feature_trees_ = [make() for _ in range(state_space.n_features)]
@@ -150,7 +155,8 @@ class TreeModel:
         x = (int(action), *state)
         changed = False
         for i, tree in enumerate(self.feature_trees_):
-            if tree.add(x, int(next_state[i]) - int(state[i])):
+            target = int(next_state[i]) - int(state[i]) if self.relative_effects else int(next_state[i])
+            if tree.add(x, target):
                 changed = True
                 self._cache.pop(f"feature{i}", None)
                 self._cache.pop("transitions", None)
@@ -168,13 +174,17 @@ class TreeModel:
         x = (int(action), *state)
         distribution = {tuple(state): 1.0}
         for i, tree in enumerate(self.feature_trees_):
-            changes = tree.predict(x) if tree.n_experiences_ else {0: 1.0}
+            if tree.n_experiences_:
+                changes = tree.predict(x)
+            else:  # nothing seen yet: no change
+                changes = {0: 1.0} if self.relative_effects else {int(state[i]): 1.0}
             combined: dict[tuple[int, ...], float] = defaultdict(float)
             for partial, probability in distribution.items():
                 for change, change_probability in changes.items():
                     if change_probability <= 0.0:
                         continue
-                    value = min(max(state[i] + change, 0), self.state_space.nvec[i] - 1)  # stay inside the space
+                    value = state[i] + change if self.relative_effects else change
+                    value = min(max(value, 0), self.state_space.nvec[i] - 1)  # stay inside the space
                     combined[partial[:i] + (value,) + partial[i + 1:]] += probability * change_probability
             distribution = dict(combined)
         reward = self.reward_tree_.predict_mean(x) if self.reward_tree_.n_experiences_ else 0.0
@@ -209,6 +219,8 @@ class TreeModel:
         next_features = np.repeat(self.state_space.all_features(), self.n_actions, axis=0)
         probabilities = np.ones(n_rows)
         for i in range(self.state_space.n_features):
+            if not self.relative_effects and self.feature_trees_[i].n_experiences_ == 0:
+                continue  # nothing seen yet: no change (a predicted next value of 0 would move the state)
             changes, change_probabilities = self._feature_prediction(i)
             new_rows, new_features, new_probabilities = [], [], []
             for k, change in enumerate(changes):
@@ -217,7 +229,8 @@ class TreeModel:
                 if not np.any(keep):
                     continue
                 moved = next_features[keep].copy()
-                moved[:, i] = np.clip(moved[:, i] + int(change), 0, self.state_space.nvec[i] - 1)
+                value = moved[:, i] + int(change) if self.relative_effects else int(change)
+                moved[:, i] = np.clip(value, 0, self.state_space.nvec[i] - 1)
                 new_rows.append(rows[keep])
                 new_features.append(moved)
                 new_probabilities.append(p_change[keep])

@@ -25,12 +25,15 @@ import numpy as np
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
-from rldt_course.models import ModelArrays, TreeModel, with_optimism
+from rldt_course.models import ModelArrays, TabularModel, TreeModel, with_optimism
 from rldt_course.planning import GAMMA, value_iteration
 from rldt_course.spaces import StateSpace, check_action, n_actions_of
 
 EXPLORATION = "exploration"
 EXPLOITATION = "exploitation"
+# The ablations (notebook 10): which model RL-DT plans on, and how it explores.
+TREE_MODEL, TABULAR_MODEL = "tree", "tabular"
+TWO_MODE, RMAX_BONUS = "two-mode", "r-max"
 # Section IV: explore while the model predicts only rewards below 40 % of Rmax can be reached.
 EXPLORE_THRESHOLD = 0.4
 # Value iteration stops once no value moves by more than this fraction of the largest reward of the
@@ -62,6 +65,16 @@ class RLDT:
         tree class to watch it learn.
     seed : int, optional
         Seeds tie-breaking between equally valued actions.
+    relative_effects : bool
+        True (section IV): the feature trees predict each feature's change.  False, an
+        ablation: they predict the next value itself (``TreeModel(relative_effects=False)``).
+    model : {"tree", "tabular"}
+        "tree" (section IV): the ``TreeModel``.  "tabular", an ablation: R-MAX's
+        ``TabularModel`` (maximum-likelihood counts, no generalization) inside RL-DT's loop.
+    exploration : {"two-mode", "r-max"}
+        "two-mode" (section IV): CHECK-POLICY's exploration and exploitation modes.  "r-max",
+        an ablation: no modes; as in R-MAX, every state-action never tried (anywhere) gets the
+        bonus Rmax / (1 - gamma), always.
     """
 
     name = "RL-DT"
@@ -76,20 +89,37 @@ class RLDT:
         gamma: float = GAMMA,
         tree_factory=None,
         seed: int | None = None,
+        relative_effects: bool = True,
+        model: str = TREE_MODEL,
+        exploration: str = TWO_MODE,
     ):
         if rmax is None:
             raise ValueError("RL-DT needs rmax, the maximum one-step reward: pass rmax=env.unwrapped.max_reward")
+        if model not in (TREE_MODEL, TABULAR_MODEL):
+            raise ValueError(f"model={model!r}: use {TREE_MODEL!r} (the paper's trees) or {TABULAR_MODEL!r} (counts)")
+        if exploration not in (TWO_MODE, RMAX_BONUS):
+            raise ValueError(f"exploration={exploration!r}: use {TWO_MODE!r} (the paper's modes) or {RMAX_BONUS!r} "
+                             "(a bonus on every untried state-action)")
+        if not isinstance(explore_threshold, (int, float)) or isinstance(explore_threshold, bool):
+            raise ValueError(f"explore_threshold={explore_threshold!r} must be a fraction of rmax, e.g. 0.4")
         self.rmax = float(rmax)
         self.explore_threshold = explore_threshold
         self.gamma = gamma
         self.tree_factory = tree_factory
         self.seed = seed
+        self.relative_effects = bool(relative_effects)
+        self.model = model
+        self.exploration = exploration
         self.state_space = StateSpace.from_gym(observation_space)
         self.n_actions = n_actions_of(action_space)
         self.rng_ = np.random.default_rng(seed)
         n_states = self.state_space.n_states
         self.visits_ = np.zeros((n_states, self.n_actions), dtype=np.int64)  # Algorithm 1, line 3
-        self.model_ = TreeModel(self.state_space, self.n_actions, tree_factory)
+        if model == TREE_MODEL:
+            self.model_ = TreeModel(self.state_space, self.n_actions, tree_factory, relative_effects=relative_effects)
+        else:
+            self.model_ = TabularModel(self.state_space, self.n_actions, known_threshold=1)
+            self._outcomes: dict[tuple[int, int], tuple] = {}  # the one outcome seen so far per state-action
         self.q_ = np.zeros((n_states, self.n_actions))
         self.mode_ = EXPLORATION
         self.mode_history_: list[str] = []  # the mode at each act, for the notebooks
@@ -103,10 +133,20 @@ class RLDT:
     def act(self, observation) -> int:
         """Line 5, a <- argmax_a' Q(s, a'), after CHECK-POLICY and COMPUTE-VALUES for this state."""
         state = self.state_space.index(self.state_space.features(observation))
-        exploring = self.check_policy(state)
-        bonus = self._least_visited(state) if exploring else None
+        if self.exploration == TWO_MODE:
+            exploring = self.check_policy(state)
+            bonus = self._least_visited(state) if exploring else None
+        else:  # the ablation: R-MAX's rule, every untried state-action worth Rmax / (1 - gamma)
+            bonus = self.visits_ == 0
+            # Its "mode" only labels the steps: exploring while the model can still reach an untried one.
+            exploring = bool(bonus[self.reachable_states(state)].any())
+            bonus = bonus if bonus.any() else None
         mode_changed = (self.mode_ == EXPLORATION) != exploring
-        bonus_changed = exploring and (self._bonus is None or not np.array_equal(bonus, self._bonus))
+        if self.exploration == TWO_MODE:
+            bonus_changed = exploring and (self._bonus is None or not np.array_equal(bonus, self._bonus))
+        else:
+            bonus_changed = (bonus is None) != (self._bonus is None) or (
+                bonus is not None and not np.array_equal(bonus, self._bonus))
         if self._model_changed or mode_changed or bonus_changed:
             self.compute_values(bonus)
         self.mode_ = EXPLORATION if exploring else EXPLOITATION
@@ -124,7 +164,10 @@ class RLDT:
 
     def update_model(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """UPDATE-MODEL: add the experience to the trees; returns CH, whether the model changed."""
-        changed = self.model_.add(state, action, reward, next_state, terminated)
+        if self.model == TABULAR_MODEL:
+            changed = self._add_to_table(state, action, reward, next_state, terminated)
+        else:
+            changed = self.model_.add(state, action, reward, next_state, terminated)
         if changed:
             self._arrays = None
             self._reachable = {}
@@ -152,6 +195,18 @@ class RLDT:
                                      initial_q=self.q_)
         self._bonus = bonus
         self._model_changed = False
+
+    def _add_to_table(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
+        """The tabular ablation's UPDATE-MODEL: CH unless the experience repeats the only outcome seen
+        from (s, a), the one case where the maximum-likelihood estimates stay as they were."""
+        s, s_next = self.state_space.index(state), self.state_space.index(next_state)
+        self.model_.add(s, action, reward, s_next, terminated)
+        outcome = (reward, s_next, terminated)
+        seen = self._outcomes.setdefault((s, action), outcome)
+        if seen is None or seen != outcome or self.model_.visits_[s, action] == 1:
+            self._outcomes[(s, action)] = None if self.model_.visits_[s, action] > 1 else outcome
+            return True
+        return False
 
     # --- what the steps use ----------------------------------------------------------------------
 
