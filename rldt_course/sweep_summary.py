@@ -143,11 +143,14 @@ def _table(headers: list[str], rows: list[list]) -> list[str]:
     return lines
 
 
-def _windows_text(windows: tuple[tuple[int, int, str], ...]) -> str:
-    if not windows:
+def _windows_text(comparison: Comparison) -> str:
+    if not comparison.windows:
         return "none"
-    return ", ".join(f"{first}-{last} ({better})" if first != last else f"{first} ({better})"
-                     for first, last, better in windows)
+    parts = []
+    for first, last, better in comparison.windows:
+        who = "baseline" if better == comparison.baseline else "point"
+        parts.append(f"{first}-{last} ({who})" if first != last else f"{first} ({who})")
+    return ", ".join(parts)
 
 
 def render(numbers: SweepNumbers, figure: str | None = FIGURE_NAME, command: str | None = None) -> str:
@@ -177,8 +180,8 @@ def render(numbers: SweepNumbers, figure: str | None = FIGURE_NAME, command: str
             lines += [f"Against the baseline {comparisons[0].baseline!r}: Welch's t-test of the reward per episode, "
                       f"p < {numbers.alpha:g}.", ""]
             lines += _table(["Point", "Episodes the baseline is ahead", "Episodes the point is ahead",
-                             "Windows (who is ahead)"],
-                            [[c.point, c.baseline_ahead, c.point_ahead, _windows_text(c.windows)] for c in comparisons])
+                             "Windows of consecutive episodes (who is ahead)"],
+                            [[c.point, c.baseline_ahead, c.point_ahead, _windows_text(c)] for c in comparisons])
             lines.append("")
     return "\n".join(lines)
 
