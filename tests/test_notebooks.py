@@ -24,8 +24,8 @@ def read(name: str):
     return nbformat.read(NOTEBOOKS / name, as_version=4)
 
 
-def test_the_course_has_nine_numbered_notebooks():
-    assert [name[:2] for name in NAMES] == [f"{number:02d}" for number in range(1, 10)], NAMES
+def test_the_course_has_ten_numbered_notebooks():
+    assert [name[:2] for name in NAMES] == [f"{number:02d}" for number in range(1, 11)], NAMES
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -44,7 +44,7 @@ def test_notebook_is_committed_without_outputs_for_the_python3_kernel(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_notebook_ends_with_a_your_turn_pointing_at_an_exercise(name):
     markdown = "\n".join(cell.source for cell in read(name).cells if cell.cell_type == "markdown")
-    assert "## Your turn" in markdown and "exercises/ex0" in markdown, name
+    assert "## Your turn" in markdown and "exercises/ex" in markdown, name
 
 
 @pytest.mark.slow
