@@ -15,8 +15,9 @@ can never be tried: they must not keep it exploring for ever.)  While it explore
 exploration bonus drives it to the least-visited state-actions, so the rule fills the model in
 before the agent settles on a policy.
 
-1. ``keep_exploring(visits, min_visits)``: the second reason, from the visit counts alone;
-2. ``PatientRLDT.check_policy(state)``: True (explore) for the paper's reason or for yours.
+1. ``acted_in(visits)``: which states the agent has acted in;
+2. ``keep_exploring(visits, min_visits)``: the second reason, from the visit counts alone;
+3. ``PatientRLDT.check_policy(state)``: True (explore) for the paper's reason or for yours.
 
 The grade checks ``keep_exploring`` on many visit tables and runs your ``PatientRLDT`` beside the
 reference one on a seeded trial of the slippery lake (the same modes, step for step).  Notebook 10
@@ -34,6 +35,20 @@ from rldt_course.agents import RLDT
 MIN_VISITS = 5  # tries of every state-action of a state the agent has been in, before it may exploit
 
 
+def acted_in(visits: np.ndarray) -> np.ndarray:
+    """Bool (S,): the states with at least one visit to one of their state-actions.
+
+    Parameters
+    ----------
+    visits : numpy.ndarray of shape (S, A)
+        How often each state-action was tried (``agent.visits_``).
+    """
+    ### HINT: a state has been acted in when its row of visits has a non-zero sum.
+    ### BEGIN SOLUTION
+    return np.asarray(visits).sum(axis=1) > 0
+    ### END SOLUTION
+
+
 def keep_exploring(visits: np.ndarray, min_visits: int = MIN_VISITS) -> bool:
     """True while some state-action of a state already acted in has fewer than ``min_visits`` visits.
 
@@ -49,11 +64,11 @@ def keep_exploring(visits: np.ndarray, min_visits: int = MIN_VISITS) -> bool:
     bool
         False when no state has been acted in yet.
     """
-    ### HINT: a state has been acted in when its row of visits has a non-zero sum; look only at those rows.
+    ### HINT: look only at the rows of the states acted_in(visits) finds; with none, there is nothing to try.
     ### BEGIN SOLUTION
     visits = np.asarray(visits)
-    acted_in = visits.sum(axis=1) > 0
-    return bool(acted_in.any() and visits[acted_in].min() < min_visits)
+    rows = acted_in(visits)
+    return bool(rows.any() and visits[rows].min() < min_visits)
     ### END SOLUTION
 
 

@@ -25,7 +25,15 @@ def defined_keep_exploring(visits, min_visits):
     return bool(acted_in.any() and visits[acted_in].min() < min_visits)
 
 
-@pytest.mark.points(3)
+@pytest.mark.points(2)
+@graded(60)
+@given(visits=arrays(np.int64, st.tuples(st.integers(1, 8), st.integers(1, 4)), elements=st.integers(0, 3)))
+def test_acted_in_finds_the_states_with_a_visit(ex, visits):
+    got = np.asarray(ex.acted_in(visits.copy()), dtype=bool)
+    np.testing.assert_array_equal(got, visits.sum(axis=1) > 0)
+
+
+@pytest.mark.points(2)
 @graded(80)
 @given(visits=arrays(np.int64, st.tuples(st.integers(1, 8), st.integers(1, 4)), elements=st.integers(0, 6)),
        min_visits=st.integers(0, 6))
@@ -51,7 +59,7 @@ def test_with_nothing_left_to_try_the_patient_agent_is_rldt(ex):
 
 
 @pytest.mark.slow
-@pytest.mark.points(3)
+@pytest.mark.points(2)
 @pytest.mark.timeout(300)
 def test_the_patient_agent_explores_like_the_reference_on_the_slippery_lake(ex):
     reference = grading.load_exercise("ex10_slippery_exploration", "solutions")
