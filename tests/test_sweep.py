@@ -56,7 +56,7 @@ def test_the_issue_spec_parses_into_three_points(tmp_path):
     (("trials = 4", "trials = 4\nepisodez = 3"), "unknown key ['episodez']"),
     (('class = "RMax"\nkwargs = { known_threshold = 1 }', 'class = "RMaxx"'), "'RMaxx' is not an agent class"),
     (("known_threshold = 3", "known_treshold = 3"), "takes no argument ['known_treshold']"),
-    (("known_threshold = 3", "known_threshold = 0"), "must be at least 1 visit"),
+    (("known_threshold = 3", "known_threshold = 0"), "known_threshold=0 must be a positive integer"),
     (('env = "rldt_course/GridWorld-v0"', 'env = "rldt_course/NoSuchWorld-v0"'), "unknown environment"),
     (("trials = 4", "trials = 0"), "trials = 0 must be a positive whole number"),
     (('name = "R-MAX M=3"', 'name = "R-MAX M=1"'), "two [[agent]] tables have the name 'R-MAX M=1'"),
