@@ -194,9 +194,10 @@ def draw(results: pd.DataFrame, spec: SweepSpec):
     n_envs = len(spec.envs)
     figure, axes = plt.subplots(1, n_envs, figsize=(6.4 * n_envs, 4.2), constrained_layout=True, squeeze=False)
     for ax, env in zip(axes[0], spec.envs):
-        names = [p.name for p in spec.points if p.env.name == env.name]
-        figures.plot_cumulative_reward(table[table["algorithm"].isin(names)], ax=ax,
-                                       title=env.name if n_envs > 1 else spec.title)
+        # In a panel per env, the agents' names alone (the title names the env), in the figures' own colours.
+        agents = {p.name: p.agent.name for p in spec.points if p.env.name == env.name}
+        rows = table[table["algorithm"].isin(agents)].assign(algorithm=lambda t: t["algorithm"].map(agents))
+        figures.plot_cumulative_reward(rows, ax=ax, title=env.name if n_envs > 1 else spec.title)
     return figure
 
 
