@@ -103,6 +103,8 @@ def test_env_tables_sweep_environments_too(tmp_path):
     assert results.loc[results["point"].str.endswith("short"), "steps"].max() <= 10
     numbers = sweep_summary.analyse(results, spec)
     assert {c.baseline for c in numbers.comparisons} == {"RL-DT on 5x5", "RL-DT on 5x5 short"}
+    summary = sweep_summary.write_summary(results, spec, tmp_path / "out").read_text()
+    assert "## 5x5\n" in summary and "## 5x5 short\n" in summary and (tmp_path / "out" / "cumulative_reward.png").exists()
 
 
 @pytest.mark.slow
