@@ -1,8 +1,9 @@
 # Generated from solutions/ex10_slippery_exploration.py by `python -m rldt_course.grading generate`:
 # in the course repository regenerate it instead of editing it.  Students: this copy is yours;
 # replace each `raise NotImplementedError(...)` with your code and grade it with
-# `python -m pytest --impl=exercises`.
-"""Exercise 10: an exploration rule with which RL-DT recovers on the slippery lake (notebook 10).
+# `python -m pytest --impl=exercises`.  Hints, one at a time:
+# `from rldt_course.grading import hint; hint("<module>.<function>")`.
+"""Exercise 10: a patient exploration rule for RL-DT on the slippery lake (notebook 10).
 
 On Gymnasium's FrozenLake with slippery ice (``rldt_course/FactoredFrozenLake-v0``,
 ``is_slippery=True``) a move goes the intended way a third of the time.  RL-DT's CHECK-POLICY
@@ -47,9 +48,8 @@ def acted_in(visits: np.ndarray) -> np.ndarray:
     visits : numpy.ndarray of shape (S, A)
         How often each state-action was tried (``agent.visits_``).
     """
-    # Hint: a state has been acted in when its row of visits has a non-zero sum.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('acted_in() is not written yet: a state has been acted in when its row of visits has a non-zero sum.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.acted_in') shows hint 1 of 1.
+    raise NotImplementedError("acted_in() is not written yet: see its docstring, or hint('ex10_slippery_exploration.acted_in') shows hint 1 of 1")
 
 
 def keep_exploring(visits: np.ndarray, min_visits: int = MIN_VISITS) -> bool:
@@ -67,9 +67,8 @@ def keep_exploring(visits: np.ndarray, min_visits: int = MIN_VISITS) -> bool:
     bool
         False when no state has been acted in yet.
     """
-    # Hint: look only at the rows of the states acted_in(visits) finds; with none, there is nothing to try.
-    # TODO: your code here (replace the raise below).
-    raise NotImplementedError('keep_exploring() is not written yet: look only at the rows of the states acted_in(visits) finds; with none, there is nothing to try.')
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.keep_exploring') shows hint 1 of 1.
+    raise NotImplementedError("keep_exploring() is not written yet: see its docstring, or hint('ex10_slippery_exploration.keep_exploring') shows hint 1 of 1")
 
 
 class PatientRLDT(RLDT):
@@ -83,6 +82,5 @@ class PatientRLDT(RLDT):
 
     def check_policy(self, state: int) -> bool:
         """True (explore) for the paper's reason (``RLDT.check_policy``) or while ``keep_exploring`` says so."""
-        # Hint: super().check_policy(state) is the paper's rule; self.visits_ holds the visit counts.
-        # TODO: your code here (replace the raise below).
-        raise NotImplementedError("check_policy() is not written yet: super().check_policy(state) is the paper's rule; self.visits_ holds the visit counts.")
+        # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.PatientRLDT.check_policy') shows hint 1 of 1.
+        raise NotImplementedError("check_policy() is not written yet: see its docstring, or hint('ex10_slippery_exploration.PatientRLDT.check_policy') shows hint 1 of 1")

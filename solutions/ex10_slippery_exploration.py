@@ -1,4 +1,4 @@
-"""Exercise 10: an exploration rule with which RL-DT recovers on the slippery lake (notebook 10).
+"""Exercise 10: a patient exploration rule for RL-DT on the slippery lake (notebook 10).
 
 On Gymnasium's FrozenLake with slippery ice (``rldt_course/FactoredFrozenLake-v0``,
 ``is_slippery=True``) a move goes the intended way a third of the time.  RL-DT's CHECK-POLICY
