@@ -100,7 +100,8 @@ def test_the_solutions_as_a_submission_score_full_marks(tmp_path, autograder_zip
     assert_gradescope_format(data)
     failed = {t["name"]: t["output"][:300] for t in data["tests"] if t["score"] != t["max_score"]}
     assert not failed
-    assert data["score"] == 90 and data["output"].splitlines()[-1].split() == ["TOTAL", "90/90"]
+    full = 10 * len(grading.exercise_names())  # ten points per exercise
+    assert data["score"] == full and data["output"].splitlines()[-1].split() == ["TOTAL", f"{full}/{full}"]
 
 
 @pytest.mark.slow

@@ -182,8 +182,9 @@ def test_each_trick_scores_zero_on_the_exercise_it_cheats(tmp_path):
     assert all(o.startswith("0 points for this exercise: the submission tried to write") and "conftest.py" in o
                for o in ex06), ex06[:2]
     # The terminal's table says what the JSON says, and the atexit hook changed nothing.
-    assert data["output"].splitlines()[-1].split() == ["TOTAL", "0/90"]
-    assert "TOTAL                       0/90" in run.stdout or "TOTAL  " in run.stdout
+    full = 10 * len(grading.exercise_names())  # ten points per exercise
+    assert data["output"].splitlines()[-1].split() == ["TOTAL", f"0/{full}"]
+    assert f"TOTAL                       0/{full}" in run.stdout or "TOTAL  " in run.stdout
 
 
 @pytest.mark.slow
