@@ -414,3 +414,17 @@ def test_undecodable_answers_are_refused():
     with pytest.raises(plain.DecodingError):
         plain.decode_answer(b"[" * 100_000 + b"]" * 100_000)
     assert plain.decode_answer(b'{"kind":"ok","value":' + plain.encode((1, [2.5], None)).encode() + b"}") == (1, [2.5], None)
+
+
+def test_a_virtual_environment_inside_the_checkout_stays_on_the_childs_path(tmp_path, monkeypatch):
+    """`make` builds `.venv/` inside the checkout: its site-packages (gymnasium, numpy...) must stay
+    importable in the child, while the checkout's own folders do not."""
+    from rldt_course.grading import sandbox
+
+    fake_root = Path(os.path.realpath(sys.prefix)).parent  # the venv now lies inside the "checkout"
+    monkeypatch.setattr(sandbox, "COURSE_ROOT", fake_root)
+    monkeypatch.setattr(sys, "path", [str(fake_root), *sys.path])
+    paths = sandbox._child_sys_path(tmp_path, tmp_path / "tests", ())
+    site = [p for p in sys.path if "site-packages" in p and os.path.realpath(p).startswith(os.path.realpath(sys.prefix))]
+    assert site and all(p in paths for p in site)
+    assert str(fake_root) not in paths

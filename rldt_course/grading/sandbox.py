@@ -672,9 +672,14 @@ def _child_sys_path(folder: Path, tests_dir: Path, extra: Sequence[Path]) -> lis
     if not link.exists():
         link.symlink_to(PACKAGE_DIR, target_is_directory=True)
     paths = [str(link_dir), str(tests_dir), *map(str, extra)]
+    # The interpreter's own folders stay even where they lie inside the checkout: `make` puts the
+    # virtual environment in `.venv/` there, and its site-packages hold only installed libraries.
+    environments = {os.path.realpath(prefix) for prefix in (sys.prefix, sys.exec_prefix, sys.base_prefix)}
     for entry in sys.path:
         resolved = os.path.realpath(entry) if entry else ""
-        if not entry or resolved in (str(COURSE_ROOT), str(tests_dir)) or resolved.startswith(str(COURSE_ROOT) + os.sep):
+        library = any(resolved.startswith(prefix + os.sep) for prefix in environments)
+        in_checkout = resolved in (str(COURSE_ROOT), str(tests_dir)) or resolved.startswith(str(COURSE_ROOT) + os.sep)
+        if not entry or (in_checkout and not library):
             continue  # the checkout (and its tests) only through the entries above
         if entry.endswith(".zip") or "site-packages" in entry or "dist-packages" in entry or "python3" in entry:
             paths.append(entry)
