@@ -2,7 +2,10 @@
 
 Run with ``python -m benchmarks.bench_trees``.  Targets (issue 2's tree work): ``add`` median under
 0.3 ms on a tree holding about 5,000 experiences with 3 inputs of about 40 values each and a
-stochastic outcome; ``predict_many`` on 10,000 rows under 5 ms median.
+stochastic outcome; ``predict_many`` on 10,000 rows under 5 ms median.  Issue 12: RL-DT's four
+trees fed experiment 2's recorded experience stream (``benchmarks/data/experiment2_stream.npz``,
+see ``benchmarks.experience_stream``), add + predict at most 240 us per experience, exact
+(``--stream`` runs only that).
 """
 
 from __future__ import annotations
@@ -55,7 +58,41 @@ def time_adds(tree: C45Tree, X: np.ndarray, Y: np.ndarray) -> tuple[list[float],
     return wall, cpu
 
 
+def replay_stream(stream: dict, make_tree=C45Tree) -> tuple[float, list]:
+    """CPU seconds to feed the stream to RL-DT's trees, each experience added and then predicted at its input.
+
+    The trees are the model's: one per state feature (its relative change), the reward and the
+    termination tree.  Returns the seconds and the trees.
+    """
+    inputs, changes = stream["inputs"].tolist(), stream["changes"].tolist()
+    rewards, terminated = stream["rewards"].tolist(), stream["terminated"].tolist()
+    trees = [make_tree() for _ in range(len(changes[0]) + 2)]
+    start = time.process_time()
+    for x, change, reward, end in zip(inputs, changes, rewards, terminated):
+        for tree, y in zip(trees, (*change, reward, end)):
+            tree.add(x, y)
+            tree.predict(x)
+    return time.process_time() - start, trees
+
+
+def bench_stream(repeats: int = 3) -> float:
+    """Median over ``repeats`` replays of the CPU time per experience of ``replay_stream`` (seconds)."""
+    from benchmarks.experience_stream import load
+
+    stream = load()
+    n = len(stream["rewards"])
+    seconds = [replay_stream(stream)[0] / n for _ in range(repeats)]
+    report(f"C4.5 add + predict, experiment 2's stream ({n} experiences, 4 trees)",
+           statistics.median(seconds) * 1e6, "us", "<= 240 us per experience")
+    return statistics.median(seconds)
+
+
 def main() -> None:
+    import sys
+
+    bench_stream()
+    if "--stream" in sys.argv[1:]:
+        return
     n_grown, n_timed = 5_000, 1_000
     for name, make in (("revisited (RL-DT-like)", revisited_experiences), ("all-new noisy (worst case)", noisy_experiences)):
         X, Y = make(n_grown + n_timed)

@@ -58,6 +58,8 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
+from rldt_course.tree_engine import CandidateLayout, best_splits
+
 __all__ = ["C45Tree", "Split", "Leaf"]
 
 # Entropies are sums of c * log2(c) over counts c.  We keep those terms as integers in units of
@@ -244,7 +246,7 @@ class C45Tree:
         self._free_slots: list[int] = []
         self._next_slot = 0
         self._xlogx = _xlogx_table(2)
-        self._layout: _CandidateLayout | None = None
+        self._layout: CandidateLayout | None = None
         self._sorted_columns: list[tuple[int, Hashable]] | None = None
         self._compiled: _CompiledTree | None = None
 
@@ -337,8 +339,7 @@ class C45Tree:
             to_search = np.flatnonzero(~certain)
             searched = {}
             if to_search.size:
-                tables = self._tables[slots[to_search], :n_rows, :n_outcomes]
-                choices, _ = self._best_splits(tables, sizes[to_search])
+                choices, _ = self._best_splits(self._tables, slots[to_search], sizes[to_search])
                 searched = dict(zip(to_search.tolist(), choices))
             for depth, split in enumerate(path):
                 if depth not in searched:
@@ -677,85 +678,35 @@ class C45Tree:
 
     # ---------------------------------------------------------------- choosing splits
     def _best_splits(
-        self, tables: np.ndarray, sizes: np.ndarray
+        self, tables: np.ndarray, slots: np.ndarray, sizes: np.ndarray
     ) -> tuple[list[_Choice | None], np.ndarray]:
-        """The best split of each node from its count tables.
-
-        Parameters
-        ----------
-        tables : int array of shape (nodes, distinct values, outcomes)
-            ``tables[p, r, k]``: experiences at node p whose input ``row_feature[r]`` equals
-            ``row_value[r]`` and whose outcome is column k.
-        sizes : int array of shape (nodes,)
-            Number of experiences at each node.
+        """The best split of each node ``tables[slots]`` from its count tables (see tree_engine.best_splits).
 
         Returns
         -------
         choices : list
             Per node a ``_Choice``, or None when no split gains enough.  Its ``margin`` is how
-            much more (n * gain, fixed point) the chosen split gains than any other; `add` uses
-            it to skip searches whose answer cannot have changed.
+            much more (n * gain, fixed point) the chosen split gains than any split that divides
+            the node differently; `add` uses it to skip searches whose answer cannot have changed.
         totals : int array of shape (nodes, outcomes)
             Outcome counts of each node.
         """
-        layout = self._candidate_layout()
-        # Values none of these nodes has offer no valid test: leave their rows out.
-        present = tables.any(axis=(0, 2))
-        if not present.all():
-            layout = layout.restricted(present)
-        xlogx = self._xlogx
-        # Rows sorted by (input, value): a numeric test x > v needs cumulative counts.
-        counts = tables[:, layout.order, :].astype(np.int64)
-        cumulative = np.cumsum(counts, axis=1)
-        padded = np.concatenate([np.zeros_like(cumulative[:, :1]), cumulative], axis=1)
-        below_or_equal = cumulative - padded[:, layout.block_start, :]  # counts of x <= v
-        totals = cumulative[:, layout.block_end[0] - 1, :]  # outcome counts of each node
-        # One side of each candidate: x = v (categorical) and x <= v (numeric); the other
-        # side is the rest.  Both sides enter the score the same way.
-        side = np.concatenate([counts, below_or_equal], axis=1)
-        other = totals[:, None, :] - side
-        side_size = side.sum(axis=2)
-        other_size = sizes[:, None] - side_size
-        # n * (weighted entropy of the branches) = sum over branches of h(branch), where
-        # h(counts) = N log2 N - sum_k c_k log2 c_k, N = sum_k c_k  (in fixed point).
-        score = (
-            xlogx[side_size] - xlogx[side].sum(axis=2) + xlogx[other_size] - xlogx[other].sum(axis=2)
-        )
-        parent = xlogx[sizes] - xlogx[totals].sum(axis=1)
-        gain = parent[:, None] - score  # n * information gain, fixed point
-        # A test needs two non-empty branches; x > v is only tried for values v seen at the node
-        # (an unseen v splits like the seen value below it, which wins the tie anyway).
-        valid = (side_size > 0) & (other_size > 0)
-        valid[:, counts.shape[1] :] &= side_size[:, : counts.shape[1]] > 0
-        gain = np.where(valid, gain, _INVALID)
-        gain = gain[:, layout.candidate_order]  # ordered by the tie-break rule
-        best = gain.max(axis=1)
-        threshold = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
-        first_tied = np.argmax(gain >= (best - _TIE_TOLERANCE)[:, None], axis=1)
-        nodes = np.arange(len(sizes))
-        chosen = gain[nodes, first_tied]
-        gain[nodes, first_tied] = _INVALID
-        margin = chosen - gain.max(axis=1)
-        # The chosen test's branches: `side` is x = v (true branch) or x <= v (false branch).
-        column = layout.candidate_order[first_tied]
-        chosen_side, chosen_other = side[nodes, column], other[nodes, column]
+        n_outcomes = len(self._outcome_list)
+        search = best_splits(tables, slots, n_outcomes, sizes, self._candidate_layout(), self._xlogx, self.min_gain)
         choices: list[_Choice | None] = []
         for p in range(len(sizes)):
-            if best[p] <= threshold[p]:
+            if not search.found[p]:
                 choices.append(None)
                 continue
-            candidate = int(first_tied[p])
-            kind = str(layout.kind[candidate])
-            yes, no = (
-                (chosen_side[p], chosen_other[p]) if kind == _CATEGORICAL else (chosen_other[p], chosen_side[p])
-            )
+            yes = search.true_counts[p]
             choices.append(
                 _Choice(
-                    int(layout.feature[candidate]), kind, float(layout.value[candidate]),
-                    int(chosen[p]) / (int(sizes[p]) * _FIXED_POINT_SCALE), int(margin[p]), yes, no,
+                    int(search.feature[p]), _NUMERIC if search.numeric[p] else _CATEGORICAL, float(search.value[p]),
+                    int(search.gain[p]) / (int(sizes[p]) * _FIXED_POINT_SCALE), int(search.margin[p]),
+                    yes, search.totals[p] - yes,
                 )
             )  # fmt: skip
-        return choices, totals
+        return choices, search.totals
 
     def _branch_cost_of_one_more(self, slots: np.ndarray, branch: np.ndarray, column: int) -> np.ndarray:
         """How much h(counts) of each node's branch ``branch`` grows with one more experience
@@ -785,9 +736,9 @@ class C45Tree:
         rounding = 16  # the fixed-point terms are rounded: never trust the last few units
         return parent - children, self._margins[slots] - cost - rounding
 
-    def _candidate_layout(self) -> _CandidateLayout:
+    def _candidate_layout(self) -> CandidateLayout:
         if self._layout is None:
-            self._layout = _CandidateLayout.build(self._row_feature, self._row_value)
+            self._layout = CandidateLayout.build(self._row_feature, self._row_value)
         return self._layout
 
     def _count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
@@ -799,7 +750,7 @@ class C45Tree:
         codes = (group_of[:, None] * n_rows + self._rows[members]) * n_outcomes
         codes += self._outcome_column[members][:, None]
         flat = np.bincount(codes.ravel(), minlength=len(groups) * n_rows * n_outcomes)
-        return flat.reshape(len(groups), n_rows, n_outcomes)
+        return flat.reshape(len(groups), n_rows, n_outcomes).astype(np.int32)
 
     # ---------------------------------------------------------------- growing subtrees
     def _grow(self, indices: np.ndarray) -> Node:
@@ -838,7 +789,7 @@ class C45Tree:
             groups = [group for group, _, _ in work]
             tables = self._count_tables(groups)
             sizes = np.array([len(g) for g in groups], dtype=np.int64)
-            choices, totals = self._best_splits(tables, sizes)
+            choices, totals = self._best_splits(tables, np.arange(len(groups)), sizes)
             for (group, parent, branch), table, choice, counts in zip(work, tables, choices, totals):
                 if choice is None:
                     attach(self._make_leaf(group.tolist(), counts), parent, branch)
@@ -942,65 +893,6 @@ class C45Tree:
 # --------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------
-@dataclass
-class _CandidateLayout:
-    """Where each candidate split sits in `_best_splits`' arrays, for the current distinct values.
-
-    Rows are sorted by (input, value).  Candidates are ``x = v`` for every row, then ``x > v`` for
-    every row; ``candidate_order`` reorders them by the tie-break rule: input, categorical before
-    numeric, value.
-    """
-
-    order: np.ndarray  # sorted position -> table row
-    row_feature: np.ndarray  # sorted position -> its input
-    row_value: np.ndarray  # sorted position -> its value
-    block_start: np.ndarray  # sorted position -> first sorted position of its input's block
-    block_end: np.ndarray  # input -> one past its block's last sorted position
-    candidate_order: np.ndarray
-    feature: np.ndarray  # per candidate, in candidate order
-    kind: np.ndarray
-    value: np.ndarray
-
-    @classmethod
-    def build(cls, row_feature: list[int], row_value: list[float]) -> _CandidateLayout:
-        n_rows = len(row_feature)
-        order = np.array(
-            sorted(range(n_rows), key=lambda r: (row_feature[r], row_value[r])), dtype=np.int64
-        )
-        return cls._from_sorted(order, np.asarray(row_feature)[order], np.asarray(row_value)[order])
-
-    def restricted(self, present_rows: np.ndarray) -> _CandidateLayout:
-        """The layout of only the table rows where ``present_rows`` is True."""
-        keep = present_rows[self.order]
-        return _CandidateLayout._from_sorted(
-            self.order[keep], self.row_feature[keep], self.row_value[keep]
-        )
-
-    @classmethod
-    def _from_sorted(cls, order: np.ndarray, features: np.ndarray, values: np.ndarray) -> _CandidateLayout:
-        n_rows = len(order)
-        n_features = int(features.max()) + 1
-        block_first = np.searchsorted(features, np.arange(n_features), side="left")
-        block_end = np.searchsorted(features, np.arange(n_features), side="right")
-        # Candidate i < n_rows is x = v at sorted position i, candidate n_rows + i is x > v there;
-        # sort them by (input, categorical first, value).
-        position = np.tile(np.arange(n_rows), 2)
-        is_numeric = np.repeat([0, 1], n_rows)
-        candidate_order = np.lexsort((position, is_numeric, features[position]))
-        position = candidate_order % n_rows
-        return cls(
-            order=order,
-            row_feature=features,
-            row_value=values,
-            block_start=block_first[features],
-            block_end=block_end,
-            candidate_order=candidate_order,
-            feature=features[position],
-            kind=np.where(candidate_order < n_rows, _CATEGORICAL, _NUMERIC),
-            value=values[position],
-        )
-
-
 @dataclass
 class _CompiledTree:
     """The tree flattened into arrays, so many inputs are routed at once with numpy.

@@ -1,0 +1,251 @@
+"""The engine behind ``rldt_course.trees.C45Tree``: fixed-point gains, the split search compiled, routing.
+
+``trees.py`` states C4.5 (information gain, the split search, growing and updating a tree); this
+module is the machinery that makes it fast and exact, the way scikit-learn keeps its estimators
+in ``_classes.py`` and its splitter in compiled code:
+
+* **Fixed-point entropies.**  Entropy sums ``sum_k c_k log2 c_k`` are kept as integers in units
+  of 2**-32 bit (``xlogx_table``), so every gain is an exact integer and the same counts always
+  give the same gain, in any order of summation: a tree grown from scratch and one updated an
+  experience at a time choose the same tests.
+* **The split search** (``best_splits``) scores every binary test ``x = v`` and ``x > v`` of every
+  input from a node's count table ``[input value, outcome]``, in one compiled pass per node
+  (numba), and reports the best test, its gain and its *margin*: how much more it gains than any
+  test that divides the experiences differently.
+* **The bound** (``current_gains_and_margins``) lets ``add`` skip the search at a node whose test
+  provably still wins.
+* **Routing** (``CompiledTree``): the tree flattened into arrays, to predict many inputs at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+
+# Entropies are sums of c * log2(c) over counts c.  We keep those terms as integers in units of
+# 2**-32 (rounded once, per count, in `xlogx_table`), so every sum is exact and does not depend on
+# the order of its terms: the same counts always give bit-identical gains, whether a node was
+# grown from scratch or updated one experience at a time.
+FIXED_POINT_SCALE = 2**32
+# Two gains closer than this (in units of 2**-32 bit * experiences, i.e. about 6e-8 / n bits at a
+# node of n experiences) are a tie.  It absorbs the rounding of the fixed-point terms, so splits
+# with mathematically equal gains are always ordered by the tie-break rule, never by rounding.
+TIE_TOLERANCE = 256
+# The fixed-point terms are rounded: a bound never trusts the last few units.
+ROUNDING = 16
+# Gain of a "split" that leaves one branch empty (far below any real gain, no overflow).
+INVALID = -(2**62)
+
+NUMERIC = "numeric"
+CATEGORICAL = "categorical"
+
+
+def xlogx_table(size: int, previous: np.ndarray | None = None) -> np.ndarray:
+    """round(c * log2(c) * 2**32) for c = 0 .. size-1, as int64 (exact sums, see above).
+
+    Computed with Python's math.log2 one count at a time, so an entry never depends on the
+    table's size or on how it was grown.
+    """
+    start = 0 if previous is None else len(previous)
+    new = [round(c * math.log2(c) * FIXED_POINT_SCALE) if c > 1 else 0 for c in range(start, size)]
+    table = np.array(new, dtype=np.int64)
+    return table if previous is None else np.concatenate([previous, table])
+
+
+# --------------------------------------------------------------------------------------------
+# The split search
+# --------------------------------------------------------------------------------------------
+@dataclass
+class CandidateLayout:
+    """The distinct input values sorted by (input, value): where each input's candidate tests are.
+
+    ``order[i]`` is the count-table row of sorted position i; input f's values occupy the sorted
+    positions ``block[f] .. block[f + 1] - 1``.  The tie-break order of the tests is: input, then
+    ``x = v`` before ``x > v``, then value.
+    """
+
+    order: np.ndarray  # sorted position -> table row
+    row_feature: np.ndarray  # sorted position -> its input
+    row_value: np.ndarray  # sorted position -> its value
+    block: np.ndarray  # input -> first sorted position of its block (and one past the end)
+
+    @classmethod
+    def build(cls, row_feature: list[int], row_value: list[float]) -> CandidateLayout:
+        order = np.array(sorted(range(len(row_feature)), key=lambda r: (row_feature[r], row_value[r])), dtype=np.int64)
+        features = np.asarray(row_feature, dtype=np.int64)[order]
+        n_features = int(features.max()) + 1
+        block = np.searchsorted(features, np.arange(n_features + 1), side="left").astype(np.int64)
+        return cls(order, features, np.asarray(row_value, dtype=np.float64)[order], block)
+
+
+@numba.njit(cache=True, nogil=True)
+def _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds,
+                        found, position, numeric, chosen_gain, margin, yes_counts, totals):  # pragma: no cover
+    n_rows = order.shape[0]
+    gains = np.empty(2 * n_rows, dtype=np.int64)
+    cumulative = np.empty(n_outcomes, dtype=np.int64)
+    for p in range(slots.shape[0]):
+        table = tables[slots[p]]
+        n = sizes[p]
+        # Outcome counts of the node: any one input's values partition its experiences.
+        for k in range(n_outcomes):
+            totals[p, k] = 0
+        for i in range(block[0], block[1]):
+            for k in range(n_outcomes):
+                totals[p, k] += table[order[i], k]
+        parent = xlogx[n]
+        for k in range(n_outcomes):
+            parent -= xlogx[totals[p, k]]
+        # n * gain of every test, in tie-break order: per input, x = v by value, then x > v by value.
+        for f in range(block.shape[0] - 1):
+            start, end = block[f], block[f + 1]
+            width = end - start
+            for k in range(n_outcomes):
+                cumulative[k] = 0
+            for i in range(start, end):
+                row = order[i]
+                side_size = 0
+                side_terms = 0
+                other_terms = 0
+                below_size = 0
+                below_terms = 0
+                above_terms = 0
+                for k in range(n_outcomes):
+                    c = table[row, k]
+                    side_size += c
+                    side_terms += xlogx[c]
+                    other_terms += xlogx[totals[p, k] - c]
+                    cumulative[k] += c
+                    below_size += cumulative[k]
+                    below_terms += xlogx[cumulative[k]]
+                    above_terms += xlogx[totals[p, k] - cumulative[k]]
+                # x = v: the experiences with value v against the rest.
+                if side_size > 0 and n - side_size > 0:
+                    gains[2 * start + (i - start)] = parent - (
+                        xlogx[side_size] - side_terms + xlogx[n - side_size] - other_terms)
+                else:
+                    gains[2 * start + (i - start)] = INVALID
+                # x > v, only for values v seen at the node (an unseen v splits as the seen one below it).
+                if side_size > 0 and below_size > 0 and n - below_size > 0:
+                    gains[2 * start + width + (i - start)] = parent - (
+                        xlogx[below_size] - below_terms + xlogx[n - below_size] - above_terms)
+                else:
+                    gains[2 * start + width + (i - start)] = INVALID
+        best = INVALID
+        for c in range(2 * n_rows):
+            if gains[c] > best:
+                best = gains[c]
+        first = 0
+        for c in range(2 * n_rows):
+            if gains[c] >= best - TIE_TOLERANCE:
+                first = c
+                break
+        found[p] = not (best <= thresholds[p])
+        chosen = gains[first]
+        chosen_gain[p] = chosen
+        gains[first] = INVALID
+        # Which input and value: find the block holding candidate `first`.
+        f = 0
+        while 2 * block[f + 1] <= first:
+            f += 1
+        start, end = block[f], block[f + 1]
+        width = end - start
+        is_numeric = first - 2 * start >= width
+        j = start + (first - 2 * start) - (width if is_numeric else 0)
+        position[p] = j
+        numeric[p] = is_numeric
+        if not is_numeric:
+            # Tests that divide the node exactly as x = v does tie with it forever (see
+            # trees.C45Tree: x = min ~ x > min, x = max ~ x > second largest, any test of a
+            # two-valued input): they are no rival, leave them out of the margin.
+            lowest, highest, second, n_values = -1, -1, -1, 0
+            for i in range(start, end):
+                present = False
+                for k in range(n_outcomes):
+                    if table[order[i], k] > 0:
+                        present = True
+                        break
+                if present:
+                    if lowest < 0:
+                        lowest = i
+                    second = highest
+                    highest = i
+                    n_values += 1
+            if j == lowest:
+                gains[2 * start + width + (j - start)] = INVALID
+            if j == highest and n_values >= 2:
+                gains[2 * start + width + (second - start)] = INVALID
+            if n_values == 2:
+                other = highest if j == lowest else lowest
+                gains[2 * start + (other - start)] = INVALID
+        runner_up = INVALID
+        for c in range(2 * n_rows):
+            if gains[c] > runner_up:
+                runner_up = gains[c]
+        margin[p] = chosen - runner_up
+        # The true branch's outcome counts: x = v, or x > v (everything above v in the block).
+        for k in range(n_outcomes):
+            if is_numeric:
+                below = 0
+                for i in range(start, j + 1):
+                    below += table[order[i], k]
+                yes_counts[p, k] = totals[p, k] - below
+            else:
+                yes_counts[p, k] = table[order[j], k]
+
+
+@dataclass
+class SplitSearch:
+    """The best test of each node of a batch, as ``best_splits`` returns it (one entry per node)."""
+
+    found: np.ndarray  # bool: some test gains more than min_gain
+    feature: np.ndarray
+    numeric: np.ndarray  # bool: x > value (else x = value)
+    value: np.ndarray
+    gain: np.ndarray  # n * gain, fixed point
+    margin: np.ndarray  # lead over any test that divides the node differently, fixed point
+    true_counts: np.ndarray  # (nodes, outcomes) outcome counts of the true branch
+    totals: np.ndarray  # (nodes, outcomes) outcome counts of the node
+
+
+def best_splits(tables: np.ndarray, slots: np.ndarray, n_outcomes: int, sizes: np.ndarray, layout: CandidateLayout,
+                xlogx: np.ndarray, min_gain: float) -> SplitSearch:
+    """Search every test ``x = v`` / ``x > v`` of the nodes whose count tables are ``tables[slots]``.
+
+    Parameters
+    ----------
+    tables : int array of shape (slots, distinct values, outcomes)
+        ``tables[s, r, k]``: experiences at the node of slot s whose input ``row_feature[r]``
+        equals ``row_value[r]`` and whose outcome is column k.
+    slots : int array
+        The nodes to search.
+    n_outcomes : int
+        Number of outcome columns in use.
+    sizes : int array
+        Number of experiences at each node searched.
+    layout : CandidateLayout
+        The distinct values in sorted order.
+    xlogx : int array
+        ``xlogx_table`` of at least ``max(sizes) + 1`` entries.
+    min_gain : float
+        A node is split only when its best test gains more than this (bits).
+    """
+    n = len(slots)
+    sizes = np.ascontiguousarray(sizes, dtype=np.int64)
+    thresholds = np.maximum(TIE_TOLERANCE, min_gain * sizes * FIXED_POINT_SCALE)
+    found = np.zeros(n, dtype=np.bool_)
+    position = np.zeros(n, dtype=np.int64)
+    numeric = np.zeros(n, dtype=np.bool_)
+    gain = np.zeros(n, dtype=np.int64)
+    margin = np.zeros(n, dtype=np.int64)
+    true_counts = np.zeros((n, n_outcomes), dtype=np.int64)
+    totals = np.zeros((n, n_outcomes), dtype=np.int64)
+    _best_splits_kernel(tables, np.ascontiguousarray(slots, dtype=np.int64), n_outcomes, sizes, layout.order,
+                        layout.block, xlogx, thresholds, found, position, numeric, gain, margin, true_counts, totals)
+    return SplitSearch(found, layout.row_feature[position], numeric, layout.row_value[position], gain, margin,
+                       true_counts, totals)
