@@ -249,3 +249,66 @@ def best_splits(tables: np.ndarray, slots: np.ndarray, n_outcomes: int, sizes: n
                         layout.block, xlogx, thresholds, found, position, numeric, gain, margin, true_counts, totals)
     return SplitSearch(found, layout.row_feature[position], numeric, layout.row_value[position], gain, margin,
                        true_counts, totals)
+
+
+# --------------------------------------------------------------------------------------------
+# One more experience along a path: the count tables and the bound
+# --------------------------------------------------------------------------------------------
+@numba.njit(cache=True, nogil=True)
+def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
+                   thresholds, gains, certain):  # pragma: no cover
+    """Count one experience (table rows ``rows``, outcome ``column``) at each split of its path.
+
+    For each node on the path: add it to the node's count table and to the branch it went to,
+    compute the exact n * gain of the node's test (``gains``) and whether the test provably
+    still wins (``certain``), lowering the stored margin by the bound of ``current_gains_and_margins``.
+    """
+    for d in range(slots.shape[0]):
+        slot = slots[d]
+        table = tables[slot]
+        # A value this node had not seen allows new tests: the node must be searched.
+        new_value = False
+        for r in rows:
+            seen = 0
+            for k in range(n_outcomes):
+                seen += table[r, k]
+            if seen == 0:
+                new_value = True
+            table[r, column] += 1
+        branch = 0 if went_true[d] else 1
+        # How much h(counts) = N log2 N - sum_k c_k log2 c_k of that branch grows (the test's cost).
+        size = 0
+        for k in range(n_outcomes):
+            size += branch_counts[slot, branch, k]
+        same = branch_counts[slot, branch, column]
+        cost = xlogx[size + 1] - xlogx[size] - xlogx[same + 1] + xlogx[same]
+        branch_counts[slot, branch, column] += 1
+        # Exact n * gain of the node's test now: h(node) - h(true branch) - h(false branch).
+        parent = xlogx[sizes[d]]
+        children = 0
+        for b in range(2):
+            branch_size = 0
+            for k in range(n_outcomes):
+                branch_size += branch_counts[slot, b, k]
+                children -= xlogx[branch_counts[slot, b, k]]
+            children += xlogx[branch_size]
+        for k in range(n_outcomes):
+            parent -= xlogx[branch_counts[slot, 0, k] + branch_counts[slot, 1, k]]
+        gains[d] = parent - children
+        margin = margins[slot] - cost - ROUNDING
+        margins[slot] = margin
+        certain[d] = (not new_value) and margin > TIE_TOLERANCE and gains[d] > thresholds[d]
+
+
+def current_gains_and_margins(*args: Any) -> None:
+    """Why ``add_along_path`` may skip the search (the bound it applies).
+
+    For any candidate split c, n * gain(c) = H_parent - S(c), where S(c) is the sum of h(counts)
+    over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).  One more
+    experience adds to one branch of every candidate, and h never shrinks when an item is added,
+    so S(c) does not decrease and the lead shrinks by at most the growth of S(b), the ``cost``,
+    known exactly.  While the lead stays above the tie tolerance, no new input value reached the
+    node (which would allow new tests) and b still gains enough, b is provably still the best
+    test, without searching.
+    """
+    raise NotImplementedError("documentation only: the bound is applied in add_along_path")

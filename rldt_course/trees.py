@@ -58,7 +58,7 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
-from rldt_course.tree_engine import CandidateLayout, best_splits
+from rldt_course.tree_engine import CandidateLayout, add_along_path, best_splits
 
 __all__ = ["C45Tree", "Split", "Leaf"]
 
@@ -322,20 +322,15 @@ class C45Tree:
                 split._indices.append(index)
             slots = np.array([split._slot for split in path], dtype=np.int64)
             sizes = np.array([len(split._indices) for split in path], dtype=np.int64)
-            n_rows, n_outcomes = len(self._row_feature), len(self._outcome_list)
-            # Did the experience bring a value some node on the path had not seen?
-            seen = self._tables[slots[:, None], rows[None, :], :n_outcomes].sum(axis=2)
-            new_value = (seen == 0).any(axis=1)
-            self._tables[slots[:, None], rows[None, :], column] += 1
-            branch = np.where(went_true, 0, 1)
-            cost = self._branch_cost_of_one_more(slots, branch, column)
-            self._branch_counts[slots, branch, column] += 1
-            gains, margins = self._current_gains_and_margins(slots, sizes, cost)
-            threshold = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
-            # Where the bound proves the test still wins, skip the full search (see
-            # _current_gains_and_margins); elsewhere search all splits again.
-            certain = ~new_value & (margins > _TIE_TOLERANCE) & (gains > threshold)
-            self._margins[slots] = margins
+            # Count the experience at every node of the path; where the bound proves the node's
+            # test still wins, skip the full search (tree_engine.current_gains_and_margins);
+            # elsewhere search all splits again.
+            gains = np.empty(len(path), dtype=np.int64)
+            certain = np.empty(len(path), dtype=np.bool_)
+            thresholds = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
+            add_along_path(self._tables, self._branch_counts, self._margins, slots, sizes,
+                           np.array(went_true), rows, column, len(self._outcome_list), self._xlogx,
+                           thresholds, gains, certain)
             to_search = np.flatnonzero(~certain)
             searched = {}
             if to_search.size:
@@ -580,7 +575,8 @@ class C45Tree:
     def _check_input(self, x: Any) -> np.ndarray:
         if self.root_ is None:
             raise ValueError("the tree has no experiences yet: add experiences first")
-        return _as_input_vector(x, self.n_features_in_)
+        values = _plain_input(x, self.n_features_in_)
+        return values if values is not None else _as_input_vector(x, self.n_features_in_)
 
     def _check_inputs(self, X: Any) -> np.ndarray:
         if self.root_ is None:
@@ -616,9 +612,46 @@ class C45Tree:
     # ---------------------------------------------------------------- storing experiences
     def _store(self, x: Any, y: Hashable) -> int:
         """Check and append one experience; return its index."""
-        x_checked = _as_input_vector(x, self.n_features_in_)
+        values = _plain_input(x, self.n_features_in_)
+        if values is None:  # not a plain tuple of numbers: the careful check, with its error messages
+            values = _as_input_vector(x, self.n_features_in_).tolist()
         y = _check_outcome(y)
-        return self._append(x_checked[None, :], [y])
+        if self.n_features_in_ is None:
+            return self._append(np.array([values], dtype=float), [y])
+        return self._append_one(values, y)
+
+    def _append_one(self, values: list[float], y: Hashable) -> int:
+        """`_append` for one checked experience, without numpy's per-call overhead (the hot path)."""
+        index = self.n_experiences_
+        if index == len(self._inputs):
+            capacity = 2 * len(self._inputs)
+            self._inputs = _grown(self._inputs, capacity)
+            self._rows = _grown(self._rows, capacity)
+            self._outcome_column = _grown(self._outcome_column, capacity)
+        self._inputs[index] = values
+        rows = []
+        for f, value in enumerate(values):
+            value_row = self._value_row[f]
+            row = value_row.get(value)
+            if row is None:
+                row = value_row[value] = len(self._row_feature)
+                self._row_feature.append(f)
+                self._row_value.append(value)
+                self._layout = None
+            rows.append(row)
+        self._rows[index] = rows
+        column = self._outcome_index.get(y)
+        if column is None:
+            column = self._outcome_index[y] = len(self._outcome_list)
+            self._outcome_list.append(y)
+            self.outcomes_ = sorted(self._outcome_list, key=_outcome_sort_key)
+            self._sorted_columns = None
+        self._outcome_column[index] = column
+        self.n_experiences_ = index + 1
+        if index + 1 >= len(self._xlogx):
+            self._xlogx = _xlogx_table(max(index + 2, 2 * len(self._xlogx)), self._xlogx)
+        self._reserve_tables(self._next_slot)
+        return index
 
     def _store_many(self, X: Any, Y: Sequence[Hashable]) -> None:
         X_checked, Y_list = self._check_many(X, Y)
@@ -707,34 +740,6 @@ class C45Tree:
                 )
             )  # fmt: skip
         return choices, search.totals
-
-    def _branch_cost_of_one_more(self, slots: np.ndarray, branch: np.ndarray, column: int) -> np.ndarray:
-        """How much h(counts) of each node's branch ``branch`` grows with one more experience
-        of outcome ``column``: xlogx(N + 1) - xlogx(N) - xlogx(c + 1) + xlogx(c)."""
-        xlogx = self._xlogx
-        counts = self._branch_counts[slots, branch, : len(self._outcome_list)]
-        size, same = counts.sum(axis=1), counts[:, column]
-        return xlogx[size + 1] - xlogx[size] - xlogx[same + 1] + xlogx[same]
-
-    def _current_gains_and_margins(
-        self, slots: np.ndarray, sizes: np.ndarray, cost: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Exact n * gain of each node's current test, and a lower bound on its lead.
-
-        For any candidate split c, n * gain(c) = H_parent - S(c), where S(c) is the sum of
-        h(counts) over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).
-        One more experience adds to one branch of every candidate, and h never shrinks when an
-        item is added, so S(c) does not decrease and the lead shrinks by at most the growth of
-        S(b), ``cost``, known exactly.  While the lead stays above the tie tolerance, no new
-        input value reached the node (which would allow new tests) and b still gains enough,
-        b is provably still the best test, without searching.
-        """
-        xlogx = self._xlogx
-        branches = self._branch_counts[slots, :, : len(self._outcome_list)]
-        parent = xlogx[sizes] - xlogx[branches.sum(axis=1)].sum(axis=1)
-        children = xlogx[branches.sum(axis=2)].sum(axis=1) - xlogx[branches].sum(axis=(1, 2))
-        rounding = 16  # the fixed-point terms are rounded: never trust the last few units
-        return parent - children, self._margins[slots] - cost - rounding
 
     def _candidate_layout(self) -> CandidateLayout:
         if self._layout is None:
@@ -1091,6 +1096,22 @@ def _check_outcome(y: Any) -> Hashable:
     if isinstance(y, float) and math.isnan(y):
         raise ValueError("outcome is NaN: give a finite outcome (a change, a reward or a flag)")
     return y
+
+
+def _plain_input(x: Any, n_features: int | None) -> list[float] | None:
+    """A tuple or list of finite Python numbers as floats, or None for anything else (checked the careful way)."""
+    if type(x) is not tuple and type(x) is not list or n_features is None or len(x) != n_features:
+        return None
+    values = []
+    for v in x:
+        kind = type(v)
+        if kind is int or kind is bool:
+            if not -2**53 <= v <= 2**53:
+                return None
+        elif kind is not float or not math.isfinite(v):
+            return None
+        values.append(float(v))
+    return values
 
 
 def _as_input_vector(x: Any, n_features: int | None) -> np.ndarray:
