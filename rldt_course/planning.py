@@ -17,10 +17,15 @@ Value iteration repeats the Bellman backup of eq. 1,
 
 until the largest change is below ``tolerance``, and the greedy policy is eq. 2,
 pi(s) = argmax_a Q(s, a).
+
+The sweeps are synchronous (Jacobi): every Q(s, a) of a sweep is computed from the previous
+sweep's values.  They run compiled (numba, ``bellman_sweeps``), in the same order of operations
+as ``R + gamma * (P @ V)`` with scipy, so the values are bit-identical to that.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sparse
 
@@ -81,33 +86,81 @@ def value_iteration(
         matrix = sparse.diags(1.0 - terminals.reshape(-1)) @ matrix
     matrix = matrix.tocsr()
 
-    flat_rewards = rewards.reshape(-1)
-    if initial_q is None:
-        q = np.zeros(n_states * n_actions)
-    else:
+    if initial_q is not None:
         initial_q = np.asarray(initial_q, dtype=np.float64)
         if initial_q.shape != (n_states, n_actions):
             raise ValueError(f"initial_q must have shape {(n_states, n_actions)}, got {initial_q.shape}")
-        q = initial_q.reshape(-1).copy()
+    q = solve(matrix, rewards, gamma=gamma, tolerance=tolerance, max_iterations=max_iterations, initial_q=initial_q)
+    return q, greedy_policy(q)
 
-    # Column views of Q: with few actions, a chain of np.maximum beats max(axis=1) by several times.
-    for _ in range(max_iterations):
-        columns = q.reshape(n_states, n_actions)
-        values = columns[:, 0].copy()  # V(s') = max_a' Q(s', a')
-        for action in range(1, n_actions):
-            np.maximum(values, columns[:, action], out=values)
-        new_q = flat_rewards + gamma * (matrix @ values)  # eq. 1
-        change = np.abs(new_q - q).max() if new_q.size else 0.0
-        q = new_q
-        if change < tolerance:
-            break
-    else:
+
+def solve(
+    matrix: sparse.csr_matrix,
+    rewards: np.ndarray,
+    *,
+    gamma: float = GAMMA,
+    tolerance: float = 1e-6,
+    max_iterations: int = 100_000,
+    initial_q: np.ndarray | None = None,
+    optimistic: np.ndarray | None = None,
+    optimistic_value: float = 0.0,
+) -> np.ndarray:
+    """Value iteration on a model already in shape, unchecked (the agents' inner loop): Q of shape (S, A).
+
+    ``matrix`` is the (S * A, S) CSR matrix of continuing transitions, ``rewards`` (S, A).  The
+    state-actions in ``optimistic`` (bool (S, A), optional) are worth ``optimistic_value``
+    outright, as R-MAX's optimism makes them (``models.with_optimism``) without building that
+    model.  See ``value_iteration`` for the rest.
+    """
+    n_states, n_actions = rewards.shape
+    q = np.zeros(n_states * n_actions) if initial_q is None else np.array(initial_q, dtype=np.float64).reshape(-1)
+    fixed = np.zeros(0, dtype=np.bool_) if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
+    sweeps = bellman_sweeps(matrix.indptr, matrix.indices, matrix.data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
+                            n_actions, float(gamma), float(tolerance), int(max_iterations), q, fixed, float(optimistic_value))
+    if sweeps > max_iterations:
         raise RuntimeError(
             f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
             "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
         )
-    q = q.reshape(n_states, n_actions)
-    return q, greedy_policy(q)
+    return q.reshape(n_states, n_actions)
+
+
+@numba.njit(cache=True, nogil=True)
+def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q, fixed,
+                   fixed_value):  # pragma: no cover
+    """Eq. 1 swept until no Q moves by ``tolerance``; Q (flat, row s * A + a) is updated in place.
+
+    Returns the number of sweeps, or ``max_iterations + 1`` if it did not converge.  Rows where
+    ``fixed`` (empty: none) is True are worth ``fixed_value`` outright.
+    """
+    n_rows = rewards.shape[0]
+    n_states = n_rows // n_actions
+    values = np.empty(n_states)
+    new_q = np.empty(n_rows)
+    any_fixed = fixed.shape[0] > 0
+    for sweep in range(1, max_iterations + 1):
+        for s in range(n_states):  # V(s') = max_a' Q(s', a')
+            best = q[s * n_actions]
+            for a in range(1, n_actions):
+                if q[s * n_actions + a] > best:
+                    best = q[s * n_actions + a]
+            values[s] = best
+        change = 0.0
+        for row in range(n_rows):
+            if any_fixed and fixed[row]:
+                new_q[row] = fixed_value
+            else:
+                total = 0.0  # sum_s' P(s' | s, a) V(s'), in the matrix's order, as scipy's product sums it
+                for j in range(indptr[row], indptr[row + 1]):
+                    total += data[j] * values[indices[j]]
+                new_q[row] = rewards[row] + gamma * total
+            difference = abs(new_q[row] - q[row])
+            if difference > change:
+                change = difference
+        q[:] = new_q
+        if change < tolerance:
+            return sweep
+    return max_iterations + 1
 
 
 def greedy_policy(q: np.ndarray) -> np.ndarray:
