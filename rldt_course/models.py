@@ -127,6 +127,15 @@ class TreeModel:
     tree_factory : callable, optional
         Makes one empty tree; defaults to ``C45Tree``.  Anything with the same
         ``add`` / ``predict_many`` / ``predict_mean_many`` methods works, e.g. a student's tree.
+
+    Notes
+    -----
+    ``to_arrays`` keeps the model of every state-action and, after experiences were added,
+    re-predicts all state-actions with the trees that changed but rebuilds eq. 3 only for the
+    state-actions whose predictions changed (usually a handful of the thousands).  Each rebuilt
+    row is computed exactly as a rebuild of the whole model would compute it, so the arrays are
+    bit-identical to a model built from scratch.  While nothing in the model changed it returns
+    the same ``ModelArrays`` object.
     """
 
     def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None):
@@ -142,8 +151,17 @@ class TreeModel:
         # Inputs <a, x_1..x_n> of every state-action, row s * A + a, for predicting the whole model at once.
         states = state_space.all_features()
         actions = np.tile(np.arange(n_actions), len(states))
-        self._all_inputs = np.column_stack([actions, np.repeat(states, n_actions, axis=0)])
-        self._cache: dict[str, object] = {}
+        self._all_inputs = np.ascontiguousarray(np.column_stack([actions, np.repeat(states, n_actions, axis=0)]),
+                                                dtype=np.float64)
+        self._next_features = np.repeat(states, n_actions, axis=0)  # row -> its state's features
+        self._stale: set[str] = {"reward", "terminal", *(f"feature{i}" for i in range(state_space.n_features))}
+        self._predictions: dict[str, object] = {}
+        self._arrays: ModelArrays | None = None
+        n_rows = len(self._all_inputs)
+        # Eq. 3 per row before termination, padded: entries 0 .. _n_entries[row] - 1, by next state.
+        self._columns = np.zeros((n_rows, 1), dtype=np.int64)
+        self._probabilities = np.zeros((n_rows, 1))
+        self._n_entries = np.zeros(n_rows, dtype=np.int64)
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
@@ -152,14 +170,13 @@ class TreeModel:
         for i, tree in enumerate(self.feature_trees_):
             if tree.add(x, int(next_state[i]) - int(state[i])):
                 changed = True
-                self._cache.pop(f"feature{i}", None)
-                self._cache.pop("transitions", None)
+                self._stale.add(f"feature{i}")
         if self.reward_tree_.add(x, float(reward)):
             changed = True
-            self._cache.pop("reward", None)
+            self._stale.add("reward")
         if self.termination_tree_.add(x, bool(terminated)):
             changed = True
-            self._cache.pop("terminal", None)
+            self._stale.add("terminal")
         self.n_experiences_ += 1
         return changed
 
@@ -182,71 +199,117 @@ class TreeModel:
         return distribution, float(reward), float(terminal)
 
     def to_arrays(self) -> ModelArrays:
-        """The model of every state-action at once, vectorized over the (S * A) inputs (eq. 3)."""
+        """The model of every state-action at once (eq. 3), rebuilt where the trees' predictions changed."""
+        if not self._stale and self._arrays is not None:
+            return self._arrays
+        n_rows = len(self._all_inputs)
+        first = self._arrays is None
+        eq3_rows = np.ones(n_rows, dtype=bool) if first else np.zeros(n_rows, dtype=bool)
+        for i in range(self.state_space.n_features):
+            key = f"feature{i}"
+            if key in self._stale:
+                old = self._predictions.get(key)
+                new = self._feature_prediction(self.feature_trees_[i])
+                self._predictions[key] = new
+                if old is None or not np.array_equal(old[0], new[0]):
+                    eq3_rows[:] = True  # a new outcome: compare nothing, rebuild everything
+                else:
+                    eq3_rows |= (old[1] != new[1]).any(axis=1)
+        changed = False
+        old_terminals = self._predictions.get("terminal")
+        old_rewards = self._predictions.get("reward")
+        if "terminal" in self._stale:
+            self._predictions["terminal"] = self._mean_prediction(self.termination_tree_)
+        if "reward" in self._stale:
+            self._predictions["reward"] = self._mean_prediction(self.reward_tree_)
+        self._stale.clear()
+        terminals, rewards = self._predictions["terminal"], self._predictions["reward"]
+        rescale = eq3_rows.copy()
+        if old_terminals is not None:
+            rescale |= old_terminals != terminals
+        if eq3_rows.any():
+            self._feature_transitions(np.flatnonzero(eq3_rows))
+        changed = first or rescale.any() or old_rewards is None or not np.array_equal(old_rewards, rewards)
+        if not changed:
+            return self._arrays  # the trees changed, their predictions did not
         n_states = self.state_space.n_states
-        changes = self._feature_transitions()
-        terminals = self._mean_prediction("terminal", self.termination_tree_)
-        rewards = self._mean_prediction("reward", self.reward_tree_)
-        # Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on.
-        transitions = changes.copy()
-        transitions.data *= np.repeat(1.0 - terminals, np.diff(transitions.indptr))
-        transitions.eliminate_zeros()  # rows that always end the episode lead nowhere
-        return ModelArrays(
+        transitions = self._continuing_transitions(terminals)
+        self._arrays = ModelArrays(
             transitions,
             rewards.reshape(n_states, self.n_actions),
             terminals.reshape(n_states, self.n_actions),
         )
+        return self._arrays
 
-    def _feature_transitions(self) -> sparse.csr_matrix:
-        """Eq. 3 for every state-action: P(s' | s, a) from the feature trees, before termination (cached)."""
-        cached = self._cache.get("transitions")
-        if cached is not None:
-            return cached
-        n_rows = len(self._all_inputs)
-        n_states = self.state_space.n_states
+    def _continuing_transitions(self, terminals: np.ndarray) -> sparse.csr_matrix:
+        """Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on."""
+        n_rows, width = self._probabilities.shape
+        present = np.arange(width)[None, :] < self._n_entries[:, None]
+        probabilities = self._probabilities * (1.0 - terminals)[:, None]
+        present &= probabilities != 0.0  # rows that always end the episode lead nowhere
+        indptr = np.zeros(n_rows + 1, dtype=np.int64)
+        np.cumsum(present.sum(axis=1), out=indptr[1:])
+        return sparse.csr_matrix((probabilities[present], self._columns[present], indptr),
+                                 shape=(n_rows, self.state_space.n_states))
+
+    def _feature_transitions(self, rows: np.ndarray) -> None:
+        """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
+
+        Every row starts at its own state with probability 1, then each feature's change is
+        applied in turn (product over features); changes that clip to the same next state add up.
+        """
         # Start with every row pointing at its own state with probability 1, then apply each feature's change.
-        rows = np.arange(n_rows)
-        next_features = np.repeat(self.state_space.all_features(), self.n_actions, axis=0)
-        probabilities = np.ones(n_rows)
+        local = np.arange(len(rows))
+        next_features = self._next_features[rows]
+        probabilities = np.ones(len(rows))
         for i in range(self.state_space.n_features):
-            changes, change_probabilities = self._feature_prediction(i)
+            changes, change_probabilities = self._predictions[f"feature{i}"]
+            change_probabilities = change_probabilities[rows]
             new_rows, new_features, new_probabilities = [], [], []
             for k, change in enumerate(changes):
-                p_change = change_probabilities[rows, k] * probabilities
+                p_change = change_probabilities[local, k] * probabilities
                 keep = p_change > 0.0
                 if not np.any(keep):
                     continue
                 moved = next_features[keep].copy()
                 moved[:, i] = np.clip(moved[:, i] + int(change), 0, self.state_space.nvec[i] - 1)
-                new_rows.append(rows[keep])
+                new_rows.append(local[keep])
                 new_features.append(moved)
                 new_probabilities.append(p_change[keep])
-            rows = np.concatenate(new_rows)
+            local = np.concatenate(new_rows)
             next_features = np.concatenate(new_features)
             probabilities = np.concatenate(new_probabilities)  # eq. 3: product over features
         columns = np.ravel_multi_index(next_features.T, self.state_space.nvec)
-        matrix = sparse.csr_matrix((probabilities, (rows, columns)), shape=(n_rows, n_states))
+        matrix = sparse.csr_matrix((probabilities, (local, columns)), shape=(len(rows), self.state_space.n_states))
         matrix.sum_duplicates()
-        self._cache["transitions"] = matrix
-        return matrix
+        counts = np.diff(matrix.indptr)
+        if counts.max() > self._columns.shape[1]:
+            width = max(int(counts.max()), 2 * self._columns.shape[1])
+            self._columns = _widened(self._columns, width)
+            self._probabilities = _widened(self._probabilities, width)
+        row_of_entry = np.repeat(rows, counts)
+        position = np.arange(matrix.nnz) - np.repeat(matrix.indptr[:-1], counts)
+        self._columns[rows] = 0
+        self._probabilities[rows] = 0.0
+        self._columns[row_of_entry, position] = matrix.indices
+        self._probabilities[row_of_entry, position] = matrix.data
+        self._n_entries[rows] = counts
 
-    def _feature_prediction(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        key = f"feature{i}"
-        if key not in self._cache:
-            tree = self.feature_trees_[i]
-            if tree.n_experiences_ == 0:  # nothing seen yet: predict no change
-                self._cache[key] = (np.array([0]), np.ones((len(self._all_inputs), 1)))
-            else:
-                self._cache[key] = tree.predict_many(self._all_inputs)
-        return self._cache[key]
+    def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
+        if tree.n_experiences_ == 0:  # nothing seen yet: predict no change
+            return np.array([0]), np.ones((len(self._all_inputs), 1))
+        return tree.predict_many(self._all_inputs)
 
-    def _mean_prediction(self, key: str, tree) -> np.ndarray:
-        if key not in self._cache:
-            if tree.n_experiences_ == 0:
-                self._cache[key] = np.zeros(len(self._all_inputs))
-            else:
-                self._cache[key] = np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
-        return self._cache[key]
+    def _mean_prediction(self, tree) -> np.ndarray:
+        if tree.n_experiences_ == 0:
+            return np.zeros(len(self._all_inputs))
+        return np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
+
+
+def _widened(array: np.ndarray, width: int) -> np.ndarray:
+    wider = np.zeros((array.shape[0], width), dtype=array.dtype)
+    wider[:, : array.shape[1]] = array
+    return wider
 
 
 def with_optimism(arrays: ModelArrays, optimistic: np.ndarray, value: float) -> ModelArrays:

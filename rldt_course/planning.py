@@ -163,6 +163,33 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
     return max_iterations + 1
 
 
+def reachable_states(transitions: sparse.csr_matrix, state: int, n_actions: int) -> np.ndarray:
+    """The states a (S * A, S) model can reach from ``state`` (including it), ascending: breadth-first search."""
+    return _reachable(transitions.indptr, transitions.indices, int(state), int(n_actions),
+                      transitions.shape[1])
+
+
+@numba.njit(cache=True, nogil=True)
+def _reachable(indptr, indices, state, n_actions, n_states):  # pragma: no cover
+    seen = np.zeros(n_states, dtype=np.bool_)
+    seen[state] = True
+    frontier = np.empty(n_states, dtype=np.int64)
+    frontier[0] = state
+    end = 1
+    start = 0
+    while start < end:
+        s = frontier[start]
+        start += 1
+        # The rows s * A .. s * A + A - 1 of P hold the successors of s.
+        for j in range(indptr[s * n_actions], indptr[(s + 1) * n_actions]):
+            t = indices[j]
+            if not seen[t]:
+                seen[t] = True
+                frontier[end] = t
+                end += 1
+    return np.flatnonzero(seen)
+
+
 def greedy_policy(q: np.ndarray) -> np.ndarray:
     """Eq. 2: the action with the highest value in each state (the lowest action among ties)."""
     return np.argmax(q, axis=1)

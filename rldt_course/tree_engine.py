@@ -312,3 +312,86 @@ def current_gains_and_margins(*args: Any) -> None:
     test, without searching.
     """
     raise NotImplementedError("documentation only: the bound is applied in add_along_path")
+
+
+# --------------------------------------------------------------------------------------------
+# Routing many inputs at once
+# --------------------------------------------------------------------------------------------
+@dataclass
+class CompiledTree:
+    """The tree flattened into arrays, so many inputs are routed at once, compiled.
+
+    Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
+    and ``high = inf``; ``x = v`` has ``low = high = v``.
+    """
+
+    feature: np.ndarray  # per node (0 for leaves)
+    low: np.ndarray
+    high: np.ndarray
+    children: np.ndarray  # node 2i: where node i's false branch is, 2i + 1: its true branch
+    is_leaf: np.ndarray
+    leaf_number: np.ndarray  # per node: its row in leaf_probabilities (-1 for splits)
+    leaf_probabilities: np.ndarray  # (leaves, outcomes)
+    outcomes: np.ndarray
+
+    @classmethod
+    def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
+        """Flatten the tree under ``root`` (nodes with ``feature``/``kind``/``value`` and branches, leaves with ``counts``)."""
+        nodes: list[Any] = []
+        number: dict[int, int] = {}
+        stack = [root]
+        n_leaves = 0
+        while stack:
+            node = stack.pop()
+            number[id(node)] = len(nodes)
+            nodes.append(node)
+            if hasattr(node, "true_branch"):
+                stack.extend((node.false_branch, node.true_branch))
+            else:
+                n_leaves += 1
+        n = len(nodes)
+        feature = np.zeros(n, dtype=np.int64)
+        low = np.full(n, np.inf)
+        high = np.full(n, np.inf)
+        children = np.repeat(np.arange(n, dtype=np.int64), 2)
+        is_leaf = np.zeros(n, dtype=np.bool_)
+        leaf_number = np.full(n, -1, dtype=np.int64)
+        column = {outcome: k for k, outcome in enumerate(outcomes)}
+        probabilities = np.zeros((n_leaves, len(outcomes)))
+        leaf = 0
+        for i, node in enumerate(nodes):
+            if hasattr(node, "true_branch"):
+                feature[i] = node.feature
+                if node.kind == NUMERIC:
+                    low[i] = np.nextafter(node.value, np.inf)
+                else:
+                    low[i] = high[i] = node.value
+                children[2 * i] = number[id(node.false_branch)]
+                children[2 * i + 1] = number[id(node.true_branch)]
+            else:
+                is_leaf[i] = True
+                leaf_number[i] = leaf
+                total = sum(node.counts.values())
+                row = probabilities[leaf]
+                for outcome, count in node.counts.items():
+                    row[column[outcome]] = count / total
+                leaf += 1
+        return cls(feature, low, high, children, is_leaf, leaf_number, probabilities, np.array(outcomes))
+
+    def route(self, X: np.ndarray) -> np.ndarray:
+        """Leaf number of each row of X (float64, C-contiguous)."""
+        return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                      np.ascontiguousarray(X, dtype=np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _route(feature, low, high, children, is_leaf, leaf_number, X):  # pragma: no cover
+    leaves = np.empty(X.shape[0], dtype=np.int64)
+    for row in range(X.shape[0]):
+        node = 0
+        while not is_leaf[node]:
+            x = X[row, feature[node]]
+            passes = (x >= low[node]) != (x > high[node])
+            node = children[2 * node + (1 if passes else 0)]
+        leaves[row] = leaf_number[node]
+    return leaves

@@ -58,7 +58,7 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
-from rldt_course.tree_engine import CandidateLayout, add_along_path, best_splits
+from rldt_course.tree_engine import CandidateLayout, CompiledTree, add_along_path, best_splits
 
 __all__ = ["C45Tree", "Split", "Leaf"]
 
@@ -248,7 +248,7 @@ class C45Tree:
         self._xlogx = _xlogx_table(2)
         self._layout: CandidateLayout | None = None
         self._sorted_columns: list[tuple[int, Hashable]] | None = None
-        self._compiled: _CompiledTree | None = None
+        self._compiled: CompiledTree | None = None
 
     def __repr__(self) -> str:
         return f"C45Tree(min_gain={self.min_gain!r})"
@@ -889,97 +889,15 @@ class C45Tree:
             node = node.true_branch if node.passes(x) else node.false_branch
         return node  # type: ignore[return-value]
 
-    def _compile(self) -> _CompiledTree:
+    def _compile(self) -> CompiledTree:
         if self._compiled is None:
-            self._compiled = _CompiledTree.build(self.root_, self.outcomes_)  # type: ignore[arg-type]
+            self._compiled = CompiledTree.build(self.root_, self.outcomes_)  # type: ignore[arg-type]
         return self._compiled
 
 
 # --------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------
-@dataclass
-class _CompiledTree:
-    """The tree flattened into arrays, so many inputs are routed at once with numpy.
-
-    Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
-    and ``high = inf``; ``x = v`` has ``low = high = v``.  A leaf's children are itself.
-    """
-
-    feature: np.ndarray  # per node (0 for leaves)
-    low: np.ndarray
-    high: np.ndarray
-    children: np.ndarray  # node 2i: where node i's false branch is, 2i + 1: its true branch
-    is_leaf: np.ndarray
-    leaf_number: np.ndarray  # per node: its row in leaf_probabilities (-1 for splits)
-    leaf_probabilities: np.ndarray  # (leaves, outcomes)
-    outcomes: np.ndarray
-
-    @classmethod
-    def build(cls, root: Node, outcomes: list[Hashable]) -> _CompiledTree:
-        nodes: list[Node] = []
-        number: dict[int, int] = {}
-        stack = [root]
-        while stack:
-            node = stack.pop()
-            number[id(node)] = len(nodes)
-            nodes.append(node)
-            if isinstance(node, Split):
-                stack.extend((node.false_branch, node.true_branch))
-        n = len(nodes)
-        feature = np.zeros(n, dtype=np.int64)
-        low = np.full(n, np.inf)
-        high = np.full(n, np.inf)
-        children = np.repeat(np.arange(n, dtype=np.int64), 2)
-        is_leaf = np.zeros(n, dtype=bool)
-        leaf_number = np.full(n, -1, dtype=np.int64)
-        column = {outcome: k for k, outcome in enumerate(outcomes)}
-        leaf_rows = []
-        for i, node in enumerate(nodes):
-            if isinstance(node, Split):
-                feature[i] = node.feature
-                if node.kind == _NUMERIC:
-                    low[i] = np.nextafter(node.value, np.inf)
-                else:
-                    low[i] = high[i] = node.value
-                children[2 * i] = number[id(node.false_branch)]
-                children[2 * i + 1] = number[id(node.true_branch)]
-            else:
-                is_leaf[i] = True
-                leaf_number[i] = len(leaf_rows)
-                row = np.zeros(len(outcomes))
-                total = node.n_experiences
-                for outcome, count in node.counts.items():
-                    row[column[outcome]] = count / total
-                leaf_rows.append(row)
-        probabilities = np.array(leaf_rows).reshape(len(leaf_rows), len(outcomes))
-        return cls(
-            feature, low, high, children, is_leaf, leaf_number, probabilities, np.array(outcomes)
-        )
-
-    def route(self, X: np.ndarray, levels_per_check: int = 4) -> np.ndarray:
-        """Leaf number of each row of X: all rows step down one level per iteration.
-
-        Rows that reached a leaf stay there (a leaf is its own child); every few levels they
-        are dropped from the working set.
-        """
-        n_features = X.shape[1]
-        flat = X.ravel()
-        node = np.zeros(len(X), dtype=np.int64)
-        rows = np.arange(len(X))
-        here = node.copy()
-        offsets = rows * n_features
-        while rows.size:
-            for _ in range(levels_per_check):
-                x = flat[offsets + self.feature[here]]
-                passes = (x >= self.low[here]) != (x > self.high[here])
-                here = self.children[2 * here + passes]
-            node[rows] = here
-            inside = ~self.is_leaf[here]
-            rows, here, offsets = rows[inside], here[inside], offsets[inside]
-        return self.leaf_number[node]
-
-
 @dataclass(frozen=True)
 class _Key:
     """Hashable handle on a node by identity (dataclass nodes compare by value)."""

@@ -25,8 +25,8 @@ import numpy as np
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
-from rldt_course.models import ModelArrays, TreeModel, with_optimism
-from rldt_course.planning import GAMMA, value_iteration
+from rldt_course.models import ModelArrays, TreeModel
+from rldt_course.planning import GAMMA, reachable_states, solve
 from rldt_course.spaces import StateSpace, check_action, n_actions_of
 
 EXPLORATION = "exploration"
@@ -94,7 +94,9 @@ class RLDT:
         self.mode_ = EXPLORATION
         self.mode_history_: list[str] = []  # the mode at each act, for the notebooks
         self._arrays: ModelArrays | None = None
-        self._reachable: dict[int, np.ndarray] = {}  # reachable_states per start state, until the model changes
+        self._planned_arrays: ModelArrays | None = None  # the model the values were computed on
+        self._reachable: dict[int, np.ndarray] = {}  # reachable_states per start state, for one model
+        self._reachable_in = None  # the transitions those searches ran on
         self._model_changed = True  # CH: plan before the first action
         self._bonus: np.ndarray | None = None  # which state-actions got the exploration bonus
 
@@ -107,8 +109,12 @@ class RLDT:
         bonus = self._least_visited(state) if exploring else None
         mode_changed = (self.mode_ == EXPLORATION) != exploring
         bonus_changed = exploring and (self._bonus is None or not np.array_equal(bonus, self._bonus))
-        if self._model_changed or mode_changed or bonus_changed:
+        # CH may be set while the model's arrays stayed the same (a tree changed where no
+        # state-action's prediction did): then the values are already the values of the model.
+        model_changed = self._model_changed and self.model_arrays() is not self._planned_arrays
+        if model_changed or mode_changed or bonus_changed:
             self.compute_values(bonus)
+        self._model_changed = False
         self.mode_ = EXPLORATION if exploring else EXPLOITATION
         self.mode_history_.append(self.mode_)
         return greedy_action(self.q_[state], self.rng_)
@@ -127,7 +133,6 @@ class RLDT:
         changed = self.model_.add(state, action, reward, next_state, terminated)
         if changed:
             self._arrays = None
-            self._reachable = {}
         return changed
 
     def check_policy(self, state: int) -> bool:
@@ -141,16 +146,19 @@ class RLDT:
         """COMPUTE-VALUES: exact value iteration on the model, with the exploration bonus when exploring.
 
         In exploration mode the least-visited state-actions (``bonus``, bool (S, A)) get the
-        R-MAX bonus: they are valued as if they gave the maximum reward forever.
+        R-MAX bonus: they are valued as if they gave the maximum reward forever
+        (``models.with_optimism``, given to value iteration as a mask).
         """
         arrays = self.model_arrays()
-        if bonus is not None:
-            arrays = with_optimism(arrays, bonus, self.rmax / (1.0 - self.gamma))
+        optimism = self.rmax / (1.0 - self.gamma)
+        optimistic = bonus if bonus is not None and bonus.any() else None
+        rewards = arrays.rewards if optimistic is None else np.where(optimistic, optimism, arrays.rewards)
         # The model's transitions already leave out the chance that the episode ends there.
-        tolerance = RELATIVE_TOLERANCE * max(1.0, float(np.abs(arrays.rewards).max(initial=0.0)))
-        self.q_, _ = value_iteration(arrays.transitions, arrays.rewards, gamma=self.gamma, tolerance=tolerance,
-                                     initial_q=self.q_)
+        tolerance = RELATIVE_TOLERANCE * max(1.0, float(np.abs(rewards).max(initial=0.0)))
+        self.q_ = solve(arrays.transitions, arrays.rewards, gamma=self.gamma, tolerance=tolerance,
+                        initial_q=self.q_, optimistic=optimistic, optimistic_value=optimism)
         self._bonus = bonus
+        self._planned_arrays = arrays
         self._model_changed = False
 
     # --- what the steps use ----------------------------------------------------------------------
@@ -163,23 +171,13 @@ class RLDT:
 
     def reachable_states(self, state: int) -> np.ndarray:
         """The states the model predicts can be reached from ``state`` (including it), by breadth-first search."""
-        cached = self._reachable.get(state)
-        if cached is not None:
-            return cached
         transitions = self.model_arrays().transitions
-        indptr, indices = transitions.indptr, transitions.indices
-        seen = np.zeros(self.state_space.n_states, dtype=bool)
-        seen[state] = True
-        frontier = [state]
-        while frontier:
-            successors = set()
-            for s in frontier:  # the rows s * A .. s * A + A - 1 of P_M hold the successors of s
-                successors.update(indices[indptr[s * self.n_actions]:indptr[(s + 1) * self.n_actions]].tolist())
-            frontier = [s for s in successors if not seen[s]]
-            seen[frontier] = True
-        reachable = np.flatnonzero(seen)
-        self._reachable[state] = reachable
-        return reachable
+        if transitions is not self._reachable_in:  # a new model: forget the searches on the old one
+            self._reachable, self._reachable_in = {}, transitions
+        cached = self._reachable.get(state)
+        if cached is None:
+            cached = self._reachable[state] = reachable_states(transitions, state, self.n_actions)
+        return cached
 
     def _least_visited(self, state: int) -> np.ndarray:
         """Bool (S, A): the reachable state-actions with the fewest visits (they get the exploration bonus)."""
