@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sparse
 
@@ -162,6 +163,7 @@ class TreeModel:
         self._columns = np.zeros((n_rows, 1), dtype=np.int64)
         self._probabilities = np.zeros((n_rows, 1))
         self._n_entries = np.zeros(n_rows, dtype=np.int64)
+        self._continuing = np.zeros((n_rows, 1))  # the same entries times 1 - P(end | s, a)
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
@@ -233,7 +235,10 @@ class TreeModel:
         if not changed:
             return self._arrays  # the trees changed, their predictions did not
         n_states = self.state_space.n_states
-        transitions = self._continuing_transitions(terminals)
+        if rescale.any() or self._arrays is None:
+            transitions = self._continuing_transitions(terminals, np.flatnonzero(rescale))
+        else:
+            transitions = self._arrays.transitions
         self._arrays = ModelArrays(
             transitions,
             rewards.reshape(n_states, self.n_actions),
@@ -241,16 +246,14 @@ class TreeModel:
         )
         return self._arrays
 
-    def _continuing_transitions(self, terminals: np.ndarray) -> sparse.csr_matrix:
-        """Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on."""
-        n_rows, width = self._probabilities.shape
-        present = np.arange(width)[None, :] < self._n_entries[:, None]
-        probabilities = self._probabilities * (1.0 - terminals)[:, None]
-        present &= probabilities != 0.0  # rows that always end the episode lead nowhere
-        indptr = np.zeros(n_rows + 1, dtype=np.int64)
-        np.cumsum(present.sum(axis=1), out=indptr[1:])
-        return sparse.csr_matrix((probabilities[present], self._columns[present], indptr),
-                                 shape=(n_rows, self.state_space.n_states))
+    def _continuing_transitions(self, terminals: np.ndarray, rows: np.ndarray) -> sparse.csr_matrix:
+        """Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on (for ``rows``)."""
+        if self._continuing.shape != self._probabilities.shape:
+            self._continuing = _widened(self._continuing, self._probabilities.shape[1])
+        self._continuing[rows] = self._probabilities[rows] * (1.0 - terminals[rows])[:, None]
+        indptr, indices, data = _nonzero_rows(self._columns, self._continuing, self._n_entries)
+        # Rows that always end the episode lead nowhere: their zeros are left out.
+        return sparse.csr_matrix((data, indices, indptr), shape=(len(self._columns), self.state_space.n_states))
 
     def _feature_transitions(self, rows: np.ndarray) -> None:
         """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
@@ -298,12 +301,41 @@ class TreeModel:
     def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
         if tree.n_experiences_ == 0:  # nothing seen yet: predict no change
             return np.array([0]), np.ones((len(self._all_inputs), 1))
+        if isinstance(tree, C45Tree):  # reuses the routing of the state-actions while the tree's structure stands
+            return tree.predict_all(self._all_inputs)
         return tree.predict_many(self._all_inputs)
 
     def _mean_prediction(self, tree) -> np.ndarray:
         if tree.n_experiences_ == 0:
             return np.zeros(len(self._all_inputs))
+        if isinstance(tree, C45Tree):
+            tree._require_numeric_outcomes()
+            outcomes, probabilities = tree.predict_all(self._all_inputs)
+            return probabilities @ outcomes.astype(float)  # as predict_mean_many computes it
         return np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _nonzero_rows(columns, probabilities, n_entries):  # pragma: no cover
+    """CSR arrays of the padded rows' non-zero entries, in their order."""
+    n_rows = columns.shape[0]
+    indptr = np.zeros(n_rows + 1, dtype=np.int64)
+    for row in range(n_rows):
+        kept = 0
+        for j in range(n_entries[row]):
+            if probabilities[row, j] != 0.0:
+                kept += 1
+        indptr[row + 1] = indptr[row] + kept
+    indices = np.empty(indptr[n_rows], dtype=np.int64)
+    data = np.empty(indptr[n_rows])
+    for row in range(n_rows):
+        at = indptr[row]
+        for j in range(n_entries[row]):
+            if probabilities[row, j] != 0.0:
+                indices[at] = columns[row, j]
+                data[at] = probabilities[row, j]
+                at += 1
+    return indptr, indices, data
 
 
 def _widened(array: np.ndarray, width: int) -> np.ndarray:

@@ -333,6 +333,8 @@ class CompiledTree:
     leaf_number: np.ndarray  # per node: its row in leaf_probabilities (-1 for splits)
     leaf_probabilities: np.ndarray  # (leaves, outcomes)
     outcomes: np.ndarray
+    leaf_of: dict  # id(leaf) -> its row in leaf_probabilities
+    column: dict  # outcome -> its column
 
     @classmethod
     def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
@@ -358,6 +360,7 @@ class CompiledTree:
         leaf_number = np.full(n, -1, dtype=np.int64)
         column = {outcome: k for k, outcome in enumerate(outcomes)}
         probabilities = np.zeros((n_leaves, len(outcomes)))
+        leaf_of = {}
         leaf = 0
         for i, node in enumerate(nodes):
             if hasattr(node, "true_branch"):
@@ -371,12 +374,22 @@ class CompiledTree:
             else:
                 is_leaf[i] = True
                 leaf_number[i] = leaf
-                total = sum(node.counts.values())
-                row = probabilities[leaf]
-                for outcome, count in node.counts.items():
-                    row[column[outcome]] = count / total
+                leaf_of[id(node)] = leaf
                 leaf += 1
-        return cls(feature, low, high, children, is_leaf, leaf_number, probabilities, np.array(outcomes))
+        compiled = cls(feature, low, high, children, is_leaf, leaf_number, probabilities, np.array(outcomes),
+                       leaf_of, column)
+        for node in nodes:
+            if not hasattr(node, "true_branch"):
+                compiled.set_leaf(node)
+        return compiled
+
+    def set_leaf(self, leaf: Any) -> None:
+        """Write a leaf's distribution ``count / total`` (its outcomes must all be columns here)."""
+        row = self.leaf_probabilities[self.leaf_of[id(leaf)]]
+        row[:] = 0.0
+        total = sum(leaf.counts.values())
+        for outcome, count in leaf.counts.items():
+            row[self.column[outcome]] = count / total
 
     def route(self, X: np.ndarray) -> np.ndarray:
         """Leaf number of each row of X (float64, C-contiguous)."""

@@ -249,6 +249,7 @@ class C45Tree:
         self._layout: CandidateLayout | None = None
         self._sorted_columns: list[tuple[int, Hashable]] | None = None
         self._compiled: CompiledTree | None = None
+        self._routed: tuple | None = None  # (inputs, compiled tree, leaf of each input) of predict_all
 
     def __repr__(self) -> str:
         return f"C45Tree(min_gain={self.min_gain!r})"
@@ -362,7 +363,7 @@ class C45Tree:
             leaf.counts = self._sorted_counts(leaf.counts)
         if len(leaf.counts) == 1:
             return False  # still pure, same outcome: same prediction, no split possible
-        self._compiled = None
+        self._leaf_changed(leaf)
         if leaf._one_input:
             return True  # one state-action, several outcomes: a new distribution, no split
         regrown = self._grow(np.asarray(leaf._indices))
@@ -433,6 +434,19 @@ class C45Tree:
         compiled = self._compile()
         leaf_of_row = compiled.route(X)
         return compiled.outcomes.copy(), compiled.leaf_probabilities[leaf_of_row]
+
+    def predict_all(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``predict_many`` for a model that asks about the same inputs again and again (RL-DT's every state-action).
+
+        ``X`` is trusted: a C-contiguous float64 array that is never modified (it is not checked).
+        While the tree's structure did not change since the last call with this ``X``, the
+        routing of its rows is reused and only the leaves' distributions are read again.
+        """
+        compiled = self._compile()
+        routed = self._routed
+        if routed is None or routed[0] is not X or routed[1] is not compiled:
+            self._routed = routed = (X, compiled, compiled.route(X))
+        return compiled.outcomes.copy(), compiled.leaf_probabilities[routed[2]]
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
         """Average outcome of the matching leaf for each row of ``X``, shape (n,)."""
@@ -888,6 +902,14 @@ class C45Tree:
         while isinstance(node, Split):
             node = node.true_branch if node.passes(x) else node.false_branch
         return node  # type: ignore[return-value]
+
+    def _leaf_changed(self, leaf: Leaf) -> None:
+        """The counts of ``leaf`` changed, not the tree's structure: update its flattened distribution in place."""
+        compiled = self._compiled
+        if compiled is not None and len(compiled.outcomes) == len(self.outcomes_):
+            compiled.set_leaf(leaf)
+        else:
+            self._compiled = None
 
     def _compile(self) -> CompiledTree:
         if self._compiled is None:
