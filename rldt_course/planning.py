@@ -130,23 +130,47 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
                    fixed_value):  # pragma: no cover
     """Eq. 1 swept until no Q moves by ``tolerance``; Q (flat, row s * A + a) is updated in place.
 
-    Returns the number of sweeps, or ``max_iterations + 1`` if it did not converge.  Rows where
-    ``fixed`` (empty: none) is True are worth ``fixed_value`` outright.
+    Synchronous (Jacobi) sweeps, each computed from the previous sweep's values, but a sweep
+    only recomputes the state-actions with a successor whose value V(s') = max_a' Q(s', a')
+    moved in the previous sweep.  The others would get bit for bit the Q they have (the same
+    numbers in the same order), so the result is exactly that of full sweeps, in a fraction of
+    the work when a warm-started model changed in a few places.  Returns the number of sweeps,
+    or ``max_iterations + 1`` if it did not converge.  Rows where ``fixed`` (empty: none) is True
+    are worth ``fixed_value`` outright.
     """
     n_rows = rewards.shape[0]
     n_states = n_rows // n_actions
-    values = np.empty(n_states)
-    new_q = np.empty(n_rows)
     any_fixed = fixed.shape[0] > 0
+    # Predecessors: for each state t, the rows (s, a) with P(t | s, a) > 0 (a transposed index).
+    count = np.zeros(n_states + 1, dtype=np.int64)
+    for j in range(indptr[n_rows]):
+        count[indices[j] + 1] += 1
+    for t in range(n_states):
+        count[t + 1] += count[t]
+    predecessors = np.empty(indptr[n_rows], dtype=np.int64)
+    filled = count[:-1].copy()
+    for row in range(n_rows):
+        for j in range(indptr[row], indptr[row + 1]):
+            t = indices[j]
+            predecessors[filled[t]] = row
+            filled[t] += 1
+    values = np.empty(n_states)
+    for s in range(n_states):  # V(s') = max_a' Q(s', a')
+        best = q[s * n_actions]
+        for a in range(1, n_actions):
+            if q[s * n_actions + a] > best:
+                best = q[s * n_actions + a]
+        values[s] = best
+    new_q = np.empty(n_rows)
+    rows = np.arange(n_rows)  # the rows to recompute this sweep: all of them in the first
+    n_dirty = n_rows
+    marked = np.zeros(n_rows, dtype=np.bool_)
+    state_marked = np.zeros(n_states, dtype=np.bool_)
+    moved = np.empty(n_states, dtype=np.int64)
     for sweep in range(1, max_iterations + 1):
-        for s in range(n_states):  # V(s') = max_a' Q(s', a')
-            best = q[s * n_actions]
-            for a in range(1, n_actions):
-                if q[s * n_actions + a] > best:
-                    best = q[s * n_actions + a]
-            values[s] = best
         change = 0.0
-        for row in range(n_rows):
+        for i in range(n_dirty):
+            row = rows[i]
             if any_fixed and fixed[row]:
                 new_q[row] = fixed_value
             else:
@@ -157,9 +181,37 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
             difference = abs(new_q[row] - q[row])
             if difference > change:
                 change = difference
-        q[:] = new_q
+        # Commit the sweep, and find the states whose value moved.
+        n_moved = 0
+        for i in range(n_dirty):
+            row = rows[i]
+            q[row] = new_q[row]
+            s = row // n_actions
+            if not state_marked[s]:
+                state_marked[s] = True
+                moved[n_moved] = s
+                n_moved += 1
         if change < tolerance:
             return sweep
+        n_next = 0
+        for i in range(n_moved):
+            s = moved[i]
+            state_marked[s] = False
+            best = q[s * n_actions]
+            for a in range(1, n_actions):
+                if q[s * n_actions + a] > best:
+                    best = q[s * n_actions + a]
+            if best != values[s]:
+                values[s] = best
+                for k in range(count[s], count[s + 1]):
+                    row = predecessors[k]
+                    if not marked[row]:
+                        marked[row] = True
+                        rows[n_next] = row
+                        n_next += 1
+        for i in range(n_next):
+            marked[rows[i]] = False
+        n_dirty = n_next
     return max_iterations + 1
 
 
