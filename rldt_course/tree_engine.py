@@ -22,7 +22,8 @@ from __future__ import annotations
 import math
 from collections.abc import Hashable
 from dataclasses import dataclass
-from typing import Any
+from numbers import Real
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -408,3 +409,354 @@ def _route(feature, low, high, children, is_leaf, leaf_number, X):  # pragma: no
             node = children[2 * node + (1 if passes else 0)]
         leaves[row] = leaf_number[node]
     return leaves
+
+
+# --------------------------------------------------------------------------------------------
+# The statistics a tree keeps: its experiences and the count tables of its split nodes
+# --------------------------------------------------------------------------------------------
+class Choice(NamedTuple):
+    """The best test ``TreeStatistics.best_splits`` found for one node."""
+
+    feature: int
+    kind: str
+    value: float
+    gain: float  # bits
+    margin: int  # lead over any test that divides the node differently, in fixed-point n * gain
+    true_counts: np.ndarray  # outcome counts of the true branch (table columns)
+    false_counts: np.ndarray
+
+
+class TreeStatistics:
+    """The experiences of one C4.5 tree and the count tables of its split nodes.
+
+    Experiences are kept in arrival order in growing buffers.  Every distinct (input, value)
+    pair is a *row* and every distinct outcome a *column* (both numbered in arrival order), and
+    each split node owns a *slot*: ``tables[slot, row, column]`` counts the node's experiences
+    with that input value and outcome, ``branch_counts[slot, b, column]`` the outcomes of its
+    true (b = 0) and false (b = 1) branch, ``margins[slot]`` the lead of its test.
+
+    Parameters
+    ----------
+    min_gain : float
+        A node is split only when its best test gains more than this (bits).
+
+    Notes
+    -----
+    The tables are one array of shape (nodes, distinct input values, outcomes).  That is small
+    for RL-DT's discrete inputs; inputs with thousands of distinct values (continuous data) make
+    it large and the tree slow.
+    """
+
+    def __init__(self, min_gain: float) -> None:
+        self.min_gain = min_gain
+        self.n_experiences = 0
+        self.n_features: int | None = None
+        self.outcomes: list[Hashable] = []  # sorted
+        self.inputs = np.zeros((0, 0))  # (capacity, d) the x vectors
+        self.rows = np.zeros((0, 0), dtype=np.int64)  # (capacity, d) row of each x[f]
+        self.outcome_column = np.zeros(0, dtype=np.int64)  # (capacity,) column of each y
+        self.value_row: list[dict[float, int]] = []
+        self.row_feature: list[int] = []
+        self.row_value: list[float] = []
+        self.outcome_index: dict[Hashable, int] = {}
+        self.outcome_list: list[Hashable] = []  # in arrival order (the tables' columns)
+        self.tables = np.zeros((0, 0, 0), dtype=np.int32)
+        self.branch_counts = np.zeros((0, 2, 0), dtype=np.int64)
+        self.margins = np.zeros(0, dtype=np.int64)
+        self.free_slots: list[int] = []
+        self.next_slot = 0
+        self.xlogx = xlogx_table(2)
+        self._layout: CandidateLayout | None = None
+        self._sorted_columns: list[tuple[int, Hashable]] | None = None
+
+    # ---------------------------------------------------------------- storing experiences
+    def store(self, x: Any, y: Hashable) -> int:
+        """Check and append one experience; return its index."""
+        values = plain_input(x, self.n_features)
+        if values is None:  # not a plain tuple of numbers: the careful check, with its error messages
+            values = as_input_vector(x, self.n_features).tolist()
+        y = check_outcome(y)
+        if self.n_features is None:
+            return self.append(np.array([values], dtype=float), [y])
+        return self._append_one(values, y)
+
+    def store_many(self, X: Any, Y: Any) -> None:
+        X_checked, Y_list = self.check_many(X, Y)
+        if len(Y_list):
+            self.append(X_checked, Y_list)
+
+    def check_many(self, X: Any, Y: Any) -> tuple[np.ndarray, list[Hashable]]:
+        X_checked = as_input_matrix(X, self.n_features)
+        Y_list = list(Y) if not isinstance(Y, np.ndarray) else Y.tolist()
+        if len(Y_list) != len(X_checked):
+            raise ValueError(
+                f"X has {len(X_checked)} rows but Y has {len(Y_list)} outcomes: "
+                "give one outcome per input"
+            )
+        return X_checked, [check_outcome(y) for y in Y_list]
+
+    def _append_one(self, values: list[float], y: Hashable) -> int:
+        """``append`` for one checked experience, without numpy's per-call overhead (the hot path)."""
+        index = self.n_experiences
+        if index == len(self.inputs):
+            capacity = 2 * len(self.inputs)
+            self.inputs = _grown(self.inputs, capacity)
+            self.rows = _grown(self.rows, capacity)
+            self.outcome_column = _grown(self.outcome_column, capacity)
+        self.inputs[index] = values
+        rows = []
+        for f, value in enumerate(values):
+            value_row = self.value_row[f]
+            row = value_row.get(value)
+            if row is None:
+                row = value_row[value] = len(self.row_feature)
+                self.row_feature.append(f)
+                self.row_value.append(value)
+                self._layout = None
+            rows.append(row)
+        self.rows[index] = rows
+        column = self.outcome_index.get(y)
+        if column is None:
+            column = self.outcome_index[y] = len(self.outcome_list)
+            self.outcome_list.append(y)
+            self.outcomes = sorted(self.outcome_list, key=outcome_sort_key)
+            self._sorted_columns = None
+        self.outcome_column[index] = column
+        self.n_experiences = index + 1
+        if index + 1 >= len(self.xlogx):
+            self.xlogx = xlogx_table(max(index + 2, 2 * len(self.xlogx)), self.xlogx)
+        self.reserve_tables(self.next_slot)
+        return index
+
+    def append(self, X: np.ndarray, Y: list[Hashable]) -> int:
+        """Append checked experiences to the buffers; return the index of the first."""
+        n_new, d = X.shape
+        if self.n_features is None:
+            self.n_features = d
+            self.value_row = [{} for _ in range(d)]
+            self.inputs = np.zeros((16, d))
+            self.rows = np.zeros((16, d), dtype=np.int64)
+            self.outcome_column = np.zeros(16, dtype=np.int64)
+        start = self.n_experiences
+        end = start + n_new
+        if end > len(self.inputs):
+            capacity = max(end, 2 * len(self.inputs))
+            self.inputs = _grown(self.inputs, capacity)
+            self.rows = _grown(self.rows, capacity)
+            self.outcome_column = _grown(self.outcome_column, capacity)
+        self.inputs[start:end] = X
+        for f in range(d):
+            value_row = self.value_row[f]
+            column = X[:, f]
+            for value in np.unique(column).tolist():
+                if value not in value_row:
+                    value_row[value] = len(self.row_feature)
+                    self.row_feature.append(f)
+                    self.row_value.append(value)
+                    self._layout = None
+            self.rows[start:end, f] = [value_row[v] for v in column.tolist()]
+        new_outcomes = False
+        for i, y in enumerate(Y):
+            column_index = self.outcome_index.get(y)
+            if column_index is None:
+                column_index = len(self.outcome_list)
+                self.outcome_index[y] = column_index
+                self.outcome_list.append(y)
+                new_outcomes = True
+            self.outcome_column[start + i] = column_index
+        self.n_experiences = end
+        if new_outcomes:
+            self.outcomes = sorted(self.outcome_list, key=outcome_sort_key)
+            self._sorted_columns = None
+        if end >= len(self.xlogx):
+            self.xlogx = xlogx_table(max(end + 1, 2 * len(self.xlogx)), self.xlogx)
+        self.reserve_tables(self.next_slot)
+        return start
+
+    # ---------------------------------------------------------------- searching and counting
+    def best_splits(self, tables: np.ndarray, slots: np.ndarray, sizes: np.ndarray) -> tuple[list[Choice | None], np.ndarray]:
+        """The best test of each node ``tables[slots]`` (None where none gains enough) and the nodes' outcome counts."""
+        layout = self._layout
+        if layout is None:
+            layout = self._layout = CandidateLayout.build(self.row_feature, self.row_value)
+        search = best_splits(tables, slots, len(self.outcome_list), sizes, layout, self.xlogx, self.min_gain)
+        choices: list[Choice | None] = []
+        for p in range(len(sizes)):
+            if not search.found[p]:
+                choices.append(None)
+                continue
+            yes = search.true_counts[p]
+            choices.append(Choice(
+                int(search.feature[p]), NUMERIC if search.numeric[p] else CATEGORICAL, float(search.value[p]),
+                self.bits(int(search.gain[p]), int(sizes[p])), int(search.margin[p]), yes, search.totals[p] - yes,
+            ))
+        return choices, search.totals
+
+    @staticmethod
+    def bits(gain: int, n: int) -> float:
+        """A fixed-point n * gain as a gain in bits."""
+        return gain / (n * FIXED_POINT_SCALE)
+
+    def count_along_path(self, slots: np.ndarray, sizes: np.ndarray, went_true: list[bool],
+                         index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Count experience ``index`` at the split nodes ``slots`` of its path: (n * gain of each node's test, certain)."""
+        gains = np.empty(len(slots), dtype=np.int64)
+        certain = np.empty(len(slots), dtype=np.bool_)
+        thresholds = np.maximum(TIE_TOLERANCE, self.min_gain * sizes * FIXED_POINT_SCALE)
+        add_along_path(self.tables, self.branch_counts, self.margins, slots, sizes, np.array(went_true),
+                       self.rows[index], int(self.outcome_column[index]), len(self.outcome_list), self.xlogx,
+                       thresholds, gains, certain)
+        return gains, certain
+
+    def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
+        """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""
+        n_rows, n_outcomes = len(self.row_feature), len(self.outcome_list)
+        sizes = np.array([len(g) for g in groups], dtype=np.int64)
+        members = np.concatenate(groups)
+        group_of = np.repeat(np.arange(len(groups), dtype=np.int64), sizes)
+        codes = (group_of[:, None] * n_rows + self.rows[members]) * n_outcomes
+        codes += self.outcome_column[members][:, None]
+        flat = np.bincount(codes.ravel(), minlength=len(groups) * n_rows * n_outcomes)
+        return flat.reshape(len(groups), n_rows, n_outcomes).astype(np.int32)
+
+    def keep_tables(self, table: np.ndarray, choice: Choice) -> int:
+        """Give a new split node a slot holding its count table, branch counts and margin; return the slot."""
+        n_rows, n_outcomes = len(self.row_feature), len(self.outcome_list)
+        slot = self._allocate_slot()
+        self.tables[slot, :n_rows, :n_outcomes] = table
+        self.branch_counts[slot, 0, :n_outcomes] = choice.true_counts
+        self.branch_counts[slot, 1, :n_outcomes] = choice.false_counts
+        self.margins[slot] = choice.margin
+        return slot
+
+    def outcome_counts(self, indices: Any, counts: np.ndarray | None = None) -> dict[Hashable, int]:
+        """``outcome -> count`` of these experiences, in sorted outcome order (``counts``: per table column)."""
+        if counts is None:
+            counts = np.bincount(self.outcome_column[indices], minlength=len(self.outcome_list))
+        per_column = counts.tolist()
+        if self._sorted_columns is None:
+            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
+        return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
+
+    def one_input(self, indices: np.ndarray) -> bool:
+        """Whether these experiences all have the same input (then no test can split them)."""
+        inputs = self.inputs[indices]
+        return bool((inputs == inputs[0]).all())
+
+    # ---------------------------------------------------------------- slots
+    def _allocate_slot(self) -> int:
+        if self.free_slots:
+            slot = self.free_slots.pop()
+            self.tables[slot] = 0
+            return slot
+        slot = self.next_slot
+        self.next_slot += 1
+        self.reserve_tables(self.next_slot)
+        return slot
+
+    def release(self, slots: list[int]) -> None:
+        """Free the slots of discarded split nodes."""
+        self.free_slots.extend(slots)
+
+    def reserve_tables(self, n_slots: int) -> None:
+        """Grow the (slots, rows, outcomes) array, doubling any dimension that is too small."""
+        need = (n_slots, len(self.row_feature), len(self.outcome_list))
+        have = self.tables.shape
+        if all(n <= h for n, h in zip(need, have)):
+            return
+        shape = tuple(h if n <= h else max(n, 2 * h, 4) for n, h in zip(need, have))
+        grown = np.zeros(shape, dtype=np.int32)
+        grown[: have[0], : have[1], : have[2]] = self.tables
+        self.tables = grown
+        branch_counts = np.zeros((shape[0], 2, shape[2]), dtype=np.int64)
+        branch_counts[: have[0], :, : have[2]] = self.branch_counts
+        self.branch_counts = branch_counts
+        self.margins = _grown(self.margins, shape[0])
+
+
+# --------------------------------------------------------------------------------------------
+# Checking inputs and outcomes at the public boundary
+# --------------------------------------------------------------------------------------------
+def _grown(array: np.ndarray, capacity: int) -> np.ndarray:
+    grown = np.zeros((capacity,) + array.shape[1:], dtype=array.dtype)
+    grown[: len(array)] = array
+    return grown
+
+
+def outcome_sort_key(outcome: Hashable) -> tuple:
+    """Numbers by value first, then anything else by type name and repr."""
+    if isinstance(outcome, Real):
+        return (0, float(outcome), "")
+    return (1, type(outcome).__name__, repr(outcome))
+
+
+def check_outcome(y: Any) -> Hashable:
+    if isinstance(y, np.generic):
+        y = y.item()
+    try:
+        hash(y)
+    except TypeError:
+        raise TypeError(
+            f"outcome {y!r} is not hashable: give an int, float, bool or str outcome"
+        ) from None
+    if isinstance(y, float) and math.isnan(y):
+        raise ValueError("outcome is NaN: give a finite outcome (a change, a reward or a flag)")
+    return y
+
+
+def plain_input(x: Any, n_features: int | None) -> list[float] | None:
+    """A tuple or list of finite Python numbers as floats, or None for anything else (checked the careful way)."""
+    if type(x) is not tuple and type(x) is not list or n_features is None or len(x) != n_features:
+        return None
+    values = []
+    for v in x:
+        kind = type(v)
+        if kind is int or kind is bool:
+            if not -2**53 <= v <= 2**53:
+                return None
+        elif kind is not float or not math.isfinite(v):
+            return None
+        values.append(float(v))
+    return values
+
+
+def as_input_vector(x: Any, n_features: int | None) -> np.ndarray:
+    array = np.asarray(x)
+    if array.ndim != 1:
+        raise ValueError(
+            f"an input must be a flat sequence <a, s1, ..., sn>, got an array of shape "
+            f"{array.shape}: pass one input at a time (or use the *_many methods)"
+        )
+    return _check_matrix(array[None, :], n_features, "input")[0]
+
+
+def as_input_matrix(X: Any, n_features: int | None) -> np.ndarray:
+    array = np.asarray(X)
+    if array.ndim == 1 and array.size == 0:
+        array = array.reshape(0, n_features or 0)
+    if array.ndim != 2:
+        raise ValueError(
+            f"X must be a 2-D array of inputs (n, d), got shape {array.shape}: "
+            "stack the inputs <a, s1, ..., sn> as rows"
+        )
+    return _check_matrix(array, n_features, "X")
+
+
+def _check_matrix(array: np.ndarray, n_features: int | None, what: str) -> np.ndarray:
+    if array.dtype.kind not in "biuf":
+        raise ValueError(
+            f"{what} must hold numbers, got {array.dtype} values: encode actions and state "
+            "features as ints or floats"
+        )
+    width = array.shape[1]
+    if width == 0:
+        raise ValueError(f"{what} has no values: an input needs at least one feature")
+    if n_features is not None and width != n_features:
+        raise ValueError(
+            f"{what} has {width} values but earlier inputs had {n_features}: give every input "
+            f"the same features <a, s1, ..., sn>"
+        )
+    array = array.astype(float)
+    if not np.isfinite(array).all():
+        raise ValueError(f"{what} contains NaN or infinity: give finite numbers")
+    return array

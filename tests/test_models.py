@@ -117,3 +117,31 @@ def test_empty_tree_model_predicts_no_change_and_no_reward():
     assert model.predict((1, 1), LEFT) == ({(1, 1): 1.0}, 0.0, 0.0)
     arrays = model.to_arrays()
     assert arrays.transitions.sum() == pytest.approx(9 * 2)
+
+
+def test_incremental_arrays_are_bit_identical_to_a_full_rebuild():
+    """to_arrays rebuilds only the rows whose predictions changed: the result must equal a rebuild of every row."""
+    import gymnasium as gym
+
+    import rldt_course  # noqa: F401
+    from rldt_course.agents import RLDT
+    from rldt_course.experiments import run_episode
+
+    env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=4)
+    seen = set()
+    for episode in range(40):
+        run_episode(env, agent, seed=episode)
+        model = agent.model_
+        incremental = model.to_arrays()
+        fresh = TreeModel(model.state_space, model.n_actions)
+        fresh.feature_trees_, fresh.reward_tree_ = model.feature_trees_, model.reward_tree_
+        fresh.termination_tree_ = model.termination_tree_
+        full = fresh.to_arrays()
+        for name in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(incremental.transitions, name), getattr(full.transitions, name))
+        np.testing.assert_array_equal(incremental.rewards, full.rewards)
+        np.testing.assert_array_equal(incremental.terminals, full.terminals)
+        seen.add(hash(incremental.transitions.data.tobytes() + incremental.rewards.tobytes()))
+    assert len(seen) > 5  # the model did change along the way
+    assert model.to_arrays() is model.to_arrays()  # nothing changed: the same arrays, no rebuild

@@ -100,3 +100,56 @@ def test_bad_models_get_clear_errors(bad, message):
     gamma = arguments.pop("gamma", 0.99)
     with pytest.raises(ValueError, match=message):
         value_iteration(arguments["transitions"], arguments["rewards"], gamma=gamma)
+
+
+def reference_jacobi(matrix, rewards, gamma, tolerance, initial_q):
+    """Full Jacobi sweeps with scipy's product, as value iteration was first written: the exactness reference."""
+    n_states, n_actions = rewards.shape
+    q = initial_q.reshape(-1).copy()
+    flat_rewards = rewards.reshape(-1)
+    while True:
+        values = q.reshape(n_states, n_actions).max(axis=1)
+        new_q = flat_rewards + gamma * (matrix @ values)
+        change = np.abs(new_q - q).max()
+        q = new_q
+        if change < tolerance:
+            return q.reshape(n_states, n_actions)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_sweeps_are_bit_identical_to_full_scipy_sweeps(seed):
+    rng = np.random.default_rng(seed)
+    n_states, n_actions = int(rng.integers(5, 300)), int(rng.integers(1, 4))
+    transitions, rewards = random_mdp(rng, n_states, n_actions, float(rng.choice([0.01, 0.05, 0.3])))
+    matrix = sparse.csr_matrix(transitions.reshape(n_states * n_actions, n_states) * 0.97)
+    initial = rng.normal(size=(n_states, n_actions)) if seed % 2 else np.zeros((n_states, n_actions))
+    expected = reference_jacobi(matrix, rewards, 0.99, 1e-8, initial)
+    got, _ = value_iteration(matrix, rewards, gamma=0.99, tolerance=1e-8, initial_q=initial)
+    np.testing.assert_array_equal(got, expected)  # bit for bit, not approximately
+
+
+def test_a_warm_start_after_a_small_change_is_bit_identical_too():
+    rng = np.random.default_rng(7)
+    transitions, rewards = random_mdp(rng, 400, 3, 0.01)
+    matrix = sparse.csr_matrix(transitions.reshape(1200, 400) * 0.95)
+    solved, _ = value_iteration(matrix, rewards, tolerance=1e-9)
+    rewards = rewards.copy()
+    rewards[17, 1] += 3.0  # one state-action changed: the sweeps touch only what it reaches
+    expected = reference_jacobi(matrix, rewards, 0.99, 1e-9, solved)
+    got, _ = value_iteration(matrix, rewards, tolerance=1e-9, initial_q=solved)
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_optimistic_mask_values_state_actions_like_with_optimism():
+    from rldt_course.models import ModelArrays, with_optimism
+    from rldt_course.planning import solve
+
+    rng = np.random.default_rng(3)
+    transitions, rewards = random_mdp(rng, 60, 3, 0.1)
+    matrix = sparse.csr_matrix(transitions.reshape(180, 60) * 0.9)
+    optimistic = rng.random((60, 3)) < 0.1
+    arrays = with_optimism(ModelArrays(matrix, rewards, np.zeros_like(rewards)), optimistic, 500.0)
+    expected, _ = value_iteration(arrays.transitions, arrays.rewards, tolerance=1e-9)
+    got = solve(matrix, rewards, tolerance=1e-9, optimistic=optimistic, optimistic_value=500.0)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
+    assert (got[optimistic] == 500.0).all()

@@ -488,3 +488,35 @@ def test_bad_input_gets_clear_errors():
         words.predict_mean((0,))
     with pytest.raises(TypeError, match="numeric outcomes"):
         words.predict_mean_many([[0]])
+
+
+def test_the_gain_formula_is_the_gain_the_tree_computes():
+    """information_gain (the formula a student reads) and the engine's fixed-point gain agree at every split."""
+    from rldt_course.trees import information_gain
+
+    rng = np.random.default_rng(5)
+    X = rng.integers(0, 6, size=(400, 3))
+    Y = np.where(X[:, 0] > 2, 1, 0) + np.where(rng.random(400) < 0.2, 1, 0)
+    tree = C45Tree.from_data(X, Y.tolist())
+    checked = 0
+    for node, _ in tree._walk():
+        if isinstance(node, Split):
+            members = np.asarray(node._indices)
+            passes = np.array([node.passes(x) for x in X[members]])
+            counts = [np.bincount(Y[members][side], minlength=3) for side in (passes, ~passes)]
+            assert node.gain == pytest.approx(information_gain(*counts), abs=1e-9)
+            checked += 1
+    assert checked > 5
+
+
+def test_adding_keeps_the_margin_search_exact_on_two_valued_inputs():
+    """Tests equivalent to the chosen one (x = min ~ x > min, two-valued inputs) are left out of the
+    margin; the incremental tree still equals the tree grown from scratch."""
+    rng = np.random.default_rng(11)
+    X = np.column_stack([rng.integers(0, 2, 600), rng.integers(0, 3, 600), rng.integers(0, 5, 600)])
+    Y = np.where(X[:, 0] == 1, X[:, 1], -1) + (rng.random(600) < 0.15)
+    tree = C45Tree()
+    for i, (x, y) in enumerate(zip(X.tolist(), Y.tolist())):
+        tree.add(x, y)
+        if i % 60 == 59:
+            assert tree.to_text() == C45Tree.from_data(X[: i + 1], Y[: i + 1].tolist()).to_text()
