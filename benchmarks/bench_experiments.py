@@ -1,11 +1,13 @@
 """The experiments' speed on the table env: experiment 1 and experiment 2 of section VI, per agent.
 
 Run with ``python -m benchmarks.bench_experiments`` (``--quick`` times 4 trials of each and
-scales to 30).  Targets (issue 4), on a 2-core machine: experiment 1
-(3 agents x 30 trials x 100 episodes, ball placed exactly 30 mm left: the shipped
-``"fixed_ball"`` table) under 60 s; experiment 2 (3 x 30 x 1500, random ball: the big table)
-under 15 minutes.  ``--profile`` also profiles one RL-DT trial of experiment 2 and
-prints where its time goes.
+scales to 30).  Targets on a 2-core machine: experiment 1 (3 agents x 30 trials x 100 episodes,
+ball placed exactly 30 mm left: the shipped ``"fixed_ball"`` table) under 60 s (issue 4);
+experiment 2 (3 x 30 x 1500, random ball: the big table) under 90 s (issue 12).
+``--ratio`` only measures RL-DT's CPU time per step on experiment 2's workload against
+Q-learning's, both with ``run_trial`` in this process (issue 12: at most 4x; the median of
+``--repeats`` alternating runs).  ``--profile`` also profiles one RL-DT trial of experiment 2
+and prints where its time goes.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from rldt_course.experiments import run_trial, run_trials
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
 EXPERIMENTS = {  # name: (ball offset, shipped table, trials, episodes, target seconds for the three agents)
     "experiment 1 (ball 30 mm)": (30.0, "fixed_ball", 30, 100, 60.0),
-    "experiment 2 (random ball)": (None, "default", 30, 1500, 15 * 60.0),
+    "experiment 2 (random ball)": (None, "default", 30, 1500, 90.0),
 }
 
 
@@ -38,6 +40,27 @@ def time_experiment(ball_offset_mm, n_trials: int, n_episodes: int, n_jobs: int,
                    env_kwargs={**env_kwargs, "ball_offset_mm": ball_offset_mm})
         seconds[agent.name] = time.perf_counter() - started
     return seconds
+
+
+def step_ratio(repeats: int = 3, env_kwargs: dict | None = None) -> dict[str, float]:
+    """CPU seconds per step of RL-DT and Q-learning on experiment 2's workload (trial 0, 1500 episodes),
+    each measured ``repeats`` times alternately in this process; medians and their ratio."""
+    import statistics
+
+    env_kwargs = {**(env_kwargs or {}), "ball_offset_mm": None}
+    run_trial(RLDT, ENV_ID, trial=0, n_episodes=3, env_kwargs=env_kwargs)  # load the compiled code first
+    per_step = {RLDT.name: [], QLearning.name: []}
+    for _ in range(repeats):
+        for agent in (RLDT, QLearning):
+            started = time.process_time()
+            frame = run_trial(agent, ENV_ID, trial=0, n_episodes=1500, env_kwargs=env_kwargs)
+            per_step[agent.name].append((time.process_time() - started) / int(frame["steps"].sum()))
+    medians = {name: statistics.median(values) for name, values in per_step.items()}
+    report("RL-DT CPU per step, experiment 2's workload (median)", medians[RLDT.name] * 1e3, "ms")
+    report("Q-LEARNING CPU per step, same workload (median)", medians[QLearning.name] * 1e3, "ms")
+    ratio = medians[RLDT.name] / medians[QLearning.name]
+    report("RL-DT / Q-LEARNING CPU per step", ratio, "x", "<= 4x")
+    return {**medians, "ratio": ratio}
 
 
 def profile_rldt(n_episodes: int, env_kwargs: dict, lines: int = 18) -> None:
@@ -58,7 +81,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--jobs", type=int, default=-1, help="joblib workers (default: every core)")
     parser.add_argument("--kick-table", help="a kick table other than the shipped ones (for both experiments)")
     parser.add_argument("--profile", action="store_true", help="also profile one RL-DT trial of experiment 2")
+    parser.add_argument("--ratio", action="store_true", help="only RL-DT's CPU per step against Q-learning's")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each agent for --ratio (median)")
     args = parser.parse_args(argv)
+    if args.ratio:
+        step_ratio(args.repeats, {"table": args.kick_table or "default"})
+        return
     print(f"{os.cpu_count()} cores, n_jobs={args.jobs}" + (", quick: measured on a sample, scaled to full size" if args.quick else ""))
     for name, (ball, shipped, n_trials, n_episodes, target) in EXPERIMENTS.items():
         env_kwargs = {"table": args.kick_table or shipped}
