@@ -211,12 +211,14 @@ class TreeModel:
             key = f"feature{i}"
             if key in self._stale:
                 old = self._predictions.get(key)
-                new = self._feature_prediction(self.feature_trees_[i])
-                self._predictions[key] = new
-                if old is None or not np.array_equal(old[0], new[0]):
+                outcomes, probabilities, changed_rows = self._feature_prediction(self.feature_trees_[i])
+                if old is None or not np.array_equal(old[0], outcomes):
                     eq3_rows[:] = True  # a new outcome: compare nothing, rebuild everything
+                elif changed_rows is not None:  # the tree says which rows may have changed
+                    eq3_rows |= changed_rows
                 else:
-                    eq3_rows |= (old[1] != new[1]).any(axis=1)
+                    eq3_rows |= (old[1] != probabilities).any(axis=1)
+                self._predictions[key] = (outcomes, probabilities)
         changed = False
         old_terminals = self._predictions.get("terminal")
         old_rewards = self._predictions.get("reward")
@@ -299,18 +301,19 @@ class TreeModel:
         self._n_entries[rows] = counts
 
     def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
+        """(outcomes, probabilities of every state-action, the rows that may have changed or None)."""
         if tree.n_experiences_ == 0:  # nothing seen yet: predict no change
-            return np.array([0]), np.ones((len(self._all_inputs), 1))
-        if isinstance(tree, C45Tree):  # reuses the routing of the state-actions while the tree's structure stands
-            return tree.predict_all(self._all_inputs)
-        return tree.predict_many(self._all_inputs)
+            return np.array([0]), np.ones((len(self._all_inputs), 1)), None
+        if isinstance(tree, C45Tree):  # keeps the routing of the state-actions while the tree's structure stands
+            return tree._predict_all(self._all_inputs)
+        return (*tree.predict_many(self._all_inputs), None)
 
     def _mean_prediction(self, tree) -> np.ndarray:
         if tree.n_experiences_ == 0:
             return np.zeros(len(self._all_inputs))
         if isinstance(tree, C45Tree):
             tree._require_numeric_outcomes()
-            outcomes, probabilities = tree.predict_all(self._all_inputs)
+            outcomes, probabilities, _ = tree._predict_all(self._all_inputs)
             return probabilities @ outcomes.astype(float)  # as predict_mean_many computes it
         return np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
 

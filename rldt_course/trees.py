@@ -221,7 +221,8 @@ class C45Tree:
         self.root_: Node | None = None
         self._statistics = TreeStatistics(min_gain)
         self._compiled: CompiledTree | None = None
-        self._routed: tuple | None = None  # (inputs, compiled tree, leaf of each input) of predict_all
+        self._routed: tuple | None = None  # what _predict_all keeps between calls
+        self._changed_leaves: set[int] = set()  # leaves of the compiled tree updated since
 
     @property
     def n_experiences_(self) -> int:
@@ -482,18 +483,33 @@ class C45Tree:
         leaf_of_row = compiled.route(X)
         return compiled.outcomes.copy(), compiled.leaf_probabilities[leaf_of_row]
 
-    def predict_all(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _predict_all(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``predict_many`` for a model that asks about the same inputs again and again (RL-DT's every state-action).
 
         ``X`` is trusted: a C-contiguous float64 array that is never modified (it is not checked).
-        While the tree's structure did not change since the last call with this ``X``, the
-        routing of its rows is reused and only the leaves' distributions are read again.
+        While the tree's structure stands, the routing of the rows is kept and only the rows in
+        leaves whose counts changed are updated.  Returns ``(outcomes, probabilities, changed)``:
+        ``probabilities`` is the tree's own array, updated in place by the next call;
+        ``changed`` marks the rows whose distribution may differ from the previous call's (None:
+        any row may).
         """
         compiled = self._compile()
         routed = self._routed
         if routed is None or routed[0] is not X or routed[1] is not compiled:
-            self._routed = routed = (X, compiled, compiled.route(X))
-        return compiled.outcomes.copy(), compiled.leaf_probabilities[routed[2]]
+            leaves = compiled.route(X)
+            order = np.argsort(leaves, kind="stable")  # the rows of each leaf, together
+            starts = np.searchsorted(leaves[order], np.arange(len(compiled.leaf_probabilities) + 1))
+            self._routed = (X, compiled, compiled.leaf_probabilities[leaves], order, starts)
+            self._changed_leaves = set()
+            return compiled.outcomes.copy(), self._routed[2], None
+        _, _, probabilities, order, starts = routed
+        changed = np.zeros(len(X), dtype=bool)
+        for leaf in self._changed_leaves:
+            rows = order[starts[leaf]:starts[leaf + 1]]
+            probabilities[rows] = compiled.leaf_probabilities[leaf]
+            changed[rows] = True
+        self._changed_leaves = set()
+        return compiled.outcomes.copy(), probabilities, changed
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
         """Average outcome of the matching leaf for each row of ``X``, shape (n,)."""
@@ -666,6 +682,7 @@ class C45Tree:
         compiled = self._compiled
         if compiled is not None and len(compiled.outcomes) == len(self.outcomes_):
             compiled.set_leaf(leaf)
+            self._changed_leaves.add(compiled.leaf_of[id(leaf)])
         else:
             self._compiled = None
 
