@@ -262,8 +262,46 @@ class TreeModel:
 
         Every row starts at its own state with probability 1, then each feature's change is
         applied in turn (product over features); changes that clip to the same next state add up.
+        Compiled (``_eq3_rows``) for rows of up to 16 combinations, in numpy and scipy
+        (``_eq3_rows_sparse``) for bigger ones; both give the same numbers bit for bit.
         """
-        # Start with every row pointing at its own state with probability 1, then apply each feature's change.
+        n_features = self.state_space.n_features
+        predictions = [self._predictions[f"feature{i}"] for i in range(n_features)]
+        changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
+        offsets = np.cumsum([0] + [len(p[0]) for p in predictions]).astype(np.int64)
+        probabilities = np.concatenate([p[1][rows] for p in predictions], axis=1)
+        nvec = np.asarray(self.state_space.nvec, dtype=np.int64)
+        strides = np.ones(n_features, dtype=np.int64)
+        for i in range(n_features - 2, -1, -1):
+            strides[i] = strides[i + 1] * nvec[i + 1]
+        columns = np.zeros((len(rows), _EQ3_ROW_CAPACITY), dtype=np.int64)
+        values = np.zeros((len(rows), _EQ3_ROW_CAPACITY))
+        counts = np.zeros(len(rows), dtype=np.int64)
+        _eq3_rows(self._next_features[rows], changes, offsets, probabilities, nvec, strides, columns, values, counts)
+        big = np.flatnonzero(counts < 0)
+        width = max(int(counts.max(initial=0)), 1)
+        if big.size:
+            big_counts, big_indptr, big_columns, big_values = self._eq3_rows_sparse(rows[big])
+            width = max(width, int(big_counts.max()))
+        if width > self._columns.shape[1]:
+            width = max(width, 2 * self._columns.shape[1])
+            self._columns = _widened(self._columns, width)
+            self._probabilities = _widened(self._probabilities, width)
+        self._columns[rows] = 0
+        self._probabilities[rows] = 0.0
+        small = counts >= 0
+        self._columns[rows[small], :_EQ3_ROW_CAPACITY] = columns[small, : self._columns.shape[1]]
+        self._probabilities[rows[small], :_EQ3_ROW_CAPACITY] = values[small, : self._columns.shape[1]]
+        self._n_entries[rows[small]] = counts[small]
+        if big.size:
+            row_of_entry = np.repeat(rows[big], big_counts)
+            position = np.arange(len(big_columns)) - np.repeat(big_indptr[:-1], big_counts)
+            self._columns[row_of_entry, position] = big_columns
+            self._probabilities[row_of_entry, position] = big_values
+            self._n_entries[rows[big]] = big_counts
+
+    def _eq3_rows_sparse(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 3 for ``rows`` with numpy and scipy: (entries per row, indptr, next states, probabilities)."""
         local = np.arange(len(rows))
         next_features = self._next_features[rows]
         probabilities = np.ones(len(rows))
@@ -287,18 +325,7 @@ class TreeModel:
         columns = np.ravel_multi_index(next_features.T, self.state_space.nvec)
         matrix = sparse.csr_matrix((probabilities, (local, columns)), shape=(len(rows), self.state_space.n_states))
         matrix.sum_duplicates()
-        counts = np.diff(matrix.indptr)
-        if counts.max() > self._columns.shape[1]:
-            width = max(int(counts.max()), 2 * self._columns.shape[1])
-            self._columns = _widened(self._columns, width)
-            self._probabilities = _widened(self._probabilities, width)
-        row_of_entry = np.repeat(rows, counts)
-        position = np.arange(matrix.nnz) - np.repeat(matrix.indptr[:-1], counts)
-        self._columns[rows] = 0
-        self._probabilities[rows] = 0.0
-        self._columns[row_of_entry, position] = matrix.indices
-        self._probabilities[row_of_entry, position] = matrix.data
-        self._n_entries[rows] = counts
+        return np.diff(matrix.indptr), matrix.indptr, matrix.indices, matrix.data
 
     def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
         """(outcomes, probabilities of every state-action, the rows that may have changed or None)."""
@@ -316,6 +343,79 @@ class TreeModel:
             outcomes, probabilities, _ = tree._predict_all(self._all_inputs)
             return probabilities @ outcomes.astype(float)  # as predict_mean_many computes it
         return np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
+
+
+# Rows of eq. 3 with at most this many (change_1, ..., change_n) combinations are built compiled.  Up
+# to 16 entries, sorting them by next state with a stable insertion sort puts equal next states in
+# the order scipy's sort (std::sort: insertion sort below 17 elements) leaves them, so their sums
+# are bit-identical; bigger rows go through scipy itself.
+_EQ3_ROW_CAPACITY = 16
+
+
+@numba.njit(cache=True, nogil=True)
+def _eq3_rows(features, changes, offsets, probabilities, nvec, strides, out_columns, out_values,
+              out_counts):  # pragma: no cover
+    """Eq. 3 row by row: out_counts[t] entries (next state, probability) sorted by next state; -1: too many."""
+    capacity = out_columns.shape[1]
+    columns = np.empty(capacity, dtype=np.int64)
+    values = np.empty(capacity)
+    new_columns = np.empty(capacity, dtype=np.int64)
+    new_values = np.empty(capacity)
+    n_features = features.shape[1]
+    for t in range(features.shape[0]):
+        base = 0
+        for i in range(n_features):
+            base += features[t, i] * strides[i]
+        columns[0] = base
+        values[0] = 1.0
+        count = 1
+        overflow = False
+        for i in range(n_features):
+            n_new = 0
+            for k in range(offsets[i], offsets[i + 1]):
+                value = min(max(features[t, i] + changes[k], 0), nvec[i] - 1)  # stay inside the space
+                shift = (value - features[t, i]) * strides[i]
+                for e in range(count):
+                    p = probabilities[t, k] * values[e]
+                    if p > 0.0:
+                        if n_new == capacity:
+                            overflow = True
+                            break
+                        new_columns[n_new] = columns[e] + shift
+                        new_values[n_new] = p
+                        n_new += 1
+                if overflow:
+                    break
+            if overflow:
+                break
+            for e in range(n_new):
+                columns[e] = new_columns[e]
+                values[e] = new_values[e]
+            count = n_new
+        if overflow:
+            out_counts[t] = -1
+            continue
+        for a in range(1, count):  # stable insertion sort by next state
+            column, value = columns[a], values[a]
+            b = a - 1
+            while b >= 0 and columns[b] > column:
+                columns[b + 1] = columns[b]
+                values[b + 1] = values[b]
+                b -= 1
+            columns[b + 1] = column
+            values[b + 1] = value
+        n_out = 0
+        e = 0
+        while e < count:  # equal next states add up, in order
+            column, total = columns[e], values[e]
+            e += 1
+            while e < count and columns[e] == column:
+                total += values[e]
+                e += 1
+            out_columns[t, n_out] = column
+            out_values[t, n_out] = total
+            n_out += 1
+        out_counts[t] = n_out
 
 
 @numba.njit(cache=True, nogil=True)

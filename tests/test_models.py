@@ -140,6 +140,13 @@ def test_incremental_arrays_are_bit_identical_to_a_full_rebuild():
         full = fresh.to_arrays()
         for name in ("indptr", "indices", "data"):
             np.testing.assert_array_equal(getattr(incremental.transitions, name), getattr(full.transitions, name))
+        # The compiled eq. 3 and the numpy + scipy one agree bit for bit on every row.
+        rows = np.arange(len(fresh._all_inputs))
+        counts, indptr, columns, values = fresh._eq3_rows_sparse(rows)
+        np.testing.assert_array_equal(fresh._n_entries, counts)
+        present = np.arange(fresh._columns.shape[1])[None, :] < counts[:, None]
+        np.testing.assert_array_equal(fresh._columns[present], columns)
+        np.testing.assert_array_equal(fresh._probabilities[present], values)
         np.testing.assert_array_equal(incremental.rewards, full.rewards)
         np.testing.assert_array_equal(incremental.terminals, full.terminals)
         seen.add(hash(incremental.transitions.data.tobytes() + incremental.rewards.tobytes()))
