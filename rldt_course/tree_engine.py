@@ -343,46 +343,49 @@ class CompiledTree:
         nodes: list[Any] = []
         number: dict[int, int] = {}
         stack = [root]
-        n_leaves = 0
-        while stack:
+        while stack:  # pre-order, true branch first
             node = stack.pop()
             number[id(node)] = len(nodes)
             nodes.append(node)
             if hasattr(node, "true_branch"):
-                stack.extend((node.false_branch, node.true_branch))
-            else:
-                n_leaves += 1
-        n = len(nodes)
-        feature = np.zeros(n, dtype=np.int64)
-        low = np.full(n, np.inf)
-        high = np.full(n, np.inf)
-        children = np.repeat(np.arange(n, dtype=np.int64), 2)
-        is_leaf = np.zeros(n, dtype=np.bool_)
-        leaf_number = np.full(n, -1, dtype=np.int64)
+                stack.append(node.false_branch)
+                stack.append(node.true_branch)
+        inf = math.inf
+        feature, low, high, children, is_leaf, leaf_number = [], [], [], [], [], []
         column = {outcome: k for k, outcome in enumerate(outcomes)}
-        probabilities = np.zeros((n_leaves, len(outcomes)))
-        leaf_of = {}
-        leaf = 0
+        leaf_of: dict[int, int] = {}
+        rows = []
         for i, node in enumerate(nodes):
             if hasattr(node, "true_branch"):
-                feature[i] = node.feature
+                feature.append(node.feature)
                 if node.kind == NUMERIC:
-                    low[i] = np.nextafter(node.value, np.inf)
+                    low.append(math.nextafter(node.value, inf))
+                    high.append(inf)
                 else:
-                    low[i] = high[i] = node.value
-                children[2 * i] = number[id(node.false_branch)]
-                children[2 * i + 1] = number[id(node.true_branch)]
+                    low.append(node.value)
+                    high.append(node.value)
+                children.append(number[id(node.false_branch)])
+                children.append(number[id(node.true_branch)])
+                is_leaf.append(False)
+                leaf_number.append(-1)
             else:
-                is_leaf[i] = True
-                leaf_number[i] = leaf
-                leaf_of[id(node)] = leaf
-                leaf += 1
-        compiled = cls(feature, low, high, children, is_leaf, leaf_number, probabilities, np.array(outcomes),
-                       leaf_of, column)
-        for node in nodes:
-            if not hasattr(node, "true_branch"):
-                compiled.set_leaf(node)
-        return compiled
+                feature.append(0)
+                low.append(inf)
+                high.append(inf)
+                children.append(i)  # a leaf is its own child
+                children.append(i)
+                is_leaf.append(True)
+                leaf_number.append(len(rows))
+                leaf_of[id(node)] = len(rows)
+                row = [0.0] * len(outcomes)
+                total = sum(node.counts.values())
+                for outcome, count in node.counts.items():
+                    row[column[outcome]] = count / total
+                rows.append(row)
+        probabilities = np.array(rows, dtype=np.float64).reshape(len(rows), len(outcomes))
+        return cls(np.array(feature, dtype=np.int64), np.array(low), np.array(high),
+                   np.array(children, dtype=np.int64), np.array(is_leaf, dtype=np.bool_),
+                   np.array(leaf_number, dtype=np.int64), probabilities, np.array(outcomes), leaf_of, column)
 
     def set_leaf(self, leaf: Any) -> None:
         """Write a leaf's distribution ``count / total`` (its outcomes must all be columns here)."""
