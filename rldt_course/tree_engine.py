@@ -1,9 +1,11 @@
 """The engine behind ``rldt_course.trees.C45Tree``: fixed-point gains, the split search compiled, routing.
 
 ``trees.py`` states C4.5 (information gain, the split search, growing and updating a tree); this
-module is the machinery that makes it fast and exact, the way scikit-learn keeps its estimators
-in ``_classes.py`` and its splitter in compiled code:
+module is the machinery that makes it fast and exact.  A student reads ``trees.py``; nothing here
+changes which tree is grown.
 
+* **The statistics** (``TreeStatistics``): the experiences in arrival order, and per split node
+  a count table ``[input value, outcome]`` and the outcome counts of its two branches.
 * **Fixed-point entropies.**  Entropy sums ``sum_k c_k log2 c_k`` are kept as integers in units
   of 2**-32 bit (``xlogx_table``), so every gain is an exact integer and the same counts always
   give the same gain, in any order of summation: a tree grown from scratch and one updated an
@@ -12,9 +14,13 @@ in ``_classes.py`` and its splitter in compiled code:
   input from a node's count table ``[input value, outcome]``, in one compiled pass per node
   (numba), and reports the best test, its gain and its *margin*: how much more it gains than any
   test that divides the experiences differently.
-* **The bound** (``current_gains_and_margins``) lets ``add`` skip the search at a node whose test
-  provably still wins.
+* **The bound** (``add_along_path``) lets ``add`` skip the search at a node whose test provably
+  still wins.
 * **Routing** (``CompiledTree``): the tree flattened into arrays, to predict many inputs at once.
+* **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).
+
+The compiled functions (numba, cached on disk after the first run) compute with integers or in
+the same order of operations as the numpy code they replaced, so results are bit-identical.
 """
 
 from __future__ import annotations
@@ -262,7 +268,15 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
 
     For each node on the path: add it to the node's count table and to the branch it went to,
     compute the exact n * gain of the node's test (``gains``) and whether the test provably
-    still wins (``certain``), lowering the stored margin by the bound of ``current_gains_and_margins``.
+    still wins (``certain``), lowering the stored margin by the bound:
+
+    For any candidate test c, n * gain(c) = H_parent - S(c), where S(c) is the sum of h(counts)
+    over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).  One more
+    experience adds to one branch of every candidate, and h never shrinks when an item is added,
+    so S(c) does not decrease and the lead shrinks by at most the growth of S(b), the ``cost``,
+    known exactly.  While the lead stays above the tie tolerance, no new input value reached the
+    node (which would allow new tests) and b still gains enough, b is provably still the best
+    test, without searching.
     """
     for d in range(slots.shape[0]):
         slot = slots[d]
@@ -299,20 +313,6 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
         margin = margins[slot] - cost - ROUNDING
         margins[slot] = margin
         certain[d] = (not new_value) and margin > TIE_TOLERANCE and gains[d] > thresholds[d]
-
-
-def current_gains_and_margins(*args: Any) -> None:
-    """Why ``add_along_path`` may skip the search (the bound it applies).
-
-    For any candidate split c, n * gain(c) = H_parent - S(c), where S(c) is the sum of h(counts)
-    over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).  One more
-    experience adds to one branch of every candidate, and h never shrinks when an item is added,
-    so S(c) does not decrease and the lead shrinks by at most the growth of S(b), the ``cost``,
-    known exactly.  While the lead stays above the tie tolerance, no new input value reached the
-    node (which would allow new tests) and b still gains enough, b is provably still the best
-    test, without searching.
-    """
-    raise NotImplementedError("documentation only: the bound is applied in add_along_path")
 
 
 # --------------------------------------------------------------------------------------------

@@ -28,7 +28,7 @@ The tree is **incremental** (RL-DT adds one experience per step): every node rem
 experiences that reached it and, per input, a table ``value -> outcome counts``.  ``add``
 walks the new experience down the tree and updates those tables; at each node on the way it
 either proves from a bound that the node's test is still the best one (most nodes, see
-``tree_engine.current_gains_and_margins``) or searches all tests again from the tables.  Only
+``tree_engine.add_along_path``) or searches all tests again from the tables.  Only
 where the best test changed is the subtree regrown from the node's experiences (``_grow``).
 The result is exactly the tree ``C45Tree.from_data`` builds from scratch.
 
@@ -304,7 +304,7 @@ class C45Tree:
 
         if path:
             # Count the experience at every split on the path.  Where a bound proves that the
-            # split's test still gains the most (tree_engine.current_gains_and_margins), keep it;
+            # split's test still gains the most (tree_engine.add_along_path), keep it;
             # elsewhere search all tests again.
             for split in path:
                 split._indices.append(index)
