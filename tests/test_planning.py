@@ -153,3 +153,42 @@ def test_optimistic_mask_values_state_actions_like_with_optimism():
     got = solve(matrix, rewards, tolerance=1e-9, optimistic=optimistic, optimistic_value=500.0)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
     assert (got[optimistic] == 500.0).all()
+
+
+@pytest.mark.slow
+def test_rldt_exploration_planning_agrees_with_the_optimistic_model_on_captured_problems():
+    """RL-DT gives its exploration bonus to the compiled sweeps as a mask; planning on the model
+    ``with_optimism`` builds (whose rows scipy's product lists backwards) must give the same greedy
+    actions in every state of every problem a seeded trial plans, and values equal to rounding."""
+    import gymnasium as gym
+
+    import rldt_course  # noqa: F401
+    from rldt_course.agents import RLDT
+    from rldt_course.agents.rldt import RELATIVE_TOLERANCE
+    from rldt_course.experiments import run_episode
+    from rldt_course.models import with_optimism
+
+    env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=2)
+    captured = []
+    compute_values = agent.compute_values
+
+    def capture(bonus=None):
+        arrays, initial = agent.model_arrays(), agent.q_.copy()
+        compute_values(bonus)
+        if bonus is not None and bonus.any():
+            captured.append((arrays, bonus.copy(), initial, agent.q_.copy()))
+
+    agent.compute_values = capture
+    for episode in range(60):
+        run_episode(env, agent, seed=episode)
+    assert len(captured) > 10
+    value = agent.rmax / (1 - agent.gamma)
+    for arrays, bonus, initial, planned in captured:
+        optimistic = with_optimism(arrays, bonus, value)
+        tolerance = RELATIVE_TOLERANCE * max(1.0, float(np.abs(optimistic.rewards).max()))
+        reference, _ = value_iteration(optimistic.transitions, optimistic.rewards, gamma=agent.gamma,
+                                       tolerance=tolerance, initial_q=initial)
+        np.testing.assert_allclose(planned, reference, rtol=1e-12, atol=1e-9)
+        ties = lambda q: q >= q.max(axis=1, keepdims=True) - 1e-9  # noqa: E731  (greedy_action's ties)
+        np.testing.assert_array_equal(ties(planned), ties(reference))
