@@ -170,7 +170,7 @@ class TreeModel:
         x = (int(action), *state)
         changed = False
         for i, tree in enumerate(self.feature_trees_):
-            if tree.add(x, int(next_state[i]) - int(state[i])):
+            if tree.add(x, int(next_state[i]) - int(self._origins(state)[i])):
                 changed = True
                 self._stale.add(f"feature{i}")
         if self.reward_tree_.add(x, float(reward)):
@@ -186,6 +186,7 @@ class TreeModel:
         """The model at one state-action: ({s': P(s' | s, a)} (eq. 3, continuing or not), R(s, a), P(end | s, a))."""
         x = (int(action), *state)
         distribution = {tuple(state): 1.0}
+        origins = self._origins(state)
         for i, tree in enumerate(self.feature_trees_):
             changes = tree.predict(x) if tree.n_experiences_ else {0: 1.0}
             combined: dict[tuple[int, ...], float] = defaultdict(float)
@@ -193,7 +194,7 @@ class TreeModel:
                 for change, change_probability in changes.items():
                     if change_probability <= 0.0:
                         continue
-                    value = min(max(state[i] + change, 0), self.state_space.nvec[i] - 1)  # stay inside the space
+                    value = min(max(origins[i] + change, 0), self.state_space.nvec[i] - 1)  # stay inside the space
                     combined[partial[:i] + (value,) + partial[i + 1:]] += probability * change_probability
             distribution = dict(combined)
         reward = self.reward_tree_.predict_mean(x) if self.reward_tree_.n_experiences_ else 0.0
@@ -277,7 +278,9 @@ class TreeModel:
         columns = np.zeros((len(rows), _EQ3_ROW_CAPACITY), dtype=np.int64)
         values = np.zeros((len(rows), _EQ3_ROW_CAPACITY))
         counts = np.zeros(len(rows), dtype=np.int64)
-        _eq3_rows(self._next_features[rows], changes, offsets, probabilities, nvec, strides, columns, values, counts)
+        features = self._next_features[rows]
+        _eq3_rows(features, self._origins(features), changes, offsets, probabilities, nvec, strides, columns, values,
+                  counts)
         big = np.flatnonzero(counts < 0)
         width = max(int(counts.max(initial=0)), 1)
         if big.size:
@@ -304,6 +307,7 @@ class TreeModel:
         """Eq. 3 for ``rows`` with numpy and scipy: (entries per row, indptr, next states, probabilities)."""
         local = np.arange(len(rows))
         next_features = self._next_features[rows]
+        origins = self._origins(next_features)
         probabilities = np.ones(len(rows))
         for i in range(self.state_space.n_features):
             changes, change_probabilities = self._predictions[f"feature{i}"]
@@ -315,7 +319,7 @@ class TreeModel:
                 if not np.any(keep):
                     continue
                 moved = next_features[keep].copy()
-                moved[:, i] = np.clip(moved[:, i] + int(change), 0, self.state_space.nvec[i] - 1)
+                moved[:, i] = np.clip(origins[local[keep], i] + int(change), 0, self.state_space.nvec[i] - 1)
                 new_rows.append(local[keep])
                 new_features.append(moved)
                 new_probabilities.append(p_change[keep])
@@ -326,6 +330,11 @@ class TreeModel:
         matrix = sparse.csr_matrix((probabilities, (local, columns)), shape=(len(rows), self.state_space.n_states))
         matrix.sum_duplicates()
         return np.diff(matrix.indptr), matrix.indptr, matrix.indices, matrix.data
+
+    def _origins(self, features):
+        """What a feature tree's outcome is added to: the state's own features, as trees predict the
+        *relative* change x_i' - x_i (section IV).  The one place the model says so."""
+        return features
 
     def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
         """(outcomes, probabilities of every state-action, the rows that may have changed or None)."""
@@ -353,7 +362,7 @@ _EQ3_ROW_CAPACITY = 16
 
 
 @numba.njit(cache=True, nogil=True)
-def _eq3_rows(features, changes, offsets, probabilities, nvec, strides, out_columns, out_values,
+def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides, out_columns, out_values,
               out_counts):  # pragma: no cover
     """Eq. 3 row by row: out_counts[t] entries (next state, probability) sorted by next state; -1: too many."""
     capacity = out_columns.shape[1]
@@ -373,7 +382,7 @@ def _eq3_rows(features, changes, offsets, probabilities, nvec, strides, out_colu
         for i in range(n_features):
             n_new = 0
             for k in range(offsets[i], offsets[i + 1]):
-                value = min(max(features[t, i] + changes[k], 0), nvec[i] - 1)  # stay inside the space
+                value = min(max(origins[t, i] + changes[k], 0), nvec[i] - 1)  # stay inside the space
                 shift = (value - features[t, i]) * strides[i]
                 for e in range(count):
                     p = probabilities[t, k] * values[e]
