@@ -63,6 +63,18 @@ class StateSpace:
 
     def features(self, observation) -> tuple[int, ...]:
         """The observation as a tuple of feature values counted from 0; a ValueError if it is outside the space."""
+        # What the environments return (an integer array, or an int for Discrete) is checked in
+        # plain Python, a few times faster than numpy on a handful of values (every step calls this).
+        if type(observation) is np.ndarray and observation.dtype.kind in "iu" and observation.shape == (len(self.nvec),):
+            values = observation.tolist()
+        elif self.single and type(observation) in (int, np.int64):
+            values = [int(observation)]
+        else:
+            values = None
+        if values is not None:
+            shifted = tuple(v - s for v, s in zip(values, self.start))
+            if all(0 <= v < n for v, n in zip(shifted, self.nvec)):
+                return shifted
         values = np.atleast_1d(np.asarray(observation))
         if values.shape != (self.n_features,) or not np.issubdtype(values.dtype, np.integer):
             if values.shape == (self.n_features,) and np.all(np.mod(values, 1) == 0):
@@ -82,7 +94,15 @@ class StateSpace:
 
     def index(self, features) -> int:
         """Flat state index of a feature tuple (row-major, as ``numpy.ravel_multi_index``)."""
-        return int(np.ravel_multi_index(tuple(features), self.nvec))
+        if len(features) == len(self.nvec):
+            index = 0
+            for value, n in zip(features, self.nvec):
+                if type(value) is not int or not 0 <= value < n:
+                    break
+                index = index * n + value
+            else:
+                return index
+        return int(np.ravel_multi_index(tuple(features), self.nvec))  # checks, with numpy's errors
 
     def unindex(self, index: int) -> tuple[int, ...]:
         """Feature tuple of a flat state index."""
