@@ -6,8 +6,8 @@ import numpy as np
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
-from rldt_course.models import TabularModel, with_optimism
-from rldt_course.planning import GAMMA, value_iteration
+from rldt_course.models import TabularModel
+from rldt_course.planning import GAMMA, solve
 from rldt_course.spaces import StateSpace, check_action, n_actions_of
 
 
@@ -91,9 +91,12 @@ class RMax:
 
     def compute_values(self) -> None:
         """Value iteration on the known model, unknown state-actions worth Rmax / (1 - gamma)."""
-        arrays = with_optimism(self.model_.to_arrays(), ~self.model_.known(), self.rmax / (1.0 - self.gamma))
-        # The model's transitions already leave out the chance that the episode ends there.
-        self.q_, _ = value_iteration(arrays.transitions, arrays.rewards, gamma=self.gamma, initial_q=self.q_)
+        arrays = self.model_.to_arrays()
+        # The model's transitions already leave out the chance that the episode ends there.  The
+        # unknown state-actions are worth Rmax / (1 - gamma) outright (models.with_optimism),
+        # given to value iteration as a mask.
+        self.q_ = solve(arrays.transitions, arrays.rewards, gamma=self.gamma, initial_q=self.q_,
+                        optimistic=~self.model_.known(), optimistic_value=self.rmax / (1.0 - self.gamma))
         self._model_changed = False
 
     def q_values(self, observation) -> np.ndarray:
