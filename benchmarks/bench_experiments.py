@@ -42,6 +42,22 @@ def time_experiment(ball_offset_mm, n_trials: int, n_episodes: int, n_jobs: int,
     return seconds
 
 
+def cpu_seconds(ball_offset_mm, n_trials: int, n_episodes: int, env_kwargs: dict) -> dict[str, float]:
+    """CPU seconds of ``n_trials`` x ``n_episodes`` for each agent, run one after another in this process.
+
+    On a shared machine the wall clock counts everybody's work; the CPU time of the trials
+    themselves, divided by the 2 cores, is what the experiment takes on a free 2-core machine.
+    """
+    seconds = {}
+    for agent in (RLDT, RMax, QLearning):
+        run_trial(agent, ENV_ID, trial=0, n_episodes=2, env_kwargs={**env_kwargs, "ball_offset_mm": ball_offset_mm})
+        started = time.process_time()
+        run_trials(agent, ENV_ID, n_trials=n_trials, n_episodes=n_episodes, n_jobs=1, progress=False,
+                   env_kwargs={**env_kwargs, "ball_offset_mm": ball_offset_mm})
+        seconds[agent.name] = time.process_time() - started
+    return seconds
+
+
 def step_ratio(repeats: int = 3, env_kwargs: dict | None = None) -> dict[str, float]:
     """CPU seconds per step of RL-DT and Q-learning on experiment 2's workload (trial 0, 1500 episodes),
     each measured ``repeats`` times alternately in this process; medians and their ratio."""
@@ -82,6 +98,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kick-table", help="a kick table other than the shipped ones (for both experiments)")
     parser.add_argument("--profile", action="store_true", help="also profile one RL-DT trial of experiment 2")
     parser.add_argument("--ratio", action="store_true", help="only RL-DT's CPU per step against Q-learning's")
+    parser.add_argument("--cpu", action="store_true",
+                        help="time the trials' CPU in this process (one after another) and divide by 2 cores, "
+                             "instead of the wall clock of a joblib pool (for a loaded, shared machine)")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each agent for --ratio (median)")
     args = parser.parse_args(argv)
     if args.ratio:
@@ -92,7 +111,11 @@ def main(argv: list[str] | None = None) -> None:
         env_kwargs = {"table": args.kick_table or shipped}
         # Episodes are not cut in quick mode: RL-DT's step gets slower as its trees grow.
         trials, episodes = (4, n_episodes) if args.quick else (n_trials, n_episodes)
-        seconds = time_experiment(ball, trials, episodes, args.jobs, env_kwargs)
+        if args.cpu:
+            seconds = {agent: value / 2 for agent, value in cpu_seconds(ball, trials, episodes, env_kwargs).items()}
+            name += ", CPU / 2 cores"
+        else:
+            seconds = time_experiment(ball, trials, episodes, args.jobs, env_kwargs)
         scale = (n_trials / trials) * (n_episodes / episodes)
         for agent, value in seconds.items():
             report(f"{name}: {agent}, {n_trials} x {n_episodes}" + (" (scaled)" if scale != 1 else ""), value * scale, "s")
