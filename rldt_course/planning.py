@@ -162,15 +162,16 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
                 best = q[s * n_actions + a]
         values[s] = best
     new_q = np.empty(n_rows)
-    rows = np.arange(n_rows)  # the rows to recompute this sweep: all of them in the first
+    rows = np.empty(n_rows, dtype=np.int64)  # the rows to recompute in a partial sweep
     n_dirty = n_rows
+    full = True  # the first sweep computes every row
     marked = np.zeros(n_rows, dtype=np.bool_)
     state_marked = np.zeros(n_states, dtype=np.bool_)
     moved = np.empty(n_states, dtype=np.int64)
     for sweep in range(1, max_iterations + 1):
         change = 0.0
-        for i in range(n_dirty):
-            row = rows[i]
+        for i in range(n_rows if full else n_dirty):
+            row = i if full else rows[i]
             if any_fixed and fixed[row]:
                 new_q[row] = fixed_value
             else:
@@ -183,35 +184,54 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
                 change = difference
         # Commit the sweep, and find the states whose value moved.
         n_moved = 0
-        for i in range(n_dirty):
-            row = rows[i]
-            q[row] = new_q[row]
-            s = row // n_actions
-            if not state_marked[s]:
+        if full:
+            q[:] = new_q
+            if change < tolerance:
+                return sweep
+            for s in range(n_states):
+                best = q[s * n_actions]
+                for a in range(1, n_actions):
+                    if q[s * n_actions + a] > best:
+                        best = q[s * n_actions + a]
+                if best != values[s]:
+                    values[s] = best
+                    moved[n_moved] = s
+                    n_moved += 1
+        else:
+            for i in range(n_dirty):
+                row = rows[i]
+                q[row] = new_q[row]
+            if change < tolerance:
+                return sweep
+            for i in range(n_dirty):
+                s = rows[i] // n_actions
+                if state_marked[s]:
+                    continue
                 state_marked[s] = True
-                moved[n_moved] = s
-                n_moved += 1
-        if change < tolerance:
-            return sweep
-        n_next = 0
-        for i in range(n_moved):
-            s = moved[i]
-            state_marked[s] = False
-            best = q[s * n_actions]
-            for a in range(1, n_actions):
-                if q[s * n_actions + a] > best:
-                    best = q[s * n_actions + a]
-            if best != values[s]:
-                values[s] = best
+                best = q[s * n_actions]
+                for a in range(1, n_actions):
+                    if q[s * n_actions + a] > best:
+                        best = q[s * n_actions + a]
+                if best != values[s]:
+                    values[s] = best
+                    moved[n_moved] = s
+                    n_moved += 1
+            for i in range(n_dirty):
+                state_marked[rows[i] // n_actions] = False
+        # Where many values moved a full sweep is cheaper than finding the rows that depend on them.
+        full = 8 * n_moved > n_states
+        if not full:
+            n_dirty = 0
+            for i in range(n_moved):
+                s = moved[i]
                 for k in range(count[s], count[s + 1]):
                     row = predecessors[k]
                     if not marked[row]:
                         marked[row] = True
-                        rows[n_next] = row
-                        n_next += 1
-        for i in range(n_next):
-            marked[rows[i]] = False
-        n_dirty = n_next
+                        rows[n_dirty] = row
+                        n_dirty += 1
+            for i in range(n_dirty):
+                marked[rows[i]] = False
     return max_iterations + 1
 
 
