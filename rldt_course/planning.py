@@ -141,19 +141,11 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
     n_rows = rewards.shape[0]
     n_states = n_rows // n_actions
     any_fixed = fixed.shape[0] > 0
-    # Predecessors: for each state t, the rows (s, a) with P(t | s, a) > 0 (a transposed index).
+    # Predecessors: for each state t, the rows (s, a) with P(t | s, a) > 0 (a transposed index,
+    # built when the first partial sweep needs it).
     count = np.zeros(n_states + 1, dtype=np.int64)
-    for j in range(indptr[n_rows]):
-        count[indices[j] + 1] += 1
-    for t in range(n_states):
-        count[t + 1] += count[t]
-    predecessors = np.empty(indptr[n_rows], dtype=np.int64)
-    filled = count[:-1].copy()
-    for row in range(n_rows):
-        for j in range(indptr[row], indptr[row + 1]):
-            t = indices[j]
-            predecessors[filled[t]] = row
-            filled[t] += 1
+    predecessors = np.empty(0, dtype=np.int64)
+    indexed = False
     values = np.empty(n_states)
     for s in range(n_states):  # V(s') = max_a' Q(s', a')
         best = q[s * n_actions]
@@ -161,7 +153,8 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
             if q[s * n_actions + a] > best:
                 best = q[s * n_actions + a]
         values[s] = best
-    new_q = np.empty(n_rows)
+    current, spare = q, np.empty(n_rows)  # this sweep's Q and the next's (swapped, not copied)
+    swapped = False
     rows = np.empty(n_rows, dtype=np.int64)  # the rows to recompute in a partial sweep
     n_dirty = n_rows
     full = True  # the first sweep computes every row
@@ -169,30 +162,23 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
     state_marked = np.zeros(n_states, dtype=np.bool_)
     moved = np.empty(n_states, dtype=np.int64)
     for sweep in range(1, max_iterations + 1):
-        change = 0.0
-        for i in range(n_rows if full else n_dirty):
-            row = i if full else rows[i]
-            if any_fixed and fixed[row]:
-                new_q[row] = fixed_value
-            else:
-                total = 0.0  # sum_s' P(s' | s, a) V(s'), in the matrix's order, as scipy's product sums it
-                for j in range(indptr[row], indptr[row + 1]):
-                    total += data[j] * values[indices[j]]
-                new_q[row] = rewards[row] + gamma * total
-            difference = abs(new_q[row] - q[row])
-            if difference > change:
-                change = difference
+        if full:
+            change = _backup_all(indptr, indices, data, rewards, gamma, values, current, spare, fixed, fixed_value)
+        else:
+            change = _backup_rows(indptr, indices, data, rewards, gamma, values, current, spare, fixed, fixed_value,
+                                  rows, n_dirty)
         # Commit the sweep, and find the states whose value moved.
         n_moved = 0
         if full:
-            q[:] = new_q
+            current, spare = spare, current
+            swapped = not swapped
             if change < tolerance:
-                return sweep
+                break
             for s in range(n_states):
-                best = q[s * n_actions]
+                best = current[s * n_actions]
                 for a in range(1, n_actions):
-                    if q[s * n_actions + a] > best:
-                        best = q[s * n_actions + a]
+                    if current[s * n_actions + a] > best:
+                        best = current[s * n_actions + a]
                 if best != values[s]:
                     values[s] = best
                     moved[n_moved] = s
@@ -200,18 +186,18 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
         else:
             for i in range(n_dirty):
                 row = rows[i]
-                q[row] = new_q[row]
+                current[row] = spare[row]
             if change < tolerance:
-                return sweep
+                break
             for i in range(n_dirty):
                 s = rows[i] // n_actions
                 if state_marked[s]:
                     continue
                 state_marked[s] = True
-                best = q[s * n_actions]
+                best = current[s * n_actions]
                 for a in range(1, n_actions):
-                    if q[s * n_actions + a] > best:
-                        best = q[s * n_actions + a]
+                    if current[s * n_actions + a] > best:
+                        best = current[s * n_actions + a]
                 if best != values[s]:
                     values[s] = best
                     moved[n_moved] = s
@@ -221,6 +207,18 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
         # Where many values moved a full sweep is cheaper than finding the rows that depend on them.
         full = 8 * n_moved > n_states
         if not full:
+            if not indexed:
+                for j in range(indptr[n_rows]):
+                    count[indices[j] + 1] += 1
+                for t in range(n_states):
+                    count[t + 1] += count[t]
+                predecessors = np.empty(indptr[n_rows], dtype=np.int64)
+                filled = count[:-1].copy()
+                for row in range(n_rows):
+                    for j in range(indptr[row], indptr[row + 1]):
+                        predecessors[filled[indices[j]]] = row
+                        filled[indices[j]] += 1
+                indexed = True
             n_dirty = 0
             for i in range(n_moved):
                 s = moved[i]
@@ -232,7 +230,56 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
                         n_dirty += 1
             for i in range(n_dirty):
                 marked[rows[i]] = False
-    return max_iterations + 1
+    else:
+        sweep = max_iterations + 1
+    if swapped:
+        q[:] = current
+    return sweep
+
+
+@numba.njit(cache=True, nogil=True)
+def _backup_all(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, fixed_value):  # pragma: no cover
+    """Eq. 1 for every row into new_q; the largest change."""
+    change = 0.0
+    if fixed.shape[0] == 0:  # the common case, without a test per row
+        for row in range(rewards.shape[0]):
+            total = 0.0  # sum_s' P(s' | s, a) V(s'), in the matrix's order, as scipy's product sums it
+            for j in range(indptr[row], indptr[row + 1]):
+                total += data[j] * values[indices[j]]
+            new_q[row] = rewards[row] + gamma * total
+            change = max(change, abs(new_q[row] - q[row]))
+        return change
+    for row in range(rewards.shape[0]):
+        if fixed[row]:
+            new_q[row] = fixed_value
+        else:
+            total = 0.0
+            for j in range(indptr[row], indptr[row + 1]):
+                total += data[j] * values[indices[j]]
+            new_q[row] = rewards[row] + gamma * total
+        change = max(change, abs(new_q[row] - q[row]))
+    return change
+
+
+@numba.njit(cache=True, nogil=True)
+def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, fixed_value, rows,
+                 n):  # pragma: no cover
+    """Eq. 1 for the rows rows[0 .. n - 1] into new_q; the largest change."""
+    change = 0.0
+    any_fixed = fixed.shape[0] > 0
+    for i in range(n):
+        row = rows[i]
+        if any_fixed and fixed[row]:
+            new_q[row] = fixed_value
+        else:
+            total = 0.0
+            for j in range(indptr[row], indptr[row + 1]):
+                total += data[j] * values[indices[j]]
+            new_q[row] = rewards[row] + gamma * total
+        difference = abs(new_q[row] - q[row])
+        if difference > change:
+            change = difference
+    return change
 
 
 def reachable_states(transitions: sparse.csr_matrix, state: int, n_actions: int) -> np.ndarray:
