@@ -2,6 +2,8 @@
 
 Run with ``python -m benchmarks.bench_core``.  Targets (issue 2): value iteration on a model of
 10,000 states x 3 actions under 50 ms; RL-DT's median step (update + plan) on the gridworld under 2 ms.
+Issue 12: the compiled value iteration no slower than the same sweeps with scipy (measured
+alternately in one run, medians of CPU time).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import scipy.sparse as sparse
 
 import rldt_course  # noqa: F401
 from rldt_course.agents import QLearning, RLDT, RMax
-from rldt_course.planning import value_iteration
+from rldt_course.planning import _continuing_matrix, value_iteration
 from benchmarks.timing import median_seconds, report
 
 
@@ -69,10 +71,38 @@ def agent_step_times(agent_class, n_episodes: int = 30, seed: int = 0) -> list[f
     return times
 
 
+def scipy_sweeps(transitions, rewards, gamma: float = 0.99, tolerance: float = 1e-6) -> np.ndarray:
+    """The reference: value iteration's Jacobi sweeps as numpy and scipy products (how the planner was first
+    written).  The compiled planner must give these values bit for bit and be no slower (issue 12)."""
+    n_states, n_actions = rewards.shape
+    matrix = _continuing_matrix(transitions, n_states, n_actions)  # the same checks as value_iteration
+    flat_rewards, q = rewards.reshape(-1), np.zeros(n_states * n_actions)
+    while True:
+        columns = q.reshape(n_states, n_actions)
+        values = columns[:, 0].copy()
+        for action in range(1, n_actions):
+            np.maximum(values, columns[:, action], out=values)
+        new_q = flat_rewards + gamma * (matrix @ values)
+        change, q = np.abs(new_q - q).max(), new_q
+        if change < tolerance:
+            return q.reshape(n_states, n_actions)
+
+
 def main() -> None:
     for name, (transitions, rewards) in (("kick-shaped", kick_like_model()), ("random sparse", random_sparse_model())):
-        seconds = median_seconds(lambda: value_iteration(transitions, rewards), repeats=7, warmup=1)
-        report(f"value iteration, 10,000 states x 3 actions, {name}", seconds * 1e3, "ms", "< 50 ms")
+        assert np.array_equal(value_iteration(transitions, rewards)[0], scipy_sweeps(transitions, rewards))
+        # Alternate the two so that both see the same load on a shared machine.
+        times = {"compiled": [], "scipy": []}
+        for _ in range(9):
+            for label, plan in (("compiled", lambda: value_iteration(transitions, rewards)),
+                                ("scipy", lambda: scipy_sweeps(transitions, rewards))):
+                started = time.process_time()
+                plan()
+                times[label].append(time.process_time() - started)
+        compiled, reference = statistics.median(times["compiled"]), statistics.median(times["scipy"])
+        report(f"value iteration, 10,000 states x 3 actions, {name} (CPU)", compiled * 1e3, "ms", "< 50 ms")
+        report(f"  the same sweeps with scipy (reference, bit-identical)", reference * 1e3, "ms",
+               "compiled no slower")
     for agent_class in (RLDT, RMax, QLearning):
         times = agent_step_times(agent_class)
         target = "< 2 ms" if agent_class is RLDT else ""
