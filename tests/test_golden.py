@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.golden.record import CASES, load, run_case, table_digest
+from golden.record import CASES, load, run_case, table_digest  # tests/ is on the path, as for exercise_cases
 
 pytestmark = pytest.mark.slow
 
