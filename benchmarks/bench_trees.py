@@ -81,7 +81,14 @@ def bench_stream(repeats: int = 3) -> float:
 
     stream = load()
     n = len(stream["rewards"])
-    seconds = [replay_stream(stream)[0] / n for _ in range(repeats)]
+    seconds = []
+    for _ in range(repeats):
+        elapsed, trees = replay_stream(stream)
+        seconds.append(elapsed / n)
+    # Exact: each incrementally grown tree is the tree C4.5 grows from scratch on the whole stream.
+    outcomes = [*stream["changes"].T.tolist(), stream["rewards"].tolist(), stream["terminated"].tolist()]
+    for tree, Y in zip(trees, outcomes):
+        assert tree.to_text() == C45Tree.from_data(stream["inputs"], Y).to_text(), "incremental tree differs"
     report(f"C4.5 add + predict, experiment 2's stream ({n} experiences, 4 trees)",
            statistics.median(seconds) * 1e6, "us", "<= 240 us per experience")
     return statistics.median(seconds)
