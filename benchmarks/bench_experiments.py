@@ -21,8 +21,9 @@ import time
 
 import rldt_course  # noqa: F401
 from benchmarks.timing import report
-from rldt_course.agents import QLearning, RLDT, RMax
+from rldt_course.agents import QLearning, RLDT
 from rldt_course.experiments import run_trial, run_trials
+from rldt_course.section_vi.config import agents
 
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
 EXPERIMENTS = {  # name: (ball offset, shipped table, trials, episodes, target seconds for the three agents)
@@ -34,7 +35,7 @@ EXPERIMENTS = {  # name: (ball offset, shipped table, trials, episodes, target s
 def time_experiment(ball_offset_mm, n_trials: int, n_episodes: int, n_jobs: int, env_kwargs: dict) -> dict[str, float]:
     """Wall seconds of ``n_trials`` x ``n_episodes`` for each agent (one joblib pool per agent, as reproduce runs them)."""
     seconds = {}
-    for agent in (RLDT, RMax, QLearning):
+    for agent in agents():  # as reproduce configures them (R-MAX with the experiments' M)
         started = time.perf_counter()
         run_trials(agent, ENV_ID, n_trials=n_trials, n_episodes=n_episodes, n_jobs=n_jobs, progress=False,
                    env_kwargs={**env_kwargs, "ball_offset_mm": ball_offset_mm})
@@ -49,7 +50,7 @@ def cpu_seconds(ball_offset_mm, n_trials: int, n_episodes: int, env_kwargs: dict
     themselves, divided by the 2 cores, is what the experiment takes on a free 2-core machine.
     """
     seconds = {}
-    for agent in (RLDT, RMax, QLearning):
+    for agent in agents():  # as reproduce configures them (R-MAX with the experiments' M)
         run_trial(agent, ENV_ID, trial=0, n_episodes=2, env_kwargs={**env_kwargs, "ball_offset_mm": ball_offset_mm})
         started = time.process_time()
         run_trials(agent, ENV_ID, n_trials=n_trials, n_episodes=n_episodes, n_jobs=1, progress=False,
