@@ -19,10 +19,10 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import scipy.sparse as sparse
 
+from rldt_course.jit import njit
 from rldt_course.spaces import StateSpace
 from rldt_course.trees import C45Tree
 
@@ -361,7 +361,7 @@ class TreeModel:
 _EQ3_ROW_CAPACITY = 16
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides, out_columns, out_values,
               out_counts):  # pragma: no cover
     """Eq. 3 row by row: out_counts[t] entries (next state, probability) sorted by next state; -1: too many."""
@@ -427,7 +427,7 @@ def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides,
         out_counts[t] = n_out
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def _nonzero_rows(columns, probabilities, n_entries):  # pragma: no cover
     """CSR arrays of the padded rows' non-zero entries, in their order."""
     n_rows = columns.shape[0]

@@ -25,9 +25,10 @@ as ``R + gamma * (P @ V)`` with scipy, so the values are bit-identical to that.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import scipy.sparse as sparse
+
+from rldt_course.jit import njit
 
 # Section IV: "exact value iteration with a discount factor gamma = 0.99".
 GAMMA = 0.99
@@ -125,7 +126,7 @@ def solve(
     return q.reshape(n_states, n_actions)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q, fixed,
                    fixed_value):  # pragma: no cover
     """Eq. 1 swept until no Q moves by ``tolerance``; Q (flat, row s * A + a) is updated in place.
@@ -237,7 +238,7 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
     return sweep
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def _backup_all(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, fixed_value):  # pragma: no cover
     """Eq. 1 for every row into new_q; the largest change."""
     change = 0.0
@@ -261,7 +262,7 @@ def _backup_all(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, 
     return change
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, fixed_value, rows,
                  n):  # pragma: no cover
     """Eq. 1 for the rows rows[0 .. n - 1] into new_q; the largest change."""
@@ -288,7 +289,7 @@ def reachable_states(transitions: sparse.csr_matrix, state: int, n_actions: int)
                       transitions.shape[1])
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def _reachable(indptr, indices, state, n_actions, n_states):  # pragma: no cover
     seen = np.zeros(n_states, dtype=np.bool_)
     seen[state] = True

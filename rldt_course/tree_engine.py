@@ -31,8 +31,9 @@ from dataclasses import dataclass
 from numbers import Real
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
+
+from rldt_course.jit import njit
 
 # Entropies are sums of c * log2(c) over counts c.  We keep those terms as integers in units of
 # 2**-32 (rounded once, per count, in `xlogx_table`), so every sum is exact and does not depend on
@@ -90,7 +91,7 @@ class CandidateLayout:
         return cls(order, features, np.asarray(row_value, dtype=np.float64)[order], block)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds,
                         found, position, numeric, chosen_gain, margin, yes_counts, totals):  # pragma: no cover
     n_rows = order.shape[0]
@@ -261,7 +262,7 @@ def best_splits(tables: np.ndarray, slots: np.ndarray, n_outcomes: int, sizes: n
 # --------------------------------------------------------------------------------------------
 # One more experience along a path: the count tables and the bound
 # --------------------------------------------------------------------------------------------
-@numba.njit(cache=True, nogil=True)
+@njit
 def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
                    thresholds, gains, certain):  # pragma: no cover
     """Count one experience (table rows ``rows``, outcome ``column``) at each split of its path.
@@ -401,7 +402,7 @@ class CompiledTree:
                       np.ascontiguousarray(X, dtype=np.float64))
 
 
-@numba.njit(cache=True, nogil=True)
+@njit
 def _route(feature, low, high, children, is_leaf, leaf_number, X):  # pragma: no cover
     leaves = np.empty(X.shape[0], dtype=np.int64)
     for row in range(X.shape[0]):
