@@ -128,6 +128,10 @@ class TreeModel:
     tree_factory : callable, optional
         Makes one empty tree; defaults to ``C45Tree``.  Anything with the same
         ``add`` / ``predict_many`` / ``predict_mean_many`` methods works, e.g. a student's tree.
+    relative_effects : bool
+        True (section IV): each feature tree predicts the change x_i' - x_i.  False, an ablation:
+        it predicts the next value x_i' itself, so a move learned in one state says nothing
+        about another.
 
     Notes
     -----
@@ -139,10 +143,11 @@ class TreeModel:
     the same ``ModelArrays`` object.
     """
 
-    def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None):
+    def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None, relative_effects: bool = True):
         self.state_space = state_space
         self.n_actions = n_actions
         self.tree_factory = tree_factory
+        self.relative_effects = bool(relative_effects)
         make = tree_factory if tree_factory is not None else C45Tree
         # One tree per state feature predicting x_i^r = x_i' - x_i (section IV).
         self.feature_trees_ = [make() for _ in range(state_space.n_features)]
@@ -164,13 +169,15 @@ class TreeModel:
         self._probabilities = np.zeros((n_rows, 1))
         self._n_entries = np.zeros(n_rows, dtype=np.int64)
         self._continuing = np.zeros((n_rows, 1))  # the same entries times 1 - P(end | s, a)
+        self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
         x = (int(action), *state)
         changed = False
         for i, tree in enumerate(self.feature_trees_):
-            if tree.add(x, int(next_state[i]) - int(self._origins(state)[i])):
+            target = int(next_state[i]) - int(state[i]) if self.relative_effects else int(next_state[i])
+            if tree.add(x, target):
                 changed = True
                 self._stale.add(f"feature{i}")
         if self.reward_tree_.add(x, float(reward)):
@@ -186,15 +193,18 @@ class TreeModel:
         """The model at one state-action: ({s': P(s' | s, a)} (eq. 3, continuing or not), R(s, a), P(end | s, a))."""
         x = (int(action), *state)
         distribution = {tuple(state): 1.0}
-        origins = self._origins(state)
         for i, tree in enumerate(self.feature_trees_):
-            changes = tree.predict(x) if tree.n_experiences_ else {0: 1.0}
+            if tree.n_experiences_:
+                changes = tree.predict(x)
+            else:  # nothing seen yet: no change
+                changes = {0: 1.0} if self.relative_effects else {int(state[i]): 1.0}
             combined: dict[tuple[int, ...], float] = defaultdict(float)
             for partial, probability in distribution.items():
                 for change, change_probability in changes.items():
                     if change_probability <= 0.0:
                         continue
-                    value = min(max(origins[i] + change, 0), self.state_space.nvec[i] - 1)  # stay inside the space
+                    value = state[i] + change if self.relative_effects else change
+                    value = min(max(value, 0), self.state_space.nvec[i] - 1)  # stay inside the space
                     combined[partial[:i] + (value,) + partial[i + 1:]] += probability * change_probability
             distribution = dict(combined)
         reward = self.reward_tree_.predict_mean(x) if self.reward_tree_.n_experiences_ else 0.0
@@ -208,6 +218,10 @@ class TreeModel:
         n_rows = len(self._all_inputs)
         first = self._arrays is None
         eq3_rows = np.ones(n_rows, dtype=bool) if first else np.zeros(n_rows, dtype=bool)
+        empty = self._empty_trees()
+        if not self.relative_effects and not np.array_equal(empty, self._empty_at_build):
+            eq3_rows[:] = True  # a tree's first experience: its outcomes are next values from now on
+        self._empty_at_build = empty
         for i in range(self.state_space.n_features):
             key = f"feature{i}"
             if key in self._stale:
@@ -332,9 +346,18 @@ class TreeModel:
         return np.diff(matrix.indptr), matrix.indptr, matrix.indices, matrix.data
 
     def _origins(self, features):
-        """What a feature tree's outcome is added to: the state's own features, as trees predict the
-        *relative* change x_i' - x_i (section IV).  The one place the model says so."""
-        return features
+        """What feature tree i's outcome is added to in eq. 3, for the feature rows ``features``.
+
+        x_i itself when the trees predict the *relative* change x_i' - x_i (section IV), and for a
+        tree without experiences, which predicts "no change" (outcome 0); 0 in the ablation where
+        a tree predicts the next value x_i' itself.
+        """
+        if self.relative_effects:
+            return features
+        return np.where(self._empty_trees(), features, 0)
+
+    def _empty_trees(self) -> np.ndarray:
+        return np.array([tree.n_experiences_ == 0 for tree in self.feature_trees_])
 
     def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
         """(outcomes, probabilities of every state-action, the rows that may have changed or None)."""
