@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sparse
 
+from rldt_course.jit import njit
 from rldt_course.spaces import StateSpace
 from rldt_course.trees import C45Tree
 
@@ -131,6 +132,15 @@ class TreeModel:
         True (section IV): each feature tree predicts the change x_i' - x_i.  False, an ablation:
         it predicts the next value x_i' itself, so a move learned in one state says nothing
         about another.
+
+    Notes
+    -----
+    ``to_arrays`` keeps the model of every state-action and, after experiences were added,
+    re-predicts all state-actions with the trees that changed but rebuilds eq. 3 only for the
+    state-actions whose predictions changed (usually a handful of the thousands).  Each rebuilt
+    row is computed exactly as a rebuild of the whole model would compute it, so the arrays are
+    bit-identical to a model built from scratch.  While nothing in the model changed it returns
+    the same ``ModelArrays`` object.
     """
 
     def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None, relative_effects: bool = True):
@@ -147,8 +157,19 @@ class TreeModel:
         # Inputs <a, x_1..x_n> of every state-action, row s * A + a, for predicting the whole model at once.
         states = state_space.all_features()
         actions = np.tile(np.arange(n_actions), len(states))
-        self._all_inputs = np.column_stack([actions, np.repeat(states, n_actions, axis=0)])
-        self._cache: dict[str, object] = {}
+        self._all_inputs = np.ascontiguousarray(np.column_stack([actions, np.repeat(states, n_actions, axis=0)]),
+                                                dtype=np.float64)
+        self._next_features = np.repeat(states, n_actions, axis=0)  # row -> its state's features
+        self._stale: set[str] = {"reward", "terminal", *(f"feature{i}" for i in range(state_space.n_features))}
+        self._predictions: dict[str, object] = {}
+        self._arrays: ModelArrays | None = None
+        n_rows = len(self._all_inputs)
+        # Eq. 3 per row before termination, padded: entries 0 .. _n_entries[row] - 1, by next state.
+        self._columns = np.zeros((n_rows, 1), dtype=np.int64)
+        self._probabilities = np.zeros((n_rows, 1))
+        self._n_entries = np.zeros(n_rows, dtype=np.int64)
+        self._continuing = np.zeros((n_rows, 1))  # the same entries times 1 - P(end | s, a)
+        self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
@@ -158,14 +179,13 @@ class TreeModel:
             target = int(next_state[i]) - int(state[i]) if self.relative_effects else int(next_state[i])
             if tree.add(x, target):
                 changed = True
-                self._cache.pop(f"feature{i}", None)
-                self._cache.pop("transitions", None)
+                self._stale.add(f"feature{i}")
         if self.reward_tree_.add(x, float(reward)):
             changed = True
-            self._cache.pop("reward", None)
+            self._stale.add("reward")
         if self.termination_tree_.add(x, bool(terminated)):
             changed = True
-            self._cache.pop("terminal", None)
+            self._stale.add("terminal")
         self.n_experiences_ += 1
         return changed
 
@@ -192,74 +212,271 @@ class TreeModel:
         return distribution, float(reward), float(terminal)
 
     def to_arrays(self) -> ModelArrays:
-        """The model of every state-action at once, vectorized over the (S * A) inputs (eq. 3)."""
+        """The model of every state-action at once (eq. 3), rebuilt where the trees' predictions changed."""
+        if not self._stale and self._arrays is not None:
+            return self._arrays
+        n_rows = len(self._all_inputs)
+        first = self._arrays is None
+        eq3_rows = np.ones(n_rows, dtype=bool) if first else np.zeros(n_rows, dtype=bool)
+        empty = self._empty_trees()
+        if not self.relative_effects and not np.array_equal(empty, self._empty_at_build):
+            eq3_rows[:] = True  # a tree's first experience: its outcomes are next values from now on
+        self._empty_at_build = empty
+        for i in range(self.state_space.n_features):
+            key = f"feature{i}"
+            if key in self._stale:
+                old = self._predictions.get(key)
+                outcomes, probabilities, changed_rows = self._feature_prediction(self.feature_trees_[i])
+                if old is None or not np.array_equal(old[0], outcomes):
+                    eq3_rows[:] = True  # a new outcome: compare nothing, rebuild everything
+                elif changed_rows is not None:  # the tree says which rows may have changed
+                    eq3_rows |= changed_rows
+                else:
+                    eq3_rows |= (old[1] != probabilities).any(axis=1)
+                self._predictions[key] = (outcomes, probabilities)
+        changed = False
+        old_terminals = self._predictions.get("terminal")
+        old_rewards = self._predictions.get("reward")
+        if "terminal" in self._stale:
+            self._predictions["terminal"] = self._mean_prediction(self.termination_tree_)
+        if "reward" in self._stale:
+            self._predictions["reward"] = self._mean_prediction(self.reward_tree_)
+        self._stale.clear()
+        terminals, rewards = self._predictions["terminal"], self._predictions["reward"]
+        rescale = eq3_rows.copy()
+        if old_terminals is not None:
+            rescale |= old_terminals != terminals
+        if eq3_rows.any():
+            self._feature_transitions(np.flatnonzero(eq3_rows))
+        changed = first or rescale.any() or old_rewards is None or not np.array_equal(old_rewards, rewards)
+        if not changed:
+            return self._arrays  # the trees changed, their predictions did not
         n_states = self.state_space.n_states
-        changes = self._feature_transitions()
-        terminals = self._mean_prediction("terminal", self.termination_tree_)
-        rewards = self._mean_prediction("reward", self.reward_tree_)
-        # Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on.
-        transitions = changes.copy()
-        transitions.data *= np.repeat(1.0 - terminals, np.diff(transitions.indptr))
-        transitions.eliminate_zeros()  # rows that always end the episode lead nowhere
-        return ModelArrays(
+        if rescale.any() or self._arrays is None:
+            transitions = self._continuing_transitions(terminals, np.flatnonzero(rescale))
+        else:
+            transitions = self._arrays.transitions
+        self._arrays = ModelArrays(
             transitions,
             rewards.reshape(n_states, self.n_actions),
             terminals.reshape(n_states, self.n_actions),
         )
+        return self._arrays
 
-    def _feature_transitions(self) -> sparse.csr_matrix:
-        """Eq. 3 for every state-action: P(s' | s, a) from the feature trees, before termination (cached)."""
-        cached = self._cache.get("transitions")
-        if cached is not None:
-            return cached
-        n_rows = len(self._all_inputs)
-        n_states = self.state_space.n_states
-        # Start with every row pointing at its own state with probability 1, then apply each feature's change.
-        rows = np.arange(n_rows)
-        next_features = np.repeat(self.state_space.all_features(), self.n_actions, axis=0)
-        probabilities = np.ones(n_rows)
+    def _continuing_transitions(self, terminals: np.ndarray, rows: np.ndarray) -> sparse.csr_matrix:
+        """Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on (for ``rows``)."""
+        if self._continuing.shape != self._probabilities.shape:
+            self._continuing = _widened(self._continuing, self._probabilities.shape[1])
+        self._continuing[rows] = self._probabilities[rows] * (1.0 - terminals[rows])[:, None]
+        indptr, indices, data = _nonzero_rows(self._columns, self._continuing, self._n_entries)
+        # Rows that always end the episode lead nowhere: their zeros are left out.
+        return sparse.csr_matrix((data, indices, indptr), shape=(len(self._columns), self.state_space.n_states))
+
+    def _feature_transitions(self, rows: np.ndarray) -> None:
+        """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
+
+        Every row starts at its own state with probability 1, then each feature's change is
+        applied in turn (product over features); changes that clip to the same next state add up.
+        Compiled (``_eq3_rows``) for rows of up to 16 combinations, in numpy and scipy
+        (``_eq3_rows_sparse``) for bigger ones; both give the same numbers bit for bit.
+        """
+        n_features = self.state_space.n_features
+        predictions = [self._predictions[f"feature{i}"] for i in range(n_features)]
+        changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
+        offsets = np.cumsum([0] + [len(p[0]) for p in predictions]).astype(np.int64)
+        probabilities = np.concatenate([p[1][rows] for p in predictions], axis=1)
+        nvec = np.asarray(self.state_space.nvec, dtype=np.int64)
+        strides = np.ones(n_features, dtype=np.int64)
+        for i in range(n_features - 2, -1, -1):
+            strides[i] = strides[i + 1] * nvec[i + 1]
+        columns = np.zeros((len(rows), _EQ3_ROW_CAPACITY), dtype=np.int64)
+        values = np.zeros((len(rows), _EQ3_ROW_CAPACITY))
+        counts = np.zeros(len(rows), dtype=np.int64)
+        features = self._next_features[rows]
+        _eq3_rows(features, self._origins(features), changes, offsets, probabilities, nvec, strides, columns, values,
+                  counts)
+        big = np.flatnonzero(counts < 0)
+        width = max(int(counts.max(initial=0)), 1)
+        if big.size:
+            big_counts, big_indptr, big_columns, big_values = self._eq3_rows_sparse(rows[big])
+            width = max(width, int(big_counts.max()))
+        if width > self._columns.shape[1]:
+            width = max(width, 2 * self._columns.shape[1])
+            self._columns = _widened(self._columns, width)
+            self._probabilities = _widened(self._probabilities, width)
+        self._columns[rows] = 0
+        self._probabilities[rows] = 0.0
+        small = counts >= 0
+        self._columns[rows[small], :_EQ3_ROW_CAPACITY] = columns[small, : self._columns.shape[1]]
+        self._probabilities[rows[small], :_EQ3_ROW_CAPACITY] = values[small, : self._columns.shape[1]]
+        self._n_entries[rows[small]] = counts[small]
+        if big.size:
+            row_of_entry = np.repeat(rows[big], big_counts)
+            position = np.arange(len(big_columns)) - np.repeat(big_indptr[:-1], big_counts)
+            self._columns[row_of_entry, position] = big_columns
+            self._probabilities[row_of_entry, position] = big_values
+            self._n_entries[rows[big]] = big_counts
+
+    def _eq3_rows_sparse(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 3 for ``rows`` with numpy and scipy: (entries per row, indptr, next states, probabilities)."""
+        local = np.arange(len(rows))
+        next_features = self._next_features[rows]
+        origins = self._origins(next_features)
+        probabilities = np.ones(len(rows))
         for i in range(self.state_space.n_features):
-            if not self.relative_effects and self.feature_trees_[i].n_experiences_ == 0:
-                continue  # nothing seen yet: no change (a predicted next value of 0 would move the state)
-            changes, change_probabilities = self._feature_prediction(i)
+            changes, change_probabilities = self._predictions[f"feature{i}"]
+            change_probabilities = change_probabilities[rows]
             new_rows, new_features, new_probabilities = [], [], []
             for k, change in enumerate(changes):
-                p_change = change_probabilities[rows, k] * probabilities
+                p_change = change_probabilities[local, k] * probabilities
                 keep = p_change > 0.0
                 if not np.any(keep):
                     continue
                 moved = next_features[keep].copy()
-                value = moved[:, i] + int(change) if self.relative_effects else int(change)
-                moved[:, i] = np.clip(value, 0, self.state_space.nvec[i] - 1)
-                new_rows.append(rows[keep])
+                moved[:, i] = np.clip(origins[local[keep], i] + int(change), 0, self.state_space.nvec[i] - 1)
+                new_rows.append(local[keep])
                 new_features.append(moved)
                 new_probabilities.append(p_change[keep])
-            rows = np.concatenate(new_rows)
+            local = np.concatenate(new_rows)
             next_features = np.concatenate(new_features)
             probabilities = np.concatenate(new_probabilities)  # eq. 3: product over features
         columns = np.ravel_multi_index(next_features.T, self.state_space.nvec)
-        matrix = sparse.csr_matrix((probabilities, (rows, columns)), shape=(n_rows, n_states))
+        matrix = sparse.csr_matrix((probabilities, (local, columns)), shape=(len(rows), self.state_space.n_states))
         matrix.sum_duplicates()
-        self._cache["transitions"] = matrix
-        return matrix
+        return np.diff(matrix.indptr), matrix.indptr, matrix.indices, matrix.data
 
-    def _feature_prediction(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        key = f"feature{i}"
-        if key not in self._cache:
-            tree = self.feature_trees_[i]
-            if tree.n_experiences_ == 0:  # nothing seen yet: predict no change
-                self._cache[key] = (np.array([0]), np.ones((len(self._all_inputs), 1)))
-            else:
-                self._cache[key] = tree.predict_many(self._all_inputs)
-        return self._cache[key]
+    def _origins(self, features):
+        """What feature tree i's outcome is added to in eq. 3, for the feature rows ``features``.
 
-    def _mean_prediction(self, key: str, tree) -> np.ndarray:
-        if key not in self._cache:
-            if tree.n_experiences_ == 0:
-                self._cache[key] = np.zeros(len(self._all_inputs))
-            else:
-                self._cache[key] = np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
-        return self._cache[key]
+        x_i itself when the trees predict the *relative* change x_i' - x_i (section IV), and for a
+        tree without experiences, which predicts "no change" (outcome 0); 0 in the ablation where
+        a tree predicts the next value x_i' itself.
+        """
+        if self.relative_effects:
+            return features
+        return np.where(self._empty_trees(), features, 0)
+
+    def _empty_trees(self) -> np.ndarray:
+        return np.array([tree.n_experiences_ == 0 for tree in self.feature_trees_])
+
+    def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
+        """(outcomes, probabilities of every state-action, the rows that may have changed or None)."""
+        if tree.n_experiences_ == 0:  # nothing seen yet: predict no change
+            return np.array([0]), np.ones((len(self._all_inputs), 1)), None
+        if isinstance(tree, C45Tree):  # keeps the routing of the state-actions while the tree's structure stands
+            return tree._predict_all(self._all_inputs)
+        return (*tree.predict_many(self._all_inputs), None)
+
+    def _mean_prediction(self, tree) -> np.ndarray:
+        if tree.n_experiences_ == 0:
+            return np.zeros(len(self._all_inputs))
+        if isinstance(tree, C45Tree):
+            tree._require_numeric_outcomes()
+            outcomes, probabilities, _ = tree._predict_all(self._all_inputs)
+            return probabilities @ outcomes.astype(float)  # as predict_mean_many computes it
+        return np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
+
+
+# Rows of eq. 3 with at most this many (change_1, ..., change_n) combinations are built compiled.  Up
+# to 16 entries, sorting them by next state with a stable insertion sort puts equal next states in
+# the order scipy's sort (std::sort: insertion sort below 17 elements) leaves them, so their sums
+# are bit-identical; bigger rows go through scipy itself.
+_EQ3_ROW_CAPACITY = 16
+
+
+@njit
+def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides, out_columns, out_values,
+              out_counts):  # pragma: no cover
+    """Eq. 3 row by row: out_counts[t] entries (next state, probability) sorted by next state; -1: too many."""
+    capacity = out_columns.shape[1]
+    columns = np.empty(capacity, dtype=np.int64)
+    values = np.empty(capacity)
+    new_columns = np.empty(capacity, dtype=np.int64)
+    new_values = np.empty(capacity)
+    n_features = features.shape[1]
+    for t in range(features.shape[0]):
+        base = 0
+        for i in range(n_features):
+            base += features[t, i] * strides[i]
+        columns[0] = base
+        values[0] = 1.0
+        count = 1
+        overflow = False
+        for i in range(n_features):
+            n_new = 0
+            for k in range(offsets[i], offsets[i + 1]):
+                value = min(max(origins[t, i] + changes[k], 0), nvec[i] - 1)  # stay inside the space
+                shift = (value - features[t, i]) * strides[i]
+                for e in range(count):
+                    p = probabilities[t, k] * values[e]
+                    if p > 0.0:
+                        if n_new == capacity:
+                            overflow = True
+                            break
+                        new_columns[n_new] = columns[e] + shift
+                        new_values[n_new] = p
+                        n_new += 1
+                if overflow:
+                    break
+            if overflow:
+                break
+            for e in range(n_new):
+                columns[e] = new_columns[e]
+                values[e] = new_values[e]
+            count = n_new
+        if overflow:
+            out_counts[t] = -1
+            continue
+        for a in range(1, count):  # stable insertion sort by next state
+            column, value = columns[a], values[a]
+            b = a - 1
+            while b >= 0 and columns[b] > column:
+                columns[b + 1] = columns[b]
+                values[b + 1] = values[b]
+                b -= 1
+            columns[b + 1] = column
+            values[b + 1] = value
+        n_out = 0
+        e = 0
+        while e < count:  # equal next states add up, in order
+            column, total = columns[e], values[e]
+            e += 1
+            while e < count and columns[e] == column:
+                total += values[e]
+                e += 1
+            out_columns[t, n_out] = column
+            out_values[t, n_out] = total
+            n_out += 1
+        out_counts[t] = n_out
+
+
+@njit
+def _nonzero_rows(columns, probabilities, n_entries):  # pragma: no cover
+    """CSR arrays of the padded rows' non-zero entries, in their order."""
+    n_rows = columns.shape[0]
+    indptr = np.zeros(n_rows + 1, dtype=np.int64)
+    for row in range(n_rows):
+        kept = 0
+        for j in range(n_entries[row]):
+            if probabilities[row, j] != 0.0:
+                kept += 1
+        indptr[row + 1] = indptr[row] + kept
+    indices = np.empty(indptr[n_rows], dtype=np.int64)
+    data = np.empty(indptr[n_rows])
+    for row in range(n_rows):
+        at = indptr[row]
+        for j in range(n_entries[row]):
+            if probabilities[row, j] != 0.0:
+                indices[at] = columns[row, j]
+                data[at] = probabilities[row, j]
+                at += 1
+    return indptr, indices, data
+
+
+def _widened(array: np.ndarray, width: int) -> np.ndarray:
+    wider = np.zeros((array.shape[0], width), dtype=array.dtype)
+    wider[:, : array.shape[1]] = array
+    return wider
 
 
 def with_optimism(arrays: ModelArrays, optimistic: np.ndarray, value: float) -> ModelArrays:

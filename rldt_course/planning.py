@@ -17,12 +17,18 @@ Value iteration repeats the Bellman backup of eq. 1,
 
 until the largest change is below ``tolerance``, and the greedy policy is eq. 2,
 pi(s) = argmax_a Q(s, a).
+
+The sweeps are synchronous (Jacobi): every Q(s, a) of a sweep is computed from the previous
+sweep's values.  They run compiled (numba, ``bellman_sweeps``), in the same order of operations
+as ``R + gamma * (P @ V)`` with scipy, so the values are bit-identical to that.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sparse
+
+from rldt_course.jit import njit
 
 # Section IV: "exact value iteration with a discount factor gamma = 0.99".
 GAMMA = 0.99
@@ -81,33 +87,227 @@ def value_iteration(
         matrix = sparse.diags(1.0 - terminals.reshape(-1)) @ matrix
     matrix = matrix.tocsr()
 
-    flat_rewards = rewards.reshape(-1)
-    if initial_q is None:
-        q = np.zeros(n_states * n_actions)
-    else:
+    if initial_q is not None:
         initial_q = np.asarray(initial_q, dtype=np.float64)
         if initial_q.shape != (n_states, n_actions):
             raise ValueError(f"initial_q must have shape {(n_states, n_actions)}, got {initial_q.shape}")
-        q = initial_q.reshape(-1).copy()
+    q = solve(matrix, rewards, gamma=gamma, tolerance=tolerance, max_iterations=max_iterations, initial_q=initial_q)
+    return q, greedy_policy(q)
 
-    # Column views of Q: with few actions, a chain of np.maximum beats max(axis=1) by several times.
-    for _ in range(max_iterations):
-        columns = q.reshape(n_states, n_actions)
-        values = columns[:, 0].copy()  # V(s') = max_a' Q(s', a')
-        for action in range(1, n_actions):
-            np.maximum(values, columns[:, action], out=values)
-        new_q = flat_rewards + gamma * (matrix @ values)  # eq. 1
-        change = np.abs(new_q - q).max() if new_q.size else 0.0
-        q = new_q
-        if change < tolerance:
-            break
-    else:
+
+def solve(
+    matrix: sparse.csr_matrix,
+    rewards: np.ndarray,
+    *,
+    gamma: float = GAMMA,
+    tolerance: float = 1e-6,
+    max_iterations: int = 100_000,
+    initial_q: np.ndarray | None = None,
+    optimistic: np.ndarray | None = None,
+    optimistic_value: float = 0.0,
+) -> np.ndarray:
+    """Value iteration on a model already in shape, unchecked (the agents' inner loop): Q of shape (S, A).
+
+    ``matrix`` is the (S * A, S) CSR matrix of continuing transitions, ``rewards`` (S, A).  The
+    state-actions in ``optimistic`` (bool (S, A), optional) are worth ``optimistic_value``
+    outright, as R-MAX's optimism makes them (``models.with_optimism``) without building that
+    model.  See ``value_iteration`` for the rest.
+    """
+    n_states, n_actions = rewards.shape
+    q = np.zeros(n_states * n_actions) if initial_q is None else np.array(initial_q, dtype=np.float64).reshape(-1)
+    fixed = np.zeros(0, dtype=np.bool_) if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
+    sweeps = bellman_sweeps(matrix.indptr, matrix.indices, matrix.data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
+                            n_actions, float(gamma), float(tolerance), int(max_iterations), q, fixed, float(optimistic_value))
+    if sweeps > max_iterations:
         raise RuntimeError(
             f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
             "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
         )
-    q = q.reshape(n_states, n_actions)
-    return q, greedy_policy(q)
+    return q.reshape(n_states, n_actions)
+
+
+@njit
+def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q, fixed,
+                   fixed_value):  # pragma: no cover
+    """Eq. 1 swept until no Q moves by ``tolerance``; Q (flat, row s * A + a) is updated in place.
+
+    Synchronous (Jacobi) sweeps, each computed from the previous sweep's values, but a sweep
+    only recomputes the state-actions with a successor whose value V(s') = max_a' Q(s', a')
+    moved in the previous sweep.  The others would get bit for bit the Q they have (the same
+    numbers in the same order), so the result is exactly that of full sweeps, in a fraction of
+    the work when a warm-started model changed in a few places.  Returns the number of sweeps,
+    or ``max_iterations + 1`` if it did not converge.  Rows where ``fixed`` (empty: none) is True
+    are worth ``fixed_value`` outright.
+    """
+    n_rows = rewards.shape[0]
+    n_states = n_rows // n_actions
+    any_fixed = fixed.shape[0] > 0
+    # Predecessors: for each state t, the rows (s, a) with P(t | s, a) > 0 (a transposed index,
+    # built when the first partial sweep needs it).
+    count = np.zeros(n_states + 1, dtype=np.int64)
+    predecessors = np.empty(0, dtype=np.int64)
+    indexed = False
+    values = np.empty(n_states)
+    for s in range(n_states):  # V(s') = max_a' Q(s', a')
+        best = q[s * n_actions]
+        for a in range(1, n_actions):
+            if q[s * n_actions + a] > best:
+                best = q[s * n_actions + a]
+        values[s] = best
+    current, spare = q, np.empty(n_rows)  # this sweep's Q and the next's (swapped, not copied)
+    swapped = False
+    rows = np.empty(n_rows, dtype=np.int64)  # the rows to recompute in a partial sweep
+    n_dirty = n_rows
+    full = True  # the first sweep computes every row
+    marked = np.zeros(n_rows, dtype=np.bool_)
+    state_marked = np.zeros(n_states, dtype=np.bool_)
+    moved = np.empty(n_states, dtype=np.int64)
+    for sweep in range(1, max_iterations + 1):
+        if full:
+            change = _backup_all(indptr, indices, data, rewards, gamma, values, current, spare, fixed, fixed_value)
+        else:
+            change = _backup_rows(indptr, indices, data, rewards, gamma, values, current, spare, fixed, fixed_value,
+                                  rows, n_dirty)
+        # Commit the sweep, and find the states whose value moved.
+        n_moved = 0
+        if full:
+            current, spare = spare, current
+            swapped = not swapped
+            if change < tolerance:
+                break
+            for s in range(n_states):
+                best = current[s * n_actions]
+                for a in range(1, n_actions):
+                    if current[s * n_actions + a] > best:
+                        best = current[s * n_actions + a]
+                if best != values[s]:
+                    values[s] = best
+                    moved[n_moved] = s
+                    n_moved += 1
+        else:
+            for i in range(n_dirty):
+                row = rows[i]
+                current[row] = spare[row]
+            if change < tolerance:
+                break
+            for i in range(n_dirty):
+                s = rows[i] // n_actions
+                if state_marked[s]:
+                    continue
+                state_marked[s] = True
+                best = current[s * n_actions]
+                for a in range(1, n_actions):
+                    if current[s * n_actions + a] > best:
+                        best = current[s * n_actions + a]
+                if best != values[s]:
+                    values[s] = best
+                    moved[n_moved] = s
+                    n_moved += 1
+            for i in range(n_dirty):
+                state_marked[rows[i] // n_actions] = False
+        # Where many values moved a full sweep is cheaper than finding the rows that depend on them.
+        full = 8 * n_moved > n_states
+        if not full:
+            if not indexed:
+                for j in range(indptr[n_rows]):
+                    count[indices[j] + 1] += 1
+                for t in range(n_states):
+                    count[t + 1] += count[t]
+                predecessors = np.empty(indptr[n_rows], dtype=np.int64)
+                filled = count[:-1].copy()
+                for row in range(n_rows):
+                    for j in range(indptr[row], indptr[row + 1]):
+                        predecessors[filled[indices[j]]] = row
+                        filled[indices[j]] += 1
+                indexed = True
+            n_dirty = 0
+            for i in range(n_moved):
+                s = moved[i]
+                for k in range(count[s], count[s + 1]):
+                    row = predecessors[k]
+                    if not marked[row]:
+                        marked[row] = True
+                        rows[n_dirty] = row
+                        n_dirty += 1
+            for i in range(n_dirty):
+                marked[rows[i]] = False
+    else:
+        sweep = max_iterations + 1
+    if swapped:
+        q[:] = current
+    return sweep
+
+
+@njit
+def _backup_all(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, fixed_value):  # pragma: no cover
+    """Eq. 1 for every row into new_q; the largest change."""
+    change = 0.0
+    if fixed.shape[0] == 0:  # the common case, without a test per row
+        for row in range(rewards.shape[0]):
+            total = 0.0  # sum_s' P(s' | s, a) V(s'), in the matrix's order, as scipy's product sums it
+            for j in range(indptr[row], indptr[row + 1]):
+                total += data[j] * values[indices[j]]
+            new_q[row] = rewards[row] + gamma * total
+            change = max(change, abs(new_q[row] - q[row]))
+        return change
+    for row in range(rewards.shape[0]):
+        if fixed[row]:
+            new_q[row] = fixed_value
+        else:
+            total = 0.0
+            for j in range(indptr[row], indptr[row + 1]):
+                total += data[j] * values[indices[j]]
+            new_q[row] = rewards[row] + gamma * total
+        change = max(change, abs(new_q[row] - q[row]))
+    return change
+
+
+@njit
+def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, fixed_value, rows,
+                 n):  # pragma: no cover
+    """Eq. 1 for the rows rows[0 .. n - 1] into new_q; the largest change."""
+    change = 0.0
+    any_fixed = fixed.shape[0] > 0
+    for i in range(n):
+        row = rows[i]
+        if any_fixed and fixed[row]:
+            new_q[row] = fixed_value
+        else:
+            total = 0.0
+            for j in range(indptr[row], indptr[row + 1]):
+                total += data[j] * values[indices[j]]
+            new_q[row] = rewards[row] + gamma * total
+        difference = abs(new_q[row] - q[row])
+        if difference > change:
+            change = difference
+    return change
+
+
+def reachable_states(transitions: sparse.csr_matrix, state: int, n_actions: int) -> np.ndarray:
+    """The states a (S * A, S) model can reach from ``state`` (including it), ascending: breadth-first search."""
+    return _reachable(transitions.indptr, transitions.indices, int(state), int(n_actions),
+                      transitions.shape[1])
+
+
+@njit
+def _reachable(indptr, indices, state, n_actions, n_states):  # pragma: no cover
+    seen = np.zeros(n_states, dtype=np.bool_)
+    seen[state] = True
+    frontier = np.empty(n_states, dtype=np.int64)
+    frontier[0] = state
+    end = 1
+    start = 0
+    while start < end:
+        s = frontier[start]
+        start += 1
+        # The rows s * A .. s * A + A - 1 of P hold the successors of s.
+        for j in range(indptr[s * n_actions], indptr[(s + 1) * n_actions]):
+            t = indices[j]
+            if not seen[t]:
+                seen[t] = True
+                frontier[end] = t
+                end += 1
+    return np.flatnonzero(seen)
 
 
 def greedy_policy(q: np.ndarray) -> np.ndarray:

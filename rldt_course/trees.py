@@ -19,21 +19,22 @@ The tree is Quinlan's C4.5 [10] as the paper describes it:
 
 Ties between splits of equal gain are broken deterministically: the lowest input index first,
 then a categorical test before a numeric one, then the smallest value.  (So in RL-DT, where the
-action is input 0, a tie between the action and a state feature goes to the action.)  Gains
-are computed in exact fixed-point arithmetic (see ``_xlogx_table``), which makes the tree a
-pure function of the *multiset* of experiences: the order they arrived in does not matter.
+action is input 0, a tie between the action and a state feature goes to the action.)
+``information_gain`` below is the gain as a formula; the tree computes the same number in exact
+fixed-point arithmetic (``tree_engine``), which makes the tree a pure function of the *multiset*
+of experiences: the order they arrived in does not matter.
 
 The tree is **incremental** (RL-DT adds one experience per step): every node remembers the
 experiences that reached it and, per input, a table ``value -> outcome counts``.  ``add``
 walks the new experience down the tree and updates those tables; at each node on the way it
 either proves from a bound that the node's test is still the best one (most nodes, see
-``C45Tree._current_gains_and_margins``) or searches all tests again from the tables.  Only
-where the best test changed is the subtree regrown from the node's experiences.  The result
-is exactly the tree ``C45Tree.from_data`` builds from scratch.
+``tree_engine.add_along_path``) or searches all tests again from the tables.  Only
+where the best test changed is the subtree regrown from the node's experiences (``_grow``).
+The result is exactly the tree ``C45Tree.from_data`` builds from scratch.
 
-Cost: an ``add`` that changes no test is cheap (about 0.1-0.5 ms on trees of thousands of
-experiences); one that changes a test regrows that subtree, which on noisy data whose
-splits are near ties (an unpruned tree fitting noise) happens often and costs milliseconds.
+This module is the algorithm.  The bookkeeping behind it (the experience buffers, the count
+tables, the bound) and the compiled parts (the split search, routing many inputs at once) are
+in ``rldt_course.tree_engine``.
 
 Example
 -------
@@ -54,27 +55,38 @@ import math
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from numbers import Real
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal
 
 import numpy as np
 
-__all__ = ["C45Tree", "Split", "Leaf"]
+from rldt_course.tree_engine import (
+    NUMERIC as _NUMERIC,
+    CompiledTree,
+    TreeStatistics,
+    as_input_matrix,
+    as_input_vector,
+    outcome_sort_key,
+    plain_input,
+)
 
-# Entropies are sums of c * log2(c) over counts c.  We keep those terms as integers in units of
-# 2**-32 (rounded once, per count, in `_xlogx_table`), so every sum below is exact and does not
-# depend on the order of its terms: the same counts always give bit-identical gains, whether a
-# node was grown from scratch or updated one experience at a time.
-_FIXED_POINT_SCALE = 2**32
-# Two gains closer than this (in units of 2**-32 bit * experiences, i.e. about 6e-8 / n bits at a
-# node of n experiences) are a tie.  It absorbs the rounding of the fixed-point terms, so splits
-# with mathematically equal gains are always ordered by the tie-break rule, never by rounding.
-_TIE_TOLERANCE = 256
+__all__ = ["C45Tree", "Split", "Leaf", "information_gain"]
 
-# Gain of a "split" that leaves one branch empty (far below any real gain, no overflow).
-_INVALID = -(2**62)
+def entropy(counts: Sequence[int]) -> float:
+    """Entropy in bits of outcome counts: -sum_k p_k log2 p_k with p_k = c_k / N."""
+    total = sum(counts)
+    return -sum(c / total * math.log2(c / total) for c in counts if c > 0)
 
-_NUMERIC = "numeric"
-_CATEGORICAL = "categorical"
+
+def information_gain(true_counts: Sequence[int], false_counts: Sequence[int]) -> float:
+    """C4.5's information gain of a binary test, in bits.
+
+    The entropy of the node's outcomes minus the entropy of its two branches, each weighted by
+    its share of the node's experiences.  ``true_counts[k]`` / ``false_counts[k]``: how many
+    experiences with outcome k pass / fail the test.
+    """
+    node = [t + f for t, f in zip(true_counts, false_counts)]
+    n, n_true, n_false = sum(node), sum(true_counts), sum(false_counts)
+    return entropy(node) - n_true / n * entropy(true_counts) - n_false / n * entropy(false_counts)
 
 
 # --------------------------------------------------------------------------------------------
@@ -174,21 +186,6 @@ class Split:
 Node = Split | Leaf
 
 
-class _Choice(NamedTuple):
-    """The best split `_best_splits` found for one node."""
-
-    feature: int
-    kind: str
-    value: float
-    gain: float  # bits
-    margin: int  # lead over the next best split, in fixed-point n * gain
-    true_counts: np.ndarray  # outcome counts of the true branch (table columns)
-    false_counts: np.ndarray
-
-
-# --------------------------------------------------------------------------------------------
-# The tree
-# --------------------------------------------------------------------------------------------
 class C45Tree:
     """Quinlan's C4.5 decision tree, grown incrementally: one of RL-DT's model trees (section IV).
 
@@ -214,39 +211,30 @@ class C45Tree:
 
     Notes
     -----
-    The tree keeps, for every split node, a table of counts ``[input value, outcome]`` for each
-    input, in one array of shape (nodes, distinct input values, outcomes).  That is small for
-    RL-DT's discrete inputs; inputs with thousands of distinct values (continuous data) make it
-    large and the tree slow.
+    The experiences and the count tables of the split nodes live in a
+    ``tree_engine.TreeStatistics``; the split search and the routing of many inputs are
+    compiled there.
     """
 
     def __init__(self, min_gain: float = 1e-12) -> None:
         self.min_gain = min_gain
         self.root_: Node | None = None
-        self.n_experiences_ = 0
-        self.n_features_in_: int | None = None
-        self.outcomes_: list[Hashable] = []
-        # The experiences, in arrival order, in growing buffers.
-        self._inputs = np.zeros((0, 0))  # (capacity, d) the x vectors
-        self._rows = np.zeros((0, 0), dtype=np.int64)  # (capacity, d) row of each x[f] in the tables
-        self._outcome_column = np.zeros(0, dtype=np.int64)  # (capacity,) column of each y
-        # Distinct values: one row per (input, value) pair, numbered in arrival order.
-        self._value_row: list[dict[float, int]] = []
-        self._row_feature: list[int] = []
-        self._row_value: list[float] = []
-        self._outcome_index: dict[Hashable, int] = {}
-        self._outcome_list: list[Hashable] = []  # in arrival order (the tables' columns)
-        # Count tables of the split nodes: self._tables[node._slot, row, column].
-        self._tables = np.zeros((0, 0, 0), dtype=np.int32)
-        # Per split node: outcome counts of its true and false branch, and the lead of its test.
-        self._branch_counts = np.zeros((0, 2, 0), dtype=np.int64)
-        self._margins = np.zeros(0, dtype=np.int64)
-        self._free_slots: list[int] = []
-        self._next_slot = 0
-        self._xlogx = _xlogx_table(2)
-        self._layout: _CandidateLayout | None = None
-        self._sorted_columns: list[tuple[int, Hashable]] | None = None
-        self._compiled: _CompiledTree | None = None
+        self._statistics = TreeStatistics(min_gain)
+        self._compiled: CompiledTree | None = None
+        self._routed: tuple | None = None  # what _predict_all keeps between calls
+        self._changed_leaves: set[int] = set()  # leaves of the compiled tree updated since
+
+    @property
+    def n_experiences_(self) -> int:
+        return self._statistics.n_experiences
+
+    @property
+    def n_features_in_(self) -> int | None:
+        return self._statistics.n_features
+
+    @property
+    def outcomes_(self) -> list[Hashable]:
+        return self._statistics.outcomes
 
     def __repr__(self) -> str:
         return f"C45Tree(min_gain={self.min_gain!r})"
@@ -274,7 +262,7 @@ class C45Tree:
             The same tree as adding the experiences one by one, in any order.
         """
         tree = cls(**kwargs)
-        tree._store_many(X, Y)
+        tree._statistics.store_many(X, Y)
         if tree.n_experiences_:
             tree.root_ = tree._grow(np.arange(tree.n_experiences_))
         return tree
@@ -296,16 +284,15 @@ class C45Tree:
             changed, or the distribution of the leaf that got the experience changed.  False
             when a leaf that always saw outcome ``y`` sees ``y`` again (nothing to re-plan).
         """
-        index = self._store(x, y)
-        rows = self._rows[index]
-        column = int(self._outcome_column[index])
+        statistics = self._statistics
+        index = statistics.store(x, y)
         if self.root_ is None:
             self.root_ = self._make_leaf([index])
             self._compiled = None
             return True
 
         # Walk the experience down to its leaf, remembering the path.
-        x_values = self._inputs[index].tolist()
+        x_values = statistics.inputs[index].tolist()
         path: list[Split] = []
         went_true: list[bool] = []
         node = self.root_
@@ -316,57 +303,46 @@ class C45Tree:
         leaf = node
 
         if path:
+            # Count the experience at every split on the path.  Where a bound proves that the
+            # split's test still gains the most (tree_engine.add_along_path), keep it;
+            # elsewhere search all tests again.
             for split in path:
                 split._indices.append(index)
             slots = np.array([split._slot for split in path], dtype=np.int64)
             sizes = np.array([len(split._indices) for split in path], dtype=np.int64)
-            n_rows, n_outcomes = len(self._row_feature), len(self._outcome_list)
-            # Did the experience bring a value some node on the path had not seen?
-            seen = self._tables[slots[:, None], rows[None, :], :n_outcomes].sum(axis=2)
-            new_value = (seen == 0).any(axis=1)
-            self._tables[slots[:, None], rows[None, :], column] += 1
-            branch = np.where(went_true, 0, 1)
-            cost = self._branch_cost_of_one_more(slots, branch, column)
-            self._branch_counts[slots, branch, column] += 1
-            gains, margins = self._current_gains_and_margins(slots, sizes, cost)
-            threshold = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
-            # Where the bound proves the test still wins, skip the full search (see
-            # _current_gains_and_margins); elsewhere search all splits again.
-            certain = ~new_value & (margins > _TIE_TOLERANCE) & (gains > threshold)
-            self._margins[slots] = margins
+            gains, certain = statistics.count_along_path(slots, sizes, went_true, index)
             to_search = np.flatnonzero(~certain)
             searched = {}
             if to_search.size:
-                tables = self._tables[slots[to_search], :n_rows, :n_outcomes]
-                choices, _ = self._best_splits(tables, sizes[to_search])
+                choices, _ = statistics.best_splits(statistics.tables, slots[to_search], sizes[to_search])
                 searched = dict(zip(to_search.tolist(), choices))
             for depth, split in enumerate(path):
                 if depth not in searched:
-                    split.gain = int(gains[depth]) / (int(sizes[depth]) * _FIXED_POINT_SCALE)
+                    split.gain = statistics.bits(int(gains[depth]), int(sizes[depth]))
                     continue
                 choice = searched[depth]
                 if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
                     split.gain = choice.gain
-                    self._margins[split._slot] = choice.margin
+                    statistics.margins[split._slot] = choice.margin
                     continue
                 # The best test at this node changed: regrow its subtree from its experiences.
                 self._replace(path, went_true, depth, self._grow(np.asarray(split._indices)))
-                self._release(split)
+                statistics.release([node._slot for node, _ in _walk_from(split) if isinstance(node, Split)])
                 return True
 
         # The experience reached `leaf` and every test above it still stands.
-        if leaf._one_input and x_values != self._inputs[leaf._indices[0]].tolist():
+        if leaf._one_input and x_values != statistics.inputs[leaf._indices[0]].tolist():
             leaf._one_input = False
         leaf._indices.append(index)
-        outcome = self._outcome_list[column]
+        outcome = statistics.outcome_list[int(statistics.outcome_column[index])]
         if outcome in leaf.counts:
             leaf.counts[outcome] += 1
         else:
             leaf.counts[outcome] = 1
-            leaf.counts = self._sorted_counts(leaf.counts)
+            leaf.counts = {o: leaf.counts[o] for o in sorted(leaf.counts, key=outcome_sort_key)}
         if len(leaf.counts) == 1:
             return False  # still pure, same outcome: same prediction, no split possible
-        self._compiled = None
+        self._leaf_changed(leaf)
         if leaf._one_input:
             return True  # one state-action, several outcomes: a new distribution, no split
         regrown = self._grow(np.asarray(leaf._indices))
@@ -383,17 +359,86 @@ class C45Tree:
             True when any of the additions may have changed a prediction (see ``add``).
         """
         if self.root_ is None:
-            self._store_many(X, Y)
+            self._statistics.store_many(X, Y)
             if self.n_experiences_:
                 self.root_ = self._grow(np.arange(self.n_experiences_))
                 self._compiled = None
                 return True
             return False
-        X_checked, Y_list = self._check_many(X, Y)
+        X_checked, Y_list = self._statistics.check_many(X, Y)
         changed = False
         for x, y in zip(X_checked, Y_list):
             changed |= self.add(x, y)
         return changed
+
+    def _grow(self, indices: np.ndarray) -> Node:
+        """Grow the C4.5 subtree of a set of experiences from scratch, level by level.
+
+        A pure node (one outcome) is a leaf; any other node is split by its best test, unless
+        no test gains more than ``min_gain``.  The nodes of a level are searched together (one
+        batch for the compiled search).
+        """
+        statistics = self._statistics
+        n_rows, n_outcomes = len(statistics.row_feature), len(statistics.outcome_list)
+        batch = max(1, min(256, 4_000_000 // max(1, n_rows * n_outcomes)))
+        holder: list[Node] = []
+
+        def attach(node: Node, parent: Split | None, branch: str) -> None:
+            if parent is None:
+                holder.append(node)
+            else:
+                setattr(parent, branch, node)
+
+        # Each pending node: (its experiences, parent split or None, branch attribute name).
+        pending: list[tuple[np.ndarray, Split | None, str]] = [(indices, None, "")]
+        while pending:
+            work: list[tuple[np.ndarray, Split | None, str]] = []
+            while pending and len(work) < batch:
+                group, parent, branch = pending.pop()
+                outcomes = statistics.outcome_column[group]
+                if (outcomes == outcomes[0]).all():  # pure: a leaf
+                    leaf = Leaf({statistics.outcome_list[int(outcomes[0])]: len(group)})
+                    leaf._indices = group.tolist()
+                    leaf._one_input = statistics.one_input(group)
+                    attach(leaf, parent, branch)
+                else:
+                    work.append((group, parent, branch))
+            if not work:
+                continue
+            groups = [group for group, _, _ in work]
+            tables = statistics.count_tables(groups)
+            sizes = np.array([len(g) for g in groups], dtype=np.int64)
+            choices, totals = statistics.best_splits(tables, np.arange(len(groups)), sizes)
+            for (group, parent, branch), table, choice, counts in zip(work, tables, choices, totals):
+                if choice is None:  # no test gains enough: a leaf
+                    attach(self._make_leaf(group.tolist(), counts), parent, branch)
+                    continue
+                node = Split(choice.feature, choice.kind, choice.value, choice.gain, None, None)  # type: ignore[arg-type]
+                node._indices = group.tolist()
+                node._slot = statistics.keep_tables(table, choice)
+                column = statistics.inputs[group, choice.feature]
+                passes = column > choice.value if choice.kind == _NUMERIC else column == choice.value
+                pending.append((group[passes], node, "true_branch"))
+                pending.append((group[~passes], node, "false_branch"))
+                attach(node, parent, branch)
+        return holder[0]
+
+    def _make_leaf(self, indices: list[int], counts: np.ndarray | None = None) -> Leaf:
+        """A leaf of these experiences (``counts``: their outcome counts per table column)."""
+        leaf = Leaf(self._statistics.outcome_counts(indices, counts))
+        leaf._indices = indices
+        leaf._one_input = self._statistics.one_input(np.asarray(indices))
+        return leaf
+
+    def _replace(self, path: list[Split], went_true: list[bool], depth: int, node: Node) -> None:
+        """Put `node` where the path's node at `depth` (the leaf when depth == len(path)) was."""
+        self._compiled = None
+        if depth == 0:
+            self.root_ = node
+        elif went_true[depth - 1]:
+            path[depth - 1].true_branch = node
+        else:
+            path[depth - 1].false_branch = node
 
     # ---------------------------------------------------------------- predictions
     def predict(self, x: Sequence[float]) -> dict[Hashable, float]:
@@ -438,6 +483,34 @@ class C45Tree:
         leaf_of_row = compiled.route(X)
         return compiled.outcomes.copy(), compiled.leaf_probabilities[leaf_of_row]
 
+    def _predict_all(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``predict_many`` for a model that asks about the same inputs again and again (RL-DT's every state-action).
+
+        ``X`` is trusted: a C-contiguous float64 array that is never modified (it is not checked).
+        While the tree's structure stands, the routing of the rows is kept and only the rows in
+        leaves whose counts changed are updated.  Returns ``(outcomes, probabilities, changed)``:
+        ``probabilities`` is the tree's own array, updated in place by the next call;
+        ``changed`` marks the rows whose distribution may differ from the previous call's (None:
+        any row may).
+        """
+        compiled = self._compile()
+        routed = self._routed
+        if routed is None or routed[0] is not X or routed[1] is not compiled:
+            leaves = compiled.route(X)
+            order = np.argsort(leaves, kind="stable")  # the rows of each leaf, together
+            starts = np.searchsorted(leaves[order], np.arange(len(compiled.leaf_probabilities) + 1))
+            self._routed = (X, compiled, compiled.leaf_probabilities[leaves], order, starts)
+            self._changed_leaves = set()
+            return compiled.outcomes.copy(), self._routed[2], None
+        _, _, probabilities, order, starts = routed
+        changed = np.zeros(len(X), dtype=bool)
+        for leaf in self._changed_leaves:
+            rows = order[starts[leaf]:starts[leaf + 1]]
+            probabilities[rows] = compiled.leaf_probabilities[leaf]
+            changed[rows] = True
+        self._changed_leaves = set()
+        return compiled.outcomes.copy(), probabilities, changed
+
     def predict_mean_many(self, X: Any) -> np.ndarray:
         """Average outcome of the matching leaf for each row of ``X``, shape (n,)."""
         self._require_numeric_outcomes()
@@ -457,13 +530,7 @@ class C45Tree:
 
     def _walk(self):
         """Every node with its depth, in pre-order (true branch first), without recursion."""
-        stack = [] if self.root_ is None else [(self.root_, 0)]
-        while stack:
-            node, depth = stack.pop()
-            yield node, depth
-            if isinstance(node, Split):
-                stack.append((node.false_branch, depth + 1))
-                stack.append((node.true_branch, depth + 1))
+        return iter(()) if self.root_ is None else _walk_from(self.root_)
 
     # ---------------------------------------------------------------- showing the tree
     def to_text(
@@ -579,22 +646,13 @@ class C45Tree:
     def _check_input(self, x: Any) -> np.ndarray:
         if self.root_ is None:
             raise ValueError("the tree has no experiences yet: add experiences first")
-        return _as_input_vector(x, self.n_features_in_)
+        values = plain_input(x, self.n_features_in_)
+        return values if values is not None else as_input_vector(x, self.n_features_in_)
 
     def _check_inputs(self, X: Any) -> np.ndarray:
         if self.root_ is None:
             raise ValueError("the tree has no experiences yet: add experiences first")
-        return _as_input_matrix(X, self.n_features_in_)
-
-    def _check_many(self, X: Any, Y: Sequence[Hashable]) -> tuple[np.ndarray, list[Hashable]]:
-        X_checked = _as_input_matrix(X, self.n_features_in_)
-        Y_list = list(Y) if not isinstance(Y, np.ndarray) else Y.tolist()
-        if len(Y_list) != len(X_checked):
-            raise ValueError(
-                f"X has {len(X_checked)} rows but Y has {len(Y_list)} outcomes: "
-                "give one outcome per input"
-            )
-        return X_checked, [_check_outcome(y) for y in Y_list]
+        return as_input_matrix(X, self.n_features_in_)
 
     def _check_names(self, feature_names: Sequence[str] | None) -> None:
         if feature_names is not None and self.n_features_in_ is not None:
@@ -612,320 +670,6 @@ class C45Tree:
                     "number: use predict() for a distribution instead"
                 )
 
-    # ---------------------------------------------------------------- storing experiences
-    def _store(self, x: Any, y: Hashable) -> int:
-        """Check and append one experience; return its index."""
-        x_checked = _as_input_vector(x, self.n_features_in_)
-        y = _check_outcome(y)
-        return self._append(x_checked[None, :], [y])
-
-    def _store_many(self, X: Any, Y: Sequence[Hashable]) -> None:
-        X_checked, Y_list = self._check_many(X, Y)
-        if len(Y_list):
-            self._append(X_checked, Y_list)
-
-    def _append(self, X: np.ndarray, Y: list[Hashable]) -> int:
-        """Append checked experiences to the buffers; return the index of the first."""
-        n_new, d = X.shape
-        if self.n_features_in_ is None:
-            self.n_features_in_ = d
-            self._value_row = [{} for _ in range(d)]
-            self._inputs = np.zeros((16, d))
-            self._rows = np.zeros((16, d), dtype=np.int64)
-            self._outcome_column = np.zeros(16, dtype=np.int64)
-        start = self.n_experiences_
-        end = start + n_new
-        if end > len(self._inputs):
-            capacity = max(end, 2 * len(self._inputs))
-            self._inputs = _grown(self._inputs, capacity)
-            self._rows = _grown(self._rows, capacity)
-            self._outcome_column = _grown(self._outcome_column, capacity)
-        self._inputs[start:end] = X
-        new_values = False
-        for f in range(d):
-            value_row = self._value_row[f]
-            column = X[:, f]
-            for value in np.unique(column).tolist():
-                if value not in value_row:
-                    value_row[value] = len(self._row_feature)
-                    self._row_feature.append(f)
-                    self._row_value.append(value)
-                    new_values = True
-            if n_new == 1:
-                self._rows[start, f] = value_row[float(column[0])]
-            else:
-                self._rows[start:end, f] = [value_row[v] for v in column.tolist()]
-        new_outcomes = False
-        for i, y in enumerate(Y):
-            column_index = self._outcome_index.get(y)
-            if column_index is None:
-                column_index = len(self._outcome_list)
-                self._outcome_index[y] = column_index
-                self._outcome_list.append(y)
-                new_outcomes = True
-            self._outcome_column[start + i] = column_index
-        self.n_experiences_ = end
-        if new_outcomes:
-            self.outcomes_ = sorted(self._outcome_list, key=_outcome_sort_key)
-            self._sorted_columns = None
-        if new_values:
-            self._layout = None
-        if end >= len(self._xlogx):
-            self._xlogx = _xlogx_table(max(end + 1, 2 * len(self._xlogx)), self._xlogx)
-        self._reserve_tables(self._next_slot)
-        return start
-
-    # ---------------------------------------------------------------- choosing splits
-    def _best_splits(
-        self, tables: np.ndarray, sizes: np.ndarray
-    ) -> tuple[list[_Choice | None], np.ndarray]:
-        """The best split of each node from its count tables.
-
-        Parameters
-        ----------
-        tables : int array of shape (nodes, distinct values, outcomes)
-            ``tables[p, r, k]``: experiences at node p whose input ``row_feature[r]`` equals
-            ``row_value[r]`` and whose outcome is column k.
-        sizes : int array of shape (nodes,)
-            Number of experiences at each node.
-
-        Returns
-        -------
-        choices : list
-            Per node a ``_Choice``, or None when no split gains enough.  Its ``margin`` is how
-            much more (n * gain, fixed point) the chosen split gains than any other; `add` uses
-            it to skip searches whose answer cannot have changed.
-        totals : int array of shape (nodes, outcomes)
-            Outcome counts of each node.
-        """
-        layout = self._candidate_layout()
-        # Values none of these nodes has offer no valid test: leave their rows out.
-        present = tables.any(axis=(0, 2))
-        if not present.all():
-            layout = layout.restricted(present)
-        xlogx = self._xlogx
-        # Rows sorted by (input, value): a numeric test x > v needs cumulative counts.
-        counts = tables[:, layout.order, :].astype(np.int64)
-        cumulative = np.cumsum(counts, axis=1)
-        padded = np.concatenate([np.zeros_like(cumulative[:, :1]), cumulative], axis=1)
-        below_or_equal = cumulative - padded[:, layout.block_start, :]  # counts of x <= v
-        totals = cumulative[:, layout.block_end[0] - 1, :]  # outcome counts of each node
-        # One side of each candidate: x = v (categorical) and x <= v (numeric); the other
-        # side is the rest.  Both sides enter the score the same way.
-        side = np.concatenate([counts, below_or_equal], axis=1)
-        other = totals[:, None, :] - side
-        side_size = side.sum(axis=2)
-        other_size = sizes[:, None] - side_size
-        # n * (weighted entropy of the branches) = sum over branches of h(branch), where
-        # h(counts) = N log2 N - sum_k c_k log2 c_k, N = sum_k c_k  (in fixed point).
-        score = (
-            xlogx[side_size] - xlogx[side].sum(axis=2) + xlogx[other_size] - xlogx[other].sum(axis=2)
-        )
-        parent = xlogx[sizes] - xlogx[totals].sum(axis=1)
-        gain = parent[:, None] - score  # n * information gain, fixed point
-        # A test needs two non-empty branches; x > v is only tried for values v seen at the node
-        # (an unseen v splits like the seen value below it, which wins the tie anyway).
-        valid = (side_size > 0) & (other_size > 0)
-        valid[:, counts.shape[1] :] &= side_size[:, : counts.shape[1]] > 0
-        gain = np.where(valid, gain, _INVALID)
-        gain = gain[:, layout.candidate_order]  # ordered by the tie-break rule
-        best = gain.max(axis=1)
-        threshold = np.maximum(_TIE_TOLERANCE, self.min_gain * sizes * _FIXED_POINT_SCALE)
-        first_tied = np.argmax(gain >= (best - _TIE_TOLERANCE)[:, None], axis=1)
-        nodes = np.arange(len(sizes))
-        chosen = gain[nodes, first_tied]
-        gain[nodes, first_tied] = _INVALID
-        margin = chosen - gain.max(axis=1)
-        # The chosen test's branches: `side` is x = v (true branch) or x <= v (false branch).
-        column = layout.candidate_order[first_tied]
-        chosen_side, chosen_other = side[nodes, column], other[nodes, column]
-        choices: list[_Choice | None] = []
-        for p in range(len(sizes)):
-            if best[p] <= threshold[p]:
-                choices.append(None)
-                continue
-            candidate = int(first_tied[p])
-            kind = str(layout.kind[candidate])
-            yes, no = (
-                (chosen_side[p], chosen_other[p]) if kind == _CATEGORICAL else (chosen_other[p], chosen_side[p])
-            )
-            choices.append(
-                _Choice(
-                    int(layout.feature[candidate]), kind, float(layout.value[candidate]),
-                    int(chosen[p]) / (int(sizes[p]) * _FIXED_POINT_SCALE), int(margin[p]), yes, no,
-                )
-            )  # fmt: skip
-        return choices, totals
-
-    def _branch_cost_of_one_more(self, slots: np.ndarray, branch: np.ndarray, column: int) -> np.ndarray:
-        """How much h(counts) of each node's branch ``branch`` grows with one more experience
-        of outcome ``column``: xlogx(N + 1) - xlogx(N) - xlogx(c + 1) + xlogx(c)."""
-        xlogx = self._xlogx
-        counts = self._branch_counts[slots, branch, : len(self._outcome_list)]
-        size, same = counts.sum(axis=1), counts[:, column]
-        return xlogx[size + 1] - xlogx[size] - xlogx[same + 1] + xlogx[same]
-
-    def _current_gains_and_margins(
-        self, slots: np.ndarray, sizes: np.ndarray, cost: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Exact n * gain of each node's current test, and a lower bound on its lead.
-
-        For any candidate split c, n * gain(c) = H_parent - S(c), where S(c) is the sum of
-        h(counts) over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).
-        One more experience adds to one branch of every candidate, and h never shrinks when an
-        item is added, so S(c) does not decrease and the lead shrinks by at most the growth of
-        S(b), ``cost``, known exactly.  While the lead stays above the tie tolerance, no new
-        input value reached the node (which would allow new tests) and b still gains enough,
-        b is provably still the best test, without searching.
-        """
-        xlogx = self._xlogx
-        branches = self._branch_counts[slots, :, : len(self._outcome_list)]
-        parent = xlogx[sizes] - xlogx[branches.sum(axis=1)].sum(axis=1)
-        children = xlogx[branches.sum(axis=2)].sum(axis=1) - xlogx[branches].sum(axis=(1, 2))
-        rounding = 16  # the fixed-point terms are rounded: never trust the last few units
-        return parent - children, self._margins[slots] - cost - rounding
-
-    def _candidate_layout(self) -> _CandidateLayout:
-        if self._layout is None:
-            self._layout = _CandidateLayout.build(self._row_feature, self._row_value)
-        return self._layout
-
-    def _count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
-        """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""
-        n_rows, n_outcomes = len(self._row_feature), len(self._outcome_list)
-        sizes = np.array([len(g) for g in groups], dtype=np.int64)
-        members = np.concatenate(groups)
-        group_of = np.repeat(np.arange(len(groups), dtype=np.int64), sizes)
-        codes = (group_of[:, None] * n_rows + self._rows[members]) * n_outcomes
-        codes += self._outcome_column[members][:, None]
-        flat = np.bincount(codes.ravel(), minlength=len(groups) * n_rows * n_outcomes)
-        return flat.reshape(len(groups), n_rows, n_outcomes)
-
-    # ---------------------------------------------------------------- growing subtrees
-    def _grow(self, indices: np.ndarray) -> Node:
-        """Grow the C4.5 subtree of a set of experiences from scratch, level by level.
-
-        The nodes of a level are searched together (one batch of numpy work); a pure node
-        (one outcome) is a leaf without any search.
-        """
-        n_rows, n_outcomes = len(self._row_feature), len(self._outcome_list)
-        batch = max(1, min(256, 4_000_000 // max(1, n_rows * n_outcomes)))
-        holder: list[Node] = []
-
-        def attach(node: Node, parent: Split | None, branch: str) -> None:
-            if parent is None:
-                holder.append(node)
-            else:
-                setattr(parent, branch, node)
-
-        # Each pending node: (its experiences, parent split or None, branch attribute name).
-        pending: list[tuple[np.ndarray, Split | None, str]] = [(indices, None, "")]
-        while pending:
-            work: list[tuple[np.ndarray, Split | None, str]] = []
-            while pending and len(work) < batch:
-                group, parent, branch = pending.pop()
-                outcomes = self._outcome_column[group]
-                if (outcomes == outcomes[0]).all():
-                    outcome = self._outcome_list[int(outcomes[0])]
-                    leaf = Leaf({outcome: len(group)})
-                    leaf._indices = group.tolist()
-                    leaf._one_input = self._one_input(group)
-                    attach(leaf, parent, branch)
-                else:
-                    work.append((group, parent, branch))
-            if not work:
-                continue
-            groups = [group for group, _, _ in work]
-            tables = self._count_tables(groups)
-            sizes = np.array([len(g) for g in groups], dtype=np.int64)
-            choices, totals = self._best_splits(tables, sizes)
-            for (group, parent, branch), table, choice, counts in zip(work, tables, choices, totals):
-                if choice is None:
-                    attach(self._make_leaf(group.tolist(), counts), parent, branch)
-                    continue
-                node = Split(choice.feature, choice.kind, choice.value, choice.gain, None, None)  # type: ignore[arg-type]
-                node._indices = group.tolist()
-                node._slot = slot = self._allocate_slot()
-                self._tables[slot, :n_rows, :n_outcomes] = table
-                self._branch_counts[slot, 0, :n_outcomes] = choice.true_counts
-                self._branch_counts[slot, 1, :n_outcomes] = choice.false_counts
-                self._margins[slot] = choice.margin
-                column = self._inputs[group, choice.feature]
-                passes = column > choice.value if choice.kind == _NUMERIC else column == choice.value
-                pending.append((group[passes], node, "true_branch"))
-                pending.append((group[~passes], node, "false_branch"))
-                attach(node, parent, branch)
-        return holder[0]
-
-    def _make_leaf(self, indices: list[int], counts: np.ndarray | None = None) -> Leaf:
-        """A leaf of these experiences (``counts``: their outcome counts per table column)."""
-        if counts is None:
-            counts = np.bincount(self._outcome_column[indices], minlength=len(self._outcome_list))
-        per_column = counts.tolist()
-        leaf = Leaf({outcome: per_column[k] for k, outcome in self._columns_in_outcome_order() if per_column[k]})
-        leaf._indices = indices
-        leaf._one_input = self._one_input(np.asarray(indices))
-        return leaf
-
-    def _one_input(self, indices: np.ndarray) -> bool:
-        inputs = self._inputs[indices]
-        return bool((inputs == inputs[0]).all())
-
-    def _columns_in_outcome_order(self) -> list[tuple[int, Hashable]]:
-        if self._sorted_columns is None:
-            self._sorted_columns = sorted(
-                enumerate(self._outcome_list), key=lambda item: _outcome_sort_key(item[1])
-            )
-        return self._sorted_columns
-
-    def _sorted_counts(self, counts: dict[Hashable, int]) -> dict[Hashable, int]:
-        return {outcome: counts[outcome] for outcome in sorted(counts, key=_outcome_sort_key)}
-
-    def _replace(self, path: list[Split], went_true: list[bool], depth: int, node: Node) -> None:
-        """Put `node` where the path's node at `depth` (the leaf when depth == len(path)) was."""
-        self._compiled = None
-        if depth == 0:
-            self.root_ = node
-        elif went_true[depth - 1]:
-            path[depth - 1].true_branch = node
-        else:
-            path[depth - 1].false_branch = node
-
-    # ---------------------------------------------------------------- the table of count tables
-    def _allocate_slot(self) -> int:
-        if self._free_slots:
-            slot = self._free_slots.pop()
-            self._tables[slot] = 0
-            return slot
-        slot = self._next_slot
-        self._next_slot += 1
-        self._reserve_tables(self._next_slot)
-        return slot
-
-    def _release(self, subtree: Node) -> None:
-        """Free the table rows of a discarded subtree's splits."""
-        stack = [subtree]
-        while stack:
-            node = stack.pop()
-            if isinstance(node, Split):
-                self._free_slots.append(node._slot)
-                stack.extend((node.true_branch, node.false_branch))
-
-    def _reserve_tables(self, n_slots: int) -> None:
-        """Grow the (slots, rows, outcomes) array, doubling any dimension that is too small."""
-        need = (n_slots, len(self._row_feature), len(self._outcome_list))
-        have = self._tables.shape
-        if all(n <= h for n, h in zip(need, have)):
-            return
-        shape = tuple(h if n <= h else max(n, 2 * h, 4) for n, h in zip(need, have))
-        grown = np.zeros(shape, dtype=np.int32)
-        grown[: have[0], : have[1], : have[2]] = self._tables
-        self._tables = grown
-        branch_counts = np.zeros((shape[0], 2, shape[2]), dtype=np.int64)
-        branch_counts[: have[0], :, : have[2]] = self._branch_counts
-        self._branch_counts = branch_counts
-        self._margins = _grown(self._margins, shape[0])
-
     # ---------------------------------------------------------------- prediction helpers
     def _leaf_of(self, x: np.ndarray) -> Leaf:
         node = self.root_
@@ -933,154 +677,35 @@ class C45Tree:
             node = node.true_branch if node.passes(x) else node.false_branch
         return node  # type: ignore[return-value]
 
-    def _compile(self) -> _CompiledTree:
+    def _leaf_changed(self, leaf: Leaf) -> None:
+        """The counts of ``leaf`` changed, not the tree's structure: update its flattened distribution in place."""
+        compiled = self._compiled
+        if compiled is not None and len(compiled.outcomes) == len(self.outcomes_):
+            compiled.set_leaf(leaf)
+            self._changed_leaves.add(compiled.leaf_of[id(leaf)])
+        else:
+            self._compiled = None
+
+    def _compile(self) -> CompiledTree:
         if self._compiled is None:
-            self._compiled = _CompiledTree.build(self.root_, self.outcomes_)  # type: ignore[arg-type]
+            self._compiled = CompiledTree.build(self.root_, self.outcomes_)  # type: ignore[arg-type]
         return self._compiled
 
 
 # --------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------
-@dataclass
-class _CandidateLayout:
-    """Where each candidate split sits in `_best_splits`' arrays, for the current distinct values.
-
-    Rows are sorted by (input, value).  Candidates are ``x = v`` for every row, then ``x > v`` for
-    every row; ``candidate_order`` reorders them by the tie-break rule: input, categorical before
-    numeric, value.
-    """
-
-    order: np.ndarray  # sorted position -> table row
-    row_feature: np.ndarray  # sorted position -> its input
-    row_value: np.ndarray  # sorted position -> its value
-    block_start: np.ndarray  # sorted position -> first sorted position of its input's block
-    block_end: np.ndarray  # input -> one past its block's last sorted position
-    candidate_order: np.ndarray
-    feature: np.ndarray  # per candidate, in candidate order
-    kind: np.ndarray
-    value: np.ndarray
-
-    @classmethod
-    def build(cls, row_feature: list[int], row_value: list[float]) -> _CandidateLayout:
-        n_rows = len(row_feature)
-        order = np.array(
-            sorted(range(n_rows), key=lambda r: (row_feature[r], row_value[r])), dtype=np.int64
-        )
-        return cls._from_sorted(order, np.asarray(row_feature)[order], np.asarray(row_value)[order])
-
-    def restricted(self, present_rows: np.ndarray) -> _CandidateLayout:
-        """The layout of only the table rows where ``present_rows`` is True."""
-        keep = present_rows[self.order]
-        return _CandidateLayout._from_sorted(
-            self.order[keep], self.row_feature[keep], self.row_value[keep]
-        )
-
-    @classmethod
-    def _from_sorted(cls, order: np.ndarray, features: np.ndarray, values: np.ndarray) -> _CandidateLayout:
-        n_rows = len(order)
-        n_features = int(features.max()) + 1
-        block_first = np.searchsorted(features, np.arange(n_features), side="left")
-        block_end = np.searchsorted(features, np.arange(n_features), side="right")
-        # Candidate i < n_rows is x = v at sorted position i, candidate n_rows + i is x > v there;
-        # sort them by (input, categorical first, value).
-        position = np.tile(np.arange(n_rows), 2)
-        is_numeric = np.repeat([0, 1], n_rows)
-        candidate_order = np.lexsort((position, is_numeric, features[position]))
-        position = candidate_order % n_rows
-        return cls(
-            order=order,
-            row_feature=features,
-            row_value=values,
-            block_start=block_first[features],
-            block_end=block_end,
-            candidate_order=candidate_order,
-            feature=features[position],
-            kind=np.where(candidate_order < n_rows, _CATEGORICAL, _NUMERIC),
-            value=values[position],
-        )
 
 
-@dataclass
-class _CompiledTree:
-    """The tree flattened into arrays, so many inputs are routed at once with numpy.
-
-    Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
-    and ``high = inf``; ``x = v`` has ``low = high = v``.  A leaf's children are itself.
-    """
-
-    feature: np.ndarray  # per node (0 for leaves)
-    low: np.ndarray
-    high: np.ndarray
-    children: np.ndarray  # node 2i: where node i's false branch is, 2i + 1: its true branch
-    is_leaf: np.ndarray
-    leaf_number: np.ndarray  # per node: its row in leaf_probabilities (-1 for splits)
-    leaf_probabilities: np.ndarray  # (leaves, outcomes)
-    outcomes: np.ndarray
-
-    @classmethod
-    def build(cls, root: Node, outcomes: list[Hashable]) -> _CompiledTree:
-        nodes: list[Node] = []
-        number: dict[int, int] = {}
-        stack = [root]
-        while stack:
-            node = stack.pop()
-            number[id(node)] = len(nodes)
-            nodes.append(node)
-            if isinstance(node, Split):
-                stack.extend((node.false_branch, node.true_branch))
-        n = len(nodes)
-        feature = np.zeros(n, dtype=np.int64)
-        low = np.full(n, np.inf)
-        high = np.full(n, np.inf)
-        children = np.repeat(np.arange(n, dtype=np.int64), 2)
-        is_leaf = np.zeros(n, dtype=bool)
-        leaf_number = np.full(n, -1, dtype=np.int64)
-        column = {outcome: k for k, outcome in enumerate(outcomes)}
-        leaf_rows = []
-        for i, node in enumerate(nodes):
-            if isinstance(node, Split):
-                feature[i] = node.feature
-                if node.kind == _NUMERIC:
-                    low[i] = np.nextafter(node.value, np.inf)
-                else:
-                    low[i] = high[i] = node.value
-                children[2 * i] = number[id(node.false_branch)]
-                children[2 * i + 1] = number[id(node.true_branch)]
-            else:
-                is_leaf[i] = True
-                leaf_number[i] = len(leaf_rows)
-                row = np.zeros(len(outcomes))
-                total = node.n_experiences
-                for outcome, count in node.counts.items():
-                    row[column[outcome]] = count / total
-                leaf_rows.append(row)
-        probabilities = np.array(leaf_rows).reshape(len(leaf_rows), len(outcomes))
-        return cls(
-            feature, low, high, children, is_leaf, leaf_number, probabilities, np.array(outcomes)
-        )
-
-    def route(self, X: np.ndarray, levels_per_check: int = 4) -> np.ndarray:
-        """Leaf number of each row of X: all rows step down one level per iteration.
-
-        Rows that reached a leaf stay there (a leaf is its own child); every few levels they
-        are dropped from the working set.
-        """
-        n_features = X.shape[1]
-        flat = X.ravel()
-        node = np.zeros(len(X), dtype=np.int64)
-        rows = np.arange(len(X))
-        here = node.copy()
-        offsets = rows * n_features
-        while rows.size:
-            for _ in range(levels_per_check):
-                x = flat[offsets + self.feature[here]]
-                passes = (x >= self.low[here]) != (x > self.high[here])
-                here = self.children[2 * here + passes]
-            node[rows] = here
-            inside = ~self.is_leaf[here]
-            rows, here, offsets = rows[inside], here[inside], offsets[inside]
-        return self.leaf_number[node]
+def _walk_from(root: Node):
+    """Every node under ``root`` with its depth, in pre-order (true branch first), without recursion."""
+    stack = [(root, 0)]
+    while stack:
+        node, depth = stack.pop()
+        yield node, depth
+        if isinstance(node, Split):
+            stack.append((node.false_branch, depth + 1))
+            stack.append((node.true_branch, depth + 1))
 
 
 @dataclass(frozen=True)
@@ -1161,83 +786,3 @@ def _value_label(feature: int, value: float, value_names: Mapping[int, Any] | No
         elif float(value).is_integer() and 0 <= int(value) < len(labels):
             return str(labels[int(value)])
     return _format_number(value)
-
-
-def _xlogx_table(size: int, previous: np.ndarray | None = None) -> np.ndarray:
-    """round(c * log2(c) * 2**32) for c = 0 .. size-1, as int64 (exact sums, see top).
-
-    Computed with Python's math.log2 one count at a time, so an entry never depends on the
-    table's size or on how it was grown.
-    """
-    start = 0 if previous is None else len(previous)
-    new = [round(c * math.log2(c) * _FIXED_POINT_SCALE) if c > 1 else 0 for c in range(start, size)]
-    table = np.array(new, dtype=np.int64)
-    return table if previous is None else np.concatenate([previous, table])
-
-
-def _grown(array: np.ndarray, capacity: int) -> np.ndarray:
-    grown = np.zeros((capacity,) + array.shape[1:], dtype=array.dtype)
-    grown[: len(array)] = array
-    return grown
-
-
-def _outcome_sort_key(outcome: Hashable) -> tuple:
-    if isinstance(outcome, Real):
-        return (0, float(outcome), "")
-    return (1, type(outcome).__name__, repr(outcome))
-
-
-def _check_outcome(y: Any) -> Hashable:
-    if isinstance(y, np.generic):
-        y = y.item()
-    try:
-        hash(y)
-    except TypeError:
-        raise TypeError(
-            f"outcome {y!r} is not hashable: give an int, float, bool or str outcome"
-        ) from None
-    if isinstance(y, float) and math.isnan(y):
-        raise ValueError("outcome is NaN: give a finite outcome (a change, a reward or a flag)")
-    return y
-
-
-def _as_input_vector(x: Any, n_features: int | None) -> np.ndarray:
-    array = np.asarray(x)
-    if array.ndim != 1:
-        raise ValueError(
-            f"an input must be a flat sequence <a, s1, ..., sn>, got an array of shape "
-            f"{array.shape}: pass one input at a time (or use the *_many methods)"
-        )
-    return _check_matrix(array[None, :], n_features, "input")[0]
-
-
-def _as_input_matrix(X: Any, n_features: int | None) -> np.ndarray:
-    array = np.asarray(X)
-    if array.ndim == 1 and array.size == 0:
-        array = array.reshape(0, n_features or 0)
-    if array.ndim != 2:
-        raise ValueError(
-            f"X must be a 2-D array of inputs (n, d), got shape {array.shape}: "
-            "stack the inputs <a, s1, ..., sn> as rows"
-        )
-    return _check_matrix(array, n_features, "X")
-
-
-def _check_matrix(array: np.ndarray, n_features: int | None, what: str) -> np.ndarray:
-    if array.dtype.kind not in "biuf":
-        raise ValueError(
-            f"{what} must hold numbers, got {array.dtype} values: encode actions and state "
-            "features as ints or floats"
-        )
-    width = array.shape[1]
-    if width == 0:
-        raise ValueError(f"{what} has no values: an input needs at least one feature")
-    if n_features is not None and width != n_features:
-        raise ValueError(
-            f"{what} has {width} values but earlier inputs had {n_features}: give every input "
-            f"the same features <a, s1, ..., sn>"
-        )
-    array = array.astype(float)
-    if not np.isfinite(array).all():
-        raise ValueError(f"{what} contains NaN or infinity: give finite numbers")
-    return array

@@ -67,7 +67,8 @@ def _floor(name: str) -> tuple[int, ...]:
 
 # Import names of the package's third-party modules, and the distribution that provides each.
 DISTRIBUTIONS = {"numpy": "numpy", "scipy": "scipy", "pandas": "pandas", "matplotlib": "matplotlib",
-                 "gymnasium": "gymnasium", "pybullet": "pybullet", "joblib": "joblib", "tqdm": "tqdm"}
+                 "gymnasium": "gymnasium", "pybullet": "pybullet", "joblib": "joblib", "tqdm": "tqdm",
+                 "numba": "numba"}
 OPTIONAL = {"qi": "robot"}  # module -> the extra that installs it
 
 

@@ -1,0 +1,766 @@
+"""The engine behind ``rldt_course.trees.C45Tree``: fixed-point gains, the split search compiled, routing.
+
+``trees.py`` states C4.5 (information gain, the split search, growing and updating a tree); this
+module is the machinery that makes it fast and exact.  A student reads ``trees.py``; nothing here
+changes which tree is grown.
+
+* **The statistics** (``TreeStatistics``): the experiences in arrival order, and per split node
+  a count table ``[input value, outcome]`` and the outcome counts of its two branches.
+* **Fixed-point entropies.**  Entropy sums ``sum_k c_k log2 c_k`` are kept as integers in units
+  of 2**-32 bit (``xlogx_table``), so every gain is an exact integer and the same counts always
+  give the same gain, in any order of summation: a tree grown from scratch and one updated an
+  experience at a time choose the same tests.
+* **The split search** (``best_splits``) scores every binary test ``x = v`` and ``x > v`` of every
+  input from a node's count table ``[input value, outcome]``, in one compiled pass per node
+  (numba), and reports the best test, its gain and its *margin*: how much more it gains than any
+  test that divides the experiences differently.
+* **The bound** (``add_along_path``) lets ``add`` skip the search at a node whose test provably
+  still wins.
+* **Routing** (``CompiledTree``): the tree flattened into arrays, to predict many inputs at once.
+* **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).
+
+The compiled functions (numba, cached on disk after the first run) compute with integers or in
+the same order of operations as the numpy code they replaced, so results are bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+from dataclasses import dataclass
+from numbers import Real
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from rldt_course.jit import njit
+
+# Entropies are sums of c * log2(c) over counts c.  We keep those terms as integers in units of
+# 2**-32 (rounded once, per count, in `xlogx_table`), so every sum is exact and does not depend on
+# the order of its terms: the same counts always give bit-identical gains, whether a node was
+# grown from scratch or updated one experience at a time.
+FIXED_POINT_SCALE = 2**32
+# Two gains closer than this (in units of 2**-32 bit * experiences, i.e. about 6e-8 / n bits at a
+# node of n experiences) are a tie.  It absorbs the rounding of the fixed-point terms, so splits
+# with mathematically equal gains are always ordered by the tie-break rule, never by rounding.
+TIE_TOLERANCE = 256
+# The fixed-point terms are rounded: a bound never trusts the last few units.
+ROUNDING = 16
+# Gain of a "split" that leaves one branch empty (far below any real gain, no overflow).
+INVALID = -(2**62)
+
+NUMERIC = "numeric"
+CATEGORICAL = "categorical"
+
+
+def xlogx_table(size: int, previous: np.ndarray | None = None) -> np.ndarray:
+    """round(c * log2(c) * 2**32) for c = 0 .. size-1, as int64 (exact sums, see above).
+
+    Computed with Python's math.log2 one count at a time, so an entry never depends on the
+    table's size or on how it was grown.
+    """
+    start = 0 if previous is None else len(previous)
+    new = [round(c * math.log2(c) * FIXED_POINT_SCALE) if c > 1 else 0 for c in range(start, size)]
+    table = np.array(new, dtype=np.int64)
+    return table if previous is None else np.concatenate([previous, table])
+
+
+# --------------------------------------------------------------------------------------------
+# The split search
+# --------------------------------------------------------------------------------------------
+@dataclass
+class CandidateLayout:
+    """The distinct input values sorted by (input, value): where each input's candidate tests are.
+
+    ``order[i]`` is the count-table row of sorted position i; input f's values occupy the sorted
+    positions ``block[f] .. block[f + 1] - 1``.  The tie-break order of the tests is: input, then
+    ``x = v`` before ``x > v``, then value.
+    """
+
+    order: np.ndarray  # sorted position -> table row
+    row_feature: np.ndarray  # sorted position -> its input
+    row_value: np.ndarray  # sorted position -> its value
+    block: np.ndarray  # input -> first sorted position of its block (and one past the end)
+
+    @classmethod
+    def build(cls, row_feature: list[int], row_value: list[float]) -> CandidateLayout:
+        order = np.array(sorted(range(len(row_feature)), key=lambda r: (row_feature[r], row_value[r])), dtype=np.int64)
+        features = np.asarray(row_feature, dtype=np.int64)[order]
+        n_features = int(features.max()) + 1
+        block = np.searchsorted(features, np.arange(n_features + 1), side="left").astype(np.int64)
+        return cls(order, features, np.asarray(row_value, dtype=np.float64)[order], block)
+
+
+@njit
+def _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds,
+                        found, position, numeric, chosen_gain, margin, yes_counts, totals):  # pragma: no cover
+    n_rows = order.shape[0]
+    gains = np.empty(2 * n_rows, dtype=np.int64)
+    cumulative = np.empty(n_outcomes, dtype=np.int64)
+    for p in range(slots.shape[0]):
+        table = tables[slots[p]]
+        n = sizes[p]
+        # Outcome counts of the node: any one input's values partition its experiences.
+        for k in range(n_outcomes):
+            totals[p, k] = 0
+        for i in range(block[0], block[1]):
+            for k in range(n_outcomes):
+                totals[p, k] += table[order[i], k]
+        parent = xlogx[n]
+        for k in range(n_outcomes):
+            parent -= xlogx[totals[p, k]]
+        # n * gain of every test, in tie-break order: per input, x = v by value, then x > v by value.
+        for f in range(block.shape[0] - 1):
+            start, end = block[f], block[f + 1]
+            width = end - start
+            for k in range(n_outcomes):
+                cumulative[k] = 0
+            for i in range(start, end):
+                row = order[i]
+                side_size = 0
+                side_terms = 0
+                other_terms = 0
+                below_size = 0
+                below_terms = 0
+                above_terms = 0
+                for k in range(n_outcomes):
+                    c = table[row, k]
+                    side_size += c
+                    side_terms += xlogx[c]
+                    other_terms += xlogx[totals[p, k] - c]
+                    cumulative[k] += c
+                    below_size += cumulative[k]
+                    below_terms += xlogx[cumulative[k]]
+                    above_terms += xlogx[totals[p, k] - cumulative[k]]
+                # x = v: the experiences with value v against the rest.
+                if side_size > 0 and n - side_size > 0:
+                    gains[2 * start + (i - start)] = parent - (
+                        xlogx[side_size] - side_terms + xlogx[n - side_size] - other_terms)
+                else:
+                    gains[2 * start + (i - start)] = INVALID
+                # x > v, only for values v seen at the node (an unseen v splits as the seen one below it).
+                if side_size > 0 and below_size > 0 and n - below_size > 0:
+                    gains[2 * start + width + (i - start)] = parent - (
+                        xlogx[below_size] - below_terms + xlogx[n - below_size] - above_terms)
+                else:
+                    gains[2 * start + width + (i - start)] = INVALID
+        best = INVALID
+        for c in range(2 * n_rows):
+            if gains[c] > best:
+                best = gains[c]
+        first = 0
+        for c in range(2 * n_rows):
+            if gains[c] >= best - TIE_TOLERANCE:
+                first = c
+                break
+        found[p] = not (best <= thresholds[p])
+        chosen = gains[first]
+        chosen_gain[p] = chosen
+        gains[first] = INVALID
+        # Which input and value: find the block holding candidate `first`.
+        f = 0
+        while 2 * block[f + 1] <= first:
+            f += 1
+        start, end = block[f], block[f + 1]
+        width = end - start
+        is_numeric = first - 2 * start >= width
+        j = start + (first - 2 * start) - (width if is_numeric else 0)
+        position[p] = j
+        numeric[p] = is_numeric
+        if not is_numeric:
+            # Tests that divide the node exactly as x = v does tie with it forever (see
+            # trees.C45Tree: x = min ~ x > min, x = max ~ x > second largest, any test of a
+            # two-valued input): they are no rival, leave them out of the margin.
+            lowest, highest, second, n_values = -1, -1, -1, 0
+            for i in range(start, end):
+                present = False
+                for k in range(n_outcomes):
+                    if table[order[i], k] > 0:
+                        present = True
+                        break
+                if present:
+                    if lowest < 0:
+                        lowest = i
+                    second = highest
+                    highest = i
+                    n_values += 1
+            if j == lowest:
+                gains[2 * start + width + (j - start)] = INVALID
+            if j == highest and n_values >= 2:
+                gains[2 * start + width + (second - start)] = INVALID
+            if n_values == 2:
+                other = highest if j == lowest else lowest
+                gains[2 * start + (other - start)] = INVALID
+        runner_up = INVALID
+        for c in range(2 * n_rows):
+            if gains[c] > runner_up:
+                runner_up = gains[c]
+        margin[p] = chosen - runner_up
+        # The true branch's outcome counts: x = v, or x > v (everything above v in the block).
+        for k in range(n_outcomes):
+            if is_numeric:
+                below = 0
+                for i in range(start, j + 1):
+                    below += table[order[i], k]
+                yes_counts[p, k] = totals[p, k] - below
+            else:
+                yes_counts[p, k] = table[order[j], k]
+
+
+@dataclass
+class SplitSearch:
+    """The best test of each node of a batch, as ``best_splits`` returns it (one entry per node)."""
+
+    found: np.ndarray  # bool: some test gains more than min_gain
+    feature: np.ndarray
+    numeric: np.ndarray  # bool: x > value (else x = value)
+    value: np.ndarray
+    gain: np.ndarray  # n * gain, fixed point
+    margin: np.ndarray  # lead over any test that divides the node differently, fixed point
+    true_counts: np.ndarray  # (nodes, outcomes) outcome counts of the true branch
+    totals: np.ndarray  # (nodes, outcomes) outcome counts of the node
+
+
+def best_splits(tables: np.ndarray, slots: np.ndarray, n_outcomes: int, sizes: np.ndarray, layout: CandidateLayout,
+                xlogx: np.ndarray, min_gain: float) -> SplitSearch:
+    """Search every test ``x = v`` / ``x > v`` of the nodes whose count tables are ``tables[slots]``.
+
+    Parameters
+    ----------
+    tables : int array of shape (slots, distinct values, outcomes)
+        ``tables[s, r, k]``: experiences at the node of slot s whose input ``row_feature[r]``
+        equals ``row_value[r]`` and whose outcome is column k.
+    slots : int array
+        The nodes to search.
+    n_outcomes : int
+        Number of outcome columns in use.
+    sizes : int array
+        Number of experiences at each node searched.
+    layout : CandidateLayout
+        The distinct values in sorted order.
+    xlogx : int array
+        ``xlogx_table`` of at least ``max(sizes) + 1`` entries.
+    min_gain : float
+        A node is split only when its best test gains more than this (bits).
+    """
+    n = len(slots)
+    sizes = np.ascontiguousarray(sizes, dtype=np.int64)
+    thresholds = np.maximum(TIE_TOLERANCE, min_gain * sizes * FIXED_POINT_SCALE)
+    found = np.zeros(n, dtype=np.bool_)
+    position = np.zeros(n, dtype=np.int64)
+    numeric = np.zeros(n, dtype=np.bool_)
+    gain = np.zeros(n, dtype=np.int64)
+    margin = np.zeros(n, dtype=np.int64)
+    true_counts = np.zeros((n, n_outcomes), dtype=np.int64)
+    totals = np.zeros((n, n_outcomes), dtype=np.int64)
+    _best_splits_kernel(tables, np.ascontiguousarray(slots, dtype=np.int64), n_outcomes, sizes, layout.order,
+                        layout.block, xlogx, thresholds, found, position, numeric, gain, margin, true_counts, totals)
+    return SplitSearch(found, layout.row_feature[position], numeric, layout.row_value[position], gain, margin,
+                       true_counts, totals)
+
+
+# --------------------------------------------------------------------------------------------
+# One more experience along a path: the count tables and the bound
+# --------------------------------------------------------------------------------------------
+@njit
+def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
+                   thresholds, gains, certain):  # pragma: no cover
+    """Count one experience (table rows ``rows``, outcome ``column``) at each split of its path.
+
+    For each node on the path: add it to the node's count table and to the branch it went to,
+    compute the exact n * gain of the node's test (``gains``) and whether the test provably
+    still wins (``certain``), lowering the stored margin by the bound:
+
+    For any candidate test c, n * gain(c) = H_parent - S(c), where S(c) is the sum of h(counts)
+    over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).  One more
+    experience adds to one branch of every candidate, and h never shrinks when an item is added,
+    so S(c) does not decrease and the lead shrinks by at most the growth of S(b), the ``cost``,
+    known exactly.  While the lead stays above the tie tolerance, no new input value reached the
+    node (which would allow new tests) and b still gains enough, b is provably still the best
+    test, without searching.
+    """
+    for d in range(slots.shape[0]):
+        slot = slots[d]
+        table = tables[slot]
+        # A value this node had not seen allows new tests: the node must be searched.
+        new_value = False
+        for r in rows:
+            seen = 0
+            for k in range(n_outcomes):
+                seen += table[r, k]
+            if seen == 0:
+                new_value = True
+            table[r, column] += 1
+        branch = 0 if went_true[d] else 1
+        # How much h(counts) = N log2 N - sum_k c_k log2 c_k of that branch grows (the test's cost).
+        size = 0
+        for k in range(n_outcomes):
+            size += branch_counts[slot, branch, k]
+        same = branch_counts[slot, branch, column]
+        cost = xlogx[size + 1] - xlogx[size] - xlogx[same + 1] + xlogx[same]
+        branch_counts[slot, branch, column] += 1
+        # Exact n * gain of the node's test now: h(node) - h(true branch) - h(false branch).
+        parent = xlogx[sizes[d]]
+        children = 0
+        for b in range(2):
+            branch_size = 0
+            for k in range(n_outcomes):
+                branch_size += branch_counts[slot, b, k]
+                children -= xlogx[branch_counts[slot, b, k]]
+            children += xlogx[branch_size]
+        for k in range(n_outcomes):
+            parent -= xlogx[branch_counts[slot, 0, k] + branch_counts[slot, 1, k]]
+        gains[d] = parent - children
+        margin = margins[slot] - cost - ROUNDING
+        margins[slot] = margin
+        certain[d] = (not new_value) and margin > TIE_TOLERANCE and gains[d] > thresholds[d]
+
+
+# --------------------------------------------------------------------------------------------
+# Routing many inputs at once
+# --------------------------------------------------------------------------------------------
+@dataclass
+class CompiledTree:
+    """The tree flattened into arrays, so many inputs are routed at once, compiled.
+
+    Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
+    and ``high = inf``; ``x = v`` has ``low = high = v``.
+    """
+
+    feature: np.ndarray  # per node (0 for leaves)
+    low: np.ndarray
+    high: np.ndarray
+    children: np.ndarray  # node 2i: where node i's false branch is, 2i + 1: its true branch
+    is_leaf: np.ndarray
+    leaf_number: np.ndarray  # per node: its row in leaf_probabilities (-1 for splits)
+    leaf_probabilities: np.ndarray  # (leaves, outcomes)
+    outcomes: np.ndarray
+    leaf_of: dict  # id(leaf) -> its row in leaf_probabilities
+    column: dict  # outcome -> its column
+
+    @classmethod
+    def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
+        """Flatten the tree under ``root`` (nodes with ``feature``/``kind``/``value`` and branches, leaves with ``counts``)."""
+        nodes: list[Any] = []
+        number: dict[int, int] = {}
+        stack = [root]
+        while stack:  # pre-order, true branch first
+            node = stack.pop()
+            number[id(node)] = len(nodes)
+            nodes.append(node)
+            if hasattr(node, "true_branch"):
+                stack.append(node.false_branch)
+                stack.append(node.true_branch)
+        inf = math.inf
+        feature, low, high, children, is_leaf, leaf_number = [], [], [], [], [], []
+        column = {outcome: k for k, outcome in enumerate(outcomes)}
+        leaf_of: dict[int, int] = {}
+        rows = []
+        for i, node in enumerate(nodes):
+            if hasattr(node, "true_branch"):
+                feature.append(node.feature)
+                if node.kind == NUMERIC:
+                    low.append(math.nextafter(node.value, inf))
+                    high.append(inf)
+                else:
+                    low.append(node.value)
+                    high.append(node.value)
+                children.append(number[id(node.false_branch)])
+                children.append(number[id(node.true_branch)])
+                is_leaf.append(False)
+                leaf_number.append(-1)
+            else:
+                feature.append(0)
+                low.append(inf)
+                high.append(inf)
+                children.append(i)  # a leaf is its own child
+                children.append(i)
+                is_leaf.append(True)
+                leaf_number.append(len(rows))
+                leaf_of[id(node)] = len(rows)
+                row = [0.0] * len(outcomes)
+                total = sum(node.counts.values())
+                for outcome, count in node.counts.items():
+                    row[column[outcome]] = count / total
+                rows.append(row)
+        probabilities = np.array(rows, dtype=np.float64).reshape(len(rows), len(outcomes))
+        return cls(np.array(feature, dtype=np.int64), np.array(low), np.array(high),
+                   np.array(children, dtype=np.int64), np.array(is_leaf, dtype=np.bool_),
+                   np.array(leaf_number, dtype=np.int64), probabilities, np.array(outcomes), leaf_of, column)
+
+    def set_leaf(self, leaf: Any) -> None:
+        """Write a leaf's distribution ``count / total`` (its outcomes must all be columns here)."""
+        row = self.leaf_probabilities[self.leaf_of[id(leaf)]]
+        row[:] = 0.0
+        total = sum(leaf.counts.values())
+        for outcome, count in leaf.counts.items():
+            row[self.column[outcome]] = count / total
+
+    def route(self, X: np.ndarray) -> np.ndarray:
+        """Leaf number of each row of X (float64, C-contiguous)."""
+        return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                      np.ascontiguousarray(X, dtype=np.float64))
+
+
+@njit
+def _route(feature, low, high, children, is_leaf, leaf_number, X):  # pragma: no cover
+    leaves = np.empty(X.shape[0], dtype=np.int64)
+    for row in range(X.shape[0]):
+        node = 0
+        while not is_leaf[node]:
+            x = X[row, feature[node]]
+            passes = (x >= low[node]) != (x > high[node])
+            node = children[2 * node + (1 if passes else 0)]
+        leaves[row] = leaf_number[node]
+    return leaves
+
+
+# --------------------------------------------------------------------------------------------
+# The statistics a tree keeps: its experiences and the count tables of its split nodes
+# --------------------------------------------------------------------------------------------
+class Choice(NamedTuple):
+    """The best test ``TreeStatistics.best_splits`` found for one node."""
+
+    feature: int
+    kind: str
+    value: float
+    gain: float  # bits
+    margin: int  # lead over any test that divides the node differently, in fixed-point n * gain
+    true_counts: np.ndarray  # outcome counts of the true branch (table columns)
+    false_counts: np.ndarray
+
+
+class TreeStatistics:
+    """The experiences of one C4.5 tree and the count tables of its split nodes.
+
+    Experiences are kept in arrival order in growing buffers.  Every distinct (input, value)
+    pair is a *row* and every distinct outcome a *column* (both numbered in arrival order), and
+    each split node owns a *slot*: ``tables[slot, row, column]`` counts the node's experiences
+    with that input value and outcome, ``branch_counts[slot, b, column]`` the outcomes of its
+    true (b = 0) and false (b = 1) branch, ``margins[slot]`` the lead of its test.
+
+    Parameters
+    ----------
+    min_gain : float
+        A node is split only when its best test gains more than this (bits).
+
+    Notes
+    -----
+    The tables are one array of shape (nodes, distinct input values, outcomes).  That is small
+    for RL-DT's discrete inputs; inputs with thousands of distinct values (continuous data) make
+    it large and the tree slow.
+    """
+
+    def __init__(self, min_gain: float) -> None:
+        self.min_gain = min_gain
+        self.n_experiences = 0
+        self.n_features: int | None = None
+        self.outcomes: list[Hashable] = []  # sorted
+        self.inputs = np.zeros((0, 0))  # (capacity, d) the x vectors
+        self.rows = np.zeros((0, 0), dtype=np.int64)  # (capacity, d) row of each x[f]
+        self.outcome_column = np.zeros(0, dtype=np.int64)  # (capacity,) column of each y
+        self.value_row: list[dict[float, int]] = []
+        self.row_feature: list[int] = []
+        self.row_value: list[float] = []
+        self.outcome_index: dict[Hashable, int] = {}
+        self.outcome_list: list[Hashable] = []  # in arrival order (the tables' columns)
+        self.tables = np.zeros((0, 0, 0), dtype=np.int32)
+        self.branch_counts = np.zeros((0, 2, 0), dtype=np.int64)
+        self.margins = np.zeros(0, dtype=np.int64)
+        self.free_slots: list[int] = []
+        self.next_slot = 0
+        self.xlogx = xlogx_table(2)
+        self._layout: CandidateLayout | None = None
+        self._sorted_columns: list[tuple[int, Hashable]] | None = None
+
+    # ---------------------------------------------------------------- storing experiences
+    def store(self, x: Any, y: Hashable) -> int:
+        """Check and append one experience; return its index."""
+        values = plain_input(x, self.n_features)
+        if values is None:  # not a plain tuple of numbers: the careful check, with its error messages
+            values = as_input_vector(x, self.n_features).tolist()
+        y = check_outcome(y)
+        if self.n_features is None:
+            return self.append(np.array([values], dtype=float), [y])
+        return self._append_one(values, y)
+
+    def store_many(self, X: Any, Y: Any) -> None:
+        X_checked, Y_list = self.check_many(X, Y)
+        if len(Y_list):
+            self.append(X_checked, Y_list)
+
+    def check_many(self, X: Any, Y: Any) -> tuple[np.ndarray, list[Hashable]]:
+        X_checked = as_input_matrix(X, self.n_features)
+        Y_list = list(Y) if not isinstance(Y, np.ndarray) else Y.tolist()
+        if len(Y_list) != len(X_checked):
+            raise ValueError(
+                f"X has {len(X_checked)} rows but Y has {len(Y_list)} outcomes: "
+                "give one outcome per input"
+            )
+        return X_checked, [check_outcome(y) for y in Y_list]
+
+    def _append_one(self, values: list[float], y: Hashable) -> int:
+        """``append`` for one checked experience, without numpy's per-call overhead (the hot path)."""
+        index = self.n_experiences
+        if index == len(self.inputs):
+            capacity = 2 * len(self.inputs)
+            self.inputs = _grown(self.inputs, capacity)
+            self.rows = _grown(self.rows, capacity)
+            self.outcome_column = _grown(self.outcome_column, capacity)
+        self.inputs[index] = values
+        rows = []
+        for f, value in enumerate(values):
+            value_row = self.value_row[f]
+            row = value_row.get(value)
+            if row is None:
+                row = value_row[value] = len(self.row_feature)
+                self.row_feature.append(f)
+                self.row_value.append(value)
+                self._layout = None
+            rows.append(row)
+        self.rows[index] = rows
+        column = self.outcome_index.get(y)
+        if column is None:
+            column = self.outcome_index[y] = len(self.outcome_list)
+            self.outcome_list.append(y)
+            self.outcomes = sorted(self.outcome_list, key=outcome_sort_key)
+            self._sorted_columns = None
+        self.outcome_column[index] = column
+        self.n_experiences = index + 1
+        if index + 1 >= len(self.xlogx):
+            self.xlogx = xlogx_table(max(index + 2, 2 * len(self.xlogx)), self.xlogx)
+        self.reserve_tables(self.next_slot)
+        return index
+
+    def append(self, X: np.ndarray, Y: list[Hashable]) -> int:
+        """Append checked experiences to the buffers; return the index of the first."""
+        n_new, d = X.shape
+        if self.n_features is None:
+            self.n_features = d
+            self.value_row = [{} for _ in range(d)]
+            self.inputs = np.zeros((16, d))
+            self.rows = np.zeros((16, d), dtype=np.int64)
+            self.outcome_column = np.zeros(16, dtype=np.int64)
+        start = self.n_experiences
+        end = start + n_new
+        if end > len(self.inputs):
+            capacity = max(end, 2 * len(self.inputs))
+            self.inputs = _grown(self.inputs, capacity)
+            self.rows = _grown(self.rows, capacity)
+            self.outcome_column = _grown(self.outcome_column, capacity)
+        self.inputs[start:end] = X
+        for f in range(d):
+            value_row = self.value_row[f]
+            column = X[:, f]
+            for value in np.unique(column).tolist():
+                if value not in value_row:
+                    value_row[value] = len(self.row_feature)
+                    self.row_feature.append(f)
+                    self.row_value.append(value)
+                    self._layout = None
+            self.rows[start:end, f] = [value_row[v] for v in column.tolist()]
+        new_outcomes = False
+        for i, y in enumerate(Y):
+            column_index = self.outcome_index.get(y)
+            if column_index is None:
+                column_index = len(self.outcome_list)
+                self.outcome_index[y] = column_index
+                self.outcome_list.append(y)
+                new_outcomes = True
+            self.outcome_column[start + i] = column_index
+        self.n_experiences = end
+        if new_outcomes:
+            self.outcomes = sorted(self.outcome_list, key=outcome_sort_key)
+            self._sorted_columns = None
+        if end >= len(self.xlogx):
+            self.xlogx = xlogx_table(max(end + 1, 2 * len(self.xlogx)), self.xlogx)
+        self.reserve_tables(self.next_slot)
+        return start
+
+    # ---------------------------------------------------------------- searching and counting
+    def best_splits(self, tables: np.ndarray, slots: np.ndarray, sizes: np.ndarray) -> tuple[list[Choice | None], np.ndarray]:
+        """The best test of each node ``tables[slots]`` (None where none gains enough) and the nodes' outcome counts."""
+        layout = self._layout
+        if layout is None:
+            layout = self._layout = CandidateLayout.build(self.row_feature, self.row_value)
+        search = best_splits(tables, slots, len(self.outcome_list), sizes, layout, self.xlogx, self.min_gain)
+        choices: list[Choice | None] = []
+        for p in range(len(sizes)):
+            if not search.found[p]:
+                choices.append(None)
+                continue
+            yes = search.true_counts[p]
+            choices.append(Choice(
+                int(search.feature[p]), NUMERIC if search.numeric[p] else CATEGORICAL, float(search.value[p]),
+                self.bits(int(search.gain[p]), int(sizes[p])), int(search.margin[p]), yes, search.totals[p] - yes,
+            ))
+        return choices, search.totals
+
+    @staticmethod
+    def bits(gain: int, n: int) -> float:
+        """A fixed-point n * gain as a gain in bits."""
+        return gain / (n * FIXED_POINT_SCALE)
+
+    def count_along_path(self, slots: np.ndarray, sizes: np.ndarray, went_true: list[bool],
+                         index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Count experience ``index`` at the split nodes ``slots`` of its path: (n * gain of each node's test, certain)."""
+        gains = np.empty(len(slots), dtype=np.int64)
+        certain = np.empty(len(slots), dtype=np.bool_)
+        thresholds = np.maximum(TIE_TOLERANCE, self.min_gain * sizes * FIXED_POINT_SCALE)
+        add_along_path(self.tables, self.branch_counts, self.margins, slots, sizes, np.array(went_true),
+                       self.rows[index], int(self.outcome_column[index]), len(self.outcome_list), self.xlogx,
+                       thresholds, gains, certain)
+        return gains, certain
+
+    def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
+        """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""
+        n_rows, n_outcomes = len(self.row_feature), len(self.outcome_list)
+        sizes = np.array([len(g) for g in groups], dtype=np.int64)
+        members = np.concatenate(groups)
+        group_of = np.repeat(np.arange(len(groups), dtype=np.int64), sizes)
+        codes = (group_of[:, None] * n_rows + self.rows[members]) * n_outcomes
+        codes += self.outcome_column[members][:, None]
+        flat = np.bincount(codes.ravel(), minlength=len(groups) * n_rows * n_outcomes)
+        return flat.reshape(len(groups), n_rows, n_outcomes).astype(np.int32)
+
+    def keep_tables(self, table: np.ndarray, choice: Choice) -> int:
+        """Give a new split node a slot holding its count table, branch counts and margin; return the slot."""
+        n_rows, n_outcomes = len(self.row_feature), len(self.outcome_list)
+        slot = self._allocate_slot()
+        self.tables[slot, :n_rows, :n_outcomes] = table
+        self.branch_counts[slot, 0, :n_outcomes] = choice.true_counts
+        self.branch_counts[slot, 1, :n_outcomes] = choice.false_counts
+        self.margins[slot] = choice.margin
+        return slot
+
+    def outcome_counts(self, indices: Any, counts: np.ndarray | None = None) -> dict[Hashable, int]:
+        """``outcome -> count`` of these experiences, in sorted outcome order (``counts``: per table column)."""
+        if counts is None:
+            counts = np.bincount(self.outcome_column[indices], minlength=len(self.outcome_list))
+        per_column = counts.tolist()
+        if self._sorted_columns is None:
+            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
+        return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
+
+    def one_input(self, indices: np.ndarray) -> bool:
+        """Whether these experiences all have the same input (then no test can split them)."""
+        inputs = self.inputs[indices]
+        return bool((inputs == inputs[0]).all())
+
+    # ---------------------------------------------------------------- slots
+    def _allocate_slot(self) -> int:
+        if self.free_slots:
+            slot = self.free_slots.pop()
+            self.tables[slot] = 0
+            return slot
+        slot = self.next_slot
+        self.next_slot += 1
+        self.reserve_tables(self.next_slot)
+        return slot
+
+    def release(self, slots: list[int]) -> None:
+        """Free the slots of discarded split nodes."""
+        self.free_slots.extend(slots)
+
+    def reserve_tables(self, n_slots: int) -> None:
+        """Grow the (slots, rows, outcomes) array, doubling any dimension that is too small."""
+        need = (n_slots, len(self.row_feature), len(self.outcome_list))
+        have = self.tables.shape
+        if all(n <= h for n, h in zip(need, have)):
+            return
+        shape = tuple(h if n <= h else max(n, 2 * h, 4) for n, h in zip(need, have))
+        grown = np.zeros(shape, dtype=np.int32)
+        grown[: have[0], : have[1], : have[2]] = self.tables
+        self.tables = grown
+        branch_counts = np.zeros((shape[0], 2, shape[2]), dtype=np.int64)
+        branch_counts[: have[0], :, : have[2]] = self.branch_counts
+        self.branch_counts = branch_counts
+        self.margins = _grown(self.margins, shape[0])
+
+
+# --------------------------------------------------------------------------------------------
+# Checking inputs and outcomes at the public boundary
+# --------------------------------------------------------------------------------------------
+def _grown(array: np.ndarray, capacity: int) -> np.ndarray:
+    grown = np.zeros((capacity,) + array.shape[1:], dtype=array.dtype)
+    grown[: len(array)] = array
+    return grown
+
+
+def outcome_sort_key(outcome: Hashable) -> tuple:
+    """Numbers by value first, then anything else by type name and repr."""
+    if isinstance(outcome, Real):
+        return (0, float(outcome), "")
+    return (1, type(outcome).__name__, repr(outcome))
+
+
+def check_outcome(y: Any) -> Hashable:
+    if isinstance(y, np.generic):
+        y = y.item()
+    try:
+        hash(y)
+    except TypeError:
+        raise TypeError(
+            f"outcome {y!r} is not hashable: give an int, float, bool or str outcome"
+        ) from None
+    if isinstance(y, float) and math.isnan(y):
+        raise ValueError("outcome is NaN: give a finite outcome (a change, a reward or a flag)")
+    return y
+
+
+def plain_input(x: Any, n_features: int | None) -> list[float] | None:
+    """A tuple or list of finite Python numbers as floats, or None for anything else (checked the careful way)."""
+    if type(x) is not tuple and type(x) is not list or n_features is None or len(x) != n_features:
+        return None
+    values = []
+    for v in x:
+        kind = type(v)
+        if kind is int or kind is bool:
+            if not -2**53 <= v <= 2**53:
+                return None
+        elif kind is not float or not math.isfinite(v):
+            return None
+        values.append(float(v))
+    return values
+
+
+def as_input_vector(x: Any, n_features: int | None) -> np.ndarray:
+    array = np.asarray(x)
+    if array.ndim != 1:
+        raise ValueError(
+            f"an input must be a flat sequence <a, s1, ..., sn>, got an array of shape "
+            f"{array.shape}: pass one input at a time (or use the *_many methods)"
+        )
+    return _check_matrix(array[None, :], n_features, "input")[0]
+
+
+def as_input_matrix(X: Any, n_features: int | None) -> np.ndarray:
+    array = np.asarray(X)
+    if array.ndim == 1 and array.size == 0:
+        array = array.reshape(0, n_features or 0)
+    if array.ndim != 2:
+        raise ValueError(
+            f"X must be a 2-D array of inputs (n, d), got shape {array.shape}: "
+            "stack the inputs <a, s1, ..., sn> as rows"
+        )
+    return _check_matrix(array, n_features, "X")
+
+
+def _check_matrix(array: np.ndarray, n_features: int | None, what: str) -> np.ndarray:
+    if array.dtype.kind not in "biuf":
+        raise ValueError(
+            f"{what} must hold numbers, got {array.dtype} values: encode actions and state "
+            "features as ints or floats"
+        )
+    width = array.shape[1]
+    if width == 0:
+        raise ValueError(f"{what} has no values: an input needs at least one feature")
+    if n_features is not None and width != n_features:
+        raise ValueError(
+            f"{what} has {width} values but earlier inputs had {n_features}: give every input "
+            f"the same features <a, s1, ..., sn>"
+        )
+    array = array.astype(float)
+    if not np.isfinite(array).all():
+        raise ValueError(f"{what} contains NaN or infinity: give finite numbers")
+    return array
