@@ -69,7 +69,7 @@ def _floor(name: str) -> tuple[int, ...]:
 DISTRIBUTIONS = {"numpy": "numpy", "scipy": "scipy", "pandas": "pandas", "matplotlib": "matplotlib",
                  "gymnasium": "gymnasium", "pybullet": "pybullet", "joblib": "joblib", "tqdm": "tqdm",
                  "numba": "numba"}
-OPTIONAL = {"qi": "robot"}  # module -> the extra that installs it
+OPTIONAL = {"qi": "robot", "dask": "cluster", "pytest": "test"}  # module -> the extra that installs it
 
 
 def _imported_modules() -> set[str]:
