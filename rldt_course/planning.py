@@ -176,10 +176,7 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
             if change < tolerance:
                 break
             for s in range(n_states):
-                best = current[s * n_actions]
-                for a in range(1, n_actions):
-                    if current[s * n_actions + a] > best:
-                        best = current[s * n_actions + a]
+                best = _best_action_value(current, s, n_actions)
                 if best != values[s]:
                     values[s] = best
                     moved[n_moved] = s
@@ -195,10 +192,7 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
                 if state_marked[s]:
                     continue
                 state_marked[s] = True
-                best = current[s * n_actions]
-                for a in range(1, n_actions):
-                    if current[s * n_actions + a] > best:
-                        best = current[s * n_actions + a]
+                best = _best_action_value(current, s, n_actions)
                 if best != values[s]:
                     values[s] = best
                     moved[n_moved] = s
@@ -236,6 +230,16 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
     if swapped:
         q[:] = current
     return sweep
+
+
+@njit
+def _best_action_value(q, state, n_actions):  # pragma: no cover  (compiled)
+    """max over a of Q(state, a), eq. 1's max, with the first action winning ties as in numpy's max."""
+    best = q[state * n_actions]
+    for a in range(1, n_actions):
+        if q[state * n_actions + a] > best:
+            best = q[state * n_actions + a]
+    return best
 
 
 @njit
