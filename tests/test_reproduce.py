@@ -388,3 +388,23 @@ def test_m_sets_the_visits_after_which_rmax_knows_a_state_action():
     rmax = [agent for agent in config.agents(5) if agent.name == "R-MAX"][0]
     assert rmax.agent_kwargs == {"known_threshold": 5}
     assert [agent.name for agent in config.m_sweep_agents((1, 2))] == ["R-MAX (M = 1)", "R-MAX (M = 2)"]
+
+
+def test_every_claim_that_differs_has_a_measured_reason_in_words(penalty_kick_report):
+    """Each claim names a reason the render stage can put into words, and the final-policy and
+    random-ball ranking claims carry theirs (computed from the run, never prose)."""
+    import json
+
+    from rldt_course.section_vi import render
+
+    numbers = json.loads((penalty_kick_report[0] / "numbers.json").read_text())
+    keys = {claim["reason"] for claim in numbers["claims"]} - {None}
+    assert keys <= set(render.REASONS), keys - set(render.REASONS)
+    assert keys <= set(numbers["reasons"]), keys - set(numbers["reasons"])
+    by_claim = {claim["claim"]: claim["reason"] for claim in numbers["claims"]}
+    assert by_claim["RL-DT has the highest cumulative reward, random ball"] == "ranking"
+    for key in keys:
+        assert render.REASONS[key](numbers["reasons"][key]), key
+    ranking = render.REASONS["ranking"](numbers["reasons"]["ranking"])[0]
+    for name, summary in numbers["experiment_2"]["summaries"].items():
+        assert f"{name} {summary['mean']:.0f} [" in ranking

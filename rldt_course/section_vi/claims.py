@@ -63,7 +63,7 @@ def experiment_1_claims(task: dict, numbers: dict) -> list[dict]:
             share, paper_share = summary["best"] / summary["n_trials"], PAPER["final_best"][name] / PAPER["trials"]
             claims.append(_claim(f"{name}'s final policy is one of the two best", f"{PAPER['final_best'][name]}/30",
                                  f"{summary['best']}/{summary['n_trials']}", abs(share - paper_share) <= SHARE_TOLERANCE,
-                                 "settled" if name == "RL-DT" else "size" if smaller else None))
+                                 "settled" if name == "RL-DT" else "size" if smaller else "final"))
     return claims
 
 
@@ -75,7 +75,8 @@ def experiment_2_claims(numbers: dict) -> list[dict]:
     """Experiment 2's claims: RL-DT gathers the most, Q-learning early and where no shift is needed."""
     summaries = numbers["summaries"]
     order = _ordered(summaries)
-    claims = [_claim("RL-DT has the highest cumulative reward, random ball", "RL-DT", " > ".join(order), order[0] == "RL-DT")]
+    claims = [_claim("RL-DT has the highest cumulative reward, random ball", "RL-DT", " > ".join(order), order[0] == "RL-DT",
+                     "ranking")]
     if {"Q-LEARNING", "RL-DT"} <= set(summaries):
         ahead = numbers["q_ahead"]
         claims.append(_claim("Q-LEARNING does well early with a random ball (ahead of RL-DT at first)", "yes (Fig. 6)",
@@ -158,6 +159,17 @@ def experiment_1_reasons(task: dict, numbers: dict, sweep: dict | None = None) -
                    "known_threshold": (sweep or {}).get("default", config.RMAX_KNOWN_THRESHOLD),
                    "rmax_learned": (rmax or {}).get("learned_median"), "sweep": (sweep or {}).get("rows", [])},
     }
+    # Where the other agents' trials settled, and what a kick there is worth (their final-policy claims).
+    reasons["final"] = {"agents": {
+        name: {"n_learned": summary.get("n_learned", 0), "n_trials": summary["n_trials"],
+               "learned_median": summary.get("learned_median"),
+               "settled": [{"leg_mm": float(leg), "n_trials": n, "shifts": int(by_leg[round(float(leg), 6)]["shifts"]),
+                            "scoring_pct": 100 * by_leg[round(float(leg), 6)]["scoring_rate"],
+                            "expected_reward": by_leg[round(float(leg), 6)]["expected_reward"]}
+                           for leg, n in summary.get("where", {}).items()
+                           if round(float(leg), 6) in by_leg and not any(math.isclose(float(leg), b) for b in task["best_legs"])]}
+        for name, summary in numbers["summaries"].items() if name != "RL-DT"},
+        "best_reward": task["values"][0]["expected_reward"], "last": numbers.get("last")}
     reasons["size"] = {"episodes": numbers["episodes"], "n_trials": max(s["n_trials"] for s in numbers["summaries"].values()),
                        "learned": {name: s["learned_median"] for name, s in numbers["summaries"].items()}}
     return reasons
@@ -168,6 +180,8 @@ def experiment_2_reasons(numbers: dict) -> dict:
     low, high = PAPER["hard_band_mm"]
     band = [row for row in numbers["per_offset"] if low - 1e-9 <= row["offset_mm"] <= high + 1e-9]
     return {
+        "ranking": {name: {key: s[key] for key in ("mean", "lower", "upper", "cut_pct", "mean_steps", "scoring_pct")}
+                    for name, s in numbers["summaries"].items()},
         "no_shift": {"n_no_shift": numbers["n_no_shift_offsets"], "n_offsets": numbers["n_offsets"],
                      "q_ahead": len(numbers["q_ahead"])},
         "hard_band": {"offsets": [{"offset_mm": r["offset_mm"], "shifts": int(r["best_shifts"]),

@@ -14,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from rldt_course import figures
+from rldt_course.envs.penalty_kick import DEFAULT_MAX_STEPS, MOVE_REWARD
 from rldt_course.section_vi.config import ALGORITHMS, PAPER
 
 # --- Markdown helpers ----------------------------------------------------------------------------------
@@ -306,6 +307,26 @@ def _hard_band_reason(r: dict) -> list[str]:
             + ", ".join(f"{name} {number(pct, 1, ' %')}" for name, pct in r["cut_pct"].items()) + "."]
 
 
+def _final_reason(r: dict) -> list[str]:
+    notes = []
+    for name, agent in r["agents"].items():
+        settled = ", ".join(f"{t['n_trials']} at {t['leg_mm']:g} mm ({t['shifts']:+d}, {t['scoring_pct']:.1f} %, "
+                            f"{t['expected_reward']:.2f} per episode)" for t in agent["settled"])
+        learned = (f"median episode {episode(agent['learned_median'])}" if agent["n_learned"] else "none learned")
+        notes.append(f"{name}: {agent['n_learned']} of {agent['n_trials']} trials had learned by the last episode "
+                     f"({learned}); the trials outside the two best kick from "
+                     + (settled if settled else "no position in particular")
+                     + f", against {r['best_reward']:.2f} per episode at the best (kick table).")
+    return notes
+
+
+def _ranking_reason(r: dict) -> list[str]:
+    bands = ", ".join(f"{name} {s['mean']:.0f} [{s['lower']:.0f}, {s['upper']:.0f}]" for name, s in r.items())
+    cuts = ", ".join(f"{name} {s['cut_pct']:.1f} % ({s['mean_steps']:.1f} steps per episode)" for name, s in r.items())
+    return [f"Cumulative reward at the end with 95 % bands: {bands}. Episodes cut at the step limit, each costing up to "
+            f"{DEFAULT_MAX_STEPS} x {MOVE_REWARD:g} for moves that never led to a kick: {cuts}."]
+
+
 def _size_reason(r: dict) -> list[str]:
     learned = ", ".join(f"{name} at {episode(v)}" for name, v in r["learned"].items())
     return [f"This run is smaller than the paper's: {r['n_trials']} trials x {r['episodes']} episodes (the paper: "
@@ -314,7 +335,7 @@ def _size_reason(r: dict) -> list[str]:
 
 
 REASONS = {"size": _size_reason, "window": _window_reason, "settled": _settled_reason, "start": _start_reason, "states": _states_reason,
-           "no_shift": _no_shift_reason, "hard_band": _hard_band_reason}
+           "no_shift": _no_shift_reason, "hard_band": _hard_band_reason, "final": _final_reason, "ranking": _ranking_reason}
 
 
 def differences(claims: list[dict], reasons: dict) -> list[str]:
