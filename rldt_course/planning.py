@@ -243,25 +243,28 @@ def _best_action_value(q, state, n_actions):  # pragma: no cover  (compiled)
 
 
 @njit
+def _backup(indptr, indices, data, rewards, gamma, values, row):  # pragma: no cover  (compiled)
+    """Eq. 1 for one state-action (one row of the (S * A, S) model): R(s, a) + gamma sum_s' P(s' | s, a) V(s').
+
+    The sum runs in the matrix's order, as scipy's product sums it, so the values are bit-identical.
+    """
+    total = 0.0
+    for j in range(indptr[row], indptr[row + 1]):
+        total += data[j] * values[indices[j]]
+    return rewards[row] + gamma * total
+
+
+@njit
 def _backup_all(indptr, indices, data, rewards, gamma, values, q, new_q, fixed, fixed_value):  # pragma: no cover
     """Eq. 1 for every row into new_q; the largest change."""
     change = 0.0
     if fixed.shape[0] == 0:  # the common case, without a test per row
         for row in range(rewards.shape[0]):
-            total = 0.0  # sum_s' P(s' | s, a) V(s'), in the matrix's order, as scipy's product sums it
-            for j in range(indptr[row], indptr[row + 1]):
-                total += data[j] * values[indices[j]]
-            new_q[row] = rewards[row] + gamma * total
+            new_q[row] = _backup(indptr, indices, data, rewards, gamma, values, row)
             change = max(change, abs(new_q[row] - q[row]))
         return change
     for row in range(rewards.shape[0]):
-        if fixed[row]:
-            new_q[row] = fixed_value
-        else:
-            total = 0.0
-            for j in range(indptr[row], indptr[row + 1]):
-                total += data[j] * values[indices[j]]
-            new_q[row] = rewards[row] + gamma * total
+        new_q[row] = fixed_value if fixed[row] else _backup(indptr, indices, data, rewards, gamma, values, row)
         change = max(change, abs(new_q[row] - q[row]))
     return change
 
@@ -277,10 +280,7 @@ def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed,
         if any_fixed and fixed[row]:
             new_q[row] = fixed_value
         else:
-            total = 0.0
-            for j in range(indptr[row], indptr[row + 1]):
-                total += data[j] * values[indices[j]]
-            new_q[row] = rewards[row] + gamma * total
+            new_q[row] = _backup(indptr, indices, data, rewards, gamma, values, row)
         difference = abs(new_q[row] - q[row])
         if difference > change:
             change = difference
