@@ -317,6 +317,183 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
 
 
 # --------------------------------------------------------------------------------------------
+# Growing a subtree, compiled
+# --------------------------------------------------------------------------------------------
+@njit
+def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value,
+                 xlogx, min_gain):  # pragma: no cover
+    """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``grow_subtree``)."""
+    n = members.shape[0]
+    perm = members.copy()
+    scratch = np.empty(n, dtype=np.int64)
+    capacity = 16
+    start = np.empty(capacity, dtype=np.int64)
+    end = np.empty(capacity, dtype=np.int64)
+    true_child = np.full(capacity, -1, dtype=np.int64)
+    false_child = np.full(capacity, -1, dtype=np.int64)
+    split_of = np.full(capacity, -1, dtype=np.int64)
+    one_input = np.zeros(capacity, dtype=np.bool_)
+    counts = np.zeros((capacity, n_outcomes), dtype=np.int64)
+    split_capacity = 8
+    tables = np.zeros((split_capacity, n_rows, n_outcomes), dtype=np.int32)
+    feature = np.empty(split_capacity, dtype=np.int64)
+    numeric = np.empty(split_capacity, dtype=np.bool_)
+    value = np.empty(split_capacity, dtype=np.float64)
+    gain = np.empty(split_capacity, dtype=np.int64)
+    margin = np.empty(split_capacity, dtype=np.int64)
+    true_counts = np.empty((split_capacity, n_outcomes), dtype=np.int64)
+    # One-node batches for the split search.
+    slot = np.zeros(1, dtype=np.int64)
+    size = np.zeros(1, dtype=np.int64)
+    threshold = np.zeros(1, dtype=np.float64)
+    found = np.zeros(1, dtype=np.bool_)
+    position = np.zeros(1, dtype=np.int64)
+    is_numeric = np.zeros(1, dtype=np.bool_)
+    chosen_gain = np.zeros(1, dtype=np.int64)
+    chosen_margin = np.zeros(1, dtype=np.int64)
+    yes = np.zeros((1, n_outcomes), dtype=np.int64)
+    totals = np.zeros((1, n_outcomes), dtype=np.int64)
+    d = inputs.shape[1]
+
+    n_nodes = 1
+    n_splits = 0
+    start[0], end[0] = 0, n
+    stack = np.empty(n + 1, dtype=np.int64)  # nodes to grow; at most one pending per experience
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        lo, hi = start[node], end[node]
+        size_here = hi - lo
+        first = outcome_column[perm[lo]]
+        pure = True
+        for i in range(lo + 1, hi):
+            if outcome_column[perm[i]] != first:
+                pure = False
+                break
+        split_here = False
+        if pure:  # one outcome: a leaf
+            counts[node, first] = size_here
+        else:
+            if n_splits == split_capacity:  # room for one more count table
+                split_capacity *= 2
+                tables = _grown_rows(tables, split_capacity)
+                feature = _grown_rows(feature, split_capacity)
+                numeric = _grown_rows(numeric, split_capacity)
+                value = _grown_rows(value, split_capacity)
+                gain = _grown_rows(gain, split_capacity)
+                margin = _grown_rows(margin, split_capacity)
+                true_counts = _grown_rows(true_counts, split_capacity)
+            table = tables[n_splits]
+            table[:, :] = 0
+            for i in range(lo, hi):
+                member = perm[i]
+                column = outcome_column[member]
+                for f in range(d):
+                    table[rows[member, f], column] += 1
+            slot[0] = n_splits
+            size[0] = size_here
+            threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
+            _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
+                                is_numeric, chosen_gain, chosen_margin, yes, totals)
+            for k in range(n_outcomes):
+                counts[node, k] = totals[0, k]
+            split_here = found[0]
+        if not split_here:  # a leaf: does it hold one input only (then no test can ever split it)?
+            same = True
+            for i in range(lo + 1, hi):
+                for f in range(d):
+                    if inputs[perm[i], f] != inputs[perm[lo], f]:
+                        same = False
+                        break
+                if not same:
+                    break
+            one_input[node] = same
+            continue
+        # A split: record its test and divide its experiences, keeping their order, true branch first.
+        s = n_splits
+        n_splits += 1
+        split_of[node] = s
+        f = row_feature[position[0]]
+        v = row_value[position[0]]
+        feature[s], numeric[s], value[s] = f, is_numeric[0], v
+        gain[s], margin[s] = chosen_gain[0], chosen_margin[0]
+        for k in range(n_outcomes):
+            true_counts[s, k] = yes[0, k]
+        n_true = 0
+        n_false = 0
+        for i in range(lo, hi):
+            member = perm[i]
+            x = inputs[member, f]
+            if (x > v) if is_numeric[0] else (x == v):
+                perm[lo + n_true] = member
+                n_true += 1
+            else:
+                scratch[n_false] = member
+                n_false += 1
+        for i in range(n_false):
+            perm[lo + n_true + i] = scratch[i]
+        if n_nodes + 2 > capacity:
+            capacity *= 2
+            start = _grown_rows(start, capacity)
+            end = _grown_rows(end, capacity)
+            true_child = _grown_rows(true_child, capacity)
+            false_child = _grown_rows(false_child, capacity)
+            split_of = _grown_rows(split_of, capacity)
+            one_input = _grown_rows(one_input, capacity)
+            counts = _grown_rows(counts, capacity)
+        t, e = n_nodes, n_nodes + 1
+        n_nodes += 2
+        true_child[node], false_child[node] = t, e
+        start[t], end[t] = lo, lo + n_true
+        start[e], end[e] = lo + n_true, hi
+        split_of[t] = -1
+        split_of[e] = -1
+        stack[top] = t
+        stack[top + 1] = e
+        top += 2
+    return (perm, start[:n_nodes], end[:n_nodes], true_child[:n_nodes], false_child[:n_nodes], split_of[:n_nodes],
+            one_input[:n_nodes], counts[:n_nodes], tables[:n_splits], feature[:n_splits], numeric[:n_splits],
+            value[:n_splits], gain[:n_splits], margin[:n_splits], true_counts[:n_splits])
+
+
+@njit
+def _grown_rows(array, capacity):  # pragma: no cover
+    """A copy of ``array`` with ``capacity`` rows, the new ones zero."""
+    grown = np.zeros((capacity,) + array.shape[1:], dtype=array.dtype)
+    grown[: array.shape[0]] = array
+    return grown
+
+
+class GrownSubtree(NamedTuple):
+    """A subtree ``grow_subtree`` grew: its nodes in arrays, node 0 the root, children after their parent.
+
+    Node i holds the experiences ``members[start[i]:end[i]]`` (in arrival order) and is a split
+    when ``split_of[i] >= 0``: then ``true_child[i]``/``false_child[i]`` are its branches and
+    row ``split_of[i]`` of the split arrays its test, n * gain, margin, count table and the
+    outcome counts of its true branch.  ``counts[i]`` are the node's outcome counts per table
+    column; ``one_input[i]`` (leaves) whether all its experiences have the same input.
+    """
+
+    members: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    true_child: np.ndarray
+    false_child: np.ndarray
+    split_of: np.ndarray
+    one_input: np.ndarray
+    counts: np.ndarray
+    tables: np.ndarray
+    feature: np.ndarray
+    numeric: np.ndarray
+    value: np.ndarray
+    gain: np.ndarray
+    margin: np.ndarray
+    true_counts: np.ndarray
+
+
+# --------------------------------------------------------------------------------------------
 # Routing many inputs at once
 # --------------------------------------------------------------------------------------------
 @dataclass
@@ -580,9 +757,7 @@ class TreeStatistics:
     # ---------------------------------------------------------------- searching and counting
     def best_splits(self, tables: np.ndarray, slots: np.ndarray, sizes: np.ndarray) -> tuple[list[Choice | None], np.ndarray]:
         """The best test of each node ``tables[slots]`` (None where none gains enough) and the nodes' outcome counts."""
-        layout = self._layout
-        if layout is None:
-            layout = self._layout = CandidateLayout.build(self.row_feature, self.row_value)
+        layout = self.layout()
         search = best_splits(tables, slots, len(self.outcome_list), sizes, layout, self.xlogx, self.min_gain)
         choices: list[Choice | None] = []
         for p in range(len(sizes)):
@@ -611,6 +786,41 @@ class TreeStatistics:
                        self.rows[index], int(self.outcome_column[index]), len(self.outcome_list), self.xlogx,
                        thresholds, gains, certain)
         return gains, certain
+
+    def layout(self) -> CandidateLayout:
+        """The distinct input values in the split search's order (rebuilt after a new value arrived)."""
+        if self._layout is None:
+            self._layout = CandidateLayout.build(self.row_feature, self.row_value)
+        return self._layout
+
+    def grow(self, indices: np.ndarray) -> GrownSubtree:
+        """Grow the C4.5 subtree of experiences ``indices`` (compiled ``C45Tree._grow_in_python``)."""
+        layout = self.layout()
+        return GrownSubtree(*_grow_kernel(
+            np.ascontiguousarray(indices, dtype=np.int64), self.rows, self.outcome_column, self.inputs,
+            len(self.row_feature), len(self.outcome_list), layout.order, layout.block, layout.row_feature,
+            layout.row_value, self.xlogx, float(self.min_gain)))
+
+    def keep_grown_tables(self, grown: GrownSubtree) -> list[int]:
+        """Give each split of a grown subtree a slot with its count table, branch counts and margin; their slots."""
+        n_rows, n_outcomes = len(self.row_feature), len(self.outcome_list)
+        slots = [self._allocate_slot() for _ in range(len(grown.feature))]
+        if slots:
+            nodes = np.flatnonzero(grown.split_of >= 0)
+            node_of_split = np.empty(len(slots), dtype=np.int64)
+            node_of_split[grown.split_of[nodes]] = nodes
+            where = np.asarray(slots, dtype=np.int64)
+            self.tables[where, :n_rows, :n_outcomes] = grown.tables
+            self.branch_counts[where, 0, :n_outcomes] = grown.true_counts
+            self.branch_counts[where, 1, :n_outcomes] = grown.counts[node_of_split] - grown.true_counts
+            self.margins[where] = grown.margin
+        return slots
+
+    def counts_of_columns(self, per_column: list[int]) -> dict[Hashable, int]:
+        """``outcome -> count`` from counts per table column, in sorted outcome order, zeros left out."""
+        if self._sorted_columns is None:
+            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
+        return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
         """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""

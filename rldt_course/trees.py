@@ -60,6 +60,7 @@ from typing import Any, Literal
 import numpy as np
 
 from rldt_course.tree_engine import (
+    CATEGORICAL as _CATEGORICAL,
     NUMERIC as _NUMERIC,
     CompiledTree,
     TreeStatistics,
@@ -372,11 +373,42 @@ class C45Tree:
         return changed
 
     def _grow(self, indices: np.ndarray) -> Node:
-        """Grow the C4.5 subtree of a set of experiences from scratch, level by level.
+        """Grow the C4.5 subtree of a set of experiences from scratch (compiled).
+
+        ``tree_engine.TreeStatistics.grow`` runs ``_grow_in_python`` below compiled, node for
+        node the same tests, gains and experiences; here its arrays become the tree's nodes.
+        """
+        statistics = self._statistics
+        grown = statistics.grow(indices)
+        slots = statistics.keep_grown_tables(grown)
+        members = grown.members.tolist()
+        starts, ends = grown.start.tolist(), grown.end.tolist()
+        true_child, false_child = grown.true_child.tolist(), grown.false_child.tolist()
+        split_of, one_input, counts = grown.split_of.tolist(), grown.one_input.tolist(), grown.counts.tolist()
+        features, numeric, values = grown.feature.tolist(), grown.numeric.tolist(), grown.value.tolist()
+        gains = grown.gain.tolist()
+        nodes: list[Node] = [None] * len(starts)  # type: ignore[list-item]
+        for i in range(len(starts) - 1, -1, -1):  # children come after their parent
+            s = split_of[i]
+            if s < 0:
+                leaf = Leaf(statistics.counts_of_columns(counts[i]))
+                leaf._indices = members[starts[i]:ends[i]]
+                leaf._one_input = one_input[i]
+                nodes[i] = leaf
+                continue
+            split = Split(features[s], _NUMERIC if numeric[s] else _CATEGORICAL, values[s],
+                          statistics.bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
+            split._indices = members[starts[i]:ends[i]]
+            split._slot = slots[s]
+            nodes[i] = split
+        return nodes[0]
+
+    def _grow_in_python(self, indices: np.ndarray) -> Node:
+        """Grow the C4.5 subtree of a set of experiences from scratch, level by level: the algorithm.
 
         A pure node (one outcome) is a leaf; any other node is split by its best test, unless
         no test gains more than ``min_gain``.  The nodes of a level are searched together (one
-        batch for the compiled search).
+        batch for the compiled search).  ``_grow`` is this, compiled.
         """
         statistics = self._statistics
         n_rows, n_outcomes = len(statistics.row_feature), len(statistics.outcome_list)
