@@ -496,44 +496,82 @@ class GrownSubtree(NamedTuple):
 # --------------------------------------------------------------------------------------------
 # Routing many inputs at once
 # --------------------------------------------------------------------------------------------
-@dataclass
 class CompiledTree:
     """The tree flattened into arrays, so many inputs are routed at once, compiled.
 
     Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
-    and ``high = inf``; ``x = v`` has ``low = high = v``.
+    and ``high = inf``; ``x = v`` has ``low = high = v``.  Node ``root`` is the root;
+    ``children[2i]`` is where node i's false branch is, ``children[2i + 1]`` its true branch, and
+    a leaf is its own child.  A regrown subtree is appended (``splice``) and the one it replaced
+    left unreachable, so a tree that changes in one place is not flattened again.
     """
 
-    feature: np.ndarray  # per node (0 for leaves)
-    low: np.ndarray
-    high: np.ndarray
-    children: np.ndarray  # node 2i: where node i's false branch is, 2i + 1: its true branch
-    is_leaf: np.ndarray
-    leaf_number: np.ndarray  # per node: its row in leaf_probabilities (-1 for splits)
-    leaf_probabilities: np.ndarray  # (leaves, outcomes)
-    outcomes: np.ndarray
-    leaf_of: dict  # id(leaf) -> its row in leaf_probabilities
-    column: dict  # outcome -> its column
+    def __init__(self, outcomes: list[Hashable]) -> None:
+        self.outcomes = np.array(outcomes)
+        self.column = {outcome: k for k, outcome in enumerate(outcomes)}  # outcome -> its column
+        self.n_nodes = 0
+        self.n_leaves = 0
+        self.n_unreachable = 0  # nodes of replaced subtrees, still in the arrays
+        self.root = 0
+        self.feature = np.zeros(0, dtype=np.int64)  # per node (0 for leaves)
+        self.low = np.zeros(0)
+        self.high = np.zeros(0)
+        self.children = np.zeros(0, dtype=np.int64)
+        self.is_leaf = np.zeros(0, dtype=np.bool_)
+        self.leaf_number = np.zeros(0, dtype=np.int64)  # per node: its row in leaf_probabilities (-1 for splits)
+        self.leaf_probabilities = np.zeros((0, len(outcomes)))  # (leaves, outcomes), rows past n_leaves unused
+        self.leaf_of: dict[int, int] = {}  # id(leaf) -> its row in leaf_probabilities
+        self.node_of: dict[int, int] = {}  # id(node) -> its node number
 
     @classmethod
     def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
         """Flatten the tree under ``root`` (nodes with ``feature``/``kind``/``value`` and branches, leaves with ``counts``)."""
-        nodes: list[Any] = []
-        number: dict[int, int] = {}
-        stack = [root]
-        while stack:  # pre-order, true branch first
+        compiled = cls(outcomes)
+        compiled.root = compiled._append(root)
+        return compiled
+
+    def splice(self, old: Any, new: Any, parent: Any | None, went_true: bool) -> tuple[np.ndarray, int]:
+        """Put the subtree ``new`` where ``old`` was (under ``parent``'s true or false branch; the root if None).
+
+        Returns the leaf numbers of the replaced subtree and the node number of ``new``'s root:
+        the inputs that reached those leaves are to be routed again, from that node.
+        """
+        dead_leaves = []
+        stack = [old]
+        while stack:
             node = stack.pop()
-            number[id(node)] = len(nodes)
+            self.node_of.pop(id(node))
+            self.n_unreachable += 1
+            if hasattr(node, "true_branch"):
+                stack.append(node.false_branch)
+                stack.append(node.true_branch)
+            else:
+                dead_leaves.append(self.leaf_of.pop(id(node)))
+        top = self._append(new)
+        if parent is None:
+            self.root = top
+        else:
+            self.children[2 * self.node_of[id(parent)] + (1 if went_true else 0)] = top
+        return np.array(dead_leaves, dtype=np.int64), top
+
+    def _append(self, root: Any) -> int:
+        """Append the nodes of the subtree ``root`` (pre-order, true branch first); its root's number."""
+        nodes: list[Any] = []
+        stack = [root]
+        while stack:
+            node = stack.pop()
+            self.node_of[id(node)] = self.n_nodes + len(nodes)
             nodes.append(node)
             if hasattr(node, "true_branch"):
                 stack.append(node.false_branch)
                 stack.append(node.true_branch)
+        first, n_leaves = self.n_nodes, sum(1 for node in nodes if not hasattr(node, "true_branch"))
+        self._reserve(first + len(nodes), self.n_leaves + n_leaves)
         inf = math.inf
         feature, low, high, children, is_leaf, leaf_number = [], [], [], [], [], []
-        column = {outcome: k for k, outcome in enumerate(outcomes)}
-        leaf_of: dict[int, int] = {}
+        column, node_of = self.column, self.node_of
         rows = []
-        for i, node in enumerate(nodes):
+        for i, node in enumerate(nodes, start=first):
             if hasattr(node, "true_branch"):
                 feature.append(node.feature)
                 if node.kind == NUMERIC:
@@ -542,8 +580,8 @@ class CompiledTree:
                 else:
                     low.append(node.value)
                     high.append(node.value)
-                children.append(number[id(node.false_branch)])
-                children.append(number[id(node.true_branch)])
+                children.append(node_of[id(node.false_branch)])
+                children.append(node_of[id(node.true_branch)])
                 is_leaf.append(False)
                 leaf_number.append(-1)
             else:
@@ -553,37 +591,61 @@ class CompiledTree:
                 children.append(i)  # a leaf is its own child
                 children.append(i)
                 is_leaf.append(True)
-                leaf_number.append(len(rows))
-                leaf_of[id(node)] = len(rows)
-                row = [0.0] * len(outcomes)
+                leaf_number.append(self.n_leaves + len(rows))
+                self.leaf_of[id(node)] = self.n_leaves + len(rows)
+                row = [0.0] * len(column)
                 total = sum(node.counts.values())
                 for outcome, count in node.counts.items():
                     row[column[outcome]] = count / total
                 rows.append(row)
-        probabilities = np.array(rows, dtype=np.float64).reshape(len(rows), len(outcomes))
-        return cls(np.array(feature, dtype=np.int64), np.array(low), np.array(high),
-                   np.array(children, dtype=np.int64), np.array(is_leaf, dtype=np.bool_),
-                   np.array(leaf_number, dtype=np.int64), probabilities, np.array(outcomes), leaf_of, column)
+        end = first + len(nodes)
+        self.feature[first:end] = feature
+        self.low[first:end] = low
+        self.high[first:end] = high
+        self.children[2 * first:2 * end] = children
+        self.is_leaf[first:end] = is_leaf
+        self.leaf_number[first:end] = leaf_number
+        if rows:
+            self.leaf_probabilities[self.n_leaves:self.n_leaves + len(rows)] = rows
+        self.n_nodes = end
+        self.n_leaves += len(rows)
+        return first
 
-    def set_leaf(self, leaf: Any) -> None:
-        """Write a leaf's distribution ``count / total`` (its outcomes must all be columns here)."""
-        row = self.leaf_probabilities[self.leaf_of[id(leaf)]]
+    def _reserve(self, n_nodes: int, n_leaves: int) -> None:
+        if n_nodes > len(self.feature):
+            capacity = max(n_nodes, 2 * len(self.feature))
+            self.feature, self.low, self.high = (_grown(a, capacity) for a in (self.feature, self.low, self.high))
+            self.is_leaf, self.leaf_number = _grown(self.is_leaf, capacity), _grown(self.leaf_number, capacity)
+            self.children = _grown(self.children, 2 * capacity)
+        if n_leaves > len(self.leaf_probabilities):
+            self.leaf_probabilities = _grown(self.leaf_probabilities, max(n_leaves, 2 * len(self.leaf_probabilities)))
+
+    @property
+    def mostly_unreachable(self) -> bool:
+        """Whether replaced subtrees take most of the arrays (then flattening the tree again pays)."""
+        return self.n_unreachable > 64 + 2 * (self.n_nodes - self.n_unreachable)
+
+    def set_leaf(self, leaf: Any) -> int:
+        """Write a leaf's distribution ``count / total`` (its outcomes must all be columns here); its leaf number."""
+        number = self.leaf_of[id(leaf)]
+        row = self.leaf_probabilities[number]
         row[:] = 0.0
         total = sum(leaf.counts.values())
         for outcome, count in leaf.counts.items():
             row[self.column[outcome]] = count / total
+        return number
 
-    def route(self, X: np.ndarray) -> np.ndarray:
-        """Leaf number of each row of X (float64, C-contiguous)."""
+    def route(self, X: np.ndarray, start: int | None = None) -> np.ndarray:
+        """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
         return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
-                      np.ascontiguousarray(X, dtype=np.float64))
+                      np.ascontiguousarray(X, dtype=np.float64), self.root if start is None else int(start))
 
 
 @njit
-def _route(feature, low, high, children, is_leaf, leaf_number, X):  # pragma: no cover
+def _route(feature, low, high, children, is_leaf, leaf_number, X, start):  # pragma: no cover
     leaves = np.empty(X.shape[0], dtype=np.int64)
     for row in range(X.shape[0]):
-        node = 0
+        node = start
         while not is_leaf[node]:
             x = X[row, feature[node]]
             passes = (x >= low[node]) != (x > high[node])

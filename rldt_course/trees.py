@@ -224,6 +224,7 @@ class C45Tree:
         self._compiled: CompiledTree | None = None
         self._routed: tuple | None = None  # what _predict_all keeps between calls
         self._changed_leaves: set[int] = set()  # leaves of the compiled tree updated since
+        self._splices: list[tuple[np.ndarray, int]] = []  # subtrees of the compiled tree replaced since
 
     @property
     def n_experiences_(self) -> int:
@@ -327,7 +328,7 @@ class C45Tree:
                     statistics.margins[split._slot] = choice.margin
                     continue
                 # The best test at this node changed: regrow its subtree from its experiences.
-                self._replace(path, went_true, depth, self._grow(np.asarray(split._indices)))
+                self._replace(path, went_true, depth, split, self._grow(np.asarray(split._indices)))
                 statistics.release([node._slot for node, _ in _walk_from(split) if isinstance(node, Split)])
                 return True
 
@@ -348,7 +349,7 @@ class C45Tree:
             return True  # one state-action, several outcomes: a new distribution, no split
         regrown = self._grow(np.asarray(leaf._indices))
         if isinstance(regrown, Split):
-            self._replace(path, went_true, len(path), regrown)
+            self._replace(path, went_true, len(path), leaf, regrown)
         return True
 
     def add_many(self, X: Any, Y: Sequence[Hashable]) -> bool:
@@ -462,9 +463,17 @@ class C45Tree:
         leaf._one_input = self._statistics.one_input(np.asarray(indices))
         return leaf
 
-    def _replace(self, path: list[Split], went_true: list[bool], depth: int, node: Node) -> None:
-        """Put `node` where the path's node at `depth` (the leaf when depth == len(path)) was."""
-        self._compiled = None
+    def _replace(self, path: list[Split], went_true: list[bool], depth: int, old: Node, node: Node) -> None:
+        """Put `node` where the path's node at `depth` (`old`, the leaf when depth == len(path)) was."""
+        compiled = self._compiled
+        if compiled is not None and len(compiled.outcomes) == len(self.outcomes_) and not compiled.mostly_unreachable:
+            parent = path[depth - 1] if depth else None
+            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False)
+            if self._routed is not None and self._routed[1] is compiled:  # rows to route again
+                self._splices.append(splice)
+        else:  # flatten the tree again when it is next asked
+            self._compiled = None
+            self._splices = []
         if depth == 0:
             self.root_ = node
         elif went_true[depth - 1]:
@@ -519,28 +528,38 @@ class C45Tree:
         """``predict_many`` for a model that asks about the same inputs again and again (RL-DT's every state-action).
 
         ``X`` is trusted: a C-contiguous float64 array that is never modified (it is not checked).
-        While the tree's structure stands, the routing of the rows is kept and only the rows in
-        leaves whose counts changed are updated.  Returns ``(outcomes, probabilities, changed)``:
-        ``probabilities`` is the tree's own array, updated in place by the next call;
-        ``changed`` marks the rows whose distribution may differ from the previous call's (None:
-        any row may).
+        The routing of the rows is kept between calls: only the rows that reached a regrown
+        subtree are routed again, and only the rows in leaves whose counts changed are updated.
+        Returns ``(outcomes, probabilities, changed)``: ``probabilities`` is the tree's own array,
+        updated in place by the next call; ``changed`` marks the rows whose distribution differs
+        from the previous call's (None: the first call for ``X``, or the tree was flattened again).
         """
         compiled = self._compile()
         routed = self._routed
         if routed is None or routed[0] is not X or routed[1] is not compiled:
             leaves = compiled.route(X)
-            order = np.argsort(leaves, kind="stable")  # the rows of each leaf, together
-            starts = np.searchsorted(leaves[order], np.arange(len(compiled.leaf_probabilities) + 1))
-            self._routed = (X, compiled, compiled.leaf_probabilities[leaves], order, starts)
-            self._changed_leaves = set()
-            return compiled.outcomes.copy(), self._routed[2], None
-        _, _, probabilities, order, starts = routed
+            self._routed = (X, compiled, leaves, compiled.leaf_probabilities[leaves])
+            self._changed_leaves, self._splices = set(), []
+            return compiled.outcomes.copy(), self._routed[3], None
+        _, _, leaves, probabilities = routed
+        touched = np.zeros(len(X), dtype=bool)
+        for dead_leaves, top in self._splices:  # in order: a later splice may replace an earlier one's leaves
+            dead = np.zeros(compiled.n_leaves, dtype=bool)
+            dead[dead_leaves] = True
+            rows = np.flatnonzero(dead[leaves])
+            if rows.size:
+                leaves[rows] = compiled.route(X[rows], top)
+                touched[rows] = True
+        if self._changed_leaves:
+            changed_leaf = np.zeros(compiled.n_leaves, dtype=bool)
+            changed_leaf[list(self._changed_leaves)] = True
+            touched |= changed_leaf[leaves]
+        self._changed_leaves, self._splices = set(), []
+        rows = np.flatnonzero(touched)
+        new = compiled.leaf_probabilities[leaves[rows]]
         changed = np.zeros(len(X), dtype=bool)
-        for leaf in self._changed_leaves:
-            rows = order[starts[leaf]:starts[leaf + 1]]
-            probabilities[rows] = compiled.leaf_probabilities[leaf]
-            changed[rows] = True
-        self._changed_leaves = set()
+        changed[rows[(new != probabilities[rows]).any(axis=1)]] = True
+        probabilities[rows] = new
         return compiled.outcomes.copy(), probabilities, changed
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
@@ -713,8 +732,7 @@ class C45Tree:
         """The counts of ``leaf`` changed, not the tree's structure: update its flattened distribution in place."""
         compiled = self._compiled
         if compiled is not None and len(compiled.outcomes) == len(self.outcomes_):
-            compiled.set_leaf(leaf)
-            self._changed_leaves.add(compiled.leaf_of[id(leaf)])
+            self._changed_leaves.add(compiled.set_leaf(leaf))
         else:
             self._compiled = None
 
