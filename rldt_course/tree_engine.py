@@ -520,8 +520,6 @@ class CompiledTree:
         self.is_leaf = np.zeros(0, dtype=np.bool_)
         self.leaf_number = np.zeros(0, dtype=np.int64)  # per node: its row in leaf_probabilities (-1 for splits)
         self.leaf_probabilities = np.zeros((0, len(outcomes)))  # (leaves, outcomes), rows past n_leaves unused
-        self.leaf_of: dict[int, int] = {}  # id(leaf) -> its row in leaf_probabilities
-        self.node_of: dict[int, int] = {}  # id(node) -> its node number
 
     @classmethod
     def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
@@ -530,37 +528,34 @@ class CompiledTree:
         compiled.root = compiled._append(root)
         return compiled
 
-    def splice(self, old: Any, new: Any, parent: Any | None, went_true: bool) -> tuple[np.ndarray, int]:
+    def splice(self, old: Any, new: Any, parent: Any | None, went_true: bool,
+               grown: tuple[GrownSubtree, list, list[int]] | None = None) -> tuple[np.ndarray, int]:
         """Put the subtree ``new`` where ``old`` was (under ``parent``'s true or false branch; the root if None).
 
-        Returns the leaf numbers of the replaced subtree and the node number of ``new``'s root:
-        the inputs that reached those leaves are to be routed again, from that node.
+        ``grown``: the arrays ``new`` was made from, its nodes in their order, and the table
+        column -> outcome column mapping (then ``new`` is appended without walking it).  Returns
+        the leaf numbers of the replaced subtree and the node number of ``new``'s root: the inputs
+        that reached those leaves are to be routed again, from that node.
         """
-        dead_leaves = []
-        stack = [old]
-        while stack:
-            node = stack.pop()
-            self.node_of.pop(id(node))
-            self.n_unreachable += 1
-            if hasattr(node, "true_branch"):
-                stack.append(node.false_branch)
-                stack.append(node.true_branch)
-            else:
-                dead_leaves.append(self.leaf_of.pop(id(node)))
-        top = self._append(new)
+        dead_leaves, n_dead = _subtree_leaves(self.children, self.is_leaf, self.leaf_number, old._node)
+        self.n_unreachable += n_dead
+        top = self._append(new) if grown is None else self._append_grown(*grown)
         if parent is None:
             self.root = top
         else:
-            self.children[2 * self.node_of[id(parent)] + (1 if went_true else 0)] = top
-        return np.array(dead_leaves, dtype=np.int64), top
+            self.children[2 * parent._node + (1 if went_true else 0)] = top
+        return dead_leaves, top
 
     def _append(self, root: Any) -> int:
-        """Append the nodes of the subtree ``root`` (pre-order, true branch first); its root's number."""
+        """Append the nodes of the subtree ``root`` (pre-order, true branch first); its root's number.
+
+        Every node gets its number in ``node._node``.
+        """
         nodes: list[Any] = []
         stack = [root]
         while stack:
             node = stack.pop()
-            self.node_of[id(node)] = self.n_nodes + len(nodes)
+            node._node = self.n_nodes + len(nodes)
             nodes.append(node)
             if hasattr(node, "true_branch"):
                 stack.append(node.false_branch)
@@ -569,7 +564,7 @@ class CompiledTree:
         self._reserve(first + len(nodes), self.n_leaves + n_leaves)
         inf = math.inf
         feature, low, high, children, is_leaf, leaf_number = [], [], [], [], [], []
-        column, node_of = self.column, self.node_of
+        column = self.column
         rows = []
         for i, node in enumerate(nodes, start=first):
             if hasattr(node, "true_branch"):
@@ -580,8 +575,8 @@ class CompiledTree:
                 else:
                     low.append(node.value)
                     high.append(node.value)
-                children.append(node_of[id(node.false_branch)])
-                children.append(node_of[id(node.true_branch)])
+                children.append(node.false_branch._node)
+                children.append(node.true_branch._node)
                 is_leaf.append(False)
                 leaf_number.append(-1)
             else:
@@ -592,7 +587,6 @@ class CompiledTree:
                 children.append(i)
                 is_leaf.append(True)
                 leaf_number.append(self.n_leaves + len(rows))
-                self.leaf_of[id(node)] = self.n_leaves + len(rows)
                 row = [0.0] * len(column)
                 total = sum(node.counts.values())
                 for outcome, count in node.counts.items():
@@ -611,6 +605,37 @@ class CompiledTree:
         self.n_leaves += len(rows)
         return first
 
+    def _append_grown(self, grown: GrownSubtree, nodes: list, outcome_columns: list[int]) -> int:
+        """``_append`` for a subtree ``grow`` just grew, from its arrays (node i of ``grown`` is ``nodes[i]``)."""
+        first, n = self.n_nodes, len(nodes)
+        is_split = grown.split_of >= 0
+        leaves = np.flatnonzero(~is_split)
+        self._reserve(first + n, self.n_leaves + len(leaves))
+        end = first + n
+        split = grown.split_of[is_split]
+        numeric, value = grown.numeric[split], grown.value[split]
+        self.feature[first:end] = 0
+        self.feature[first:end][is_split] = grown.feature[split]
+        self.low[first:end] = math.inf
+        self.low[first:end][is_split] = np.where(numeric, np.nextafter(value, math.inf), value)
+        self.high[first:end] = math.inf
+        self.high[first:end][is_split] = np.where(numeric, math.inf, value)
+        own = np.arange(first, end, dtype=np.int64)
+        self.children[2 * first:2 * end:2] = np.where(is_split, first + grown.false_child, own)
+        self.children[2 * first + 1:2 * end:2] = np.where(is_split, first + grown.true_child, own)
+        self.is_leaf[first:end] = ~is_split
+        self.leaf_number[first:end] = -1
+        self.leaf_number[first:end][leaves] = self.n_leaves + np.arange(len(leaves))
+        counts = grown.counts[leaves]
+        probabilities = np.zeros((len(leaves), self.leaf_probabilities.shape[1]))
+        probabilities[:, outcome_columns] = counts / counts.sum(axis=1)[:, None]  # count / total, as _append
+        self.leaf_probabilities[self.n_leaves:self.n_leaves + len(leaves)] = probabilities
+        for number, node in enumerate(nodes, start=first):
+            node._node = number
+        self.n_nodes = end
+        self.n_leaves += len(leaves)
+        return first
+
     def _reserve(self, n_nodes: int, n_leaves: int) -> None:
         if n_nodes > len(self.feature):
             capacity = max(n_nodes, 2 * len(self.feature))
@@ -627,7 +652,7 @@ class CompiledTree:
 
     def set_leaf(self, leaf: Any) -> int:
         """Write a leaf's distribution ``count / total`` (its outcomes must all be columns here); its leaf number."""
-        number = self.leaf_of[id(leaf)]
+        number = int(self.leaf_number[leaf._node])
         row = self.leaf_probabilities[number]
         row[:] = 0.0
         total = sum(leaf.counts.values())
@@ -639,6 +664,27 @@ class CompiledTree:
         """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
         return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
                       np.ascontiguousarray(X, dtype=np.float64), self.root if start is None else int(start))
+
+
+@njit
+def _subtree_leaves(children, is_leaf, leaf_number, top):  # pragma: no cover
+    """The leaf numbers under node ``top`` and how many nodes the subtree has."""
+    stack = np.empty(is_leaf.shape[0], dtype=np.int64)
+    leaves = np.empty(is_leaf.shape[0], dtype=np.int64)
+    stack[0] = top
+    depth, n_leaves, n_nodes = 1, 0, 0
+    while depth > 0:
+        depth -= 1
+        node = stack[depth]
+        n_nodes += 1
+        if is_leaf[node]:
+            leaves[n_leaves] = leaf_number[node]
+            n_leaves += 1
+        else:
+            stack[depth] = children[2 * node]
+            stack[depth + 1] = children[2 * node + 1]
+            depth += 2
+    return leaves[:n_leaves].copy(), n_nodes
 
 
 @njit

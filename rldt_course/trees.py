@@ -108,6 +108,7 @@ class Leaf:
     # they all have the same input (then no test can split them).
     _indices: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
     _one_input: bool = field(default=False, init=False, repr=False, compare=False)
+    _node: int = field(default=-1, init=False, repr=False, compare=False)  # its number in the flattened tree
 
     @property
     def n_experiences(self) -> int:
@@ -151,6 +152,7 @@ class Split:
     # table of count tables (see C45Tree._tables).
     _indices: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
     _slot: int = field(default=-1, init=False, repr=False, compare=False)
+    _node: int = field(default=-1, init=False, repr=False, compare=False)  # its number in the flattened tree
 
     @property
     def n_experiences(self) -> int:
@@ -328,7 +330,7 @@ class C45Tree:
                     statistics.margins[split._slot] = choice.margin
                     continue
                 # The best test at this node changed: regrow its subtree from its experiences.
-                self._replace(path, went_true, depth, split, self._grow(np.asarray(split._indices)))
+                self._replace(path, went_true, depth, split, *self._grow_nodes(np.asarray(split._indices)))
                 statistics.release([node._slot for node, _ in _walk_from(split) if isinstance(node, Split)])
                 return True
 
@@ -347,9 +349,9 @@ class C45Tree:
         self._leaf_changed(leaf)
         if leaf._one_input:
             return True  # one state-action, several outcomes: a new distribution, no split
-        regrown = self._grow(np.asarray(leaf._indices))
+        regrown, grown = self._grow_nodes(np.asarray(leaf._indices))
         if isinstance(regrown, Split):
-            self._replace(path, went_true, len(path), leaf, regrown)
+            self._replace(path, went_true, len(path), leaf, regrown, grown)
         return True
 
     def add_many(self, X: Any, Y: Sequence[Hashable]) -> bool:
@@ -379,6 +381,10 @@ class C45Tree:
         ``tree_engine.TreeStatistics.grow`` runs ``_grow_in_python`` below compiled, node for
         node the same tests, gains and experiences; here its arrays become the tree's nodes.
         """
+        return self._grow_nodes(indices)[0]
+
+    def _grow_nodes(self, indices: np.ndarray) -> tuple[Node, tuple]:
+        """``_grow``, and what the flattened tree needs to take the subtree in (``CompiledTree.splice``)."""
         statistics = self._statistics
         grown = statistics.grow(indices)
         slots = statistics.keep_grown_tables(grown)
@@ -402,7 +408,9 @@ class C45Tree:
             split._indices = members[starts[i]:ends[i]]
             split._slot = slots[s]
             nodes[i] = split
-        return nodes[0]
+        compiled = self._compiled
+        columns = None if compiled is None else [compiled.column.get(o, -1) for o in statistics.outcome_list]
+        return nodes[0], (grown, nodes, columns)
 
     def _grow_in_python(self, indices: np.ndarray) -> Node:
         """Grow the C4.5 subtree of a set of experiences from scratch, level by level: the algorithm.
@@ -463,12 +471,13 @@ class C45Tree:
         leaf._one_input = self._statistics.one_input(np.asarray(indices))
         return leaf
 
-    def _replace(self, path: list[Split], went_true: list[bool], depth: int, old: Node, node: Node) -> None:
-        """Put `node` where the path's node at `depth` (`old`, the leaf when depth == len(path)) was."""
+    def _replace(self, path: list[Split], went_true: list[bool], depth: int, old: Node, node: Node,
+                 grown: tuple) -> None:
+        """Put `node` (grown from `grown`) where the path's node at `depth` (`old`, the leaf when depth == len(path)) was."""
         compiled = self._compiled
         if compiled is not None and len(compiled.outcomes) == len(self.outcomes_) and not compiled.mostly_unreachable:
             parent = path[depth - 1] if depth else None
-            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False)
+            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False, grown)
             if self._routed is not None and self._routed[1] is compiled:  # rows to route again
                 self._splices.append(splice)
         else:  # flatten the tree again when it is next asked
