@@ -316,6 +316,43 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
         certain[d] = (not new_value) and margin > TIE_TOLERANCE and gains[d] > thresholds[d]
 
 
+
+@njit
+def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, x, tables, branch_counts,
+                   margins, rows, column, n_outcomes, xlogx, min_gain):  # pragma: no cover
+    """Walk input ``x`` down the flattened tree and count its experience at every split on the way.
+
+    Returns the split nodes of the path, the branch taken at each, the node's size, n * gain and
+    whether its test provably still wins (``add_along_path``), and the leaf reached.
+    """
+    depth = 0
+    node = root
+    while not is_leaf[node]:
+        value = x[feature[node]]
+        node = children[2 * node + (1 if (value >= low[node]) != (value > high[node]) else 0)]
+        depth += 1
+    path = np.empty(depth, dtype=np.int64)
+    went_true = np.empty(depth, dtype=np.bool_)
+    slots = np.empty(depth, dtype=np.int64)
+    sizes = np.empty(depth, dtype=np.int64)
+    thresholds = np.empty(depth, dtype=np.float64)
+    node = root
+    for d in range(depth):
+        value = x[feature[node]]
+        passes = (value >= low[node]) != (value > high[node])
+        path[d] = node
+        went_true[d] = passes
+        node_size[node] += 1
+        slots[d] = node_slot[node]
+        sizes[d] = node_size[node]
+        thresholds[d] = max(float(TIE_TOLERANCE), min_gain * sizes[d] * FIXED_POINT_SCALE)
+        node = children[2 * node + (1 if passes else 0)]
+    gains = np.empty(depth, dtype=np.int64)
+    certain = np.empty(depth, dtype=np.bool_)
+    add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
+                   thresholds, gains, certain)
+    return path, went_true, slots, sizes, gains, certain, node
+
 # --------------------------------------------------------------------------------------------
 # Growing a subtree, compiled
 # --------------------------------------------------------------------------------------------
@@ -519,6 +556,9 @@ class CompiledTree:
         self.children = np.zeros(0, dtype=np.int64)
         self.is_leaf = np.zeros(0, dtype=np.bool_)
         self.leaf_number = np.zeros(0, dtype=np.int64)  # per node: its row in leaf_probabilities (-1 for splits)
+        self.slot = np.zeros(0, dtype=np.int64)  # per split node: its slot in TreeStatistics (-1 for leaves)
+        self.size = np.zeros(0, dtype=np.int64)  # per split node: how many experiences reached it
+        self.objects: list[Any] = []  # node number -> the Split or Leaf
         self.leaf_probabilities = np.zeros((0, len(outcomes)))  # (leaves, outcomes), rows past n_leaves unused
 
     @classmethod
@@ -564,10 +604,13 @@ class CompiledTree:
         self._reserve(first + len(nodes), self.n_leaves + n_leaves)
         inf = math.inf
         feature, low, high, children, is_leaf, leaf_number = [], [], [], [], [], []
+        slot, size = [], []
         column = self.column
         rows = []
         for i, node in enumerate(nodes, start=first):
             if hasattr(node, "true_branch"):
+                slot.append(node._slot)
+                size.append(len(node._indices))
                 feature.append(node.feature)
                 if node.kind == NUMERIC:
                     low.append(math.nextafter(node.value, inf))
@@ -580,6 +623,8 @@ class CompiledTree:
                 is_leaf.append(False)
                 leaf_number.append(-1)
             else:
+                slot.append(-1)
+                size.append(0)
                 feature.append(0)
                 low.append(inf)
                 high.append(inf)
@@ -599,13 +644,16 @@ class CompiledTree:
         self.children[2 * first:2 * end] = children
         self.is_leaf[first:end] = is_leaf
         self.leaf_number[first:end] = leaf_number
+        self.slot[first:end] = slot
+        self.size[first:end] = size
+        self.objects.extend(nodes)
         if rows:
             self.leaf_probabilities[self.n_leaves:self.n_leaves + len(rows)] = rows
         self.n_nodes = end
         self.n_leaves += len(rows)
         return first
 
-    def _append_grown(self, grown: GrownSubtree, nodes: list, outcome_columns: list[int]) -> int:
+    def _append_grown(self, grown: GrownSubtree, nodes: list, outcome_columns: list[int], slots: list[int]) -> int:
         """``_append`` for a subtree ``grow`` just grew, from its arrays (node i of ``grown`` is ``nodes[i]``)."""
         first, n = self.n_nodes, len(nodes)
         is_split = grown.split_of >= 0
@@ -626,6 +674,11 @@ class CompiledTree:
         self.is_leaf[first:end] = ~is_split
         self.leaf_number[first:end] = -1
         self.leaf_number[first:end][leaves] = self.n_leaves + np.arange(len(leaves))
+        self.slot[first:end] = -1
+        if slots:
+            self.slot[first:end][is_split] = np.asarray(slots, dtype=np.int64)[split]
+        self.size[first:end] = grown.end - grown.start
+        self.objects.extend(nodes)
         counts = grown.counts[leaves]
         probabilities = np.zeros((len(leaves), self.leaf_probabilities.shape[1]))
         probabilities[:, outcome_columns] = counts / counts.sum(axis=1)[:, None]  # count / total, as _append
@@ -641,6 +694,7 @@ class CompiledTree:
             capacity = max(n_nodes, 2 * len(self.feature))
             self.feature, self.low, self.high = (_grown(a, capacity) for a in (self.feature, self.low, self.high))
             self.is_leaf, self.leaf_number = _grown(self.is_leaf, capacity), _grown(self.leaf_number, capacity)
+            self.slot, self.size = _grown(self.slot, capacity), _grown(self.size, capacity)
             self.children = _grown(self.children, 2 * capacity)
         if n_leaves > len(self.leaf_probabilities):
             self.leaf_probabilities = _grown(self.leaf_probabilities, max(n_leaves, 2 * len(self.leaf_probabilities)))
@@ -929,6 +983,14 @@ class TreeStatistics:
         if self._sorted_columns is None:
             self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
         return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
+
+    def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple:
+        """Walk experience ``index`` down the flattened tree ``compiled``, counting it at every split on
+        the way: (path, went_true, slots, sizes, n * gains, certain, leaf node); see ``walk_and_count``."""
+        return walk_and_count(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                              compiled.slot, compiled.size, compiled.root, self.inputs[index], self.tables,
+                              self.branch_counts, self.margins, self.rows[index], int(self.outcome_column[index]),
+                              len(self.outcome_list), self.xlogx, float(self.min_gain))
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
         """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""

@@ -295,34 +295,28 @@ class C45Tree:
             self._compiled = None
             return True
 
-        # Walk the experience down to its leaf, remembering the path.
+        # Walk the experience down to its leaf, remembering the path, and count it at every split
+        # on the way (compiled, on the flattened tree: tree_engine.walk_and_count).
+        compiled = self._compile()
+        numbers, went_true, slots, sizes, gains, certain, leaf_number = statistics.walk_and_count(compiled, index)
+        objects = compiled.objects
+        path: list[Split] = [objects[number] for number in numbers.tolist()]
+        leaf: Leaf = objects[leaf_number]
         x_values = statistics.inputs[index].tolist()
-        path: list[Split] = []
-        went_true: list[bool] = []
-        node = self.root_
-        while isinstance(node, Split):
-            path.append(node)
-            went_true.append(bool(node.passes(x_values)))
-            node = node.true_branch if went_true[-1] else node.false_branch
-        leaf = node
 
         if path:
-            # Count the experience at every split on the path.  Where a bound proves that the
-            # split's test still gains the most (tree_engine.add_along_path), keep it;
-            # elsewhere search all tests again.
+            # Where a bound proves that the split's test still gains the most
+            # (tree_engine.add_along_path), keep it; elsewhere search all tests again.
             for split in path:
                 split._indices.append(index)
-            slots = np.array([split._slot for split in path], dtype=np.int64)
-            sizes = np.array([len(split._indices) for split in path], dtype=np.int64)
-            gains, certain = statistics.count_along_path(slots, sizes, went_true, index)
             to_search = np.flatnonzero(~certain)
             searched = {}
             if to_search.size:
                 choices, _ = statistics.best_splits(statistics.tables, slots[to_search], sizes[to_search])
                 searched = dict(zip(to_search.tolist(), choices))
-            for depth, split in enumerate(path):
+            for depth, (split, gain, size) in enumerate(zip(path, gains.tolist(), sizes.tolist())):
                 if depth not in searched:
-                    split.gain = statistics.bits(int(gains[depth]), int(sizes[depth]))
+                    split.gain = statistics.bits(gain, size)
                     continue
                 choice = searched[depth]
                 if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
@@ -410,7 +404,7 @@ class C45Tree:
             nodes[i] = split
         compiled = self._compiled
         columns = None if compiled is None else [compiled.column.get(o, -1) for o in statistics.outcome_list]
-        return nodes[0], (grown, nodes, columns)
+        return nodes[0], (grown, nodes, columns, slots)
 
     def _grow_in_python(self, indices: np.ndarray) -> Node:
         """Grow the C4.5 subtree of a set of experiences from scratch, level by level: the algorithm.
