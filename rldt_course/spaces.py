@@ -73,7 +73,7 @@ class StateSpace:
         else:
             values = None
         if values is not None:
-            shifted = tuple(v - s for v, s in zip(values, self.start))
+            shifted = tuple(v - s for v, s in zip(values, self.start)) if any(self.start) else tuple(values)
             if all(0 <= v < n for v, n in zip(shifted, self.nvec)):
                 return shifted
         values = np.atleast_1d(np.asarray(observation))
@@ -188,6 +188,8 @@ def n_actions_of(action_space: spaces.Space) -> int:
 
 def check_action(action, n_actions: int) -> int:
     """The action as an int; a ValueError that names the space if it is out of range."""
+    if type(action) is int and 0 <= action < n_actions:  # what the agents return (every step comes here)
+        return action
     if isinstance(action, (bool, np.bool_)) or not np.issubdtype(np.asarray(action).dtype, np.integer) \
             or np.ndim(action) != 0:
         raise ValueError(f"action {action!r} is not an integer in Discrete({n_actions}): pass one of 0..{n_actions - 1}")

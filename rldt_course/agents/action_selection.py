@@ -11,5 +11,8 @@ def greedy_action(q_row: np.ndarray, rng: np.random.Generator) -> int:
     Ties are common early on (all values start equal), and always picking the lowest action
     would make an agent walk into the same wall forever.
     """
-    best = np.flatnonzero(q_row >= q_row.max() - 1e-9)
-    return int(best[0]) if len(best) == 1 else int(rng.choice(best))
+    # In plain Python: a handful of actions, every step (the same floats as numpy's max and >=).
+    values = q_row.tolist()
+    threshold = max(values) - 1e-9
+    best = [action for action, value in enumerate(values) if value >= threshold]
+    return best[0] if len(best) == 1 else int(rng.choice(best))
