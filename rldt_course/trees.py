@@ -388,6 +388,7 @@ class C45Tree:
         split_of, one_input, counts = grown.split_of.tolist(), grown.one_input.tolist(), grown.counts.tolist()
         features, numeric, values = grown.feature.tolist(), grown.numeric.tolist(), grown.value.tolist()
         gains = grown.gain.tolist()
+        split_members, split_start = grown.split_members.tolist(), grown.split_start.tolist()
         nodes: list[Node] = [None] * len(starts)  # type: ignore[list-item]
         for i in range(len(starts) - 1, -1, -1):  # children come after their parent
             s = split_of[i]
@@ -399,7 +400,7 @@ class C45Tree:
                 continue
             split = Split(features[s], _NUMERIC if numeric[s] else _CATEGORICAL, values[s],
                           statistics.bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
-            split._indices = members[starts[i]:ends[i]]
+            split._indices = split_members[split_start[s]:split_start[s] + ends[i] - starts[i]]
             split._slot = slots[s]
             nodes[i] = split
         compiled = self._compiled
