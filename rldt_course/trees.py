@@ -180,10 +180,12 @@ class Split:
             ``feature index -> labels of its values`` (a sequence indexed by value, or a
             mapping value -> label), used for categorical tests, e.g. ``{0: ["LEFT", ...]}``.
         """
-        name = _feature_name(self.feature, feature_names)
+        from rldt_course.tree_drawing import feature_name, format_number, value_label
+
+        name = feature_name(self.feature, feature_names)
         if self.kind == _NUMERIC:
-            return f"{name} > {_format_number(self.value)}"
-        return f"{name} = {_value_label(self.feature, self.value, value_names)}"
+            return f"{name} > {format_number(self.value)}"
+        return f"{name} = {value_label(self.feature, self.value, value_names)}"
 
 
 Node = Split | Leaf
@@ -594,7 +596,7 @@ class C45Tree:
         outcome_format: str | Callable[[Hashable], str] | None = None,
         value_names: Mapping[int, Any] | None = None,
     ) -> str:
-        """The tree as indented text, one node per line, the true branch first.
+        """The tree as indented text, one node per line, the true branch first (``tree_drawing.tree_text``).
 
         Parameters
         ----------
@@ -610,24 +612,10 @@ class C45Tree:
         str
             E.g. ``"action = 0  (gain 1.000 bits, n=4)\\n    yes: -1  (n=2)\\n    no: 0  (n=2)"``.
         """
+        from rldt_course.tree_drawing import tree_text
+
         self._check_names(feature_names)
-        if self.root_ is None:
-            return "(empty tree: add experiences first)"
-        lines = []
-        stack: list[tuple[Node, int, str]] = [(self.root_, 0, "")]
-        while stack:
-            node, depth, label = stack.pop()
-            indent = "    " * depth
-            if isinstance(node, Split):
-                test = node.describe(feature_names, value_names)
-                lines.append(
-                    f"{indent}{label}{test}  (gain {node.gain:.3f} bits, n={node.n_experiences})"
-                )
-                stack.append((node.false_branch, depth + 1, "no: "))
-                stack.append((node.true_branch, depth + 1, "yes: "))
-            else:
-                lines.append(f"{indent}{label}{_leaf_text(node, outcome_format, one_line=True)}")
-        return "\n".join(lines)
+        return tree_text(self.root_, feature_names, outcome_format, value_names)
 
     def plot(
         self,
@@ -636,10 +624,7 @@ class C45Tree:
         outcome_format: str | Callable[[Hashable], str] | None = None,
         value_names: Mapping[int, Any] | None = None,
     ):
-        """Draw the tree as a tree: one box per node, edges labelled yes / no.
-
-        Split boxes show the test, leaf boxes the outcome distribution and the number of
-        experiences.  Every node is one text artist with a box; edge labels have no box.
+        """Draw the tree as a tree: one box per node, edges labelled yes / no (``tree_drawing.plot_tree``).
 
         Parameters
         ----------
@@ -652,50 +637,12 @@ class C45Tree:
         -------
         matplotlib.axes.Axes
         """
-        import matplotlib.pyplot as plt
+        from rldt_course.tree_drawing import plot_tree
 
         self._check_names(feature_names)
         if self.root_ is None:
             raise ValueError("the tree is empty: add experiences first, then plot it")
-        positions, n_leaves, depth = _tree_layout(self.root_)
-        if ax is None:
-            width = min(max(6.0, 1.25 * n_leaves), 60.0)
-            height = max(3.0, 1.35 * (depth + 1))
-            _, ax = plt.subplots(figsize=(width, height))
-        fontsize = 9 if n_leaves <= 40 else 7
-        # Levels 1 unit apart, leaves 1 unit apart; edges first, under the boxes.
-        for key, (x, y) in positions.items():
-            node = key.node
-            if isinstance(node, Split):
-                for branch, label in ((node.true_branch, "yes"), (node.false_branch, "no")):
-                    bx, by = positions[_Key(branch)]
-                    ax.plot([x, bx], [y, by], color="0.45", linewidth=1.0, zorder=1)
-                    ax.text(
-                        x + 0.55 * (bx - x), y + 0.55 * (by - y), label,
-                        ha="center", va="center", fontsize=fontsize - 1, color="0.25",
-                        backgroundcolor="white", zorder=2,
-                    )  # fmt: skip
-        for key, (x, y) in positions.items():
-            node = key.node
-            if isinstance(node, Split):
-                text = node.describe(feature_names, value_names)
-                style = dict(boxstyle="round,pad=0.35", facecolor="#dbe9f6", edgecolor="#4a78a8")
-            else:
-                text = _leaf_text(node, outcome_format, one_line=False)
-                pure = len(node.counts) == 1
-                style = dict(
-                    boxstyle="round,pad=0.35",
-                    facecolor="#e3f1dc" if pure else "#fbf0d0",
-                    edgecolor="#5c8a4a" if pure else "#b08a2e",
-                )
-            ax.text(
-                x, y, text, ha="center", va="center", fontsize=fontsize,
-                bbox=style, zorder=3, linespacing=1.15,
-            )  # fmt: skip
-        ax.set_xlim(-0.7, n_leaves - 0.3)
-        ax.set_ylim(-depth - 0.75, 0.55)
-        ax.set_axis_off()
-        return ax
+        return plot_tree(self.root_, ax, feature_names, outcome_format, value_names)
 
     # ---------------------------------------------------------------- input checks
     def _check_input(self, x: Any) -> np.ndarray:
@@ -760,83 +707,3 @@ def _walk_from(root: Node):
         if isinstance(node, Split):
             stack.append((node.false_branch, depth + 1))
             stack.append((node.true_branch, depth + 1))
-
-
-@dataclass(frozen=True)
-class _Key:
-    """Hashable handle on a node by identity (dataclass nodes compare by value)."""
-
-    node: Any
-
-    def __hash__(self) -> int:
-        return id(self.node)
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, _Key) and other.node is self.node
-
-
-def _tree_layout(root: Node) -> tuple[dict[_Key, tuple[float, float]], int, int]:
-    """Positions for drawing: leaves 1 apart left to right, a split above the middle of its children."""
-    positions: dict[_Key, tuple[float, float]] = {}
-    next_leaf = 0
-    depth_max = 0
-    # Post-order without recursion: (node, depth, children placed?)
-    stack: list[tuple[Node, int, bool]] = [(root, 0, False)]
-    while stack:
-        node, depth, expanded = stack.pop()
-        depth_max = max(depth_max, depth)
-        if isinstance(node, Leaf):
-            positions[_Key(node)] = (float(next_leaf), -float(depth))
-            next_leaf += 1
-        elif not expanded:
-            stack.append((node, depth, True))
-            stack.append((node.false_branch, depth + 1, False))
-            stack.append((node.true_branch, depth + 1, False))
-        else:
-            left = positions[_Key(node.true_branch)][0]
-            right = positions[_Key(node.false_branch)][0]
-            positions[_Key(node)] = ((left + right) / 2, -float(depth))
-    return positions, next_leaf, depth_max
-
-
-def _leaf_text(leaf: Leaf, outcome_format: Any, one_line: bool) -> str:
-    total = leaf.n_experiences
-    if len(leaf.counts) == 1:
-        (outcome,) = leaf.counts
-        shown = _format_outcome(outcome, outcome_format)
-        return f"{shown}  (n={total})" if one_line else f"{shown}\nn={total}"
-    parts = [
-        f"{_format_outcome(outcome, outcome_format)}: {count / total:.0%}"
-        for outcome, count in leaf.counts.items()
-    ]
-    if one_line:
-        return ", ".join(parts) + f"  (n={total})"
-    return "\n".join(parts) + f"\nn={total}"
-
-
-def _format_outcome(outcome: Hashable, outcome_format: Any) -> str:
-    if outcome_format is None:
-        return _format_number(outcome) if isinstance(outcome, float) else str(outcome)
-    if callable(outcome_format):
-        return str(outcome_format(outcome))
-    return outcome_format.format(outcome)
-
-
-def _format_number(value: float) -> str:
-    return f"{value:g}"
-
-
-def _feature_name(feature: int, feature_names: Sequence[str] | None) -> str:
-    return f"x{feature}" if feature_names is None else str(feature_names[feature])
-
-
-def _value_label(feature: int, value: float, value_names: Mapping[int, Any] | None) -> str:
-    labels = None if value_names is None else value_names.get(feature)
-    if labels is not None:
-        if isinstance(labels, Mapping):
-            for key in (value, int(value) if float(value).is_integer() else None):
-                if key in labels:
-                    return str(labels[key])
-        elif float(value).is_integer() and 0 <= int(value) < len(labels):
-            return str(labels[int(value)])
-    return _format_number(value)
