@@ -269,6 +269,9 @@ class TreeModel:
             self._continuing = _widened(self._continuing, self._probabilities.shape[1])
         self._continuing[rows] = self._probabilities[rows] * (1.0 - terminals[rows])[:, None]
         indptr, indices, data = _nonzero_rows(self._columns, self._continuing, self._n_entries)
+        if indptr[-1] < 2**31 and self.state_space.n_states < 2**31:
+            # int32, what scipy would convert them to: handed over as such, it neither scans nor copies them.
+            indptr, indices = indptr.astype(np.int32), indices.astype(np.int32)
         # Rows that always end the episode lead nowhere: their zeros are left out.
         return sparse.csr_matrix((data, indices, indptr), shape=(len(self._columns), self.state_space.n_states))
 

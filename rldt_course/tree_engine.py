@@ -379,9 +379,6 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     gain = np.empty(split_capacity, dtype=np.int64)
     margin = np.empty(split_capacity, dtype=np.int64)
     true_counts = np.empty((split_capacity, n_outcomes), dtype=np.int64)
-    kept = np.empty(2 * n, dtype=np.int64)  # the experiences of each split, kept_start[s] onwards
-    kept_start = np.empty(split_capacity, dtype=np.int64)
-    n_kept = 0
     # One-node batches for the split search.
     slot = np.zeros(1, dtype=np.int64)
     size = np.zeros(1, dtype=np.int64)
@@ -425,7 +422,6 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
                 gain = _grown_rows(gain, split_capacity)
                 margin = _grown_rows(margin, split_capacity)
                 true_counts = _grown_rows(true_counts, split_capacity)
-                kept_start = _grown_rows(kept_start, split_capacity)
             table = tables[n_splits]
             table[:, :] = 0
             for i in range(lo, hi):
@@ -462,13 +458,6 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         gain[s], margin[s] = chosen_gain[0], chosen_margin[0]
         for k in range(n_outcomes):
             true_counts[s, k] = yes[0, k]
-        # The split's experiences in their order, before they are divided between its branches.
-        if n_kept + size_here > kept.shape[0]:
-            kept = _grown_rows(kept, max(2 * kept.shape[0], n_kept + size_here))
-        kept_start[s] = n_kept
-        for i in range(lo, hi):
-            kept[n_kept] = perm[i]
-            n_kept += 1
         n_true = 0
         n_false = 0
         for i in range(lo, hi):
@@ -503,8 +492,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         top += 2
     return (perm, start[:n_nodes], end[:n_nodes], true_child[:n_nodes], false_child[:n_nodes], split_of[:n_nodes],
             one_input[:n_nodes], counts[:n_nodes], tables[:n_splits], feature[:n_splits], numeric[:n_splits],
-            value[:n_splits], gain[:n_splits], margin[:n_splits], true_counts[:n_splits], kept[:n_kept],
-            kept_start[:n_splits])
+            value[:n_splits], gain[:n_splits], margin[:n_splits], true_counts[:n_splits])
 
 
 @njit
@@ -518,9 +506,9 @@ def _grown_rows(array, capacity):  # pragma: no cover
 class GrownSubtree(NamedTuple):
     """A subtree ``grow_subtree`` grew: its nodes in arrays, node 0 the root, children after their parent.
 
-    Leaf i holds the experiences ``members[start[i]:end[i]]`` (in their order in ``indices``); node
-    i is a split when ``split_of[i] >= 0``, holding ``split_members[split_start[s]:]`` of the same
-    size, s = ``split_of[i]``: then ``true_child[i]``/``false_child[i]`` are its branches and
+    Leaf i holds the experiences ``members[start[i]:end[i]]`` (in their order in ``indices``); a
+    split holds those of the leaves under it, ``end[i] - start[i]`` of them.  Node i is a split
+    when ``split_of[i] >= 0``: then ``true_child[i]``/``false_child[i]`` are its branches and
     row ``split_of[i]`` of the split arrays its test, n * gain, margin, count table and the
     outcome counts of its true branch.  ``counts[i]`` are the node's outcome counts per table
     column; ``one_input[i]`` (leaves) whether all its experiences have the same input.
@@ -541,8 +529,6 @@ class GrownSubtree(NamedTuple):
     gain: np.ndarray
     margin: np.ndarray
     true_counts: np.ndarray
-    split_members: np.ndarray  # the experiences of split s: split_members[split_start[s]:][:size], in order
-    split_start: np.ndarray
 
 
 # --------------------------------------------------------------------------------------------
@@ -864,6 +850,7 @@ class TreeStatistics:
             self.outcome_column = _grown(self.outcome_column, capacity)
         self.inputs[index] = values
         rows = []
+        grew = False  # a new input value or outcome: the count tables may need room
         for f, value in enumerate(values):
             value_row = self.value_row[f]
             row = value_row.get(value)
@@ -872,6 +859,7 @@ class TreeStatistics:
                 self.row_feature.append(f)
                 self.row_value.append(value)
                 self._layout = None
+                grew = True
             rows.append(row)
         self.rows[index] = rows
         column = self.outcome_index.get(y)
@@ -880,11 +868,13 @@ class TreeStatistics:
             self.outcome_list.append(y)
             self.outcomes = sorted(self.outcome_list, key=outcome_sort_key)
             self._sorted_columns = None
+            grew = True
         self.outcome_column[index] = column
         self.n_experiences = index + 1
         if index + 1 >= len(self.xlogx):
             self.xlogx = xlogx_table(max(index + 2, 2 * len(self.xlogx)), self.xlogx)
-        self.reserve_tables(self.next_slot)
+        if grew:
+            self.reserve_tables(self.next_slot)
         return index
 
     def append(self, X: np.ndarray, Y: list[Hashable]) -> int:

@@ -311,14 +311,15 @@ class C45Tree:
             # (tree_engine.add_along_path), keep it; elsewhere search all tests again.
             for split in path:
                 split._indices.append(index)
-            to_search = np.flatnonzero(~certain)
             searched = {}
-            if to_search.size:
+            if not certain.all():
+                to_search = np.flatnonzero(~certain)
                 choices, _ = statistics.best_splits(statistics.tables, slots[to_search], sizes[to_search])
                 searched = dict(zip(to_search.tolist(), choices))
+            bits = statistics.bits
             for depth, (split, gain, size) in enumerate(zip(path, gains.tolist(), sizes.tolist())):
                 if depth not in searched:
-                    split.gain = statistics.bits(gain, size)
+                    split.gain = bits(gain, size)
                     continue
                 choice = searched[depth]
                 if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
@@ -376,6 +377,7 @@ class C45Tree:
 
         ``tree_engine.TreeStatistics.grow`` runs ``_grow_in_python`` below compiled, node for
         node the same tests, gains and experiences; here its arrays become the tree's nodes.
+        ``indices`` are ascending (arrival order), as every node's ``_indices`` are.
         """
         return self._grow_nodes(indices)[0]
 
@@ -390,7 +392,6 @@ class C45Tree:
         split_of, one_input, counts = grown.split_of.tolist(), grown.one_input.tolist(), grown.counts.tolist()
         features, numeric, values = grown.feature.tolist(), grown.numeric.tolist(), grown.value.tolist()
         gains = grown.gain.tolist()
-        split_members, split_start = grown.split_members.tolist(), grown.split_start.tolist()
         nodes: list[Node] = [None] * len(starts)  # type: ignore[list-item]
         for i in range(len(starts) - 1, -1, -1):  # children come after their parent
             s = split_of[i]
@@ -402,7 +403,8 @@ class C45Tree:
                 continue
             split = Split(features[s], _NUMERIC if numeric[s] else _CATEGORICAL, values[s],
                           statistics.bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
-            split._indices = split_members[split_start[s]:split_start[s] + ends[i] - starts[i]]
+            # Its experiences in arrival order: the two branches' ascending lists, merged.
+            split._indices = sorted(split.true_branch._indices + split.false_branch._indices)
             split._slot = slots[s]
             nodes[i] = split
         compiled = self._compiled
