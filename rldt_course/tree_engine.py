@@ -15,8 +15,12 @@ changes which tree is grown.
   (numba), and reports the best test, its gain and its *margin*: how much more it gains than any
   test that divides the experiences differently.
 * **The bound** (``add_along_path``) lets ``add`` skip the search at a node whose test provably
-  still wins.
+  still wins; ``walk_and_count`` walks a new experience down the flattened tree and applies it
+  along the path in one compiled call.
+* **Growth** (``TreeStatistics.grow``): ``C45Tree._grow_in_python``, the growth of a subtree as
+  the algorithm states it, compiled (the same tests, gains and experiences, node for node).
 * **Routing** (``CompiledTree``): the tree flattened into arrays, to predict many inputs at once.
+  A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again.
 * **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).
 
 The compiled functions (numba, cached on disk after the first run) compute with integers or in
@@ -943,17 +947,6 @@ class TreeStatistics:
     def bits(gain: int, n: int) -> float:
         """A fixed-point n * gain as a gain in bits."""
         return gain / (n * FIXED_POINT_SCALE)
-
-    def count_along_path(self, slots: np.ndarray, sizes: np.ndarray, went_true: list[bool],
-                         index: int) -> tuple[np.ndarray, np.ndarray]:
-        """Count experience ``index`` at the split nodes ``slots`` of its path: (n * gain of each node's test, certain)."""
-        gains = np.empty(len(slots), dtype=np.int64)
-        certain = np.empty(len(slots), dtype=np.bool_)
-        thresholds = np.maximum(TIE_TOLERANCE, self.min_gain * sizes * FIXED_POINT_SCALE)
-        add_along_path(self.tables, self.branch_counts, self.margins, slots, sizes, np.array(went_true),
-                       self.rows[index], int(self.outcome_column[index]), len(self.outcome_list), self.xlogx,
-                       thresholds, gains, certain)
-        return gains, certain
 
     def layout(self) -> CandidateLayout:
         """The distinct input values in the split search's order (rebuilt after a new value arrived)."""

@@ -32,9 +32,11 @@ either proves from a bound that the node's test is still the best one (most node
 where the best test changed is the subtree regrown from the node's experiences (``_grow``).
 The result is exactly the tree ``C45Tree.from_data`` builds from scratch.
 
-This module is the algorithm.  The bookkeeping behind it (the experience buffers, the count
-tables, the bound) and the compiled parts (the split search, routing many inputs at once) are
-in ``rldt_course.tree_engine``.
+This module is the algorithm (``_grow_in_python`` grows a subtree as stated above).  The
+bookkeeping behind it (the experience buffers, the count tables, the bound) and the compiled
+parts (the split search, the same growth compiled, walking and routing on the flattened tree)
+are in ``rldt_course.tree_engine``; showing a tree as text or a drawing is in
+``rldt_course.tree_drawing``.
 
 Example
 -------
