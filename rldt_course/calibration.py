@@ -373,10 +373,12 @@ def main(argv=None) -> int:
     parser.add_argument("--identify", action="store_true",
                         help="instead of a table: identify the robot's unknowns (placement, kick noise, start "
                              "stance, toe) from the paper's measurements of its kick, by kicking, and print each "
-                             "target beside its value (rldt_course/identification.py); --kicks sets the kicks per "
-                             "position of the final check (default 40)")
+                             "target beside its checked value (rldt_course/identification.py): scans propose "
+                             "robots, kicking them decides; --kicks sets the kicks per position of the final "
+                             "check (default 40, twice that from the start), --jobs its processes")
     parser.add_argument("--check", action="store_true",
-                        help="with --identify: only kick the shipped robot and compare it with the targets")
+                        help="with --identify: only kick the shipped robot (--kicks per position, twice that "
+                             "from the start) and compare it with the targets")
     args = parser.parse_args(argv)
     if args.check and not args.identify:
         parser.error("--check goes with --identify")
@@ -388,12 +390,15 @@ def main(argv=None) -> int:
             parser.error("--kicks must be at least 1")
         if args.check:
             unknowns = identification.identified()
-            achieved = identification.verify(unknowns, kicks=kicks, seed=args.seed, progress=not args.quiet)
+            achieved = identification.verify(unknowns, kicks=kicks, seed=args.seed, progress=not args.quiet,
+                                             start_kicks=2 * kicks)
             achieved.impossible_band_mm = identification.impossible_band(load_kick_table()) or ()  # the shipped table
             for line in identification.report_lines(unknowns, achieved):
                 print(line)
         else:
-            identification.identify(kicks=kicks, seed=args.seed, progress=not args.quiet)
+            if args.jobs == 0 or args.jobs < -1:
+                parser.error(f"--jobs {args.jobs}: use a positive number of processes, or -1 for every core")
+            identification.identify(kicks=kicks, seed=args.seed, jobs=args.jobs, progress=not args.quiet)
         return 0
     if args.kicks is None:
         args.kicks = DEFAULT_KICKS

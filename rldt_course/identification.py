@@ -16,22 +16,38 @@ The unknowns, each inside a range a 2009 Nao makes plausible (``RANGES``, with t
   at 96 mm from the middle of the hips, 146 mm from the stance hip);
 * the rounding of the toe's front corners, which the published footprint does not give.
 
-The fit is cheap (two shared cores).  Kicks without the camera cost about 0.2 s.  For each toe
-a **response scan** kicks once from the start for a grid of ball offsets, foot yaws and sideways
-plays of the swing, with the other noise at its mean: whether each kick scored.  A leg position
-or a lateral placement only moves the ball relative to the foot (4 mm per MOVE), so the scan
-predicts every position's scoring rate for any placement and noise by Monte Carlo over the
-scan, with no further kicks.  A small, seeded grid search picks the candidate closest to the
-targets; :func:`verify` then kicks the physics robot itself from every position with the chosen
-values, which is what counts (the scan's grid is coarse: its predictions are a guide).
+The fit proposes with a cheap model and decides by kicking.  Kicks without the camera cost
+0.2-0.4 s.  For each toe a **response scan** kicks once from the start for a grid of ball
+offsets, foot yaws and sideways plays of the swing, with the other noise at its mean: whether
+each kick scored.  Taking a leg position or a lateral placement as the ball moved relative to
+the foot (4 mm per MOVE), the scan predicts every position's scoring rate for any placement and
+noise by Monte Carlo, with no further kicks, and a seeded grid search **proposes** the
+candidates closest to the targets (:func:`ranked`).  The scan is only a guide.  Measured
+(:func:`scan_errors`, for the toe of 20 mm, feet centred, 2 mm of play, 0.035 rad of yaw, 24
+kicks on the same draws per position):
+
+* its grid is the largest error: one kick per node, 3 deg of yaw and 5 mm of play apart,
+  interpolated, and the yaw cut at the grid's 3 deg where the draws reach 5 deg.  At the
+  start it predicts 0.12 where the same set-up kicked with the same draws scores 0.17, at one
+  MOVE-IN 0.04 against 0.33;
+* taking a MOVE for the ball 4 mm farther right flips 0-3 of 24 outcomes per position (5 at
+  one MOVE-IN): moving the foot also changes the stance the swing starts from, and the heading
+  turns up to 3 deg more over six MOVEs than moving the ball would (10 mm toe, noise off);
+* holding the strike speed and the backswing's timing at their means flips 0-1 of 24.
+
+So the candidates are then **screened** by kicking each from every position (a few seeded
+kicks), and the best few kicked again with new seeds (:func:`identify`): only checked kicks
+choose, and the shipped robot is kicked beside them on the same draws.
 
 ``python -m rldt_course calibrate --identify`` runs it and prints each target beside its value.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
+import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -151,7 +167,12 @@ def urdf_with_toe(corner_radius_m: float, directory: str | Path | None = None) -
     generate_urdf = _load_generator()
     directory = Path(directory or tempfile.gettempdir())
     path = directory / f"nao_toe{1000 * corner_radius_m:.1f}mm.urdf"
-    path.write_text(generate_urdf.build_urdf(corner_radius_m))
+    text = generate_urdf.build_urdf(corner_radius_m)
+    if not path.is_file() or path.read_text() != text:
+        # Written whole and renamed: processes of one fit share the file, none may read half of it.
+        temporary = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        temporary.write_text(text)
+        temporary.replace(path)
     return path
 
 
@@ -294,6 +315,89 @@ def _runs(offsets, flags) -> list[tuple[float, float]]:
     return runs
 
 
+@dataclass
+class ScanErrors:
+    """Where a scan's prediction and the robot's kicks part, per position (goals per kick).
+
+    ``predicted``: the scan's Monte Carlo rate.  ``from_start``: real kicks of the scan's
+    set-up (from the start, the ball ``4 m`` mm farther right, speed at the scan's mean, no
+    timing jitter) with the yaw and play drawn as the robot draws them; it differs from
+    ``predicted`` only by the scan's grid.  ``from_position_mean``: kicks from the position
+    itself, speed and timing at their means; it differs from ``from_start`` only by taking a
+    MOVE for the ball 4 mm farther right.  ``from_position``: the robot's own kicks, all noise
+    drawn.  ``equivalence_flips`` and ``timing_flips`` count kicks (same draws) whose outcome
+    changed between the last two pairs of columns.
+    """
+
+    positions: list[int]
+    kicks: int
+    predicted: list[float]
+    from_start: list[float]
+    from_position_mean: list[float]
+    from_position: list[float]
+    equivalence_flips: list[int]
+    timing_flips: list[int]
+
+    def lines(self) -> list[str]:
+        """The table as text."""
+        rows = [f"  {'position':>8} {'scan':>6} {'start':>6} {'moved':>6} {'kicked':>6} "
+                f"{'flips MOVE=4 mm':>16} {'flips speed/timing':>19}   ({self.kicks} kicks each, same draws)"]
+        for i, m in enumerate(self.positions):
+            rows.append(f"  {m:>+8d} {self.predicted[i]:6.2f} {self.from_start[i]:6.2f} {self.from_position_mean[i]:6.2f} "
+                        f"{self.from_position[i]:6.2f} {self.equivalence_flips[i]:>16d} {self.timing_flips[i]:>19d}")
+        return rows
+
+
+def scan_errors(scan: ResponseScan, unknowns: RobotUnknowns, kicks: int = 24, seed: int = 7,
+                positions=range(-1, 9)) -> ScanErrors:
+    """Measure why ``scan`` mispredicts ``unknowns``: its grid, its MOVE = 4 mm, its mean speed and timing.
+
+    Three kicks per draw of the noise and position (see :class:`ScanErrors`); about
+    ``3 * kicks`` kicks per position.
+    """
+    from rldt_course.nao.kick_engine import KickVariation
+
+    positions = list(positions)
+    setup = RobotUnknowns(0.0, scan.start_foot_shift_m, 0.0, 0.0, 0.0, 0.0, scan.toe_corner_radius_m)
+    scan_robot, robot = make_robot(setup), make_robot(unknowns)
+    mean_speed = 1.0 - unknowns.swing_speed_spread / 2
+    columns = {name: [] for name in ("start", "mean", "kicked", "equivalence", "timing")}
+
+    def goal(which, offset, moves, variation):
+        which.reset(float(offset), np.random.default_rng(0))
+        for _ in range(abs(moves)):
+            which.shift_foot(1 if moves > 0 else -1)
+            if which.has_fallen():
+                return 0
+        return int(which.kick(variation).outcome == GOAL)
+
+    try:
+        for m in positions:
+            counts = dict.fromkeys(columns, 0)
+            for i in range(kicks):
+                drawn = KickVariation.draw(np.random.default_rng([seed, i]), robot.kick_parameters)
+                equivalent = PAPER_BALL_OFFSET_MM - 1000 * unknowns.feet_centre_y_m - FOOT_SHIFT_STEP_MM * m
+                start = goal(scan_robot, equivalent, 0,
+                             dataclasses.replace(drawn, speed=scan.speed, backswing_offset=0.0))
+                mean = goal(robot, PAPER_BALL_OFFSET_MM, m,
+                            dataclasses.replace(drawn, speed=mean_speed, backswing_offset=0.0))
+                kicked = goal(robot, PAPER_BALL_OFFSET_MM, m, drawn)
+                counts["start"] += start
+                counts["mean"] += mean
+                counts["kicked"] += kicked
+                counts["equivalence"] += start != mean
+                counts["timing"] += mean != kicked
+            for name, value in counts.items():
+                columns[name].append(value)
+    finally:
+        scan_robot.close()
+        robot.close()
+    return ScanErrors(positions, kicks, [float(r) for r in predicted_rates(scan, unknowns, positions,
+                                                                           PAPER_BALL_OFFSET_MM)],
+                      [c / kicks for c in columns["start"]], [c / kicks for c in columns["mean"]],
+                      [c / kicks for c in columns["kicked"]], columns["equivalence"], columns["timing"])
+
+
 # ------------------------------------------------------------------------------ targets
 @dataclass
 class Achieved:
@@ -320,7 +424,7 @@ class Achieved:
 
 
 def summarize(positions, rates, shifted_rates) -> Achieved:
-    order = np.argsort(rates)[::-1]
+    order = np.argsort(-np.asarray(rates, dtype=float), kind="stable")  # ties: the first, as verify's argmax
     return Achieved(list(positions), [float(r) for r in rates], tuple(float(v) for v in shifted_rates),
                     int(list(positions)[order[0]]), float(rates[order[1]]))
 
@@ -338,13 +442,16 @@ def loss(achieved: Achieved) -> float:
     return float(total)
 
 
-def search(scans: dict[float, ResponseScan], grid: dict[str, list[float]], fixed: dict[str, float],
-           positions=range(-20, 40)) -> tuple[RobotUnknowns, Achieved, float]:
-    """The grid point of ``grid`` (with ``fixed`` values) whose predicted rates are closest to the targets.
+def ranked(scans: dict[float, ResponseScan], grid: dict[str, list[float]], fixed: dict[str, float],
+           positions=range(-20, 40), top: int = 1) -> list[tuple[RobotUnknowns, Achieved, float]]:
+    """The ``top`` grid points of ``grid`` (with ``fixed`` values) whose predicted rates are closest to the targets.
 
-    Rates are predicted for the ``positions`` (MOVE-OUTs) inside each scan's workspace.
+    Rates are predicted for the ``positions`` (MOVE-OUTs) inside each scan's workspace.  At most
+    one point per (toe, placement) is kept: the scan's errors shift where the best position lies
+    (a MOVE is not exactly the ball 4 mm farther right), so the checked stage gets candidates
+    that differ where the scan is least sure, not ten neighbours of one point.
     """
-    best = None
+    best: dict[tuple[float, float], tuple[RobotUnknowns, Achieved, float]] = {}
     names = list(grid)
     for corner, scan in scans.items():
         low, high = scan.workspace_mm
@@ -358,21 +465,35 @@ def search(scans: dict[float, ResponseScan], grid: dict[str, list[float]], fixed
             shifted = [predicted_rates(scan, unknowns, [m_best], PAPER_BALL_OFFSET_MM + d)[0] for d in (-4.0, 4.0)]
             achieved = summarize(reachable, rates, shifted)
             score = loss(achieved)
-            if best is None or score < best[2]:
-                best = (unknowns, achieved, score)
-    return best
+            key = (corner, unknowns.feet_centre_y_m)
+            if key not in best or score < best[key][2]:
+                best[key] = (unknowns, achieved, score)
+    return sorted(best.values(), key=lambda entry: entry[2])[:top]
+
+
+def search(scans: dict[float, ResponseScan], grid: dict[str, list[float]], fixed: dict[str, float],
+           positions=range(-20, 40)) -> tuple[RobotUnknowns, Achieved, float]:
+    """The grid point whose predicted rates are closest to the targets (the first of :func:`ranked`)."""
+    return ranked(scans, grid, fixed, positions, top=1)[0]
 
 
 def verify(unknowns: RobotUnknowns, kicks: int = 40, seed: int = 0, positions=None,
-           progress: bool = True) -> Achieved:
-    """Kick the physics robot itself from every position in its workspace (and the best with the ball 4 mm off)."""
+           progress: bool = True, start_kicks: int | None = None) -> Achieved:
+    """Kick the physics robot itself from every position in its workspace (and the best with the ball 4 mm off).
+
+    ``start_kicks`` (default ``kicks``) kicks the start position more often: its target is a
+    threshold (15 % or less), and 40 kicks put 15 % and 20 % within one standard error.
+    Kick ``i`` of every position and every robot uses the generator ``[seed, i]``, so two
+    robots are compared on the same draws of the noise (common random numbers).
+    """
     robot = make_robot(unknowns)
     try:
         low, high = robot.foot_shift_range_mm
         start = 1000 * unknowns.start_foot_shift_m
         if positions is None:
             positions = [m for m in range(-20, 40) if low - 1e-6 <= start + FOOT_SHIFT_STEP_MM * m <= high + 1e-6]
-        rates = [goal_rate(robot, PAPER_BALL_OFFSET_MM, m, kicks, seed) for m in positions]
+        rates = [goal_rate(robot, PAPER_BALL_OFFSET_MM, m, start_kicks if m == 0 and start_kicks else kicks, seed)
+                 for m in positions]
         if progress:
             print("  " + "  ".join(f"{m:+d}: {r:.2f}" for m, r in zip(positions, rates)), flush=True)
         m_best = positions[int(np.argmax(rates))]
@@ -380,6 +501,78 @@ def verify(unknowns: RobotUnknowns, kicks: int = 40, seed: int = 0, positions=No
     finally:
         robot.close()
     return summarize(positions, rates, shifted)
+
+
+@dataclass
+class Checked:
+    """A candidate robot judged by kicking it: its checked values, their loss, the kicks per position."""
+
+    unknowns: RobotUnknowns
+    achieved: Achieved
+    loss: float
+    kicks: int
+    label: str = ""
+
+
+def _check_one(unknowns: RobotUnknowns, kicks: int, seed: int, start_kicks: int | None, label: str) -> Checked:
+    achieved = verify(unknowns, kicks=kicks, seed=seed, progress=False, start_kicks=start_kicks)
+    return Checked(unknowns, achieved, loss(achieved), kicks, label)
+
+
+def check_candidates(candidates, kicks: int, seed: int = 0, start_kicks: int | None = None, jobs: int = 2,
+                     progress: bool = True) -> list[Checked]:
+    """Kick every candidate from every position (``kicks`` each, seeded) and rank them by the checked loss.
+
+    ``candidates``: ``(label, RobotUnknowns)`` pairs.  Candidates run in ``jobs`` processes; the
+    ranking is :func:`choose`'s.
+    """
+    from joblib import Parallel, delayed
+
+    candidates = list(candidates)
+    checked = Parallel(n_jobs=jobs)(delayed(_check_one)(u, kicks, seed, start_kicks, label)
+                                    for label, u in candidates)
+    ranking = choose(checked)
+    if progress:
+        for entry in ranking:
+            rates = "  ".join(f"{m:+d}: {r:.2f}" for m, r in zip(entry.achieved.positions, entry.achieved.rates))
+            print(f"  checked ({entry.kicks} kicks) loss {entry.loss:.4f}  {entry.label:<28} {rates}  "
+                  f"4 mm off: {entry.achieved.shifted_rates[0]:.2f}/{entry.achieved.shifted_rates[1]:.2f}",
+                  flush=True)
+    return ranking
+
+
+def neighbours(unknowns: RobotUnknowns, steps: dict[str, float]) -> list[RobotUnknowns]:
+    """The robots one grid step away from ``unknowns`` along each named unknown, inside its range."""
+    result = []
+    for name, step in steps.items():
+        (low, high), _ = RANGES[name]
+        for sign in (-1, 1):
+            value = round(getattr(unknowns, name) + sign * step, 6)
+            if low - 1e-12 <= value <= high + 1e-12:
+                result.append(dataclasses.replace(unknowns, **{name: value}))
+    return result
+
+
+def finalists_of(screened: list[Checked], n: int, keep: str = "shipped") -> list[Checked]:
+    """The ``n`` best of a screen (best first, :func:`choose`) and the robot labelled ``keep`` if it is not among them.
+
+    The shipped robot always reaches the final, so the chosen one has been kicked beside it on
+    the same draws.
+    """
+    if n < 1:
+        raise ValueError(f"finalists={n!r}: keep at least one screened robot")
+    ranking = choose(screened)
+    final = ranking[:n]
+    final += [c for c in ranking[n:] if c.label == keep]
+    return final
+
+
+def choose(checked: list[Checked]) -> list[Checked]:
+    """Checked candidates best first: by the loss of their checked values; a tie goes to the fewer positions at 70 %.
+
+    Only kicked values decide: the scan that proposed a candidate has no say here.
+    """
+    return sorted(checked, key=lambda c: (round(c.loss, 12), c.achieved.positions_at_70, c.label))
 
 
 def goal_rate(robot, ball_offset_mm: float, moves: int, kicks: int, seed: int = 0) -> float:
@@ -435,26 +628,89 @@ def report_lines(unknowns: RobotUnknowns, achieved: Achieved) -> list[str]:
     return lines
 
 
-def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), progress: bool = True):
-    """Scan, search and verify; returns (unknowns, achieved) and prints the comparison."""
+def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), top: int = 6,
+             screen_kicks: int = 16, finalists: int = 3, start_kicks: int | None = None, jobs: int = 2,
+             progress: bool = True) -> tuple[RobotUnknowns, Achieved]:
+    """Scan, propose, then judge by kicking: returns the chosen (unknowns, checked values) and prints the comparison.
+
+    1. **Scan** each toe (:func:`response_scan`) and **propose** the ``top`` grid points whose
+       scan-predicted rates are closest to the targets (:func:`ranked`, one per toe and placement).
+    2. **Screen**: kick every proposal, the shipped robot and its neighbours on the search grid
+       (:func:`neighbours`) from every position, ``screen_kicks`` seeded kicks each
+       (:func:`check_candidates`).  The scan is only a guide: it predicts a
+       position's rate from kicks at the start (a MOVE taken as the ball 4 mm farther right) and
+       from a 3 x 3 grid of yaw and play, and both are off by as much as the targets' margins.
+    3. **Final**: the ``finalists`` best screened robots are kicked again with new seeds
+       (``seed + 1``, so the verdict is not the screen's luck), ``kicks`` per position and
+       ``start_kicks`` (default twice ``kicks``) from the start; the best by the checked loss is
+       chosen.  The shipped robot takes part in every stage, so the fit never picks a robot that
+       kicked worse than it.
+    """
+    import time
+
+    from joblib import Parallel, delayed
+
+    started = time.perf_counter()
+    start_kicks = 2 * kicks if start_kicks is None else start_kicks
     start = 0.146  # the paper's own number: 4 MOVE-OUTs put the foot 112 mm from the hip (96 + 16)
-    scans = {c: response_scan(c, start, progress=progress) for c in corners_m}
+    for corner in corners_m:  # the URDFs, written once before the workers read them
+        urdf_with_toe(corner)
+    scans = dict(zip(corners_m, Parallel(n_jobs=jobs)(delayed(response_scan)(c, start, progress=False)
+                                                      for c in corners_m)))
     grid = {"feet_centre_y_m": list(np.round(np.arange(-0.030, 0.0301, 0.002), 4)),
             "swing_lateral_spread": [0.0, 0.001, 0.002, 0.003, 0.004],
             "swing_yaw_spread": [0.0, 0.009, 0.017, 0.026, 0.035]}
     # The strike speed and the backswing's timing hardly move the outcome (measured: 1 of 51 kicks
     # differed between 100 % and 90 % speed; +-10 ms of timing changed no heading by 0.2 deg):
-    # they are held at the middle of their ranges.
+    # the scan holds them at the middle of their ranges, and so do the candidates.
     fixed = {"swing_speed_spread": 0.05, "strike_timing_spread": 0.01}
-    unknowns, predicted, score = search(scans, grid, fixed)
+    proposed = ranked(scans, grid, fixed, top=top)
     if progress:
-        print(f"  predicted from the scans (loss {score:.4f}): " +
-              "  ".join(f"{m:+d}: {r:.2f}" for m, r in zip(predicted.positions, predicted.rates)), flush=True)
-        offsets, flags = predicted_band(scans[unknowns.toe_corner_radius_m], unknowns)
-        print("  predicted scoreable ball offsets with the ball placed by hand (mm): "
-              + ", ".join(f"{a:g}-{b:g}" for a, b in _runs(offsets, flags))
-              + f" (of {offsets[0]:g}-{offsets[-1]:g} within the scans)", flush=True)
-    achieved = verify(unknowns, kicks=kicks, seed=seed, progress=progress)
-    for line in report_lines(unknowns, achieved):
-        print(line)
-    return unknowns, achieved
+        print(f"scanned {len(scans)} toes ({sum(scan.goals.size for scan in scans.values())} kicks, "
+              f"{time.perf_counter() - started:.0f} s); proposals (scan-predicted rates):", flush=True)
+        for i, (u, predicted, score) in enumerate(proposed, 1):
+            print(f"  scan #{i} loss {score:.4f}  {_describe(u)}  " + "  ".join(
+                f"{m:+d}: {r:.2f}" for m, r in zip(predicted.positions, predicted.rates)), flush=True)
+    shipped = identified()
+    # Beside the scan's proposals, the shipped robot's neighbours on the search grid: the scan's
+    # errors are largest exactly where the targets' margins are (the start kick, the best's rate).
+    steps = {"feet_centre_y_m": 0.002, "swing_lateral_spread": 0.001, "swing_yaw_spread": 0.009}
+    candidates = [("shipped", shipped)]
+    candidates += [(f"scan #{i}", u) for i, (u, _, _) in enumerate(proposed, 1)]
+    candidates += [(f"shipped, {name} {getattr(u, name):g}", u)
+                   for u in neighbours(shipped, steps) for name in steps if getattr(u, name) != getattr(shipped, name)]
+    unique = {}
+    for label, u in candidates:
+        unique.setdefault(u, label)  # a proposal equal to the shipped robot or its neighbour is kicked once
+    candidates = [(label, u) for u, label in unique.items()]
+    if progress:
+        print(f"screen: {len(candidates)} robots x {screen_kicks} kicks per position", flush=True)
+    screened = check_candidates(candidates, screen_kicks, seed, jobs=jobs, progress=progress)
+    final_set = finalists_of(screened, finalists)
+    if progress:
+        print(f"final: {len(final_set)} robots x {kicks} kicks per position ({start_kicks} from the start), "
+              f"seed {seed + 1}", flush=True)
+    final = check_candidates([(c.label, c.unknowns) for c in final_set], kicks, seed + 1,
+                             start_kicks=start_kicks, jobs=jobs, progress=progress)
+    chosen = final[0]
+    if progress:
+        print(f"chosen: {chosen.label} ({_describe(chosen.unknowns)}), checked loss {chosen.loss:.4f}; "
+              f"{time.perf_counter() - started:.0f} s in all", flush=True)
+        if chosen.unknowns.toe_corner_radius_m in scans:
+            offsets, flags = predicted_band(scans[chosen.unknowns.toe_corner_radius_m], chosen.unknowns)
+            print("  predicted scoreable ball offsets with the ball placed by hand (mm): "
+                  + ", ".join(f"{a:g}-{b:g}" for a, b in _runs(offsets, flags))
+                  + f" (of {offsets[0]:g}-{offsets[-1]:g} within the scans)", flush=True)
+        for line in report_lines(chosen.unknowns, chosen.achieved):
+            print(line)
+        if chosen.label != "shipped":
+            ship = next(c for c in final if c.label == "shipped")
+            print(f"the shipped robot, kicked the same way (checked loss {ship.loss:.4f}):")
+            for line in report_lines(ship.unknowns, ship.achieved)[len(RANGES) + 2:]:
+                print(line)
+    return chosen.unknowns, chosen.achieved
+
+
+def _describe(u: RobotUnknowns) -> str:
+    return (f"feet {1000 * u.feet_centre_y_m:+.0f} mm, toe {1000 * u.toe_corner_radius_m:.0f} mm, "
+            f"play {1000 * u.swing_lateral_spread:.1f} mm, yaw {u.swing_yaw_spread:.3f} rad")

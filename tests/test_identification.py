@@ -57,6 +57,52 @@ def test_summary_and_loss_follow_the_targets():
     assert I._runs([0, 1, 2, 3, 4, 5], [True, True, False, False, True, True]) == [(0, 1), (4, 5)]
 
 
+def test_proposals_are_one_per_toe_and_placement_and_ranked_by_the_scans_loss():
+    scans = {0.02: _window_scan(10.0, 22.0), 0.03: _window_scan(12.0, 20.0)}
+    grid = {"feet_centre_y_m": [0.0, 0.004, 0.008], "swing_lateral_spread": [0.0, 0.002],
+            "swing_yaw_spread": [0.0]}
+    fixed = {"swing_speed_spread": 0.05, "strike_timing_spread": 0.01}
+    proposals = I.ranked(scans, grid, fixed, top=100)
+    keys = [(u.toe_corner_radius_m, u.feet_centre_y_m) for u, _, _ in proposals]
+    assert len(keys) == len(set(keys)) == 6  # two toes x three placements, one point each
+    losses = [score for _, _, score in proposals]
+    assert losses == sorted(losses)
+    assert I.search(scans, grid, fixed)[2] == losses[0] and len(I.ranked(scans, grid, fixed, top=2)) == 2
+
+
+def test_neighbours_step_along_one_unknown_and_stay_inside_the_ranges():
+    shipped = I.identified()
+    steps = {"feet_centre_y_m": 0.002, "swing_yaw_spread": 0.009}
+    near = I.neighbours(shipped, steps)
+    for u in near:
+        u.check()
+        changed = [n for n in I.RANGES if getattr(u, n) != getattr(shipped, n)]
+        assert len(changed) == 1 and abs(getattr(u, changed[0]) - getattr(shipped, changed[0])) == pytest.approx(
+            steps[changed[0]])
+    at_edge = dataclasses.replace(shipped, swing_yaw_spread=0.035)
+    assert [u.swing_yaw_spread for u in I.neighbours(at_edge, {"swing_yaw_spread": 0.009})] == [pytest.approx(0.026)]
+
+
+def _checked(label: str, rates, shifted=(0.7, 0.7)) -> I.Checked:
+    achieved = I.summarize(range(-1, 9), rates, shifted)
+    return I.Checked(I.identified(), achieved, I.loss(achieved), 16, label)
+
+
+def test_the_checked_kicks_choose_and_the_shipped_robot_always_reaches_the_final():
+    paper_like = _checked("scan #2", [0, 0.05, 0.1, 0.3, 0.75, 0.85, 0.3, 0, 0, 0])
+    start_scores = _checked("scan #1", [0, 0.3, 0.1, 0.3, 0.75, 0.85, 0.3, 0, 0, 0])
+    flat = _checked("shipped", [0.4, 0.7, 1, 1, 1, 1, 1, 0.9, 0.5, 0], (1.0, 1.0))
+    wide = _checked("scan #3", [0, 0, 0.1, 0.8, 0.85, 0.8, 0.75, 0, 0, 0])
+    ranking = I.choose([flat, start_scores, wide, paper_like])
+    assert [c.label for c in ranking] == ["scan #2", "scan #1", "scan #3", "shipped"]
+    final = I.finalists_of([flat, start_scores, wide, paper_like], 2)
+    assert [c.label for c in final] == ["scan #2", "scan #1", "shipped"]
+    assert [c.label for c in I.finalists_of([flat, paper_like], 1)] == ["scan #2", "shipped"]
+    assert [c.label for c in I.finalists_of([flat, paper_like], 2)] == ["scan #2", "shipped"]
+    with pytest.raises(ValueError, match="finalists"):
+        I.finalists_of([flat], 0)
+
+
 @pytest.mark.slow
 @pytest.mark.physics
 @pytest.mark.timeout(1800)  # 200 kicks: about a minute on a free core, much more on a busy machine
