@@ -398,6 +398,51 @@ def scan_errors(scan: ResponseScan, unknowns: RobotUnknowns, kicks: int = 24, se
                       [c / kicks for c in columns["kicked"]], columns["equivalence"], columns["timing"])
 
 
+NOISE_SOURCES = ("all", "none", "yaw", "play", "speed and timing", "ball")
+
+
+def goal_sources(unknowns: RobotUnknowns, ball_offset_mm: float, moves: int, kicks: int = 24, seed: int = 11,
+                 jitter_mm: float | None = None) -> dict[str, float]:
+    """Goals per kick from one position with each source of noise alone (``NOISE_SOURCES``).
+
+    "all": the robot's own noise and the ball placed by hand (``jitter_mm``, default the
+    robot's ``BALL_PLACEMENT_JITTER_MM``), as in the random-ball table; "none": no noise at
+    all; the others: that source alone, the rest at its mean.  Kick ``i`` draws the same
+    noise in every column, so a column differs from "none" only by its source: where a band of
+    offsets should be impossible, this says which noise scores there.
+    """
+    from rldt_course.nao.kick_engine import KickVariation
+    from rldt_course.nao.robot import BALL_PLACEMENT_JITTER_MM
+
+    jitter_mm = BALL_PLACEMENT_JITTER_MM if jitter_mm is None else float(jitter_mm)
+    robot = make_robot(unknowns)
+    prm = robot.kick_parameters
+    mean = KickVariation(speed=1.0 - prm.swing_speed_spread / 2)
+    rates = {}
+    try:
+        for source in NOISE_SOURCES:
+            goals = 0
+            for i in range(kicks):
+                robot.ball_jitter_std_mm = jitter_mm if source in ("all", "ball") else 0.0
+                robot.reset(float(ball_offset_mm), np.random.default_rng([seed, i]))
+                drawn = KickVariation.draw(np.random.default_rng([seed, i, 1]), prm)
+                variation = {"all": drawn, "none": mean, "ball": mean,
+                             "yaw": dataclasses.replace(mean, hip_yaw=drawn.hip_yaw),
+                             "play": dataclasses.replace(mean, lateral=drawn.lateral),
+                             "speed and timing": dataclasses.replace(mean, speed=drawn.speed,
+                                                                     backswing_offset=drawn.backswing_offset)}[source]
+                for _ in range(abs(moves)):
+                    robot.shift_foot(1 if moves > 0 else -1)
+                    if robot.has_fallen():
+                        break
+                if not robot.has_fallen() and robot.kick(variation).outcome == GOAL:
+                    goals += 1
+            rates[source] = goals / kicks
+    finally:
+        robot.close()
+    return rates
+
+
 # ------------------------------------------------------------------------------ targets
 @dataclass
 class Achieved:

@@ -138,3 +138,19 @@ def test_a_small_scan_search_and_report_run_end_to_end():
     assert len(offsets) == len(flags) > 0
     text = "\n".join(I.report_lines(unknowns, predicted))
     assert "start kick" in text and "paper: +3 or +4" in text and "not measured here" in text
+
+
+@pytest.mark.slow
+@pytest.mark.physics
+@pytest.mark.timeout(900)
+def test_scan_errors_and_noise_sources_measure_on_the_same_draws():
+    """The diagnoses behind the fit: without noise every kick is the same; a source's column differs only by it."""
+    shipped = I.identified()
+    sources = I.goal_sources(shipped, 30.0, 4, kicks=3)
+    assert set(sources) == set(I.NOISE_SOURCES) and sources["none"] in (0.0, 1.0)
+    scan = I.response_scan(shipped.toe_corner_radius_m, shipped.start_foot_shift_m, offsets_mm=[10.0, 14.0, 18.0],
+                           yaws_rad=[0.0], laterals_m=[0.0], progress=False)
+    errors = I.scan_errors(scan, shipped, kicks=3, positions=[4])
+    assert errors.positions == [4] and all(0 <= f <= 3 for f in errors.equivalence_flips + errors.timing_flips)
+    assert abs(errors.from_position_mean[0] - errors.from_start[0]) <= errors.equivalence_flips[0] / 3 + 1e-12
+    assert len(errors.lines()) == 2
