@@ -392,8 +392,9 @@ def main(argv=None) -> int:
             unknowns = identification.identified()
             achieved = identification.verify(unknowns, kicks=kicks, seed=args.seed, progress=not args.quiet,
                                              start_kicks=2 * kicks)
-            achieved.impossible_band_mm = identification.impossible_band(load_kick_table()) or ()  # the shipped table
-            for line in identification.report_lines(unknowns, achieved):
+            table = load_kick_table()  # the shipped random-ball table
+            achieved.impossible_band_mm = identification.impossible_band(table) or ()
+            for line in identification.report_lines(unknowns, achieved) + identification.band_lines(table):
                 print(line)
         else:
             if args.jobs == 0 or args.jobs < -1:

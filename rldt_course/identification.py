@@ -644,6 +644,19 @@ def impossible_band(table, rate: float | None = None) -> tuple[float, float] | N
     return (ranges[0][1], ranges[1][0])
 
 
+def band_lines(table) -> list[str]:
+    """The random-ball table's best position per offset (goals per kick, and which MOVE-OUTs), as text."""
+    from rldt_course.envs.penalty_kick import SCOREABLE_RATE
+
+    rates = np.nan_to_num(table.goal_rate(), nan=0.0)
+    best = rates.argmax(axis=1)
+    cells = [f"{o:g}: {rates[i, best[i]]:.2f} ({int(best[i]) - table.start_index:+d})"
+             for i, o in enumerate(table.offsets_mm)]
+    return [f"  random-ball table, best position per ball offset (mm: goals per kick (MOVE-OUTs); "
+            f"scoreable from {SCOREABLE_RATE:.2f}, {int(table.kicks.max())} kicks per cell):",
+            "    " + "  ".join(cells)]
+
+
 def report_lines(unknowns: RobotUnknowns, achieved: Achieved) -> list[str]:
     """Each unknown with its range and each target beside its achieved value, as text."""
     t = PAPER_TARGETS
@@ -738,6 +751,10 @@ def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), to
     final = check_candidates([(c.label, c.unknowns) for c in final_set], kicks, seed + 1,
                              start_kicks=start_kicks, jobs=jobs, progress=progress)
     chosen = final[0]
+    if chosen.label == "shipped":  # the shipped random-ball table describes this robot
+        from rldt_course.envs.kick_table import load_kick_table
+
+        chosen.achieved.impossible_band_mm = impossible_band(load_kick_table()) or ()
     if progress:
         print(f"chosen: {chosen.label} ({_describe(chosen.unknowns)}), checked loss {chosen.loss:.4f}; "
               f"{time.perf_counter() - started:.0f} s in all", flush=True)
@@ -748,7 +765,12 @@ def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), to
                   + f" (of {offsets[0]:g}-{offsets[-1]:g} within the scans)", flush=True)
         for line in report_lines(chosen.unknowns, chosen.achieved):
             print(line)
-        if chosen.label != "shipped":
+        if chosen.label == "shipped":
+            from rldt_course.envs.kick_table import load_kick_table
+
+            for line in band_lines(load_kick_table()):
+                print(line)
+        else:
             ship = next(c for c in final if c.label == "shipped")
             print(f"the shipped robot, kicked the same way (checked loss {ship.loss:.4f}):")
             for line in report_lines(ship.unknowns, ship.achieved)[len(RANGES) + 2:]:

@@ -154,3 +154,13 @@ def test_scan_errors_and_noise_sources_measure_on_the_same_draws():
     assert errors.positions == [4] and all(0 <= f <= 3 for f in errors.equivalence_flips + errors.timing_flips)
     assert abs(errors.from_position_mean[0] - errors.from_start[0]) <= errors.equivalence_flips[0] / 3 + 1e-12
     assert len(errors.lines()) == 2
+
+
+def test_band_lines_name_each_offsets_best_position_from_the_table():
+    from rldt_course.envs.kick_table import load_kick_table
+
+    table = load_kick_table()
+    text = "\n".join(I.band_lines(table))
+    rates = np.nan_to_num(table.goal_rate(), nan=0.0).max(axis=1)
+    for offset, rate in zip(table.offsets_mm, rates):
+        assert f"{offset:g}: {rate:.2f} (" in text
