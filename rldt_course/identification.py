@@ -39,7 +39,8 @@ So the candidates are then **screened** by kicking each from every position (a f
 kicks), and the best few kicked again with new seeds (:func:`identify`): only checked kicks
 choose, and the shipped robot is kicked beside them on the same draws.
 
-``python -m rldt_course calibrate --identify`` runs it and prints each target beside its value.
+``python -m rldt_course calibrate --identify`` runs it (about 23 minutes on two shared cores) and
+prints each target beside its checked value; ``--identify --check`` kicks only the shipped robot.
 """
 
 from __future__ import annotations
@@ -686,30 +687,13 @@ def report_lines(unknowns: RobotUnknowns, achieved: Achieved) -> list[str]:
     return lines
 
 
-def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), top: int = 6,
-             screen_kicks: int = 16, finalists: int = 3, start_kicks: int | None = None, jobs: int = 2,
-             progress: bool = True) -> tuple[RobotUnknowns, Achieved]:
-    """Scan, propose, then judge by kicking: returns the chosen (unknowns, checked values) and prints the comparison.
-
-    1. **Scan** each toe (:func:`response_scan`) and **propose** the ``top`` grid points whose
-       scan-predicted rates are closest to the targets (:func:`ranked`, one per toe and placement).
-    2. **Screen**: kick every proposal, the shipped robot and its neighbours on the search grid
-       (:func:`neighbours`) from every position, ``screen_kicks`` seeded kicks each
-       (:func:`check_candidates`).  The scan is only a guide: it predicts a
-       position's rate from kicks at the start (a MOVE taken as the ball 4 mm farther right) and
-       from a 3 x 3 grid of yaw and play, and both are off by as much as the targets' margins.
-    3. **Final**: the ``finalists`` best screened robots are kicked again with new seeds
-       (``seed + 1``, so the verdict is not the screen's luck), ``kicks`` per position and
-       ``start_kicks`` (default twice ``kicks``) from the start; the best by the checked loss is
-       chosen.  The shipped robot takes part in every stage, so the fit never picks a robot that
-       kicked worse than it.
-    """
+def propose(corners_m=(0.010, 0.015, 0.020), top: int = 6, jobs: int = 2, progress: bool = True):
+    """Stage 1: scan each toe and return (scans, the ``top`` proposals of :func:`ranked`)."""
     import time
 
     from joblib import Parallel, delayed
 
     started = time.perf_counter()
-    start_kicks = 2 * kicks if start_kicks is None else start_kicks
     start = 0.146  # the paper's own number: 4 MOVE-OUTs put the foot 112 mm from the hip (96 + 16)
     for corner in corners_m:  # the URDFs, written once before the workers read them
         urdf_with_toe(corner)
@@ -718,9 +702,9 @@ def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), to
     grid = {"feet_centre_y_m": list(np.round(np.arange(-0.030, 0.0301, 0.002), 4)),
             "swing_lateral_spread": [0.0, 0.001, 0.002, 0.003, 0.004],
             "swing_yaw_spread": [0.0, 0.009, 0.017, 0.026, 0.035]}
-    # The strike speed and the backswing's timing hardly move the outcome (measured: 1 of 51 kicks
-    # differed between 100 % and 90 % speed; +-10 ms of timing changed no heading by 0.2 deg):
-    # the scan holds them at the middle of their ranges, and so do the candidates.
+    # The strike speed and the backswing's timing hardly move the outcome (scan_errors: 0-1 of
+    # 24 kicks flip when both are held at their means): the scan holds them at the middle of
+    # their ranges, and so do the candidates.
     fixed = {"swing_speed_spread": 0.05, "strike_timing_spread": 0.01}
     proposed = ranked(scans, grid, fixed, top=top)
     if progress:
@@ -729,18 +713,50 @@ def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), to
         for i, (u, predicted, score) in enumerate(proposed, 1):
             print(f"  scan #{i} loss {score:.4f}  {_describe(u)}  " + "  ".join(
                 f"{m:+d}: {r:.2f}" for m, r in zip(predicted.positions, predicted.rates)), flush=True)
-    shipped = identified()
-    # Beside the scan's proposals, the shipped robot's neighbours on the search grid: the scan's
-    # errors are largest exactly where the targets' margins are (the start kick, the best's rate).
+    return scans, proposed
+
+
+def screen_candidates(proposed, shipped: RobotUnknowns) -> list[tuple[str, RobotUnknowns]]:
+    """The robots the screen kicks: the shipped one, the scan's proposals, the shipped one's grid neighbours.
+
+    The neighbours are there because the scan's errors are largest exactly where the targets'
+    margins are (the start kick, the best position's rate).  A robot proposed twice is kicked once.
+    """
     steps = {"feet_centre_y_m": 0.002, "swing_lateral_spread": 0.001, "swing_yaw_spread": 0.009}
     candidates = [("shipped", shipped)]
     candidates += [(f"scan #{i}", u) for i, (u, _, _) in enumerate(proposed, 1)]
     candidates += [(f"shipped, {name} {getattr(u, name):g}", u)
                    for u in neighbours(shipped, steps) for name in steps if getattr(u, name) != getattr(shipped, name)]
-    unique = {}
+    unique: dict[RobotUnknowns, str] = {}
     for label, u in candidates:
-        unique.setdefault(u, label)  # a proposal equal to the shipped robot or its neighbour is kicked once
-    candidates = [(label, u) for u, label in unique.items()]
+        unique.setdefault(u, label)
+    return [(label, u) for u, label in unique.items()]
+
+
+def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), top: int = 6,
+             screen_kicks: int = 16, finalists: int = 3, start_kicks: int | None = None, jobs: int = 2,
+             progress: bool = True) -> tuple[RobotUnknowns, Achieved]:
+    """Scan, propose, then judge by kicking: returns the chosen (unknowns, checked values) and prints the comparison.
+
+    1. **Scan** each toe (:func:`response_scan`) and **propose** the ``top`` grid points whose
+       scan-predicted rates are closest to the targets (:func:`propose`, :func:`ranked`).
+    2. **Screen**: kick every proposal, the shipped robot and its neighbours on the search grid
+       (:func:`screen_candidates`) from every position, ``screen_kicks`` seeded kicks each
+       (:func:`check_candidates`).  The scan is only a guide: it predicts a position's rate from
+       kicks at the start (a MOVE taken as the ball 4 mm farther right) and from a 3 x 3 grid of
+       yaw and play, and both are off by as much as the targets' margins (:func:`scan_errors`).
+    3. **Final**: the ``finalists`` best screened robots are kicked again with new seeds
+       (``seed + 1``, so the verdict is not the screen's luck), ``kicks`` per position and
+       ``start_kicks`` (default twice ``kicks``) from the start; the best by the checked loss is
+       chosen.  The shipped robot takes part in every stage, so the fit never picks a robot that
+       kicked worse than it.
+    """
+    import time
+
+    started = time.perf_counter()
+    start_kicks = 2 * kicks if start_kicks is None else start_kicks
+    scans, proposed = propose(corners_m, top, jobs, progress)
+    candidates = screen_candidates(proposed, identified())
     if progress:
         print(f"screen: {len(candidates)} robots x {screen_kicks} kicks per position", flush=True)
     screened = check_candidates(candidates, screen_kicks, seed, jobs=jobs, progress=progress)
@@ -758,24 +774,29 @@ def identify(kicks: int = 40, seed: int = 0, corners_m=(0.010, 0.015, 0.020), to
     if progress:
         print(f"chosen: {chosen.label} ({_describe(chosen.unknowns)}), checked loss {chosen.loss:.4f}; "
               f"{time.perf_counter() - started:.0f} s in all", flush=True)
-        if chosen.unknowns.toe_corner_radius_m in scans:
-            offsets, flags = predicted_band(scans[chosen.unknowns.toe_corner_radius_m], chosen.unknowns)
-            print("  predicted scoreable ball offsets with the ball placed by hand (mm): "
-                  + ", ".join(f"{a:g}-{b:g}" for a, b in _runs(offsets, flags))
-                  + f" (of {offsets[0]:g}-{offsets[-1]:g} within the scans)", flush=True)
-        for line in report_lines(chosen.unknowns, chosen.achieved):
-            print(line)
-        if chosen.label == "shipped":
-            from rldt_course.envs.kick_table import load_kick_table
-
-            for line in band_lines(load_kick_table()):
-                print(line)
-        else:
-            ship = next(c for c in final if c.label == "shipped")
-            print(f"the shipped robot, kicked the same way (checked loss {ship.loss:.4f}):")
-            for line in report_lines(ship.unknowns, ship.achieved)[len(RANGES) + 2:]:
-                print(line)
+        _print_choice(chosen, final, scans)
     return chosen.unknowns, chosen.achieved
+
+
+def _print_choice(chosen: Checked, final: list[Checked], scans: dict[float, ResponseScan]) -> None:
+    """The chosen robot's targets beside its checked values, and the shipped robot's if another was chosen."""
+    from rldt_course.envs.kick_table import load_kick_table
+
+    if chosen.unknowns.toe_corner_radius_m in scans:
+        offsets, flags = predicted_band(scans[chosen.unknowns.toe_corner_radius_m], chosen.unknowns)
+        print("  predicted scoreable ball offsets with the ball placed by hand (mm): "
+              + ", ".join(f"{a:g}-{b:g}" for a, b in _runs(offsets, flags))
+              + f" (of {offsets[0]:g}-{offsets[-1]:g} within the scans)", flush=True)
+    for line in report_lines(chosen.unknowns, chosen.achieved):
+        print(line)
+    if chosen.label == "shipped":
+        for line in band_lines(load_kick_table()):
+            print(line)
+    else:
+        ship = next(c for c in final if c.label == "shipped")
+        print(f"the shipped robot, kicked the same way (checked loss {ship.loss:.4f}):")
+        for line in report_lines(ship.unknowns, ship.achieved)[len(RANGES) + 2:]:
+            print(line)
 
 
 def _describe(u: RobotUnknowns) -> str:

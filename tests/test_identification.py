@@ -164,3 +164,13 @@ def test_band_lines_name_each_offsets_best_position_from_the_table():
     rates = np.nan_to_num(table.goal_rate(), nan=0.0).max(axis=1)
     for offset, rate in zip(table.offsets_mm, rates):
         assert f"{offset:g}: {rate:.2f} (" in text
+
+
+def test_the_screen_kicks_the_shipped_robot_its_neighbours_and_each_proposal_once():
+    shipped = I.identified()
+    other = dataclasses.replace(shipped, toe_corner_radius_m=0.015, feet_centre_y_m=0.006)
+    proposed = [(other, None, 0.01), (shipped, None, 0.02)]  # the scan may propose the shipped robot too
+    candidates = I.screen_candidates(proposed, shipped)
+    robots = [u for _, u in candidates]
+    assert candidates[0] == ("shipped", shipped) and candidates[1] == ("scan #1", other)
+    assert len(robots) == len(set(robots)) == 2 + 6  # three unknowns stepped both ways, all inside the ranges
