@@ -105,14 +105,14 @@ def test_the_checked_kicks_choose_and_the_shipped_robot_always_reaches_the_final
 
 @pytest.mark.slow
 @pytest.mark.physics
-@pytest.mark.timeout(1800)  # 200 kicks: about a minute on a free core, much more on a busy machine
+@pytest.mark.timeout(1800)  # 240 kicks: about a minute on a free core, much more on a busy machine
 def test_kicking_the_identified_robot_gives_the_papers_shape():
-    """Section VI's targets, kicking the physics robot itself: 40 seeded kicks from the start, +3 and +4.
+    """Section VI's targets, kicking the physics robot itself: 80 seeded kicks from the start, 40 from +3 and +4.
 
     (Every position's rate is checked on the shipped fixed-ball table, which kicked the physics env
     40 times from each: tests/test_kick_table.py.)
     """
-    achieved = I.verify(I.identified(), kicks=40, seed=0, positions=[0, 3, 4], progress=False)
+    achieved = I.verify(I.identified(), kicks=40, seed=0, positions=[0, 3, 4], progress=False, start_kicks=80)
     assert achieved.start_rate <= 0.15  # the kick from the start does not score
     assert achieved.best_moves in (3, 4)
     assert 0.70 <= achieved.best_rate <= 0.95
