@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
+from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
 from rldt_course.planning import GAMMA, reachable_states, solve
 from rldt_course.spaces import (
@@ -35,6 +36,9 @@ EXPLORATION = "exploration"
 EXPLOITATION = "exploitation"
 # The ablations (notebook 10): which model RL-DT plans on, and how it explores.
 TREE_MODEL, TABULAR_MODEL = "tree", "tabular"
+# Beyond the paper: one tree for the joint relative change instead of eq. 3's product (joint_effects.py).
+JOINT_TREE_MODEL = "joint-tree"
+MODELS = (TREE_MODEL, TABULAR_MODEL, JOINT_TREE_MODEL)
 TWO_MODE, RMAX_BONUS = "two-mode", "r-max"
 # Section IV: explore while the model predicts only rewards below 40 % of Rmax can be reached.
 EXPLORE_THRESHOLD = 0.4
@@ -43,6 +47,17 @@ EXPLORE_THRESHOLD = 0.4
 # 2000 in the penalty kick) is in the model.  The same relative precision in both modes; a fixed
 # absolute tolerance took twice the sweeps in exploration mode for no change in the actions taken.
 RELATIVE_TOLERANCE = 1e-6
+
+
+def model_known(visits: np.ndarray, known_threshold: int) -> bool:
+    """True once some state was acted in and every state-action of the states acted in was tried ``known_threshold`` times.
+
+    States never acted in (on FrozenLake the holes and the goal, where every episode ends) do not
+    count: they can never be tried.  Beyond the paper: ``RLDT(known_threshold=M)``.
+    """
+    visits = np.asarray(visits)
+    acted_in = visits.sum(axis=1) > 0
+    return bool(acted_in.any() and visits[acted_in].min() >= known_threshold)
 
 
 class RLDT:
@@ -70,9 +85,17 @@ class RLDT:
     relative_effects : bool
         True (section IV): the feature trees predict each feature's change.  False, an
         ablation: they predict the next value itself (``TreeModel(relative_effects=False)``).
-    model : {"tree", "tabular"}
+    model : {"tree", "tabular", "joint-tree"}
         "tree" (section IV): the ``TreeModel``.  "tabular", an ablation: R-MAX's
         ``TabularModel`` (maximum-likelihood counts, no generalization) inside RL-DT's loop.
+        "joint-tree", beyond the paper: the ``JointTreeModel``, one tree for the joint relative
+        change of all features (and the episode's end) instead of eq. 3's product of one tree per
+        feature, for domains where an outcome changes one feature *or* another (the slippery lake).
+    known_threshold : int, optional
+        None (section IV): CHECK-POLICY alone decides.  M, beyond the paper (notebook 10): stop
+        exploring also once the model is *known*, every state-action of the states acted in tried
+        M times (``model_known``), as R-MAX's M; for stochastic domains, where the best expected
+        reward may stay below 40 % of Rmax however good the model (the slippery lake: 1/3).
     exploration : {"two-mode", "r-max"}
         "two-mode" (section IV): CHECK-POLICY's exploration and exploitation modes.  "r-max",
         an ablation: no modes; as in R-MAX, every state-action never tried (anywhere) gets the
@@ -94,9 +117,14 @@ class RLDT:
         relative_effects: bool = True,
         model: str = TREE_MODEL,
         exploration: str = TWO_MODE,
+        known_threshold: int | None = None,
     ):
-        if model not in (TREE_MODEL, TABULAR_MODEL):
-            raise ValueError(f"model={model!r}: use {TREE_MODEL!r} (the paper's trees) or {TABULAR_MODEL!r} (counts)")
+        if model not in MODELS:
+            raise ValueError(f"model={model!r}: use {TREE_MODEL!r} (the paper's trees), {TABULAR_MODEL!r} (counts) "
+                             f"or {JOINT_TREE_MODEL!r} (one tree for the joint change)")
+        if model == JOINT_TREE_MODEL and not relative_effects:
+            raise ValueError(f"model={JOINT_TREE_MODEL!r} predicts relative changes only: leave relative_effects=True, "
+                             f"or use model={TREE_MODEL!r} for the absolute-effects ablation")
         if exploration not in (TWO_MODE, RMAX_BONUS):
             raise ValueError(f"exploration={exploration!r}: use {TWO_MODE!r} (the paper's modes) or {RMAX_BONUS!r} "
                              "(a bonus on every untried state-action)")
@@ -111,6 +139,11 @@ class RLDT:
         if not (isinstance(explore_threshold, (int, float, np.number)) and 0.0 <= explore_threshold <= 1.0):
             raise ValueError(f"explore_threshold={explore_threshold!r} must be a fraction of rmax in [0, 1] (paper: 0.4)")
         self.explore_threshold = explore_threshold
+        if known_threshold is not None and not (isinstance(known_threshold, (int, np.integer))
+                                                and not isinstance(known_threshold, bool) and known_threshold >= 1):
+            raise ValueError(f"known_threshold={known_threshold!r} must be None (the paper's CHECK-POLICY) or a number "
+                             "of visits of at least 1")
+        self.known_threshold = known_threshold
         self.gamma = check_gamma(gamma)
         self.tree_factory = tree_factory
         self.seed = seed
@@ -119,6 +152,8 @@ class RLDT:
         self.visits_ = np.zeros((n_states, self.n_actions), dtype=np.int64)  # Algorithm 1, line 3
         if model == TREE_MODEL:
             self.model_ = TreeModel(self.state_space, self.n_actions, tree_factory, relative_effects=relative_effects)
+        elif model == JOINT_TREE_MODEL:
+            self.model_ = JointTreeModel(self.state_space, self.n_actions, tree_factory)
         else:
             self.model_ = TabularModel(self.state_space, self.n_actions, known_threshold=1)
             self._outcomes: dict[tuple[int, int], tuple] = {}  # the one outcome seen so far per state-action
@@ -182,11 +217,17 @@ class RLDT:
         return changed
 
     def check_policy(self, state: int) -> bool:
-        """CHECK-POLICY: True (explore) if the model predicts only rewards < 40 % of rmax are reachable from ``state``."""
+        """CHECK-POLICY: True (explore) if the model predicts only rewards < 40 % of rmax are reachable from ``state``.
+
+        With ``known_threshold`` set (beyond the paper), only while the model is not yet known either.
+        """
         arrays = self.model_arrays()
         reachable = self.reachable_states(state)
         best_reward = arrays.rewards[reachable].max()
-        return bool(best_reward < self.explore_threshold * self.rmax)
+        explore = bool(best_reward < self.explore_threshold * self.rmax)
+        if explore and self.known_threshold is not None:  # beyond the paper: a known model is exploited
+            explore = not model_known(self.visits_, self.known_threshold)
+        return explore
 
     def compute_values(self, bonus: np.ndarray | None = None) -> None:
         """COMPUTE-VALUES: exact value iteration on the model, with the exploration bonus when exploring.
