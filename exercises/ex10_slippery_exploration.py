@@ -3,41 +3,59 @@
 # replace each `raise NotImplementedError(...)` with your code and grade it with
 # `python -m pytest --impl=exercises`.  Hints, one at a time:
 # `from rldt_course.grading import hint; hint("<module>.<function>")`.
-"""Exercise 10: a patient exploration rule for RL-DT on the slippery lake (notebook 10).
+"""Exercise 10: where RL-DT breaks on the slippery lake, and what repairs it (notebook 10).
 
 On Gymnasium's FrozenLake with slippery ice (``rldt_course/FactoredFrozenLake-v0``,
-``is_slippery=True``) a move goes the intended way a third of the time.  RL-DT's CHECK-POLICY
-explores only while its model predicts that rewards below 40 % of Rmax are all it can reach.  The
-first time it reaches the goal (reward 1 = Rmax), the goal becomes reachable in its model and it
-exploits from then on, on a model learned from a handful of visits per state-action and far from
-the true lake.  The paper warns of this: RL-DT "may stop exploring before it has found the
-optimal policy".
+``is_slippery=True``) a move goes the intended way a third of the time and to either side
+otherwise.  RL-DT fails there twice over.
 
-Make it patient.  Keep the paper's reason to explore, and add a second one: explore while some
-state-action of a state the agent has already been in has been tried fewer than ``min_visits``
-times.  (States it has never been in, such as the holes and the goal, where every episode ends,
-can never be tried: they must not keep it exploring for ever.)  While it explores, RL-DT's
-exploration bonus drives it to the least-visited state-actions, so the rule fills the model in
-before the agent settles on a policy.
+**(a) The exploration rule.**  CHECK-POLICY explores while the model predicts that only rewards
+below 40 % of Rmax can be reached.  On slippery ice even the best move next to the goal reaches
+it one time in three, so a *correct* model predicts an expected reward of 1/3 at best, below
+40 % of Rmax = 1, and RL-DT would explore for ever; it stops only when a leaf of its reward tree
+happens to average more than 0.4.  Give it a second way out, as R-MAX has: exploit once the
+model is *known*, every state-action of the states the agent has acted in tried ``min_visits``
+times.  (States it has never acted in, such as the holes and the goal, where every episode
+ends, can never be tried: they must not count.)
 
 1. ``acted_in(visits)``: which states the agent has acted in;
-2. ``keep_exploring(visits, min_visits)``: the second reason, from the visit counts alone;
-3. ``PatientRLDT.check_policy(state)``: True (explore) for the paper's reason or for yours.
+2. ``model_known(visits, min_visits)``: the model is known, from the visit counts alone;
+3. ``KnownModelRLDT.check_policy(state)``: explore for the paper's reason, but only while the
+   model is not known.
 
-The grade checks ``keep_exploring`` on many visit tables and runs your ``PatientRLDT`` beside the
-reference one on a seeded trial of the slippery lake (the same modes, step for step).  Notebook 10
-then measures what patience buys: your agent's cumulative reward and model error against RL-DT's
-and the reference rule's, on the same seeds.  Try other rules there too (another ``min_visits``,
-another reason to explore): the measurement, not the grade, says whether one recovers.
+Notebook 10 measures what the rule buys on RL-DT's own model: next to nothing.  That model is
+the second problem.
+
+**(b) The model.**  Eq. 3 multiplies one tree per feature, P(row', column') = P(row') P(column'),
+as if the row and the column changed independently.  On slippery ice a move changes the row *or*
+the column, never both: the product puts probability on diagonal moves and on standing still,
+and that error does not shrink with data.  Keep everything else of RL-DT (C4.5 trees over
+<a, row, column>, relative effects, leaf distributions as probabilities) and give *one* tree the
+whole change as its class, (row' - row, column' - column, ended):
+
+4. ``joint_effect(state, next_state, terminated)``: the class of one experience;
+5. ``apply_effects(state, effects, nvec)``: a leaf's distribution of effects as the next states
+   (eq. 3 without the product).
+
+``JointEffectModel`` (given) is RL-DT's model built from your two functions, and
+``JointEffectRLDT`` (given) plans on it with your exploration rule.  The grade checks the
+functions on small cases and runs ``JointEffectRLDT`` on seeded trials of the slippery lake: its
+final greedy policy must reach the goal clearly more often than RL-DT's.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sparse
 
 from rldt_course.agents import RLDT
+from rldt_course.models import ModelArrays
+from rldt_course.trees import C45Tree
 
-MIN_VISITS = 5  # tries of every state-action of a state the agent has been in, before it may exploit
+MIN_VISITS = 5  # tries of every state-action of a state the agent has acted in, before its model is known
+
+
+# --- (a) the exploration rule ------------------------------------------------------------------
 
 
 def acted_in(visits: np.ndarray) -> np.ndarray:
@@ -52,35 +70,134 @@ def acted_in(visits: np.ndarray) -> np.ndarray:
     raise NotImplementedError("acted_in() is not written yet: see its docstring, or hint('ex10_slippery_exploration.acted_in') shows hint 1 of 1")
 
 
-def keep_exploring(visits: np.ndarray, min_visits: int = MIN_VISITS) -> bool:
-    """True while some state-action of a state already acted in has fewer than ``min_visits`` visits.
+def model_known(visits: np.ndarray, min_visits: int = MIN_VISITS) -> bool:
+    """True once every state-action of the states acted in has at least ``min_visits`` visits.
 
     Parameters
     ----------
     visits : numpy.ndarray of shape (S, A)
         How often each state-action was tried (``agent.visits_``).
     min_visits : int
-        The tries each state-action of a visited state needs.
+        The tries each state-action of a state acted in needs.
 
     Returns
     -------
     bool
-        False when no state has been acted in yet.
+        False while no state has been acted in: nothing is known yet.
     """
-    # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.keep_exploring') shows hint 1 of 1.
-    raise NotImplementedError("keep_exploring() is not written yet: see its docstring, or hint('ex10_slippery_exploration.keep_exploring') shows hint 1 of 1")
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.model_known') shows hint 1 of 1.
+    raise NotImplementedError("model_known() is not written yet: see its docstring, or hint('ex10_slippery_exploration.model_known') shows hint 1 of 1")
 
 
-class PatientRLDT(RLDT):
-    """RL-DT that keeps exploring until every state-action of the states it has been in is tried ``min_visits`` times."""
+class KnownModelRLDT(RLDT):
+    """RL-DT that exploits once its model is known, whatever rewards the model predicts."""
 
-    name = "RL-DT, patient"
+    name = "RL-DT, known-model rule"
 
     def __init__(self, observation_space, action_space, *, min_visits: int = MIN_VISITS, **kwargs):
         super().__init__(observation_space, action_space, **kwargs)
         self.min_visits = min_visits
 
     def check_policy(self, state: int) -> bool:
-        """True (explore) for the paper's reason (``RLDT.check_policy``) or while ``keep_exploring`` says so."""
-        # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.PatientRLDT.check_policy') shows hint 1 of 1.
-        raise NotImplementedError("check_policy() is not written yet: see its docstring, or hint('ex10_slippery_exploration.PatientRLDT.check_policy') shows hint 1 of 1")
+        """True (explore) for the paper's reason (``RLDT.check_policy``), but only while ``model_known`` is False."""
+        # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.KnownModelRLDT.check_policy') shows hint 1 of 1.
+        raise NotImplementedError("check_policy() is not written yet: see its docstring, or hint('ex10_slippery_exploration.KnownModelRLDT.check_policy') shows hint 1 of 1")
+
+
+# --- (b) the model -----------------------------------------------------------------------------
+
+
+def joint_effect(state, next_state, terminated: bool) -> tuple:
+    """The joint effect tree's class of one experience: (x_1' - x_1, .., x_n' - x_n, terminated).
+
+    Parameters
+    ----------
+    state, next_state : sequence of int
+        The features <x_1..x_n> before and after the step.
+    terminated : bool
+        Whether the step ended the episode.
+
+    Returns
+    -------
+    tuple
+        The relative change of every feature (ints), then ``terminated`` (a bool).
+    """
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.joint_effect') shows hint 1 of 1.
+    raise NotImplementedError("joint_effect() is not written yet: see its docstring, or hint('ex10_slippery_exploration.joint_effect') shows hint 1 of 1")
+
+
+def apply_effects(state, effects: dict, nvec) -> tuple[dict, float]:
+    """The next states of ``state`` under a distribution of joint effects: eq. 3 without the product.
+
+    Parameters
+    ----------
+    state : sequence of int
+        The features <x_1..x_n>.
+    effects : dict
+        {(x_1^r, .., x_n^r, ended): probability}, a leaf's distribution of the joint effect tree.
+    nvec : sequence of int
+        The number of values of each feature: keep x_i + x_i^r inside [0, nvec[i] - 1].
+
+    Returns
+    -------
+    continuing : dict
+        {next state (tuple of int): probability that the step leads there and the episode goes on};
+        effects that lead to the same next state add up.
+    ends : float
+        The probability that the step ends the episode (the effects whose last entry is True).
+    """
+    # TODO: your code here (replace the raise below).  Stuck? hint('ex10_slippery_exploration.apply_effects') shows hint 1 of 1.
+    raise NotImplementedError("apply_effects() is not written yet: see its docstring, or hint('ex10_slippery_exploration.apply_effects') shows hint 1 of 1")
+
+
+class JointEffectModel:
+    """RL-DT's model with one C4.5 tree for the joint relative effect of an action, and a reward tree.
+
+    The same model as ``rldt_course.joint_effects.JointTreeModel`` (``RLDT(model="joint-tree")``),
+    in plain Python: it predicts each state-action in turn.
+    """
+
+    def __init__(self, state_space, n_actions: int):
+        self.state_space = state_space
+        self.n_actions = n_actions
+        self.effect_tree_ = C45Tree()  # class: joint_effect(s, s', ended)
+        self.reward_tree_ = C45Tree()  # R(s, a): the leaf's average reward
+
+    def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
+        """UPDATE-MODEL with one experience; True if a tree's predictions may have changed (CH)."""
+        x = (int(action), *state)
+        changed = self.effect_tree_.add(x, joint_effect(state, next_state, terminated))
+        return self.reward_tree_.add(x, float(reward)) or changed
+
+    def predict(self, state, action: int) -> tuple[dict, float, float]:
+        """({s': P(s' and the episode goes on)}, R(s, a), P(the episode ends)) at one state-action."""
+        if self.effect_tree_.n_experiences_ == 0:  # nothing seen yet: no change, the episode goes on
+            return {tuple(state): 1.0}, 0.0, 0.0
+        x = (int(action), *state)
+        continuing, ends = apply_effects(state, self.effect_tree_.predict(x), self.state_space.nvec)
+        return continuing, self.reward_tree_.predict_mean(x), ends
+
+    def to_arrays(self) -> ModelArrays:
+        """The model of every state-action, as value iteration takes it."""
+        n_states, n_actions = self.state_space.n_states, self.n_actions
+        rewards, terminals = np.zeros((n_states, n_actions)), np.zeros((n_states, n_actions))
+        rows, columns, probabilities = [], [], []
+        for s in range(n_states):
+            for a in range(n_actions):
+                continuing, rewards[s, a], terminals[s, a] = self.predict(self.state_space.unindex(s), a)
+                for next_state, probability in continuing.items():
+                    rows.append(s * n_actions + a)
+                    columns.append(self.state_space.index(next_state))
+                    probabilities.append(probability)
+        transitions = sparse.csr_matrix((probabilities, (rows, columns)), shape=(n_states * n_actions, n_states))
+        return ModelArrays(transitions, rewards, terminals)
+
+
+class JointEffectRLDT(KnownModelRLDT):
+    """RL-DT with your exploration rule (a), planning on the joint effect model (b)."""
+
+    name = "RL-DT, known-model rule, joint effects"
+
+    def __init__(self, observation_space, action_space, **kwargs):
+        super().__init__(observation_space, action_space, **kwargs)
+        self.model_ = JointEffectModel(self.state_space, self.n_actions)
