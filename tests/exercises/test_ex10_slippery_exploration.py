@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from exercise_cases import graded
-from hypothesis import given, strategies as st
+from hypothesis import example, given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rldt_course.agents import RLDT
@@ -60,7 +60,7 @@ def test_acted_in_finds_the_states_with_a_visit(ex, visits):
     np.testing.assert_array_equal(got, reference_acted_in(visits))
 
 
-@pytest.mark.points(2)
+@pytest.mark.points(1)
 @graded(80)
 @given(visits=visit_tables, min_visits=st.integers(0, 6))
 def test_model_known_matches_the_reference(ex, visits, min_visits):
@@ -88,7 +88,7 @@ def student_lake_modes_in_child(student):
 
 
 @pytest.mark.slow
-@pytest.mark.points(2)
+@pytest.mark.points(1)
 def test_the_known_model_rule_explores_like_the_reference_on_the_slippery_lake(ex):
     ex.start_test(LAKE_SECONDS)
     rewards, modes, known_threshold = ex.run(student_lake_modes_in_child)  # first: an unwritten rule fails at once
@@ -132,9 +132,11 @@ def leaves(draw):
     return state, dict(zip(effects, weights / weights.sum())), tuple(nvec)
 
 
-@pytest.mark.points(2)
+@pytest.mark.points(1)
 @graded(80)
 @given(leaf=leaves())
+# Slippery ice from <1, 1>, moving down: down, left or right, a third each (right into a hole); never diagonal.
+@example(leaf=((1, 1), {(1, 0, False): 1 / 3, (0, -1, False): 1 / 3, (0, 1, True): 1 / 3}, (4, 4)))
 def test_apply_effects_matches_the_reference(ex, leaf):
     state, effects, nvec = leaf
     continuing, ends = ex.apply_effects(state, dict(effects), nvec)
@@ -146,15 +148,6 @@ def test_apply_effects_matches_the_reference(ex, leaf):
     for next_state, probability in expected_continuing.items():
         assert got[next_state] == pytest.approx(probability)
     assert float(ends) == pytest.approx(expected_ends)
-
-
-@pytest.mark.points(1)
-def test_apply_effects_keeps_row_or_column_apart(ex):
-    # Slippery ice from <1, 1>, moving down: down, left or right, a third each; never diagonal, never still.
-    effects = {(1, 0, False): 1 / 3, (0, -1, False): 1 / 3, (0, 1, True): 1 / 3}
-    continuing, ends = ex.apply_effects((1, 1), effects, (4, 4))
-    assert {tuple(s): round(p, 6) for s, p in dict(continuing).items()} == {(2, 1): round(1 / 3, 6), (1, 0): round(1 / 3, 6)}
-    assert float(ends) == pytest.approx(1 / 3)
 
 
 def lake_walk(n_steps: int = 400, seed: int = 3):
@@ -180,7 +173,7 @@ def student_model_in_child(student, experiences):
     return arrays.transitions.toarray(), np.asarray(arrays.rewards), np.asarray(arrays.terminals)
 
 
-@pytest.mark.points(2)
+@pytest.mark.points(1)
 def test_the_joint_effect_model_is_the_reference_model_on_the_lake(ex):
     experiences = lake_walk()
     reference = JointTreeModel(StateSpace((4, 4)), 4)
@@ -228,7 +221,7 @@ def student_goal_chances_in_child(student):
 
 
 @pytest.mark.slow
-@pytest.mark.points(4)
+@pytest.mark.points(3)
 def test_joint_effect_rldt_recovers_on_the_slippery_lake(ex):
     ex.start_test(LAKE_SECONDS)
     chances, models = ex.run(student_goal_chances_in_child)  # first: an unwritten exercise fails at once
