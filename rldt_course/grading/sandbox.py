@@ -42,6 +42,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from rldt_course.grading import compiled_code
 from rldt_course.grading import data as plain
 from rldt_course.grading.policy import Exercise, check_source
 
@@ -256,7 +257,8 @@ def _read_only_mount_works() -> bool:
 class _Process:
     """One running child: its pipes, its folder and its deadline bookkeeping."""
 
-    def __init__(self, settings: dict, limits: Limits, folder: Path, protect: Sequence[Path]):
+    def __init__(self, settings: dict, limits: Limits, folder: Path, protect: Sequence[Path],
+                 extra_environment: dict[str, str] | None = None):
         self.limits = limits
         self.folder = folder
         self.log_file = Path(settings["log_file"])
@@ -272,6 +274,7 @@ class _Process:
             "PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": str(folder / "work"), "LANG": "C.UTF-8",
             "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
             "PYTHONHASHSEED": "0", "TMPDIR": str(folder / "work"),
+            **(extra_environment or {}),
         }
         self.process = subprocess.Popen(
             command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=environment,
@@ -567,7 +570,17 @@ class StudentModule:
             "preload": sorted(m for m in self.exercise.may_import if m.startswith("rldt_course")),
             "sys_path": _child_sys_path(self._folder, self.test_module.parent, self.extra_paths),
         }
-        process = _Process(settings, self.limits, self._folder, self.protected)
+        # The child's own copy of the grader's compiled kernels (compiled_code.py), so it does not
+        # spend its time limit compiling them again.
+        # Only a speed-up: if it fails, the child compiles the kernels itself.
+        try:
+            compiled_code.warm_cache()
+            owner = _nobody_ids() if isolation_mode() == "nobody" else None
+            kernels = compiled_code.seed_child_cache(self._folder / "work", self._folder / "packages" / "rldt_course",
+                                                     owner)
+        except Exception:  # noqa: BLE001
+            kernels = {}
+        process = _Process(settings, self.limits, self._folder, self.protected, kernels)
         process.started = time.monotonic()
         return process
 

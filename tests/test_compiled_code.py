@@ -1,0 +1,84 @@
+"""The grading child starts from a private copy of the grader's compiled kernels (grading/compiled_code.py)."""
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numba
+import pytest
+
+from rldt_course import jit
+from rldt_course.grading import compiled_code
+
+PACKAGE_DIR = Path(jit.__file__).resolve().parent
+
+CHILD = textwrap.dedent("""
+    import gymnasium as gym, numba
+    import rldt_course, rldt_course.planning as planning, rldt_course.models as models, rldt_course.tree_engine as engine
+    from rldt_course.agents import RLDT
+    from rldt_course.experiments import run_episode
+    assert rldt_course.__file__.startswith(LINK_DIR), rldt_course.__file__
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=0)
+    for episode in range(2):
+        run_episode(env, agent, seed=episode)
+    hits = misses = 0
+    for module in (planning, models, engine):
+        for value in vars(module).values():
+            if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
+                hits += sum(value.stats.cache_hits.values())
+                misses += sum(value.stats.cache_misses.values())
+    print(hits, misses)
+""")
+
+
+def run_child(tmp_path, environment):
+    link_dir = tmp_path / "packages"
+    link_dir.mkdir(exist_ok=True)
+    link = link_dir / "rldt_course"
+    if not link.exists():
+        link.symlink_to(PACKAGE_DIR, target_is_directory=True)
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH")}
+    env.update(environment, HOME=str(tmp_path / "home"), PYTHONPATH=str(link_dir))
+    code = f"LINK_DIR = {str(link_dir)!r}\n" + CHILD
+    done = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return tuple(int(x) for x in done.stdout.split()[-2:])
+
+
+@pytest.mark.slow
+def test_a_child_loads_the_kernels_instead_of_compiling_them(tmp_path):
+    compiled_code.warm_cache()
+    work = tmp_path / "work"
+    work.mkdir()
+    environment = compiled_code.seed_child_cache(work, tmp_path / "packages" / "rldt_course")
+    hits, misses = run_child(tmp_path, environment)
+    assert hits > 0 and misses == 0, f"{hits} kernels loaded, {misses} compiled in the child"
+
+
+@pytest.mark.slow
+def test_without_the_copy_a_child_compiles(tmp_path):
+    # The check above can fail: a child with an empty cache of its own compiles every kernel it calls.
+    (tmp_path / "empty").mkdir()
+    hits, misses = run_child(tmp_path, {"NUMBA_CACHE_DIR": str(tmp_path / "empty")})
+    assert misses > 0 and hits == 0
+
+
+def test_the_child_gets_a_copy_never_the_graders_cache(tmp_path):
+    compiled_code.warm_cache()
+    work = tmp_path / "work"
+    work.mkdir()
+    environment = compiled_code.seed_child_cache(work, tmp_path / "packages" / "rldt_course")
+    child_cache = Path(environment["NUMBA_CACHE_DIR"])
+    assert child_cache.is_relative_to(work)
+    grader_cache = Path(numba.config.CACHE_DIR).resolve()
+    assert not child_cache.resolve().is_relative_to(grader_cache)
+    copied = [p for p in child_cache.rglob("*") if p.is_file()]
+    assert copied, "nothing was copied: the grader's cache is empty after warm_cache()"
+    before = {p: p.read_bytes() for p in (grader_cache / compiled_code._cache_subfolder(PACKAGE_DIR)).iterdir()}
+    for path in copied:
+        path.write_bytes(b"tampered")  # what student code could do to its copy
+    assert {p: p.read_bytes() for p in before} == before
