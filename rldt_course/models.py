@@ -70,11 +70,16 @@ class TabularModel:
         self.reward_sums_ = np.zeros((n_states, n_actions))
         self.terminal_counts_ = np.zeros((n_states, n_actions), dtype=np.int64)
         # Counts of the transitions that continued the episode, one entry per distinct
-        # (row s * A + a, s') pair, kept as flat lists so the sparse matrix is built in one go.
+        # (row s * A + a, s') pair in order of first appearance, in arrays that grow by doubling.
         self._entry_of: dict[tuple[int, int], int] = {}
-        self._rows: list[int] = []
-        self._columns: list[int] = []
-        self._counts: list[int] = []
+        self._n_entries = 0
+        self._rows = np.zeros(16, dtype=np.int64)
+        self._columns = np.zeros(16, dtype=np.int64)
+        self._counts = np.zeros(16, dtype=np.int64)
+        # The CSR layout of those entries (row by row, next states ascending), kept between plans
+        # and laid out again only when a new (s, a, s') pair arrived: R-MAX plans after most
+        # episodes, and most of them brought no new pair.
+        self._layout: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def add(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> bool:
         """Record one experience (flat state indices); True if (s, a) just became known."""
@@ -86,12 +91,16 @@ class TabularModel:
             key = (state * self.n_actions + action, next_state)
             entry = self._entry_of.get(key)
             if entry is None:
-                self._entry_of[key] = len(self._counts)
-                self._rows.append(key[0])
-                self._columns.append(next_state)
-                self._counts.append(1)
-            else:
-                self._counts[entry] += 1
+                entry = self._n_entries
+                if entry == len(self._counts):
+                    self._rows, self._columns, self._counts = (
+                        np.concatenate([a, np.zeros_like(a)]) for a in (self._rows, self._columns, self._counts))
+                self._entry_of[key] = entry
+                self._rows[entry] = key[0]
+                self._columns[entry] = next_state
+                self._n_entries = entry + 1
+                self._layout = None
+            self._counts[entry] += 1
         return bool(self.visits_[state, action] == self.known_threshold)
 
     def known(self) -> np.ndarray:
@@ -101,19 +110,37 @@ class TabularModel:
     def next_state_counts(self, state: int, action: int) -> dict[int, int]:
         """How often each next state followed (s, a) without the episode ending."""
         row = state * self.n_actions + action
-        return {column: self._counts[entry] for (r, column), entry in self._entry_of.items() if r == row}
+        return {column: int(self._counts[entry]) for (r, column), entry in self._entry_of.items() if r == row}
 
     def to_arrays(self) -> ModelArrays:
         """Maximum-likelihood estimates of P, R and termination for every visited state-action."""
         n_states, n_actions = self.visits_.shape
         visits = np.maximum(self.visits_, 1)
-        rows = np.asarray(self._rows, dtype=np.int64)
-        probabilities = np.asarray(self._counts, dtype=np.float64) / visits.reshape(-1)[rows]
-        transitions = sparse.csr_matrix(
-            (probabilities, (rows, np.asarray(self._columns, dtype=np.int64))),
-            shape=(n_states * n_actions, n_states),
-        )
+        order, rows, indices, indptr = self._csr_layout()
+        # The same divisions as count / visits entry by entry, only in CSR order.
+        probabilities = self._counts[order].astype(np.float64) / visits.reshape(-1)[rows]
+        transitions = sparse.csr_matrix((probabilities, indices, indptr), shape=(n_states * n_actions, n_states))
+        transitions.has_sorted_indices = True  # laid out so; scipy need not check it again
         return ModelArrays(transitions, self.reward_sums_ / visits, self.terminal_counts_ / visits)
+
+    def _csr_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(entry of each CSR position, its row, its next state, indptr): rows in turn, next states ascending.
+
+        The layout scipy gives the counts as (row, next state) pairs (``csr_matrix((data, (rows,
+        columns)))`` sorts each row's next states); indices int32 where they fit, as scipy keeps them.
+        """
+        if self._layout is None:
+            n = self._n_entries
+            rows, columns = self._rows[:n], self._columns[:n]
+            n_rows = self.visits_.size
+            order = np.lexsort((columns, rows))
+            indptr = np.zeros(n_rows + 1, dtype=np.int64)
+            np.cumsum(np.bincount(rows, minlength=n_rows), out=indptr[1:])
+            indices = columns[order]
+            if n < 2**31 and self.visits_.shape[0] < 2**31:
+                indptr, indices = indptr.astype(np.int32), indices.astype(np.int32)
+            self._layout = (order, rows[order], indices, indptr)
+        return self._layout
 
 
 class TreeModel:

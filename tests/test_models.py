@@ -23,6 +23,58 @@ def test_tabular_model_counts_and_known_threshold():
     assert model.next_state_counts(0, 1) == {2: 1, 1: 1}
 
 
+def _tabular_from_scratch(visits, reward_sums, terminal_counts, entries, n_actions):
+    """The tabular model's arrays built the direct way: scipy sums the (row, next state) counts."""
+    import scipy.sparse as sparse
+
+    n_states = visits.shape[0]
+    divisor = np.maximum(visits, 1)
+    rows = np.array([row for row, _ in entries], dtype=np.int64)
+    columns = np.array([column for _, column in entries], dtype=np.int64)
+    counts = np.array(list(entries.values()), dtype=np.float64)
+    transitions = sparse.csr_matrix((counts / divisor.reshape(-1)[rows], (rows, columns)),
+                                    shape=(n_states * n_actions, n_states))
+    return transitions, reward_sums / divisor, terminal_counts / divisor
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_tabular_model_kept_layout_is_bit_identical_to_a_build_from_scratch(seed):
+    # The CSR layout is kept between plans and laid out again only when a new (s, a, s') arrives;
+    # after every experience its arrays must equal, bit for bit and in scipy's order, the ones
+    # built from all the counts at once.
+    rng = np.random.default_rng(seed)
+    n_states, n_actions = int(rng.integers(2, 40)), int(rng.integers(1, 5))
+    model = TabularModel(StateSpace((n_states,)), n_actions, known_threshold=int(rng.integers(1, 4)))
+    visits = np.zeros((n_states, n_actions), dtype=np.int64)
+    reward_sums = np.zeros((n_states, n_actions))
+    terminal_counts = np.zeros((n_states, n_actions), dtype=np.int64)
+    entries: dict[tuple[int, int], int] = {}
+    for step in range(400):
+        s, a = int(rng.integers(n_states)), int(rng.integers(n_actions))
+        # A few successors per state-action, so counts repeat and new pairs keep arriving.
+        s_next, r, done = int((s + rng.integers(-2, 3)) % n_states), float(rng.normal()), bool(rng.random() < 0.2)
+        model.add(s, a, r, s_next, done)
+        visits[s, a] += 1
+        reward_sums[s, a] += r
+        if done:
+            terminal_counts[s, a] += 1
+        else:
+            entries[(s * n_actions + a, s_next)] = entries.get((s * n_actions + a, s_next), 0) + 1
+        if step % 7 and step != 399:
+            continue
+        arrays = model.to_arrays()
+        transitions, rewards, terminals = _tabular_from_scratch(visits, reward_sums, terminal_counts, entries,
+                                                                n_actions)
+        for name in ("indptr", "indices", "data"):
+            got, expected = getattr(arrays.transitions, name), getattr(transitions, name)
+            assert got.dtype == expected.dtype, name
+            np.testing.assert_array_equal(got, expected, err_msg=name)
+        assert arrays.transitions.shape == transitions.shape
+        np.testing.assert_array_equal(arrays.rewards, rewards)
+        np.testing.assert_array_equal(arrays.terminals, terminals)
+        assert model.next_state_counts(s, a) == {c: k for (row, c), k in entries.items() if row == s * n_actions + a}
+
+
 def test_with_optimism_values_unknown_state_actions_at_rmax_forever():
     model = TabularModel(StateSpace((2,)), 2)
     model.add(0, 0, -1.0, 1, False)
