@@ -105,6 +105,24 @@ class StateSpace:
                 return index
         return int(np.ravel_multi_index(tuple(features), self.nvec))  # checks, with numpy's errors
 
+    def state_index(self, observation) -> int:
+        """``index(features(observation))``: the flat state index of an observation, with the same checks.
+
+        The agents call this two or three times a step, so what the environments return (an
+        integer array of the right length inside the space) is indexed in one pass of plain
+        Python; anything else goes through ``features`` and ``index`` and their errors.
+        """
+        if type(observation) is np.ndarray and observation.dtype.kind in "iu" and observation.shape == (len(self.nvec),):
+            index = 0
+            for value, start, n in zip(observation.tolist(), self.start or (0,) * len(self.nvec), self.nvec):
+                value -= start
+                if not 0 <= value < n:
+                    break
+                index = index * n + value
+            else:
+                return index
+        return self.index(self.features(observation))
+
     def unindex(self, index: int) -> tuple[int, ...]:
         """Feature tuple of a flat state index."""
         return tuple(int(v) for v in np.unravel_index(int(index), self.nvec))

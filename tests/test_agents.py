@@ -1,5 +1,7 @@
 """The three agents: the shared interface, RL-DT's modes, seeding, bad input, and any discrete env."""
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -121,3 +123,30 @@ def test_a_sometimes_terminal_action_is_valued_exactly(agent_class):
     agent.compute_values()
     assert agent.q_[0, 0] == pytest.approx(1 / 0.505, rel=1e-5)
     assert agent.q_[0, 1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_state_index_is_index_of_features_with_the_same_errors():
+    # The agents' one-pass state_index must give index(features(o)) for every observation, and the
+    # same error where that raises (outside the space, wrong length, floats, a shifted start).
+    from rldt_course.spaces import StateSpace
+
+    rng = np.random.default_rng(0)
+    spaces_ = [StateSpace.from_gym(gym.spaces.MultiDiscrete([81, 10])),
+               StateSpace.from_gym(gym.spaces.MultiDiscrete([4, 3, 5], start=[2, -1, 0])),
+               StateSpace.from_gym(gym.spaces.Discrete(6, start=3)), StateSpace((7, 2))]
+    for space in spaces_:
+        low = np.asarray(space.start or (0,) * space.n_features)
+        for _ in range(300):
+            kind = rng.integers(4)
+            values = low + rng.integers(-2, np.asarray(space.nvec) + 2)
+            observation = (values.astype(np.uint8) if kind == 0 and values.min() >= 0 else
+                           values.astype(np.float64) if kind == 1 else
+                           int(values[0]) if kind == 2 and space.single else values)
+            try:
+                expected = space.index(space.features(observation))
+            except ValueError as error:
+                with pytest.raises(ValueError, match=re.escape(str(error))):
+                    space.state_index(observation)
+                continue
+            got = space.state_index(observation)
+            assert got == expected and type(got) is int

@@ -67,7 +67,7 @@ class QLearning:
 
     def act(self, observation) -> int:
         """Epsilon-greedy: a random action with probability epsilon, else argmax_a Q(s, a)."""
-        state = self.state_space.index(self.state_space.features(observation))
+        state = self.state_space.state_index(observation)
         if self.rng_.random() < self.epsilon:
             return int(self.rng_.integers(self.n_actions))
         return greedy_action(self.q_[state], self.rng_)
@@ -75,8 +75,8 @@ class QLearning:
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """The Q-learning update: Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))."""
         reward = check_reward(reward)
-        state = self.state_space.index(self.state_space.features(observation))
-        next_state = self.state_space.index(self.state_space.features(next_observation))
+        state = self.state_space.state_index(observation)
+        next_state = self.state_space.state_index(next_observation)
         action = check_action(action, self.n_actions)
         self.visits_[state, action] += 1
         # A terminal transition has no future; a truncated one (time limit) does.
@@ -85,4 +85,4 @@ class QLearning:
 
     def q_values(self, observation) -> np.ndarray:
         """Q(s, .) for one observation."""
-        return self.q_[self.state_space.index(self.state_space.features(observation))].copy()
+        return self.q_[self.state_space.state_index(observation)].copy()

@@ -171,7 +171,7 @@ class RLDT:
 
     def act(self, observation) -> int:
         """Line 5, a <- argmax_a' Q(s, a'), after CHECK-POLICY and COMPUTE-VALUES for this state."""
-        state = self.state_space.index(self.state_space.features(observation))
+        state = self.state_space.state_index(observation)
         if self.exploration == TWO_MODE:
             exploring = self.check_policy(state)
             bonus = self._least_visited(state) if exploring else None
@@ -288,4 +288,4 @@ class RLDT:
 
     def q_values(self, observation) -> np.ndarray:
         """Q(s, .) for one observation, as last computed."""
-        return self.q_[self.state_space.index(self.state_space.features(observation))].copy()
+        return self.q_[self.state_space.state_index(observation)].copy()

@@ -72,7 +72,7 @@ class RMax:
 
     def act(self, observation) -> int:
         """Plan if the model changed, then take argmax_a Q(s, a)."""
-        state = self.state_space.index(self.state_space.features(observation))
+        state = self.state_space.state_index(observation)
         if self._model_changed:
             self.compute_values()
         return greedy_action(self.q_[state], self.rng_)
@@ -80,8 +80,8 @@ class RMax:
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """Count the experience in the tabular model."""
         reward = check_reward(reward)
-        state = self.state_space.index(self.state_space.features(observation))
-        next_state = self.state_space.index(self.state_space.features(next_observation))
+        state = self.state_space.state_index(observation)
+        next_state = self.state_space.state_index(next_observation)
         action = check_action(action, self.n_actions)
         became_known = self.model_.add(state, action, float(reward), next_state, bool(terminated))
         if became_known:  # R-MAX replans when a state-action becomes known
@@ -108,4 +108,4 @@ class RMax:
         """Q(s, .) for one observation (planning first if the model changed)."""
         if self._model_changed:
             self.compute_values()
-        return self.q_[self.state_space.index(self.state_space.features(observation))].copy()
+        return self.q_[self.state_space.state_index(observation)].copy()
