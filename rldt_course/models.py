@@ -187,6 +187,11 @@ class TreeModel:
         self._all_inputs = np.ascontiguousarray(np.column_stack([actions, np.repeat(states, n_actions, axis=0)]),
                                                 dtype=np.float64)
         self._next_features = np.repeat(states, n_actions, axis=0)  # row -> its state's features
+        # Flat index of a feature vector: sum_i x_i * strides[i] (row-major, as StateSpace.index).
+        self._nvec = np.asarray(state_space.nvec, dtype=np.int64)
+        self._strides = np.ones(state_space.n_features, dtype=np.int64)
+        for i in range(state_space.n_features - 2, -1, -1):
+            self._strides[i] = self._strides[i + 1] * self._nvec[i + 1]
         self._stale: set[str] = {"reward", "terminal", *(f"feature{i}" for i in range(state_space.n_features))}
         self._predictions: dict[str, object] = {}
         self._arrays: ModelArrays | None = None
@@ -315,10 +320,7 @@ class TreeModel:
         changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
         offsets = np.cumsum([0] + [len(p[0]) for p in predictions]).astype(np.int64)
         probabilities = np.concatenate([p[1][rows] for p in predictions], axis=1)
-        nvec = np.asarray(self.state_space.nvec, dtype=np.int64)
-        strides = np.ones(n_features, dtype=np.int64)
-        for i in range(n_features - 2, -1, -1):
-            strides[i] = strides[i + 1] * nvec[i + 1]
+        nvec, strides = self._nvec, self._strides
         columns = np.zeros((len(rows), _EQ3_ROW_CAPACITY), dtype=np.int64)
         values = np.zeros((len(rows), _EQ3_ROW_CAPACITY))
         counts = np.zeros(len(rows), dtype=np.int64)
@@ -334,12 +336,7 @@ class TreeModel:
             width = max(width, 2 * self._columns.shape[1])
             self._columns = _widened(self._columns, width)
             self._probabilities = _widened(self._probabilities, width)
-        self._columns[rows] = 0
-        self._probabilities[rows] = 0.0
-        small = counts >= 0
-        self._columns[rows[small], :_EQ3_ROW_CAPACITY] = columns[small, : self._columns.shape[1]]
-        self._probabilities[rows[small], :_EQ3_ROW_CAPACITY] = values[small, : self._columns.shape[1]]
-        self._n_entries[rows[small]] = counts[small]
+        _store_rows(rows, columns, values, counts, self._columns, self._probabilities, self._n_entries)
         if big.size:
             row_of_entry = np.repeat(rows[big], big_counts)
             position = np.arange(len(big_columns)) - np.repeat(big_indptr[:-1], big_counts)
@@ -478,6 +475,27 @@ def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides,
             out_values[t, n_out] = total
             n_out += 1
         out_counts[t] = n_out
+
+
+@njit
+def _store_rows(rows, columns, values, counts, out_columns, out_probabilities, out_n_entries):  # pragma: no cover
+    """Put eq. 3's rows (``_eq3_rows``' output) into the model's padded rows ``rows``: zeros past each row's entries.
+
+    Rows marked too big (count -1) are only cleared; the caller fills them.
+    """
+    width = out_columns.shape[1]
+    for t in range(rows.shape[0]):
+        row = rows[t]
+        n = counts[t]
+        for j in range(width):
+            if j < n:
+                out_columns[row, j] = columns[t, j]
+                out_probabilities[row, j] = values[t, j]
+            else:
+                out_columns[row, j] = 0
+                out_probabilities[row, j] = 0.0
+        if n >= 0:
+            out_n_entries[row] = n
 
 
 @njit
