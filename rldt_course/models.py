@@ -70,11 +70,16 @@ class TabularModel:
         self.reward_sums_ = np.zeros((n_states, n_actions))
         self.terminal_counts_ = np.zeros((n_states, n_actions), dtype=np.int64)
         # Counts of the transitions that continued the episode, one entry per distinct
-        # (row s * A + a, s') pair, kept as flat lists so the sparse matrix is built in one go.
+        # (row s * A + a, s') pair in order of first appearance, in arrays that grow by doubling.
         self._entry_of: dict[tuple[int, int], int] = {}
-        self._rows: list[int] = []
-        self._columns: list[int] = []
-        self._counts: list[int] = []
+        self._n_entries = 0
+        self._rows = np.zeros(16, dtype=np.int64)
+        self._columns = np.zeros(16, dtype=np.int64)
+        self._counts = np.zeros(16, dtype=np.int64)
+        # The CSR layout of those entries (row by row, next states ascending), kept between plans
+        # and laid out again only when a new (s, a, s') pair arrived: R-MAX plans after most
+        # episodes, and most of them brought no new pair.
+        self._layout: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def add(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> bool:
         """Record one experience (flat state indices); True if (s, a) just became known."""
@@ -86,12 +91,16 @@ class TabularModel:
             key = (state * self.n_actions + action, next_state)
             entry = self._entry_of.get(key)
             if entry is None:
-                self._entry_of[key] = len(self._counts)
-                self._rows.append(key[0])
-                self._columns.append(next_state)
-                self._counts.append(1)
-            else:
-                self._counts[entry] += 1
+                entry = self._n_entries
+                if entry == len(self._counts):
+                    self._rows, self._columns, self._counts = (
+                        np.concatenate([a, np.zeros_like(a)]) for a in (self._rows, self._columns, self._counts))
+                self._entry_of[key] = entry
+                self._rows[entry] = key[0]
+                self._columns[entry] = next_state
+                self._n_entries = entry + 1
+                self._layout = None
+            self._counts[entry] += 1
         return bool(self.visits_[state, action] == self.known_threshold)
 
     def known(self) -> np.ndarray:
@@ -101,19 +110,37 @@ class TabularModel:
     def next_state_counts(self, state: int, action: int) -> dict[int, int]:
         """How often each next state followed (s, a) without the episode ending."""
         row = state * self.n_actions + action
-        return {column: self._counts[entry] for (r, column), entry in self._entry_of.items() if r == row}
+        return {column: int(self._counts[entry]) for (r, column), entry in self._entry_of.items() if r == row}
 
     def to_arrays(self) -> ModelArrays:
         """Maximum-likelihood estimates of P, R and termination for every visited state-action."""
         n_states, n_actions = self.visits_.shape
         visits = np.maximum(self.visits_, 1)
-        rows = np.asarray(self._rows, dtype=np.int64)
-        probabilities = np.asarray(self._counts, dtype=np.float64) / visits.reshape(-1)[rows]
-        transitions = sparse.csr_matrix(
-            (probabilities, (rows, np.asarray(self._columns, dtype=np.int64))),
-            shape=(n_states * n_actions, n_states),
-        )
+        order, rows, indices, indptr = self._csr_layout()
+        # The same divisions as count / visits entry by entry, only in CSR order.
+        probabilities = self._counts[order].astype(np.float64) / visits.reshape(-1)[rows]
+        transitions = sparse.csr_matrix((probabilities, indices, indptr), shape=(n_states * n_actions, n_states))
+        transitions.has_sorted_indices = True  # laid out so; scipy need not check it again
         return ModelArrays(transitions, self.reward_sums_ / visits, self.terminal_counts_ / visits)
+
+    def _csr_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(entry of each CSR position, its row, its next state, indptr): rows in turn, next states ascending.
+
+        The layout scipy gives the counts as (row, next state) pairs (``csr_matrix((data, (rows,
+        columns)))`` sorts each row's next states); indices int32 where they fit, as scipy keeps them.
+        """
+        if self._layout is None:
+            n = self._n_entries
+            rows, columns = self._rows[:n], self._columns[:n]
+            n_rows = self.visits_.size
+            order = np.lexsort((columns, rows))
+            indptr = np.zeros(n_rows + 1, dtype=np.int64)
+            np.cumsum(np.bincount(rows, minlength=n_rows), out=indptr[1:])
+            indices = columns[order]
+            if n < 2**31 and self.visits_.shape[0] < 2**31:
+                indptr, indices = indptr.astype(np.int32), indices.astype(np.int32)
+            self._layout = (order, rows[order], indices, indptr)
+        return self._layout
 
 
 class TreeModel:
@@ -160,6 +187,11 @@ class TreeModel:
         self._all_inputs = np.ascontiguousarray(np.column_stack([actions, np.repeat(states, n_actions, axis=0)]),
                                                 dtype=np.float64)
         self._next_features = np.repeat(states, n_actions, axis=0)  # row -> its state's features
+        # Flat index of a feature vector: sum_i x_i * strides[i] (row-major, as StateSpace.index).
+        self._nvec = np.asarray(state_space.nvec, dtype=np.int64)
+        self._strides = np.ones(state_space.n_features, dtype=np.int64)
+        for i in range(state_space.n_features - 2, -1, -1):
+            self._strides[i] = self._strides[i + 1] * self._nvec[i + 1]
         self._stale: set[str] = {"reward", "terminal", *(f"feature{i}" for i in range(state_space.n_features))}
         self._predictions: dict[str, object] = {}
         self._arrays: ModelArrays | None = None
@@ -288,10 +320,7 @@ class TreeModel:
         changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
         offsets = np.cumsum([0] + [len(p[0]) for p in predictions]).astype(np.int64)
         probabilities = np.concatenate([p[1][rows] for p in predictions], axis=1)
-        nvec = np.asarray(self.state_space.nvec, dtype=np.int64)
-        strides = np.ones(n_features, dtype=np.int64)
-        for i in range(n_features - 2, -1, -1):
-            strides[i] = strides[i + 1] * nvec[i + 1]
+        nvec, strides = self._nvec, self._strides
         columns = np.zeros((len(rows), _EQ3_ROW_CAPACITY), dtype=np.int64)
         values = np.zeros((len(rows), _EQ3_ROW_CAPACITY))
         counts = np.zeros(len(rows), dtype=np.int64)
@@ -307,12 +336,7 @@ class TreeModel:
             width = max(width, 2 * self._columns.shape[1])
             self._columns = _widened(self._columns, width)
             self._probabilities = _widened(self._probabilities, width)
-        self._columns[rows] = 0
-        self._probabilities[rows] = 0.0
-        small = counts >= 0
-        self._columns[rows[small], :_EQ3_ROW_CAPACITY] = columns[small, : self._columns.shape[1]]
-        self._probabilities[rows[small], :_EQ3_ROW_CAPACITY] = values[small, : self._columns.shape[1]]
-        self._n_entries[rows[small]] = counts[small]
+        _store_rows(rows, columns, values, counts, self._columns, self._probabilities, self._n_entries)
         if big.size:
             row_of_entry = np.repeat(rows[big], big_counts)
             position = np.arange(len(big_columns)) - np.repeat(big_indptr[:-1], big_counts)
@@ -451,6 +475,27 @@ def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides,
             out_values[t, n_out] = total
             n_out += 1
         out_counts[t] = n_out
+
+
+@njit
+def _store_rows(rows, columns, values, counts, out_columns, out_probabilities, out_n_entries):  # pragma: no cover
+    """Put eq. 3's rows (``_eq3_rows``' output) into the model's padded rows ``rows``: zeros past each row's entries.
+
+    Rows marked too big (count -1) are only cleared; the caller fills them.
+    """
+    width = out_columns.shape[1]
+    for t in range(rows.shape[0]):
+        row = rows[t]
+        n = counts[t]
+        for j in range(width):
+            if j < n:
+                out_columns[row, j] = columns[t, j]
+                out_probabilities[row, j] = values[t, j]
+            else:
+                out_columns[row, j] = 0
+                out_probabilities[row, j] = 0.0
+        if n >= 0:
+            out_n_entries[row] = n
 
 
 @njit
