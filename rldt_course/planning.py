@@ -131,6 +131,38 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
                    fixed_value):  # pragma: no cover
     """Eq. 1 swept until no Q moves by ``tolerance``; Q (flat, row s * A + a) is updated in place.
 
+    Synchronous (Jacobi) sweeps, each computed from the previous sweep's state values
+    V(s') = max_a' Q(s', a').  Returns the number of sweeps, or ``max_iterations + 1`` if it did
+    not converge.  Rows where ``fixed`` (empty: none) is True are worth ``fixed_value`` outright.
+
+    Two exact ways to the same numbers, chosen by the model's shape: where most rows are *live*
+    (they have successors and are not fixed, so their backups read V), ``_every_row_sweeps``;
+    where few are, as in R-MAX's model of the penalty kick (13 % of the rows: most state-actions
+    are unknown and worth ``fixed_value``), ``_live_row_sweeps``, which after the first sweep
+    looks at the live rows only.
+    """
+    n_rows = rewards.shape[0]
+    any_fixed = fixed.shape[0] > 0
+    n_live_rows = 0
+    every_row = False
+    for row in range(n_rows):
+        if indptr[row + 1] > indptr[row] and not (any_fixed and fixed[row]):
+            n_live_rows += 1
+            if 2 * n_live_rows > n_rows:
+                every_row = True
+                break
+    if every_row:
+        return _every_row_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q,
+                                 fixed, fixed_value)
+    return _live_row_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q, fixed,
+                            fixed_value)
+
+
+@njit
+def _every_row_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q, fixed,
+                      fixed_value):  # pragma: no cover
+    """Eq. 1 swept until no Q moves by ``tolerance``; Q (flat, row s * A + a) is updated in place.
+
     Synchronous (Jacobi) sweeps, each computed from the previous sweep's values, but a sweep
     only recomputes the state-actions with a successor whose value V(s') = max_a' Q(s', a')
     moved in the previous sweep.  The others would get bit for bit the Q they have (the same
@@ -230,6 +262,204 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
     if swapped:
         q[:] = current
     return sweep
+
+
+@njit
+def _live_row_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q, fixed,
+                     fixed_value):  # pragma: no cover
+    """Eq. 1 swept until no Q moves by ``tolerance``; Q (flat, row s * A + a) is updated in place.
+
+    Synchronous (Jacobi) sweeps: every backup of a sweep reads the previous sweep's state values
+    V(s') = max_a' Q(s', a'), which are kept apart from Q (so Q itself can be overwritten as the
+    sweep goes).  After the first sweep, which computes every row, a sweep recomputes only what
+    can still change:
+
+    - the *live* rows, those with successors and not ``fixed``: a fixed row is worth
+      ``fixed_value`` and a row without successors (the episode ends) its reward, whatever V is;
+    - and of those, only the rows of states with a successor whose value moved in the previous
+      sweep, when few values moved (a warm-started model that changed in a few places).
+
+    Every other row would get bit for bit the Q it has (the same numbers in the same order), so
+    the values, the largest change and hence the number of sweeps are exactly those of full
+    sweeps.  Returns the number of sweeps, or ``max_iterations + 1`` if it did not converge.
+    Rows where ``fixed`` (empty: none) is True are worth ``fixed_value`` outright.
+    """
+    n_rows = rewards.shape[0]
+    n_states = n_rows // n_actions
+    any_fixed = fixed.shape[0] > 0
+    if max_iterations < 1:
+        return max_iterations + 1
+    values = np.empty(n_states)
+    for s in range(n_states):
+        values[s] = _best_action_value(q, s, n_actions)
+    # The first sweep: every row.
+    if any_fixed:
+        change = 0.0
+        for row in range(n_rows):
+            new = fixed_value if fixed[row] else _backup(indptr, indices, data, rewards, gamma, values, row)
+            change = max(change, abs(new - q[row]))
+            q[row] = new
+    else:
+        change = _backup_all_in_place(indptr, indices, data, rewards, gamma, values, q)
+    if change < tolerance:
+        return 1
+    if max_iterations < 2:
+        return max_iterations + 1
+    # The sweep is done: its state values replace the previous ones.
+    moved = np.empty(n_states, dtype=np.int64)  # the states whose value moved in the last sweep
+    best_values = np.empty(n_states)  # a partial sweep's new values of those states
+    n_moved = 0
+    for s in range(n_states):
+        best = _best_action_value(q, s, n_actions)
+        if best != values[s]:
+            values[s] = best
+            moved[n_moved] = s
+            n_moved += 1
+    # The live rows, grouped by state: live_rows[live_start[k] .. live_start[k + 1] - 1] are those of
+    # live_states[k], the k-th state that has any.
+    live_rows = np.empty(n_rows, dtype=np.int64)
+    live_states = np.empty(n_states, dtype=np.int64)
+    live_start = np.zeros(n_states + 1, dtype=np.int64)
+    n_live_rows = 0
+    n_live = 0
+    for s in range(n_states):
+        for row in range(s * n_actions, (s + 1) * n_actions):
+            if indptr[row + 1] > indptr[row] and not (any_fixed and fixed[row]):
+                live_rows[n_live_rows] = row
+                n_live_rows += 1
+        if n_live_rows > live_start[n_live]:
+            live_states[n_live] = s
+            n_live += 1
+            live_start[n_live] = n_live_rows
+    # Predecessors: for each state t, the live states k with a live row leading to t, each once,
+    # predecessors[first[t] .. first[t + 1] - 1] (built when a partial sweep first needs them).
+    # (Allocated here at their largest, never reassigned: numba's code for the loop is much slower
+    # when an array variable is reassigned in it.)
+    n_live_entries = 0
+    for i in range(n_live_rows):
+        n_live_entries += indptr[live_rows[i] + 1] - indptr[live_rows[i]]
+    first = np.zeros(n_states + 1, dtype=np.int64)
+    predecessors = np.empty(n_live_entries, dtype=np.int64)
+    indexed = False
+    work = np.empty(n_live, dtype=np.int64)  # the live states a partial sweep recomputes
+    marked = np.zeros(n_live, dtype=np.bool_)
+    for sweep in range(2, max_iterations + 1):
+        # A partial sweep first looks at every live state that depends on a value that moved: where
+        # that is more than sweeping every live state, sweep them all.  (Where as many states moved
+        # as there are live ones, that is plain without counting.)
+        full = n_moved >= n_live
+        if not full:
+            if not indexed:
+                _predecessor_index(indptr, indices, live_rows, live_start, n_live, first, predecessors)
+                indexed = True
+            touches = 0
+            for i in range(n_moved):
+                touches += first[moved[i] + 1] - first[moved[i]]
+                if touches > n_live_entries // 2:
+                    full = True
+                    break
+        if full:
+            if n_live_rows == n_rows:  # every row: no need to look the rows up
+                change = _backup_all_in_place(indptr, indices, data, rewards, gamma, values, q)
+            else:
+                change = _backup_rows_in_place(indptr, indices, data, rewards, gamma, values, q, live_rows, n_live_rows)
+            if change < tolerance:
+                return sweep
+            # The sweep is done: its state values replace the previous ones.
+            n_moved = 0
+            for k in range(n_live):
+                s = live_states[k]
+                best = _best_action_value(q, s, n_actions)
+                if best != values[s]:
+                    values[s] = best
+                    moved[n_moved] = s
+                    n_moved += 1
+            continue
+        n_work = 0
+        for i in range(n_moved):
+            t = moved[i]
+            for j in range(first[t], first[t + 1]):
+                k = predecessors[j]
+                if not marked[k]:
+                    marked[k] = True
+                    work[n_work] = k
+                    n_work += 1
+        # State by state: its live rows, then its value, kept aside until the sweep is done (the
+        # other states' backups of this sweep read the previous values).
+        change = 0.0
+        n_moved = 0
+        for i in range(n_work):
+            k = work[i]
+            marked[k] = False
+            for j in range(live_start[k], live_start[k + 1]):
+                row = live_rows[j]
+                new = _backup(indptr, indices, data, rewards, gamma, values, row)
+                change = max(change, abs(new - q[row]))
+                q[row] = new
+            s = live_states[k]
+            best = _best_action_value(q, s, n_actions)
+            if best != values[s]:
+                moved[n_moved] = s
+                best_values[n_moved] = best
+                n_moved += 1
+        if change < tolerance:
+            return sweep
+        for i in range(n_moved):
+            values[moved[i]] = best_values[i]
+    return max_iterations + 1
+
+
+@njit
+def _predecessor_index(indptr, indices, live_rows, live_start, n_live, first, predecessors):  # pragma: no cover
+    """For each state t, the live states k with a live row leading to t, each once:
+    ``predecessors[first[t] .. first[t + 1] - 1]`` (fills ``first``, S + 1 zeros, and ``predecessors``,
+    at least as long as the live rows have entries)."""
+    n_states = first.shape[0] - 1
+    last = np.full(n_states, -1, dtype=np.int64)  # the last k counted for t
+    for k in range(n_live):
+        for i in range(live_start[k], live_start[k + 1]):
+            row = live_rows[i]
+            for j in range(indptr[row], indptr[row + 1]):
+                t = indices[j]
+                if last[t] != k:
+                    last[t] = k
+                    first[t + 1] += 1
+    for t in range(n_states):
+        first[t + 1] += first[t]
+    filled = first[:-1].copy()
+    last[:] = -1
+    for k in range(n_live):
+        for i in range(live_start[k], live_start[k + 1]):
+            row = live_rows[i]
+            for j in range(indptr[row], indptr[row + 1]):
+                t = indices[j]
+                if last[t] != k:
+                    last[t] = k
+                    predecessors[filled[t]] = k
+                    filled[t] += 1
+
+
+@njit
+def _backup_all_in_place(indptr, indices, data, rewards, gamma, values, q):  # pragma: no cover  (compiled)
+    """Eq. 1 for every row, in place (the backups read only ``values``); the largest change."""
+    change = 0.0
+    for row in range(rewards.shape[0]):
+        new = _backup(indptr, indices, data, rewards, gamma, values, row)
+        change = max(change, abs(new - q[row]))
+        q[row] = new
+    return change
+
+
+@njit
+def _backup_rows_in_place(indptr, indices, data, rewards, gamma, values, q, rows, n):  # pragma: no cover  (compiled)
+    """Eq. 1 for the rows rows[0 .. n - 1], in place (the backups read only ``values``); the largest change."""
+    change = 0.0
+    for i in range(n):
+        row = rows[i]
+        new = _backup(indptr, indices, data, rewards, gamma, values, row)
+        change = max(change, abs(new - q[row]))
+        q[row] = new
+    return change
 
 
 @njit

@@ -192,3 +192,110 @@ def test_rldt_exploration_planning_agrees_with_the_optimistic_model_on_captured_
         np.testing.assert_allclose(planned, reference, rtol=1e-12, atol=1e-9)
         ties = lambda q: q >= q.max(axis=1, keepdims=True) - 1e-9  # noqa: E731  (greedy_action's ties)
         np.testing.assert_array_equal(ties(planned), ties(reference))
+
+
+def reference_sweeps(matrix, rewards, gamma, tolerance, initial_q, fixed, fixed_value, max_iterations=100_000):
+    """Full Jacobi sweeps with scipy's product, fixed rows worth ``fixed_value``: (Q, number of sweeps)."""
+    n_states, n_actions = rewards.shape
+    q = initial_q.reshape(-1).copy()
+    flat_rewards, flat_fixed = rewards.reshape(-1), fixed.reshape(-1)
+    for sweep in range(1, max_iterations + 1):
+        values = q.reshape(n_states, n_actions).max(axis=1)
+        new_q = flat_rewards + gamma * (matrix @ values)
+        new_q[flat_fixed] = fixed_value
+        change = np.abs(new_q - q).max()
+        q = new_q
+        if change < tolerance:
+            return q, sweep
+    return q, max_iterations + 1
+
+
+def masked_problem(seed):
+    """A model shaped like R-MAX's early on: most state-actions unknown (fixed, optimistic), some ending
+    the episode (no successors), the known ones leading to one to three states (cycles among them):
+    a warm start from higher values decays slowly, few values moving per sweep towards the end."""
+    rng = np.random.default_rng(seed)
+    n_states, n_actions = int(rng.integers(20, 200)), 3
+    n_rows = n_states * n_actions
+    successors = rng.integers(1, 4, size=n_rows) * (rng.random(n_rows) >= 0.2)  # 0: always ends the episode
+    rows = np.repeat(np.arange(n_rows), successors)
+    columns = rng.integers(n_states, size=rows.size)
+    probabilities = rng.random(rows.size) + 0.1
+    probabilities *= 0.97 / np.bincount(rows, probabilities, minlength=n_rows)[rows]
+    matrix = sparse.csr_matrix((probabilities, (rows, columns)), shape=(n_rows, n_states))
+    rewards = rng.normal(size=(n_states, n_actions))
+    fixed = rng.random((n_states, n_actions)) < rng.choice([0.1, 0.4, 0.8])
+    initial = rng.normal(size=(n_states, n_actions)) * 50.0 + (100.0 if seed % 2 else 0.0)
+    return matrix, rewards, fixed, initial
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_both_sweep_kernels_are_bit_identical_to_full_sweeps_with_a_fixed_mask(seed):
+    from rldt_course.planning import _every_row_sweeps, _live_row_sweeps, bellman_sweeps
+
+    matrix, rewards, fixed, initial = masked_problem(seed)
+    n_actions = rewards.shape[1]
+    expected, expected_sweeps = reference_sweeps(matrix, rewards, 0.99, 1e-7, initial, fixed, 300.0)
+    for kernel in (bellman_sweeps, _every_row_sweeps, _live_row_sweeps):
+        q = initial.reshape(-1).copy()
+        sweeps = kernel(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), n_actions, 0.99, 1e-7,
+                        100_000, q, fixed.reshape(-1), 300.0)
+        assert sweeps == expected_sweeps, kernel
+        np.testing.assert_array_equal(q, expected)  # bit for bit
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_both_sweep_kernels_are_exact_after_a_small_change_to_a_solved_model(seed):
+    """The warm start R-MAX plans from: one state-action became known (no longer fixed) in a solved model."""
+    from rldt_course.planning import _every_row_sweeps, _live_row_sweeps
+
+    matrix, rewards, fixed, initial = masked_problem(seed)
+    n_actions = rewards.shape[1]
+    solved, _ = reference_sweeps(matrix, rewards, 0.99, 1e-9, initial, fixed, 300.0)
+    fixed = fixed.copy()
+    changed = np.flatnonzero(fixed.reshape(-1) & (np.diff(matrix.indptr) > 0))[:1]
+    fixed.reshape(-1)[changed] = False
+    expected, expected_sweeps = reference_sweeps(matrix, rewards, 0.99, 1e-9, solved, fixed, 300.0)
+    for kernel in (_every_row_sweeps, _live_row_sweeps):
+        q = solved.copy()
+        sweeps = kernel(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), n_actions, 0.99, 1e-9,
+                        100_000, q, fixed.reshape(-1), 300.0)
+        assert sweeps == expected_sweeps
+        np.testing.assert_array_equal(q, expected)
+
+
+@pytest.mark.parametrize("max_iterations", [0, 1, 2, 7])
+def test_sweep_kernels_that_run_out_of_sweeps_say_so_and_keep_the_last_sweep(max_iterations):
+    from rldt_course.planning import _every_row_sweeps, _live_row_sweeps
+
+    matrix, rewards, fixed, initial = masked_problem(1)
+    n_actions = rewards.shape[1]
+    expected, expected_sweeps = reference_sweeps(matrix, rewards, 0.99, 0.0, initial, fixed, 300.0,
+                                                 max_iterations=max_iterations)
+    assert expected_sweeps == max_iterations + 1
+    for kernel in (_every_row_sweeps, _live_row_sweeps):
+        q = initial.reshape(-1).copy()
+        sweeps = kernel(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), n_actions, 0.99, 0.0,
+                        max_iterations, q, fixed.reshape(-1), 300.0)
+        assert sweeps == max_iterations + 1
+        np.testing.assert_array_equal(q, expected)
+
+
+def test_the_live_row_kernel_handles_models_without_a_mask_or_without_live_rows():
+    from rldt_course.planning import _live_row_sweeps
+
+    rng = np.random.default_rng(5)
+    transitions, rewards = random_mdp(rng, 50, 2, 0.1)
+    matrix = sparse.csr_matrix(transitions.reshape(100, 50) * 0.9)
+    initial = rng.normal(size=(50, 2))
+    no_mask = np.zeros(0, dtype=np.bool_)
+    expected, expected_sweeps = reference_sweeps(matrix, rewards, 0.99, 1e-8, initial, np.zeros((50, 2), bool), 0.0)
+    q = initial.reshape(-1).copy()
+    assert _live_row_sweeps(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), 2, 0.99, 1e-8, 100_000,
+                            q, no_mask, 0.0) == expected_sweeps
+    np.testing.assert_array_equal(q, expected)
+    everything_fixed = np.ones(100, dtype=np.bool_)  # no live row at all: one sweep moves every value there
+    q = initial.reshape(-1).copy()
+    assert _live_row_sweeps(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), 2, 0.99, 1e-8, 100_000,
+                            q, everything_fixed, 7.0) == 2
+    assert (q == 7.0).all()
