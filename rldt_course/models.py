@@ -69,6 +69,11 @@ class TabularModel:
         self.visits_ = np.zeros((n_states, n_actions), dtype=np.int64)
         self.reward_sums_ = np.zeros((n_states, n_actions))
         self.terminal_counts_ = np.zeros((n_states, n_actions), dtype=np.int64)
+        # Flat views of those counts (row s * A + a), which add() updates one Python number at a time:
+        # a few times cheaper than numpy's 2-d indexing, and the same sums.
+        self._visits = self.visits_.reshape(-1)
+        self._reward_sums = self.reward_sums_.reshape(-1)
+        self._terminal_counts = self.terminal_counts_.reshape(-1)
         # Counts of the transitions that continued the episode, one entry per distinct
         # (row s * A + a, s') pair in order of first appearance, in arrays that grow by doubling.
         self._entry_of: dict[tuple[int, int], int] = {}
@@ -83,12 +88,18 @@ class TabularModel:
 
     def add(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> bool:
         """Record one experience (flat state indices); True if (s, a) just became known."""
-        self.visits_[state, action] += 1
-        self.reward_sums_[state, action] += reward
+        return self.count(state, action, float(reward), next_state, terminated) == self.known_threshold
+
+    def count(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> int:
+        """Record one experience (flat state indices, a Python float reward) as ``add`` does; (s, a)'s visits so far."""
+        row = state * self.n_actions + action
+        visits = int(self._visits[row]) + 1
+        self._visits[row] = visits
+        self._reward_sums[row] = float(self._reward_sums[row]) + reward
         if terminated:
-            self.terminal_counts_[state, action] += 1
+            self._terminal_counts[row] += 1
         else:
-            key = (state * self.n_actions + action, next_state)
+            key = (row, next_state)
             entry = self._entry_of.get(key)
             if entry is None:
                 entry = self._n_entries
@@ -96,12 +107,12 @@ class TabularModel:
                     self._rows, self._columns, self._counts = (
                         np.concatenate([a, np.zeros_like(a)]) for a in (self._rows, self._columns, self._counts))
                 self._entry_of[key] = entry
-                self._rows[entry] = key[0]
+                self._rows[entry] = row
                 self._columns[entry] = next_state
                 self._n_entries = entry + 1
                 self._layout = None
             self._counts[entry] += 1
-        return bool(self.visits_[state, action] == self.known_threshold)
+        return visits
 
     def known(self) -> np.ndarray:
         """Boolean (S, A): which state-actions have at least ``known_threshold`` visits."""

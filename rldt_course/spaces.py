@@ -138,6 +138,38 @@ class StateSpace:
         return f"MultiDiscrete({list(self.nvec)})"
 
 
+class LastStateIndex:
+    """``state_space.state_index`` that remembers the last read-only observation it indexed.
+
+    An agent indexes each observation two or three times: in ``act``, then in ``observe`` as the
+    experience's state, after indexing it as the previous experience's next state.  The
+    environments here return read-only arrays that own their data (one per state, shared between
+    steps), so the same object seen again is the same state and its index is reused.  A writeable
+    observation, or a view of other data (which its owner may change in place), is indexed afresh
+    every time.
+
+    Parameters
+    ----------
+    state_space : StateSpace
+        The space the observations are indexed in.
+    """
+
+    __slots__ = ("state_space", "_observation", "_index")
+
+    def __init__(self, state_space: StateSpace):
+        self.state_space = state_space
+        self._observation = None
+        self._index = -1
+
+    def __call__(self, observation) -> int:
+        if observation is self._observation:
+            return self._index
+        index = self.state_space.state_index(observation)
+        if type(observation) is np.ndarray and observation.base is None and not observation.flags.writeable:
+            self._observation, self._index = observation, index
+        return index
+
+
 # Dense per-state-action tables (values, visits, model rewards) larger than this are refused before
 # they are allocated: a space that big needs a different representation, not a MemoryError.
 MAX_TABLE_BYTES = 2 * 1024**3

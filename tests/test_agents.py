@@ -150,3 +150,101 @@ def test_state_index_is_index_of_features_with_the_same_errors():
                 continue
             got = space.state_index(observation)
             assert got == expected and type(got) is int
+
+
+def test_an_observation_is_indexed_again_unless_it_is_the_same_read_only_array():
+    """R-MAX and Q-LEARNING remember the index of the last read-only observation; anything that can
+    change in place is indexed afresh."""
+    from gymnasium import spaces
+
+    from rldt_course.spaces import LastStateIndex, StateSpace
+
+    space = StateSpace.from_gym(spaces.MultiDiscrete([4, 5]))
+    index = LastStateIndex(space)
+    frozen = np.array([2, 3])
+    frozen.flags.writeable = False
+    assert index(frozen) == space.state_index(frozen) == 13
+    assert index(frozen) == 13
+    writeable = np.array([1, 1])
+    assert index(writeable) == 6
+    writeable[:] = (3, 4)  # the same object, changed in place
+    assert index(writeable) == 19
+    base = np.array([0, 2])
+    view = base.view()
+    view.flags.writeable = False  # read-only, but its data can change through base
+    assert index(view) == 2
+    base[:] = (1, 0)
+    assert index(view) == 5
+    assert index([3, 0]) == 15 and index(frozen) == 13
+    with pytest.raises(ValueError, match="outside the state space"):
+        index(np.array([4, 0]))
+
+
+@pytest.mark.parametrize("agent_class", [RMax, QLearning])
+def test_agents_given_writeable_observations_changed_in_place_learn_the_same(agent_class):
+    """An env that writes its observations into two buffers in turn gets the same agent as one that
+    returns read-only arrays (the index memory must not mistake a changed buffer for its old state)."""
+    env = gym.make("rldt_course/PenaltyKickTable-v0", disable_env_checker=True, ball_offset_mm=None)
+    agents = []
+    for reuse in (False, True):
+        agent = make(agent_class, env, seed=3, **({"known_threshold": 2} if agent_class is RMax else {}))
+        buffers, turn = [np.zeros(2, dtype=np.int64), np.zeros(2, dtype=np.int64)], [0]
+
+        def seen(observation):
+            if not reuse:
+                return observation
+            turn[0] ^= 1
+            buffers[turn[0]][:] = observation
+            return buffers[turn[0]]
+
+        observation, _ = env.reset(seed=11)
+        observation = seen(observation)
+        for _ in range(600):
+            action = agent.act(observation)
+            next_observation, reward, terminated, truncated, _ = env.step(action)
+            next_observation = seen(next_observation)
+            agent.observe(observation, action, reward, next_observation, terminated, truncated)
+            observation = next_observation
+            if terminated or truncated:
+                observation = seen(env.reset()[0])
+        agents.append(agent)
+    np.testing.assert_array_equal(agents[0].q_, agents[1].q_)
+    np.testing.assert_array_equal(agents[0].visits_, agents[1].visits_)
+    assert agents[0].visits_.sum() == 600
+
+
+def test_rmax_tabular_counts_are_the_sums_of_its_experiences():
+    from rldt_course.models import TabularModel
+    from rldt_course.spaces import StateSpace
+
+    rng = np.random.default_rng(2)
+    model = TabularModel(StateSpace((6, 4)), 3, known_threshold=2)
+    states, actions = rng.integers(24, size=400), rng.integers(3, size=400)
+    rewards, next_states, ends = rng.normal(size=400), rng.integers(24, size=400), rng.random(400) < 0.3
+    visits, sums, known_now = np.zeros((24, 3), dtype=np.int64), np.zeros((24, 3)), []
+    for s, a, r, t, end in zip(states.tolist(), actions.tolist(), rewards.tolist(), next_states.tolist(), ends.tolist()):
+        visits[s, a] += 1
+        sums[s, a] += r
+        known_now.append(model.add(s, a, r, t, end) if len(known_now) % 2 else model.count(s, a, r, t, end) == 2)
+        assert model.visits_[s, a] == visits[s, a]
+    np.testing.assert_array_equal(model.reward_sums_, sums)  # the same additions in the same order
+    np.testing.assert_array_equal(model.terminal_counts_, np.bincount(states[ends] * 3 + actions[ends],
+                                                                      minlength=72).reshape(24, 3))
+    assert sum(known_now) == int((visits >= 2).sum())  # each state-action became known once
+    arrays = model.to_arrays()
+    continuing = np.zeros((72, 24))
+    np.add.at(continuing, (states[~ends] * 3 + actions[~ends], next_states[~ends]), 1.0)
+    np.testing.assert_array_equal(arrays.transitions.toarray(), continuing / np.maximum(visits, 1).reshape(-1, 1))
+
+
+def test_greedy_action_breaks_ties_with_the_generator_and_refuses_nan():
+    from rldt_course.agents.action_selection import greedy_action
+
+    rng, reference = np.random.default_rng(4), np.random.default_rng(4)
+    assert greedy_action(np.array([1.0, 3.0, 2.0]), rng) == 1  # no tie: the generator is not used
+    assert rng.random() == reference.random()
+    drawn = [greedy_action(np.array([5.0, 1.0, 5.0 - 1e-12, 5.0]), rng) for _ in range(40)]
+    expected = [int(reference.choice([0, 2, 3])) for _ in range(40)]
+    assert drawn == expected
+    with pytest.raises(ValueError, match="NaN"):
+        greedy_action(np.array([np.nan, np.nan]), rng)

@@ -14,5 +14,12 @@ def greedy_action(q_row: np.ndarray, rng: np.random.Generator) -> int:
     # In plain Python: a handful of actions, every step (the same floats as numpy's max and >=).
     values = q_row.tolist()
     threshold = max(values) - 1e-9
-    best = [action for action, value in enumerate(values) if value >= threshold]
-    return best[0] if len(best) == 1 else int(rng.choice(best))
+    best = -1
+    for action, value in enumerate(values):
+        if value >= threshold:
+            if best >= 0:  # a tie: draw among all the best
+                return int(rng.choice([a for a, v in enumerate(values) if v >= threshold]))
+            best = action
+    if best < 0:
+        raise ValueError(f"no action value is comparable: Q(s, .) = {values}; the values must not be NaN")
+    return best

@@ -7,7 +7,9 @@ from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
 from rldt_course.planning import GAMMA
-from rldt_course.spaces import StateSpace, check_action, check_gamma, check_reward, check_table_size, n_actions_of
+from rldt_course.spaces import (
+    LastStateIndex, StateSpace, check_action, check_gamma, check_reward, check_table_size, n_actions_of,
+)
 
 
 class QLearning:
@@ -48,6 +50,7 @@ class QLearning:
         rmax: float | None = None,
     ):
         self.state_space = StateSpace.from_gym(observation_space)
+        self._state_index = LastStateIndex(self.state_space)  # each observation indexed once, not three times
         self.n_actions = n_actions_of(action_space)
         check_table_size(self.state_space, self.n_actions, 2, "Q-LEARNING")
         if not 0.0 < alpha <= 1.0:
@@ -67,7 +70,7 @@ class QLearning:
 
     def act(self, observation) -> int:
         """Epsilon-greedy: a random action with probability epsilon, else argmax_a Q(s, a)."""
-        state = self.state_space.state_index(observation)
+        state = self._state_index(observation)
         if self.rng_.random() < self.epsilon:
             return int(self.rng_.integers(self.n_actions))
         return greedy_action(self.q_[state], self.rng_)
@@ -75,8 +78,8 @@ class QLearning:
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """The Q-learning update: Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))."""
         reward = check_reward(reward)
-        state = self.state_space.state_index(observation)
-        next_state = self.state_space.state_index(next_observation)
+        state = self._state_index(observation)
+        next_state = self._state_index(next_observation)
         action = check_action(action, self.n_actions)
         self.visits_[state, action] += 1
         # A terminal transition has no future; a truncated one (time limit) does.

@@ -9,7 +9,7 @@ from rldt_course.agents.action_selection import greedy_action
 from rldt_course.models import TabularModel
 from rldt_course.planning import GAMMA, solve
 from rldt_course.spaces import (
-    StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
+    LastStateIndex, StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
 )
 
 
@@ -52,6 +52,7 @@ class RMax:
     ):
         # The spaces first: on an env the agents cannot learn (a Box space), that is the real problem.
         self.state_space = StateSpace.from_gym(observation_space)
+        self._state_index = LastStateIndex(self.state_space)  # each observation indexed once, not three times
         self.n_actions = n_actions_of(action_space)
         check_table_size(self.state_space, self.n_actions, 4, "R-MAX")
         self.rmax = check_rmax(rmax, "R-MAX")
@@ -72,7 +73,7 @@ class RMax:
 
     def act(self, observation) -> int:
         """Plan if the model changed, then take argmax_a Q(s, a)."""
-        state = self.state_space.state_index(observation)
+        state = self._state_index(observation)
         if self._model_changed:
             self.compute_values()
         return greedy_action(self.q_[state], self.rng_)
@@ -80,13 +81,13 @@ class RMax:
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """Count the experience in the tabular model."""
         reward = check_reward(reward)
-        state = self.state_space.state_index(observation)
-        next_state = self.state_space.state_index(next_observation)
+        state = self._state_index(observation)
+        next_state = self._state_index(next_observation)
         action = check_action(action, self.n_actions)
-        became_known = self.model_.add(state, action, float(reward), next_state, bool(terminated))
-        if became_known:  # R-MAX replans when a state-action becomes known
+        visits = self.model_.count(state, action, reward, next_state, bool(terminated))
+        if visits == self.known_threshold:  # R-MAX replans when a state-action becomes known
             self._model_changed = True
-        elif self.model_.visits_[state, action] > self.known_threshold:
+        elif visits > self.known_threshold:
             self._estimates_moved = True
         # A known state-action's estimate moved (a kick that scored this time): replan once the
         # episode ends rather than after every step, which would cost a value iteration per step.
