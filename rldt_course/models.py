@@ -126,13 +126,19 @@ class TabularModel:
     def to_arrays(self) -> ModelArrays:
         """Maximum-likelihood estimates of P, R and termination for every visited state-action."""
         n_states, n_actions = self.visits_.shape
+        indptr, indices, probabilities, rewards = self.planning_arrays()
+        transitions = sparse.csr_matrix((probabilities, indices, indptr), shape=(n_states * n_actions, n_states))
+        transitions.has_sorted_indices = True  # laid out so; scipy need not check it again
+        return ModelArrays(transitions, rewards, self.terminal_counts_ / np.maximum(self.visits_, 1))
+
+    def planning_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``to_arrays``' P as CSR arrays (indptr, indices, data) and its R (S, A), without building the
+        scipy matrix or the termination probabilities, which R-MAX's planning does not need."""
         visits = np.maximum(self.visits_, 1)
         order, rows, indices, indptr = self._csr_layout()
         # The same divisions as count / visits entry by entry, only in CSR order.
         probabilities = self._counts[order].astype(np.float64) / visits.reshape(-1)[rows]
-        transitions = sparse.csr_matrix((probabilities, indices, indptr), shape=(n_states * n_actions, n_states))
-        transitions.has_sorted_indices = True  # laid out so; scipy need not check it again
-        return ModelArrays(transitions, self.reward_sums_ / visits, self.terminal_counts_ / visits)
+        return indptr, indices, probabilities, self.reward_sums_ / visits
 
     def _csr_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(entry of each CSR position, its row, its next state, indptr): rows in turn, next states ascending.

@@ -113,10 +113,29 @@ def solve(
     outright, as R-MAX's optimism makes them (``models.with_optimism``) without building that
     model.  See ``value_iteration`` for the rest.
     """
+    return solve_arrays(matrix.indptr, matrix.indices, matrix.data, rewards, gamma=gamma, tolerance=tolerance,
+                        max_iterations=max_iterations, initial_q=initial_q, optimistic=optimistic,
+                        optimistic_value=optimistic_value)
+
+
+def solve_arrays(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    data: np.ndarray,
+    rewards: np.ndarray,
+    *,
+    gamma: float = GAMMA,
+    tolerance: float = 1e-6,
+    max_iterations: int = 100_000,
+    initial_q: np.ndarray | None = None,
+    optimistic: np.ndarray | None = None,
+    optimistic_value: float = 0.0,
+) -> np.ndarray:
+    """``solve`` on the (S * A, S) matrix given as its CSR arrays (rows in order), without a scipy matrix."""
     n_states, n_actions = rewards.shape
     q = np.zeros(n_states * n_actions) if initial_q is None else np.array(initial_q, dtype=np.float64).reshape(-1)
     fixed = np.zeros(0, dtype=np.bool_) if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
-    sweeps = bellman_sweeps(matrix.indptr, matrix.indices, matrix.data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
+    sweeps = bellman_sweeps(indptr, indices, data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
                             n_actions, float(gamma), float(tolerance), int(max_iterations), q, fixed, float(optimistic_value))
     if sweeps > max_iterations:
         raise RuntimeError(

@@ -232,6 +232,11 @@ def test_rmax_tabular_counts_are_the_sums_of_its_experiences():
                                                                       minlength=72).reshape(24, 3))
     assert sum(known_now) == int((visits >= 2).sum())  # each state-action became known once
     arrays = model.to_arrays()
+    indptr, indices, probabilities, rewards_of = model.planning_arrays()  # what R-MAX plans with: the same numbers
+    np.testing.assert_array_equal(indptr, arrays.transitions.indptr)
+    np.testing.assert_array_equal(indices, arrays.transitions.indices)
+    np.testing.assert_array_equal(probabilities, arrays.transitions.data)
+    np.testing.assert_array_equal(rewards_of, arrays.rewards)
     continuing = np.zeros((72, 24))
     np.add.at(continuing, (states[~ends] * 3 + actions[~ends], next_states[~ends]), 1.0)
     np.testing.assert_array_equal(arrays.transitions.toarray(), continuing / np.maximum(visits, 1).reshape(-1, 1))

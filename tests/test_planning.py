@@ -299,3 +299,16 @@ def test_the_live_row_kernel_handles_models_without_a_mask_or_without_live_rows(
     assert _live_row_sweeps(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), 2, 0.99, 1e-8, 100_000,
                             q, everything_fixed, 7.0) == 2
     assert (q == 7.0).all()
+
+
+def test_solve_on_csr_arrays_is_solve_on_the_matrix():
+    from rldt_course.planning import solve, solve_arrays
+
+    matrix, rewards, fixed, initial = masked_problem(3)
+    expected = solve(matrix, rewards, tolerance=1e-9, initial_q=initial, optimistic=fixed, optimistic_value=300.0)
+    got = solve_arrays(matrix.indptr, matrix.indices, matrix.data, rewards, tolerance=1e-9, initial_q=initial,
+                       optimistic=fixed, optimistic_value=300.0)
+    np.testing.assert_array_equal(got, expected)
+    assert not np.shares_memory(got, initial)  # the warm start is left as it was
+    with pytest.raises(RuntimeError, match="did not converge"):
+        solve_arrays(matrix.indptr, matrix.indices, matrix.data, rewards, tolerance=0.0, max_iterations=3)

@@ -7,7 +7,7 @@ from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
 from rldt_course.models import TabularModel
-from rldt_course.planning import GAMMA, solve
+from rldt_course.planning import GAMMA, solve_arrays
 from rldt_course.spaces import (
     LastStateIndex, StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
 )
@@ -97,12 +97,13 @@ class RMax:
 
     def compute_values(self) -> None:
         """Value iteration on the known model, unknown state-actions worth Rmax / (1 - gamma)."""
-        arrays = self.model_.to_arrays()
         # The model's transitions already leave out the chance that the episode ends there.  The
         # unknown state-actions are worth Rmax / (1 - gamma) outright (models.with_optimism),
-        # given to value iteration as a mask.
-        self.q_ = solve(arrays.transitions, arrays.rewards, gamma=self.gamma, initial_q=self.q_,
-                        optimistic=~self.model_.known(), optimistic_value=self.rmax / (1.0 - self.gamma))
+        # given to value iteration as a mask.  (The model's CSR arrays go to value iteration as they
+        # are: to_arrays' scipy matrix would hold the same numbers.)
+        indptr, indices, probabilities, rewards = self.model_.planning_arrays()
+        self.q_ = solve_arrays(indptr, indices, probabilities, rewards, gamma=self.gamma, initial_q=self.q_,
+                               optimistic=~self.model_.known(), optimistic_value=self.rmax / (1.0 - self.gamma))
         self._model_changed = False
 
     def q_values(self, observation) -> np.ndarray:
