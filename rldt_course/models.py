@@ -200,8 +200,15 @@ class TreeModel:
         self._columns = np.zeros((n_rows, 1), dtype=np.int64)
         self._probabilities = np.zeros((n_rows, 1))
         self._n_entries = np.zeros(n_rows, dtype=np.int64)
-        self._continuing = np.zeros((n_rows, 1))  # the same entries times 1 - P(end | s, a)
         self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
+        self._feature_keys = [f"feature{i}" for i in range(state_space.n_features)]
+        self._eq3_outcomes: tuple | None = None  # (changes, offsets, absolute) of eq. 3, while the outcomes stand
+        # The continuing transitions handed out last, as CSR arrays (never modified once handed out:
+        # a changed model gets new arrays).  int32 indices where no row count can overflow them, as
+        # scipy keeps them; a scipy matrix over such arrays neither scans nor copies them.
+        index_dtype = np.int32 if n_rows * state_space.n_states < 2**31 else np.int64
+        self._csr = (np.zeros(n_rows + 1, dtype=index_dtype), np.zeros(0, dtype=index_dtype), np.zeros(0))
+        self._all_rows = np.arange(n_rows)
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
@@ -249,24 +256,29 @@ class TreeModel:
             return self._arrays
         n_rows = len(self._all_inputs)
         first = self._arrays is None
-        eq3_rows = np.ones(n_rows, dtype=bool) if first else np.zeros(n_rows, dtype=bool)
+        rebuild_all = first  # eq. 3 for every row
         empty = self._empty_trees()
         if not self.relative_effects and not np.array_equal(empty, self._empty_at_build):
-            eq3_rows[:] = True  # a tree's first experience: its outcomes are next values from now on
+            rebuild_all = True  # a tree's first experience: its outcomes are next values from now on
         self._empty_at_build = empty
-        for i in range(self.state_space.n_features):
-            key = f"feature{i}"
-            if key in self._stale:
-                old = self._predictions.get(key)
-                outcomes, probabilities, changed_rows = self._feature_prediction(self.feature_trees_[i])
-                if old is None or not np.array_equal(old[0], outcomes):
-                    eq3_rows[:] = True  # a new outcome: compare nothing, rebuild everything
-                elif changed_rows is not None:  # the tree says which rows may have changed
-                    eq3_rows |= changed_rows
-                else:
-                    eq3_rows |= (old[1] != probabilities).any(axis=1)
-                self._predictions[key] = (outcomes, probabilities)
-        changed = False
+        eq3_rows = None  # bool per row: a feature prediction changed there (None: nowhere)
+        for key, tree in zip(self._feature_keys, self.feature_trees_):
+            if key not in self._stale:
+                continue
+            old = self._predictions.get(key)
+            outcomes, probabilities, changed_rows = self._feature_prediction(tree)
+            self._predictions[key] = (outcomes, probabilities)
+            if rebuild_all:
+                continue
+            if old is None or not np.array_equal(old[0], outcomes):
+                rebuild_all = True  # a new outcome: compare nothing, rebuild everything
+                continue
+            if changed_rows is None:  # the tree cannot say which rows changed: compare them
+                changed_rows = (old[1] != probabilities).any(axis=1)
+            if eq3_rows is None:
+                eq3_rows = changed_rows.copy()
+            else:
+                np.logical_or(eq3_rows, changed_rows, out=eq3_rows)
         old_terminals = self._predictions.get("terminal")
         old_rewards = self._predictions.get("reward")
         if "terminal" in self._stale:
@@ -275,17 +287,26 @@ class TreeModel:
             self._predictions["reward"] = self._mean_prediction(self.reward_tree_)
         self._stale.clear()
         terminals, rewards = self._predictions["terminal"], self._predictions["reward"]
-        rescale = eq3_rows.copy()
-        if old_terminals is not None:
-            rescale |= old_terminals != terminals
-        if eq3_rows.any():
-            self._feature_transitions(np.flatnonzero(eq3_rows))
-        changed = first or rescale.any() or old_rewards is None or not np.array_equal(old_rewards, rewards)
-        if not changed:
+        if rebuild_all:
+            self._eq3_outcomes = None
+            self._feature_transitions(self._all_rows)
+            rescale = self._all_rows
+        else:
+            if eq3_rows is not None:
+                eq3_index = np.flatnonzero(eq3_rows)
+                if eq3_index.size:
+                    self._feature_transitions(eq3_index)
+            # The rows to scale by 1 - P(end) again: eq. 3 changed there, or the termination did.
+            if old_terminals is not terminals:
+                terminal_rows = old_terminals != terminals
+                eq3_rows = terminal_rows if eq3_rows is None else np.logical_or(eq3_rows, terminal_rows, out=eq3_rows)
+            rescale = np.flatnonzero(eq3_rows) if eq3_rows is not None else self._all_rows[:0]
+        rewards_changed = old_rewards is not rewards and (old_rewards is None or not np.array_equal(old_rewards, rewards))
+        if not (first or rescale.size or rewards_changed):
             return self._arrays  # the trees changed, their predictions did not
         n_states = self.state_space.n_states
-        if rescale.any() or self._arrays is None:
-            transitions = self._continuing_transitions(terminals, np.flatnonzero(rescale))
+        if rescale.size:
+            transitions = self._continuing_transitions(terminals, rescale)
         else:
             transitions = self._arrays.transitions
         self._arrays = ModelArrays(
@@ -296,53 +317,64 @@ class TreeModel:
         return self._arrays
 
     def _continuing_transitions(self, terminals: np.ndarray, rows: np.ndarray) -> sparse.csr_matrix:
-        """Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on (for ``rows``)."""
-        if self._continuing.shape != self._probabilities.shape:
-            self._continuing = _widened(self._continuing, self._probabilities.shape[1])
-        self._continuing[rows] = self._probabilities[rows] * (1.0 - terminals[rows])[:, None]
-        indptr, indices, data = _nonzero_rows(self._columns, self._continuing, self._n_entries)
-        if indptr[-1] < 2**31 and self.state_space.n_states < 2**31:
-            # int32, what scipy would convert them to: handed over as such, it neither scans nor copies them.
-            indptr, indices = indptr.astype(np.int32), indices.astype(np.int32)
-        # Rows that always end the episode lead nowhere: their zeros are left out.
-        return sparse.csr_matrix((data, indices, indptr), shape=(len(self._columns), self.state_space.n_states))
+        """Continuing transitions: eq. 3's distribution scaled by the chance the episode goes on (for ``rows``).
+
+        The other rows keep their entries.  Rows that always end the episode lead nowhere: their
+        zeros are left out.  New arrays every time (``_updated_csr``): the matrices handed out
+        before stay as they were.
+        """
+        indptr, indices, data = _updated_csr(*self._csr, rows, self._columns, self._probabilities, self._n_entries,
+                                             terminals)
+        self._csr = (indptr, indices, data)
+        return _csr_matrix(data, indices, indptr, (len(self._columns), self.state_space.n_states))
 
     def _feature_transitions(self, rows: np.ndarray) -> None:
         """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
 
         Every row starts at its own state with probability 1, then each feature's change is
         applied in turn (product over features); changes that clip to the same next state add up.
-        Compiled (``_eq3_rows``) for rows of up to 16 combinations, in numpy and scipy
+        Compiled (``_eq3_store``) for rows of up to 16 combinations, in numpy and scipy
         (``_eq3_rows_sparse``) for bigger ones; both give the same numbers bit for bit.
         """
-        n_features = self.state_space.n_features
-        predictions = [self._predictions[f"feature{i}"] for i in range(n_features)]
-        changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
-        offsets = np.cumsum([0] + [len(p[0]) for p in predictions]).astype(np.int64)
-        probabilities = np.concatenate([p[1][rows] for p in predictions], axis=1)
-        nvec, strides = self._nvec, self._strides
-        columns = np.zeros((len(rows), _EQ3_ROW_CAPACITY), dtype=np.int64)
-        values = np.zeros((len(rows), _EQ3_ROW_CAPACITY))
-        counts = np.zeros(len(rows), dtype=np.int64)
-        features = self._next_features[rows]
-        _eq3_rows(features, self._origins(features), changes, offsets, probabilities, nvec, strides, columns, values,
-                  counts)
-        big = np.flatnonzero(counts < 0)
-        width = max(int(counts.max(initial=0)), 1)
+        if self._eq3_outcomes is None:
+            predictions = [self._predictions[key] for key in self._feature_keys]
+            changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
+            offsets = np.cumsum([0] + [len(p[0]) for p in predictions]).astype(np.int64)
+            # Where tree i's outcome is the next value itself (the ablation, once the tree has
+            # experience), eq. 3 adds it to 0 instead of x_i (``_origins``).
+            absolute = ~self._empty_trees() if not self.relative_effects else np.zeros(len(predictions), dtype=bool)
+            self._eq3_outcomes = (changes, offsets, absolute)
+        changes, offsets, absolute = self._eq3_outcomes
+        probabilities = tuple(self._predictions[key][1] for key in self._feature_keys)
+        pending = np.empty(len(rows), dtype=np.int64)
+        pending_counts = np.empty(len(rows), dtype=np.int64)
+        n_pending = _eq3_store(rows, self._next_features, absolute, changes, offsets, probabilities, self._nvec,
+                               self._strides, self._columns, self._probabilities, self._n_entries, pending,
+                               pending_counts)
+        if not n_pending:
+            return
+        # Rows wider than the padded storage, or with more combinations than the compiled pass takes.
+        pending, pending_counts = pending[:n_pending], pending_counts[:n_pending]
+        small, big = rows[pending[pending_counts >= 0]], rows[pending[pending_counts < 0]]
+        width = int(pending_counts.max())
         if big.size:
-            big_counts, big_indptr, big_columns, big_values = self._eq3_rows_sparse(rows[big])
+            big_counts, big_indptr, big_columns, big_values = self._eq3_rows_sparse(big)
             width = max(width, int(big_counts.max()))
         if width > self._columns.shape[1]:
             width = max(width, 2 * self._columns.shape[1])
             self._columns = _widened(self._columns, width)
             self._probabilities = _widened(self._probabilities, width)
-        _store_rows(rows, columns, values, counts, self._columns, self._probabilities, self._n_entries)
+        if small.size:
+            _eq3_store(small, self._next_features, absolute, changes, offsets, probabilities, self._nvec,
+                       self._strides, self._columns, self._probabilities, self._n_entries, pending, pending_counts)
         if big.size:
-            row_of_entry = np.repeat(rows[big], big_counts)
+            self._columns[big] = 0
+            self._probabilities[big] = 0.0
+            row_of_entry = np.repeat(big, big_counts)
             position = np.arange(len(big_columns)) - np.repeat(big_indptr[:-1], big_counts)
             self._columns[row_of_entry, position] = big_columns
             self._probabilities[row_of_entry, position] = big_values
-            self._n_entries[rows[big]] = big_counts
+            self._n_entries[big] = big_counts
 
     def _eq3_rows_sparse(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Eq. 3 for ``rows`` with numpy and scipy: (entries per row, indptr, next states, probabilities)."""
@@ -392,7 +424,8 @@ class TreeModel:
             return np.array([0]), np.ones((len(self._all_inputs), 1)), None
         if isinstance(tree, C45Tree):  # keeps the routing of the state-actions while the tree's structure stands
             return tree._predict_all(self._all_inputs)
-        return (*tree.predict_many(self._all_inputs), None)
+        outcomes, probabilities = tree.predict_many(self._all_inputs)
+        return outcomes, np.ascontiguousarray(probabilities, dtype=np.float64), None
 
     def _mean_prediction(self, tree) -> np.ndarray:
         if tree.n_experiences_ == 0:
@@ -412,30 +445,44 @@ _EQ3_ROW_CAPACITY = 16
 
 
 @njit
-def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides, out_columns, out_values,
-              out_counts):  # pragma: no cover
-    """Eq. 3 row by row: out_counts[t] entries (next state, probability) sorted by next state; -1: too many."""
-    capacity = out_columns.shape[1]
+def _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
+               out_probabilities, out_n_entries, pending, pending_counts):  # pragma: no cover
+    """Eq. 3 for the state-actions ``rows``, stored in the model's padded rows; returns how many rows are pending.
+
+    A row's entries (next state, probability) are sorted by next state, with zeros past them.
+    Feature i's outcome k (``changes[offsets[i] + k]``, probability ``probabilities[i][row, k]``)
+    moves x_i to x_i + change (to the change itself where ``absolute[i]``), kept inside the space.
+    A row with more than ``_EQ3_ROW_CAPACITY`` combinations (``pending_counts`` -1) or more
+    entries than the padded rows hold (``pending_counts`` its entries) is left as it was and its
+    position in ``rows`` put in ``pending``.
+    """
+    capacity = _EQ3_ROW_CAPACITY
+    width = out_columns.shape[1]
     columns = np.empty(capacity, dtype=np.int64)
     values = np.empty(capacity)
     new_columns = np.empty(capacity, dtype=np.int64)
     new_values = np.empty(capacity)
     n_features = features.shape[1]
-    for t in range(features.shape[0]):
+    n_pending = 0
+    for t in range(rows.shape[0]):
+        row = rows[t]
         base = 0
         for i in range(n_features):
-            base += features[t, i] * strides[i]
+            base += features[row, i] * strides[i]
         columns[0] = base
         values[0] = 1.0
         count = 1
         overflow = False
         for i in range(n_features):
+            feature_probabilities = probabilities[i]
+            origin = 0 if absolute[i] else features[row, i]
             n_new = 0
             for k in range(offsets[i], offsets[i + 1]):
-                value = min(max(origins[t, i] + changes[k], 0), nvec[i] - 1)  # stay inside the space
-                shift = (value - features[t, i]) * strides[i]
+                value = min(max(origin + changes[k], 0), nvec[i] - 1)  # stay inside the space
+                shift = (value - features[row, i]) * strides[i]
+                p_change = feature_probabilities[row, k - offsets[i]]
                 for e in range(count):
-                    p = probabilities[t, k] * values[e]
+                    p = p_change * values[e]
                     if p > 0.0:
                         if n_new == capacity:
                             overflow = True
@@ -452,7 +499,9 @@ def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides,
                 values[e] = new_values[e]
             count = n_new
         if overflow:
-            out_counts[t] = -1
+            pending[n_pending] = t
+            pending_counts[n_pending] = -1
+            n_pending += 1
             continue
         for a in range(1, count):  # stable insertion sort by next state
             column, value = columns[a], values[a]
@@ -471,54 +520,132 @@ def _eq3_rows(features, origins, changes, offsets, probabilities, nvec, strides,
             while e < count and columns[e] == column:
                 total += values[e]
                 e += 1
-            out_columns[t, n_out] = column
-            out_values[t, n_out] = total
+            new_columns[n_out] = column
+            new_values[n_out] = total
             n_out += 1
-        out_counts[t] = n_out
-
-
-@njit
-def _store_rows(rows, columns, values, counts, out_columns, out_probabilities, out_n_entries):  # pragma: no cover
-    """Put eq. 3's rows (``_eq3_rows``' output) into the model's padded rows ``rows``: zeros past each row's entries.
-
-    Rows marked too big (count -1) are only cleared; the caller fills them.
-    """
-    width = out_columns.shape[1]
-    for t in range(rows.shape[0]):
-        row = rows[t]
-        n = counts[t]
+        if n_out > width:
+            pending[n_pending] = t
+            pending_counts[n_pending] = n_out
+            n_pending += 1
+            continue
         for j in range(width):
-            if j < n:
-                out_columns[row, j] = columns[t, j]
-                out_probabilities[row, j] = values[t, j]
+            if j < n_out:
+                out_columns[row, j] = new_columns[j]
+                out_probabilities[row, j] = new_values[j]
             else:
                 out_columns[row, j] = 0
                 out_probabilities[row, j] = 0.0
-        if n >= 0:
-            out_n_entries[row] = n
+        out_n_entries[row] = n_out
+    return n_pending
 
 
 @njit
-def _nonzero_rows(columns, probabilities, n_entries):  # pragma: no cover
-    """CSR arrays of the padded rows' non-zero entries, in their order."""
-    n_rows = columns.shape[0]
-    indptr = np.zeros(n_rows + 1, dtype=np.int64)
-    for row in range(n_rows):
+def _updated_csr(indptr, indices, data, rows, columns, probabilities, n_entries, terminals):  # pragma: no cover
+    """CSR arrays of the continuing transitions with the rows ``rows`` (ascending) made again; the inputs stay untouched.
+
+    Row ``row`` becomes its padded entries (``columns``, ``probabilities``, ``n_entries``) times
+    1 - P(end | row), its zeros left out, in their order; every other row keeps its entries.
+    When every such row keeps its number of entries the layout stays: ``indptr`` (and
+    ``indices`` when no next state changed) are returned themselves, the rest is copied.
+    """
+    n_rows = indptr.shape[0] - 1
+    n_changed = rows.shape[0]
+    same_layout = True
+    delta = 0
+    for t in range(n_changed):
+        row = rows[t]
+        scale = 1.0 - terminals[row]
         kept = 0
         for j in range(n_entries[row]):
-            if probabilities[row, j] != 0.0:
+            if probabilities[row, j] * scale != 0.0:
                 kept += 1
-        indptr[row + 1] = indptr[row] + kept
-    indices = np.empty(indptr[n_rows], dtype=np.int64)
-    data = np.empty(indptr[n_rows])
-    for row in range(n_rows):
-        at = indptr[row]
+        old = indptr[row + 1] - indptr[row]
+        if kept != old:
+            same_layout = False
+        delta += kept - old
+    if same_layout:
+        new_data = data.copy()
+        new_indices = indices  # shared until a next state differs
+        copied = False
+        for t in range(n_changed):
+            row = rows[t]
+            scale = 1.0 - terminals[row]
+            at = indptr[row]
+            for j in range(n_entries[row]):
+                value = probabilities[row, j] * scale
+                if value != 0.0:
+                    new_data[at] = value
+                    if new_indices[at] != columns[row, j]:
+                        if not copied:
+                            new_indices = indices.copy()
+                            copied = True
+                        new_indices[at] = columns[row, j]
+                    at += 1
+        return indptr, new_indices, new_data
+    n_entries_total = indptr[n_rows] + delta
+    new_indptr = np.empty_like(indptr)
+    new_indices = np.empty(n_entries_total, dtype=indices.dtype)
+    new_data = np.empty(n_entries_total)
+    new_indptr[0] = 0
+    shift = 0  # how far the entries after the rows made so far moved
+    done = 0  # rows before this one are in place
+    for t in range(n_changed + 1):
+        row = rows[t] if t < n_changed else n_rows
+        # The unchanged rows done .. row - 1, in one block.
+        start, stop = indptr[done], indptr[row]
+        new_indices[start + shift:stop + shift] = indices[start:stop]
+        new_data[start + shift:stop + shift] = data[start:stop]
+        for r in range(done + 1, row + 1):
+            new_indptr[r] = indptr[r] + shift
+        if t == n_changed:
+            break
+        scale = 1.0 - terminals[row]
+        at = new_indptr[row]
         for j in range(n_entries[row]):
-            if probabilities[row, j] != 0.0:
-                indices[at] = columns[row, j]
-                data[at] = probabilities[row, j]
+            value = probabilities[row, j] * scale
+            if value != 0.0:
+                new_indices[at] = columns[row, j]
+                new_data[at] = value
                 at += 1
-    return indptr, indices, data
+        new_indptr[row + 1] = at
+        shift = at - indptr[row + 1]
+        done = row + 1
+    return new_indptr, new_indices, new_data
+
+
+# How scipy lays out a CSR matrix it built from (data, indices, indptr) without copying them: the
+# attributes of one such matrix, learned on the first call of ``_csr_matrix`` (None: not yet).
+_CSR_ATTRIBUTES: dict | None = None
+
+
+def _csr_matrix(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape: tuple[int, int]) -> sparse.csr_matrix:
+    """``scipy.sparse.csr_matrix((data, indices, indptr), shape)`` for arrays already in canonical CSR form.
+
+    scipy's constructor checks the arrays' types, lengths and index range, about 20 us a call,
+    more than the incremental rebuild of the rows; RL-DT's model makes a matrix on most steps from
+    arrays it laid out itself.  The matrix is made as the constructor leaves one (the same
+    attributes, the arrays taken as they are); if scipy's constructor lays a matrix out in any
+    other way (another scipy version), the constructor is used.
+    """
+    global _CSR_ATTRIBUTES
+    if _CSR_ATTRIBUTES is None:
+        matrix = sparse.csr_matrix((data, indices, indptr), shape=shape)
+        attributes = dict(matrix.__dict__)
+        given = {"data": data, "indices": indices, "indptr": indptr}
+        taken = all(attributes.get(name) is array or getattr(attributes.get(name), "base", None) is array
+                    for name, array in given.items())  # the arrays themselves or views of them, not copies
+        if set(attributes) == {"_shape", "maxprint", *given} and taken and attributes["_shape"] == shape:
+            _CSR_ATTRIBUTES = {"maxprint": attributes["maxprint"]}
+        else:
+            _CSR_ATTRIBUTES = {}
+        return matrix
+    if not _CSR_ATTRIBUTES:
+        return sparse.csr_matrix((data, indices, indptr), shape=shape)
+    matrix = sparse.csr_matrix.__new__(sparse.csr_matrix)
+    matrix.__dict__.update(_CSR_ATTRIBUTES)
+    matrix._shape = shape
+    matrix.data, matrix.indices, matrix.indptr = data, indices, indptr
+    return matrix
 
 
 def _widened(array: np.ndarray, width: int) -> np.ndarray:
