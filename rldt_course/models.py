@@ -209,6 +209,7 @@ class TreeModel:
         index_dtype = np.int32 if n_rows * state_space.n_states < 2**31 else np.int64
         self._csr = (np.zeros(n_rows + 1, dtype=index_dtype), np.zeros(0, dtype=index_dtype), np.zeros(0))
         self._all_rows = np.arange(n_rows)
+        self._n_states = state_space.n_states
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
@@ -254,13 +255,13 @@ class TreeModel:
         """The model of every state-action at once (eq. 3), rebuilt where the trees' predictions changed."""
         if not self._stale and self._arrays is not None:
             return self._arrays
-        n_rows = len(self._all_inputs)
         first = self._arrays is None
         rebuild_all = first  # eq. 3 for every row
-        empty = self._empty_trees()
-        if not self.relative_effects and not np.array_equal(empty, self._empty_at_build):
-            rebuild_all = True  # a tree's first experience: its outcomes are next values from now on
-        self._empty_at_build = empty
+        if not self.relative_effects:
+            empty = self._empty_trees()
+            if not np.array_equal(empty, self._empty_at_build):
+                rebuild_all = True  # a tree's first experience: its outcomes are next values from now on
+            self._empty_at_build = empty
         eq3_rows = None  # bool per row: a feature prediction changed there (None: nowhere)
         for key, tree in zip(self._feature_keys, self.feature_trees_):
             if key not in self._stale:
@@ -270,7 +271,7 @@ class TreeModel:
             self._predictions[key] = (outcomes, probabilities)
             if rebuild_all:
                 continue
-            if old is None or not np.array_equal(old[0], outcomes):
+            if old is None or not _same_outcomes(old[0], outcomes):
                 rebuild_all = True  # a new outcome: compare nothing, rebuild everything
                 continue
             if changed_rows is None:  # the tree cannot say which rows changed: compare them
@@ -281,10 +282,21 @@ class TreeModel:
                 np.logical_or(eq3_rows, changed_rows, out=eq3_rows)
         old_terminals = self._predictions.get("terminal")
         old_rewards = self._predictions.get("reward")
+        # New predictions equal to the old ones keep the old array, so that "the same array" means
+        # "the same predictions" (and the agent's caches keyed on it stay valid).
+        terminal_rows = None  # bool per row: P(end | s, a) changed there (None: nowhere)
         if "terminal" in self._stale:
-            self._predictions["terminal"] = self._mean_prediction(self.termination_tree_)
+            terminals = self._mean_prediction(self.termination_tree_)
+            if old_terminals is not None:
+                terminal_rows = old_terminals != terminals
+                if not terminal_rows.any():
+                    terminals, terminal_rows = old_terminals, None
+            self._predictions["terminal"] = terminals
         if "reward" in self._stale:
-            self._predictions["reward"] = self._mean_prediction(self.reward_tree_)
+            rewards = self._mean_prediction(self.reward_tree_)
+            if old_rewards is not None and np.array_equal(old_rewards, rewards):
+                rewards = old_rewards
+            self._predictions["reward"] = rewards
         self._stale.clear()
         terminals, rewards = self._predictions["terminal"], self._predictions["reward"]
         if rebuild_all:
@@ -297,22 +309,22 @@ class TreeModel:
                 if eq3_index.size:
                     self._feature_transitions(eq3_index)
             # The rows to scale by 1 - P(end) again: eq. 3 changed there, or the termination did.
-            if old_terminals is not terminals:
-                terminal_rows = old_terminals != terminals
+            if terminal_rows is not None:
                 eq3_rows = terminal_rows if eq3_rows is None else np.logical_or(eq3_rows, terminal_rows, out=eq3_rows)
             rescale = np.flatnonzero(eq3_rows) if eq3_rows is not None else self._all_rows[:0]
-        rewards_changed = old_rewards is not rewards and (old_rewards is None or not np.array_equal(old_rewards, rewards))
-        if not (first or rescale.size or rewards_changed):
+        if not (first or rescale.size or old_rewards is not rewards):
             return self._arrays  # the trees changed, their predictions did not
-        n_states = self.state_space.n_states
+        n_states = self._n_states
         if rescale.size:
             transitions = self._continuing_transitions(terminals, rescale)
         else:
             transitions = self._arrays.transitions
+        # What did not change is handed over as the same array (the agent keys its caches on them).
+        previous = self._arrays
         self._arrays = ModelArrays(
             transitions,
-            rewards.reshape(n_states, self.n_actions),
-            terminals.reshape(n_states, self.n_actions),
+            rewards.reshape(n_states, self.n_actions) if first or old_rewards is not rewards else previous.rewards,
+            terminals.reshape(n_states, self.n_actions) if first or old_terminals is not terminals else previous.terminals,
         )
         return self._arrays
 
@@ -326,7 +338,7 @@ class TreeModel:
         indptr, indices, data = _updated_csr(*self._csr, rows, self._columns, self._probabilities, self._n_entries,
                                              terminals)
         self._csr = (indptr, indices, data)
-        return _csr_matrix(data, indices, indptr, (len(self._columns), self.state_space.n_states))
+        return _csr_matrix(data, indices, indptr, (len(self._columns), self._n_states))
 
     def _feature_transitions(self, rows: np.ndarray) -> None:
         """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
@@ -431,8 +443,9 @@ class TreeModel:
         if tree.n_experiences_ == 0:
             return np.zeros(len(self._all_inputs))
         if isinstance(tree, C45Tree):
-            tree._require_numeric_outcomes()
             outcomes, probabilities, _ = tree._predict_all(self._all_inputs)
+            if outcomes.dtype.kind not in "biuf":  # not all numbers: the tree's own error says so
+                tree._require_numeric_outcomes()
             return probabilities @ outcomes.astype(float)  # as predict_mean_many computes it
         return np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
 
@@ -646,6 +659,13 @@ def _csr_matrix(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape
     matrix._shape = shape
     matrix.data, matrix.indices, matrix.indptr = data, indices, indptr
     return matrix
+
+
+def _same_outcomes(old: np.ndarray, new: np.ndarray) -> bool:
+    """``numpy.array_equal(old, new)`` for a tree's outcomes, in plain Python for the usual few integers."""
+    if old.dtype.kind in "iub" and new.dtype.kind in "iub":
+        return old.shape == new.shape and old.tolist() == new.tolist()
+    return bool(np.array_equal(old, new))
 
 
 def _widened(array: np.ndarray, width: int) -> np.ndarray:

@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
+from rldt_course.jit import njit
 from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
 from rldt_course.planning import GAMMA, reachable_states, solve
@@ -166,6 +167,9 @@ class RLDT:
         self._reachable_in = None  # the transitions those searches ran on
         self._model_changed = True  # CH: plan before the first action
         self._bonus: np.ndarray | None = None  # which state-actions got the exploration bonus
+        self._reaches_answers: dict[int, bool] = {}  # _reaches_reward per start state, for one model
+        self._reaches_in: tuple | None = None  # the (transitions, rewards) those answers are for
+        self._largest, self._largest_of = 0.0, None  # _largest_reward's max |R| and the rewards it is of
 
     # --- Algorithm 1 -----------------------------------------------------------------------------
 
@@ -221,10 +225,8 @@ class RLDT:
 
         With ``known_threshold`` set (beyond the paper), only while the model is not yet known either.
         """
-        arrays = self.model_arrays()
-        reachable = self.reachable_states(state)
-        best_reward = arrays.rewards[reachable].max()
-        explore = bool(best_reward < self.explore_threshold * self.rmax)
+        # Explore unless the best reward reachable from `state` is at least the threshold.
+        explore = not self._reaches_reward(state, self.explore_threshold * self.rmax)
         if explore and self.known_threshold is not None:  # beyond the paper: a known model is exploited
             explore = not model_known(self.visits_, self.known_threshold)
         return explore
@@ -239,9 +241,8 @@ class RLDT:
         arrays = self.model_arrays()
         optimism = self.rmax / (1.0 - self.gamma)
         optimistic = bonus if bonus is not None and bonus.any() else None
-        rewards = arrays.rewards if optimistic is None else np.where(optimistic, optimism, arrays.rewards)
         # The model's transitions already leave out the chance that the episode ends there.
-        tolerance = RELATIVE_TOLERANCE * max(1.0, float(np.abs(rewards).max(initial=0.0)))
+        tolerance = RELATIVE_TOLERANCE * max(1.0, self._largest_reward(arrays.rewards, optimistic, optimism))
         self.q_ = solve(arrays.transitions, arrays.rewards, gamma=self.gamma, tolerance=tolerance,
                         initial_q=self.q_, optimistic=optimistic, optimistic_value=optimism)
         self._bonus = bonus
@@ -278,6 +279,39 @@ class RLDT:
             cached = self._reachable[state] = reachable_states(transitions, state, self.n_actions)
         return cached
 
+    def _reaches_reward(self, state: int, threshold: float) -> bool:
+        """Whether the model predicts a reward of at least ``threshold`` reachable from ``state``.
+
+        ``rewards[reachable_states(state)].max() >= threshold``, CHECK-POLICY's test, answered by a
+        search that stops at the first such reward (``_reaches``) and remembered per state while
+        the model stays the same.  A subclass's own ``reachable_states`` is asked instead.
+        """
+        arrays = self.model_arrays()
+        if type(self).reachable_states is not RLDT.reachable_states:
+            return not bool(arrays.rewards[self.reachable_states(state)].max() < threshold)
+        transitions, rewards = arrays.transitions, arrays.rewards
+        if self._reaches_in is None or self._reaches_in[0] is not transitions or self._reaches_in[1] is not rewards:
+            self._reaches_answers, self._reaches_in = {}, (transitions, rewards)
+        answer = self._reaches_answers.get(state)
+        if answer is None:
+            seen = np.zeros(transitions.shape[1], dtype=np.bool_)
+            answer = bool(_reaches(transitions.indptr, transitions.indices, np.ascontiguousarray(rewards).reshape(-1),
+                                   int(state), self.n_actions, float(threshold), seen))
+            if not answer:  # the search saw every reachable state: keep them for the exploration bonus
+                if transitions is not self._reachable_in:
+                    self._reachable, self._reachable_in = {}, transitions
+                self._reachable[state] = np.flatnonzero(seen)
+            self._reaches_answers[state] = answer
+        return answer
+
+    def _largest_reward(self, rewards: np.ndarray, optimistic: np.ndarray | None, optimism: float) -> float:
+        """max |R(s, a)| of the planned model (``optimism`` where ``optimistic``), remembered while the rewards stay the same."""
+        if self._largest_of is not rewards:
+            self._largest, self._largest_of = float(np.abs(rewards).max(initial=0.0)), rewards
+        if optimistic is None or abs(optimism) >= self._largest:
+            return self._largest if optimistic is None else abs(optimism)
+        return float(np.abs(np.where(optimistic, optimism, rewards)).max())
+
     def _least_visited(self, state: int) -> np.ndarray:
         """Bool (S, A): the reachable state-actions with the fewest visits (they get the exploration bonus)."""
         reachable = self.reachable_states(state)
@@ -289,3 +323,31 @@ class RLDT:
     def q_values(self, observation) -> np.ndarray:
         """Q(s, .) for one observation, as last computed."""
         return self.q_[self.state_space.state_index(observation)].copy()
+
+
+@njit
+def _reaches(indptr, indices, rewards, state, n_actions, threshold, seen):  # pragma: no cover
+    """Breadth-first search of the model from ``state`` (as ``planning.reachable_states``) until a reward >= threshold.
+
+    True as soon as a reachable state-action's reward is not below ``threshold`` (a NaN reward
+    counts, as it makes numpy's max NaN); False after the whole search, with ``seen`` marking
+    every reachable state.
+    """
+    seen[state] = True
+    frontier = np.empty(seen.shape[0], dtype=np.int64)
+    frontier[0] = state
+    end = 1
+    start = 0
+    while start < end:
+        s = frontier[start]
+        start += 1
+        for a in range(n_actions):
+            if not rewards[s * n_actions + a] < threshold:
+                return True
+        for j in range(indptr[s * n_actions], indptr[(s + 1) * n_actions]):
+            t = indices[j]
+            if not seen[t]:
+                seen[t] = True
+                frontier[end] = t
+                end += 1
+    return False
