@@ -150,3 +150,66 @@ def test_state_index_is_index_of_features_with_the_same_errors():
                 continue
             got = space.state_index(observation)
             assert got == expected and type(got) is int
+
+
+def _random_model(rng, n_states, n_actions, density):
+    import scipy.sparse as sparse
+
+    from rldt_course.models import ModelArrays
+
+    transitions = rng.random((n_states * n_actions, n_states)) * (rng.random((n_states * n_actions, n_states)) < density)
+    rewards = rng.choice([-1.0, -2.0, 3.0, 7.9, 8.0, 20.0], size=(n_states, n_actions))
+    return ModelArrays(sparse.csr_matrix(transitions), rewards, np.zeros_like(rewards))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_check_policy_early_stopping_search_answers_as_the_whole_search(seed):
+    """CHECK-POLICY's search stops at the first reward at the threshold: the answer is max(R over reachable) >= threshold."""
+    from rldt_course.planning import reachable_states
+
+    rng = np.random.default_rng(seed)
+    n_states, n_actions = int(rng.integers(2, 30)), int(rng.integers(1, 4))
+    agent = RLDT(gym.spaces.Discrete(n_states), gym.spaces.Discrete(n_actions), rmax=20.0)
+    answers = set()
+    for density in (0.02, 0.05, 0.1, 0.3):
+        arrays = _random_model(rng, n_states, n_actions, density)
+        if rng.random() < 0.3:
+            arrays.rewards[rng.integers(n_states), rng.integers(n_actions)] = np.nan  # numpy's max is NaN then
+        agent.model_arrays = lambda arrays=arrays: arrays
+        for state in range(n_states):
+            reachable = reachable_states(arrays.transitions, state, n_actions)
+            expected = not bool(arrays.rewards[reachable].max() < agent.explore_threshold * agent.rmax)
+            assert agent._reaches_reward(state, agent.explore_threshold * agent.rmax) == expected
+            assert agent._reaches_reward(state, agent.explore_threshold * agent.rmax) == expected  # remembered
+            assert agent.check_policy(state) == (not expected)
+            if not expected:  # the whole search was made: its states serve the exploration bonus
+                np.testing.assert_array_equal(agent.reachable_states(state), reachable)
+            answers.add(expected)
+    assert answers == {True, False}
+
+
+def test_check_policy_asks_a_subclass_for_its_reachable_states():
+    class OnlyHere(RLDT):
+        def reachable_states(self, state):
+            return np.array([state])
+
+    rng = np.random.default_rng(0)
+    arrays = _random_model(rng, 6, 2, 0.5)
+    arrays.rewards[:] = -1.0
+    arrays.rewards[5] = 20.0
+    agent = OnlyHere(gym.spaces.Discrete(6), gym.spaces.Discrete(2), rmax=20.0)
+    agent.model_arrays = lambda: arrays
+    assert agent.check_policy(0) and not agent.check_policy(5)
+
+
+def test_planning_tolerance_uses_the_largest_reward_of_the_planned_model():
+    rng = np.random.default_rng(1)
+    agent = RLDT(gym.spaces.Discrete(4), gym.spaces.Discrete(3), rmax=20.0)
+    for _ in range(50):
+        rewards = rng.choice([-3000.0, -5.0, 0.0, 1.0, 20.0, 2500.0], size=(4, 3))
+        optimistic = rng.random((4, 3)) < rng.choice([0.0, 0.3]) if rng.random() < 0.7 else None
+        optimism = float(rng.choice([0.5, 2000.0]))
+        planned = rewards if optimistic is None else np.where(optimistic, optimism, rewards)
+        expected = float(np.abs(planned).max(initial=0.0))
+        assert agent._largest_reward(rewards, optimistic, optimism) == expected
+        assert agent._largest_reward(rewards, optimistic, optimism) == expected  # remembered for these rewards

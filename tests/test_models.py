@@ -204,3 +204,128 @@ def test_incremental_arrays_are_bit_identical_to_a_full_rebuild():
         seen.add(hash(incremental.transitions.data.tobytes() + incremental.rewards.tobytes()))
     assert len(seen) > 5  # the model did change along the way
     assert model.to_arrays() is model.to_arrays()  # nothing changed: the same arrays, no rebuild
+
+
+def _csr_from_scratch(columns, probabilities, n_entries, terminals, n_states):
+    """The continuing transitions of padded eq. 3 rows built row by row in numpy: the reference for _updated_csr."""
+    indptr, indices, data = [0], [], []
+    for row in range(len(n_entries)):
+        values = probabilities[row, : n_entries[row]] * (1.0 - terminals[row])
+        keep = values != 0.0
+        indices.extend(columns[row, : n_entries[row]][keep])
+        data.extend(values[keep])
+        indptr.append(len(indices))
+    return np.array(indptr), np.array(indices, dtype=np.int64), np.array(data)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_updated_csr_equals_a_build_from_scratch_on_random_changes(seed):
+    """The incremental CSR of TreeModel: changed rows made again, the rest kept, the old arrays never touched."""
+    from rldt_course.models import _updated_csr
+
+    rng = np.random.default_rng(seed)
+    n_rows, n_states, width = 60, 9, 4
+
+    def random_rows(rows):
+        for row in rows:
+            n = rng.integers(0, width + 1)
+            columns[row] = 0
+            probabilities[row] = 0.0
+            columns[row, :n] = np.sort(rng.choice(n_states, n, replace=False))
+            # Some entries are exact zeros, some vanish only once scaled by 1 - P(end).
+            probabilities[row, :n] = rng.choice([0.0, 1e-320, 0.25, 0.5, 1.0], n)
+            n_entries[row] = n
+            terminals[row] = rng.choice([0.0, 0.5, 1.0])
+
+    columns = np.zeros((n_rows, width), dtype=np.int64)
+    probabilities = np.zeros((n_rows, width))
+    n_entries = np.zeros(n_rows, dtype=np.int64)
+    terminals = np.zeros(n_rows)
+    random_rows(range(n_rows))
+    csr = (np.zeros(n_rows + 1, dtype=np.int32), np.zeros(0, dtype=np.int32), np.zeros(0))
+    csr = _updated_csr(*csr, np.arange(n_rows), columns, probabilities, n_entries, terminals)
+    kinds = set()
+    for _ in range(40):
+        rows = np.sort(rng.choice(n_rows, rng.integers(1, 6), replace=False))
+        kind = rng.integers(3)
+        if kind == 0:  # new rows altogether
+            random_rows(rows)
+        elif kind == 1:  # the same next states, other probabilities
+            probabilities[rows] *= rng.choice([0.5, 1.0], (len(rows), 1))
+        else:  # nothing changed at all
+            pass
+        before = tuple(array.copy() for array in csr)
+        new = _updated_csr(*csr, rows, columns, probabilities, n_entries, terminals)
+        for old_array, copy in zip(csr, before):
+            np.testing.assert_array_equal(old_array, copy)  # handed out before: never modified
+        expected = _csr_from_scratch(columns, probabilities, n_entries, terminals, n_states)
+        for got, want in zip(new, expected):
+            np.testing.assert_array_equal(got, want)
+        assert new[0].dtype == np.int32 and new[1].dtype == np.int32
+        assert new[2] is not csr[2]
+        kinds.add("kept layout" if new[0] is csr[0] else "new layout")
+        csr = new
+    assert kinds == {"kept layout", "new layout"}  # both ways were taken
+
+
+def test_csr_matrix_without_checks_is_what_scipy_builds():
+    import scipy.sparse as sparse
+
+    from rldt_course.models import _csr_matrix
+
+    rng = np.random.default_rng(0)
+    dense = rng.random((7, 5)) * (rng.random((7, 5)) < 0.4)
+    reference = sparse.csr_matrix(dense)
+    indptr, indices, data = reference.indptr.copy(), reference.indices.copy(), reference.data.copy()
+    for _ in range(2):  # the first call learns scipy's layout, later ones copy it
+        matrix = _csr_matrix(data, indices, indptr, dense.shape)
+        assert type(matrix) is sparse.csr_matrix and matrix.shape == dense.shape
+        assert set(matrix.__dict__) == set(reference.__dict__)
+        np.testing.assert_array_equal(matrix.toarray(), dense)
+        np.testing.assert_array_equal(matrix @ np.arange(5.0), dense @ np.arange(5.0))
+        assert matrix.has_canonical_format
+
+
+def test_tree_model_rows_wider_than_the_compiled_pass_and_than_its_storage():
+    """Rows of more than 16 combinations (numpy + scipy) and rows wider than the padded rows (widened) stay exact."""
+    space = StateSpace((7, 7))
+    model = TreeModel(space, 1)
+    rng = np.random.default_rng(3)
+    full_checks = 0
+    for step in range(60):
+        # Mostly one state-action, with many outcomes in both features: up to 5 x 5 = 25 combinations.
+        state = (3, 3) if rng.random() < 0.7 else (int(rng.integers(7)), int(rng.integers(7)))
+        next_state = tuple(int(np.clip(v + rng.integers(-2, 3), 0, 6)) for v in state)
+        model.add(state, 0, float(rng.integers(3)), next_state, bool(rng.random() < 0.1))
+        arrays = model.to_arrays()
+        if step % 6 == 5:
+            fresh = TreeModel(space, 1)
+            fresh.feature_trees_, fresh.reward_tree_ = model.feature_trees_, model.reward_tree_
+            fresh.termination_tree_ = model.termination_tree_
+            full = fresh.to_arrays()
+            for name in ("indptr", "indices", "data"):
+                np.testing.assert_array_equal(getattr(arrays.transitions, name), getattr(full.transitions, name))
+            np.testing.assert_array_equal(arrays.rewards, full.rewards)
+            np.testing.assert_array_equal(arrays.terminals, full.terminals)
+            full_checks += 1
+    assert np.diff(arrays.transitions.indptr).max() > 16  # the numpy + scipy path was taken
+    assert full_checks == 10
+
+
+def test_arrays_handed_out_stay_as_they_were_while_the_model_learns():
+    env = GridWorldEnv()
+    model = TreeModel(StateSpace((5, 5)), 4)
+    experiences = list(gridworld_experience(env))
+    kept = []
+    for i, experience in enumerate(experiences):
+        model.add(*experience)
+        if i % 10 == 0:
+            arrays = model.to_arrays()
+            copies = [a.copy() for a in (arrays.transitions.indptr, arrays.transitions.indices,
+                                          arrays.transitions.data, arrays.rewards, arrays.terminals)]
+            kept.append((arrays, copies))
+    assert len({id(arrays) for arrays, _ in kept}) > 3
+    for arrays, copies in kept:
+        for array, copy in zip((arrays.transitions.indptr, arrays.transitions.indices, arrays.transitions.data,
+                                arrays.rewards, arrays.terminals), copies):
+            np.testing.assert_array_equal(array, copy)

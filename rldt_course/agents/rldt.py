@@ -308,8 +308,10 @@ class RLDT:
         """max |R(s, a)| of the planned model (``optimism`` where ``optimistic``), remembered while the rewards stay the same."""
         if self._largest_of is not rewards:
             self._largest, self._largest_of = float(np.abs(rewards).max(initial=0.0)), rewards
-        if optimistic is None or abs(optimism) >= self._largest:
-            return self._largest if optimistic is None else abs(optimism)
+        if optimistic is None or not optimistic.any():
+            return self._largest
+        if abs(optimism) >= self._largest:  # the bonus is the largest, whichever rewards it replaced
+            return abs(optimism)
         return float(np.abs(np.where(optimistic, optimism, rewards)).max())
 
     def _least_visited(self, state: int) -> np.ndarray:
