@@ -219,7 +219,7 @@ class TreeModel:
             target = int(next_state[i]) - int(state[i]) if self.relative_effects else int(next_state[i])
             if tree.add(x, target):
                 changed = True
-                self._stale.add(f"feature{i}")
+                self._stale.add(self._feature_keys[i])
         if self.reward_tree_.add(x, float(reward)):
             changed = True
             self._stale.add("reward")
@@ -276,10 +276,7 @@ class TreeModel:
                 continue
             if changed_rows is None:  # the tree cannot say which rows changed: compare them
                 changed_rows = (old[1] != probabilities).any(axis=1)
-            if eq3_rows is None:
-                eq3_rows = changed_rows.copy()
-            else:
-                np.logical_or(eq3_rows, changed_rows, out=eq3_rows)
+            eq3_rows = changed_rows if eq3_rows is None else eq3_rows | changed_rows
         old_terminals = self._predictions.get("terminal")
         old_rewards = self._predictions.get("reward")
         # New predictions equal to the old ones keep the old array, so that "the same array" means
@@ -304,14 +301,12 @@ class TreeModel:
             self._feature_transitions(self._all_rows)
             rescale = self._all_rows
         else:
-            if eq3_rows is not None:
-                eq3_index = np.flatnonzero(eq3_rows)
-                if eq3_index.size:
-                    self._feature_transitions(eq3_index)
+            rescale = eq3_rows.nonzero()[0] if eq3_rows is not None else self._all_rows[:0]
+            if rescale.size:
+                self._feature_transitions(rescale)
             # The rows to scale by 1 - P(end) again: eq. 3 changed there, or the termination did.
             if terminal_rows is not None:
-                eq3_rows = terminal_rows if eq3_rows is None else np.logical_or(eq3_rows, terminal_rows, out=eq3_rows)
-            rescale = np.flatnonzero(eq3_rows) if eq3_rows is not None else self._all_rows[:0]
+                rescale = (terminal_rows if eq3_rows is None else eq3_rows | terminal_rows).nonzero()[0]
         if not (first or rescale.size or old_rewards is not rewards):
             return self._arrays  # the trees changed, their predictions did not
         n_states = self._n_states
