@@ -11,7 +11,15 @@ runs only in child processes, one per exercise; see ``rldt_course.grading.sandbo
 for a test path and never loads this plugin.)
 """
 
+import importlib.util
+from pathlib import Path
+
+import pytest
+
 from rldt_course.grading import pytest_plugin
+
+# The notebooks' helper module, loaded as the notebooks load it (it is not part of the package).
+COURSE = Path(__file__).resolve().parents[1] / "notebooks" / "course.py"
 
 
 def pytest_addoption(parser):
@@ -21,3 +29,12 @@ def pytest_addoption(parser):
 def pytest_configure(config):
     if not config.pluginmanager.is_registered(pytest_plugin):
         config.pluginmanager.register(pytest_plugin, "rldt_course_grading")
+
+
+@pytest.fixture(scope="module")
+def course():
+    """``notebooks/course.py`` as a module, loaded afresh for each test module."""
+    spec = importlib.util.spec_from_file_location("course", COURSE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -3,8 +3,6 @@ what each frame shows, and that moving the slider redraws from the recorded hist
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 
 import gymnasium as gym
 import matplotlib
@@ -19,16 +17,6 @@ from rldt_course.analysis import kick_outcomes  # noqa: E402
 from rldt_course.learning_history import (  # noqa: E402
     KickBelief, kicks_tried, leg_path_mm, record_learning, record_trial, tree_snapshot,
 )
-
-COURSE = Path(__file__).resolve().parents[1] / "notebooks" / "course.py"
-
-
-@pytest.fixture(scope="module")
-def course():
-    spec = importlib.util.spec_from_file_location("course", COURSE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")

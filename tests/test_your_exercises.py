@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 from pathlib import Path
 
@@ -10,16 +9,6 @@ import pytest
 
 from rldt_course.agents import RLDT
 from rldt_course.grading import SOLUTIONS_DIR
-
-COURSE = Path(__file__).resolve().parents[1] / "notebooks" / "course.py"
-
-
-@pytest.fixture(scope="module")
-def course():
-    spec = importlib.util.spec_from_file_location("course", COURSE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_unwritten_ex07_falls_back_to_the_reference_check_policy_with_the_hint(course, monkeypatch, capsys):
