@@ -432,7 +432,7 @@ class TreeModel:
         if isinstance(tree, C45Tree):  # keeps the routing of the state-actions while the tree's structure stands
             return tree._predict_all(self._all_inputs)
         outcomes, probabilities = tree.predict_many(self._all_inputs)
-        return outcomes, np.ascontiguousarray(probabilities, dtype=np.float64), None
+        return np.asarray(outcomes), np.ascontiguousarray(probabilities, dtype=np.float64), None
 
     def _mean_prediction(self, tree) -> np.ndarray:
         if tree.n_experiences_ == 0:
