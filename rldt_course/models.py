@@ -164,10 +164,13 @@ class TreeModel:
     -----
     ``to_arrays`` keeps the model of every state-action and, after experiences were added,
     re-predicts all state-actions with the trees that changed but rebuilds eq. 3 only for the
-    state-actions whose predictions changed (usually a handful of the thousands).  Each rebuilt
-    row is computed exactly as a rebuild of the whole model would compute it, so the arrays are
+    state-actions whose predictions changed (usually a handful of the thousands), and makes
+    only those rows of the continuing transitions again (``_updated_csr``).  Each rebuilt row is
+    computed exactly as a rebuild of the whole model would compute it, so the arrays are
     bit-identical to a model built from scratch.  While nothing in the model changed it returns
-    the same ``ModelArrays`` object.
+    the same ``ModelArrays`` object; what did not change in a new one (the rewards, the
+    terminations, the layout of the transitions) is the same array as in the one before, so
+    the arrays handed out are to be read, not modified.
     """
 
     def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None, relative_effects: bool = True):

@@ -225,7 +225,8 @@ class RLDT:
 
         With ``known_threshold`` set (beyond the paper), only while the model is not yet known either.
         """
-        # Explore unless the best reward reachable from `state` is at least the threshold.
+        # Explore unless the best reward the model predicts reachable, model_arrays().rewards[
+        # reachable_states(state)].max(), is at least the threshold (searched only that far).
         explore = not self._reaches_reward(state, self.explore_threshold * self.rmax)
         if explore and self.known_threshold is not None:  # beyond the paper: a known model is exploited
             explore = not model_known(self.visits_, self.known_threshold)
