@@ -20,7 +20,9 @@ pi(s) = argmax_a Q(s, a).
 
 The sweeps are synchronous (Jacobi): every Q(s, a) of a sweep is computed from the previous
 sweep's values.  They run compiled (numba, ``bellman_sweeps``), in the same order of operations
-as ``R + gamma * (P @ V)`` with scipy, so the values are bit-identical to that.
+as ``R + gamma * (P @ V)`` with scipy, so the values are bit-identical to that.  A sweep skips
+only backups that would give bit for bit the value they have (rows whose successors' values did
+not move, rows that are fixed or end the episode), so the number of sweeps is that of full sweeps too.
 """
 
 from __future__ import annotations
