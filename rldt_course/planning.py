@@ -157,21 +157,27 @@ def bellman_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, 
     not converge.  Rows where ``fixed`` (empty: none) is True are worth ``fixed_value`` outright.
 
     Two exact ways to the same numbers, chosen by the model's shape: where most rows are *live*
-    (they have successors and are not fixed, so their backups read V), ``_every_row_sweeps``;
-    where few are, as in R-MAX's model of the penalty kick (13 % of the rows: most state-actions
-    are unknown and worth ``fixed_value``), ``_live_row_sweeps``, which after the first sweep
-    looks at the live rows only.
+    (they have successors and are not fixed, so their backups read V), or there is no mask,
+    ``_every_row_sweeps``; where few are, as in R-MAX's model of the penalty kick (13 % of the
+    rows: most state-actions are unknown and worth ``fixed_value``), ``_live_row_sweeps``, which
+    after the first sweep looks at the live rows only.
     """
     n_rows = rewards.shape[0]
-    any_fixed = fixed.shape[0] > 0
-    n_live_rows = 0
-    every_row = False
-    for row in range(n_rows):
-        if indptr[row + 1] > indptr[row] and not (any_fixed and fixed[row]):
-            n_live_rows += 1
-            if 2 * n_live_rows > n_rows:
-                every_row = True
-                break
+    # Without a mask (value_iteration, a model planned from scratch) every row is taken to be live,
+    # without a look at the rows; with one, the rows are counted until it is clear.
+    every_row = fixed.shape[0] == 0
+    if not every_row:
+        n_fixed = 0
+        for row in range(n_rows):
+            n_fixed += fixed[row]
+        if 2 * n_fixed < n_rows:
+            n_live_rows = 0
+            for row in range(n_rows):
+                if indptr[row + 1] > indptr[row] and not fixed[row]:
+                    n_live_rows += 1
+                    if 2 * n_live_rows > n_rows:
+                        every_row = True
+                        break
     if every_row:
         return _every_row_sweeps(indptr, indices, data, rewards, n_actions, gamma, tolerance, max_iterations, q,
                                  fixed, fixed_value)

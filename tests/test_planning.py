@@ -312,3 +312,21 @@ def test_solve_on_csr_arrays_is_solve_on_the_matrix():
     assert not np.shares_memory(got, initial)  # the warm start is left as it was
     with pytest.raises(RuntimeError, match="did not converge"):
         solve_arrays(matrix.indptr, matrix.indices, matrix.data, rewards, tolerance=0.0, max_iterations=3)
+
+
+@pytest.mark.parametrize("ending", [0.2, 0.7])
+def test_value_iteration_with_a_mask_is_exact_whatever_share_of_rows_end_the_episode(ending):
+    """With few fixed rows, the rows that end the episode decide which kernel runs: both give full sweeps' numbers."""
+    from rldt_course.planning import bellman_sweeps
+
+    matrix, rewards, _, initial = masked_problem(6)
+    rng = np.random.default_rng(8)
+    dense = matrix.toarray()
+    dense[rng.random(dense.shape[0]) < ending] = 0.0
+    matrix = sparse.csr_matrix(dense)
+    fixed = rng.random(rewards.shape) < 0.05
+    expected, expected_sweeps = reference_sweeps(matrix, rewards, 0.99, 1e-8, initial, fixed, 300.0)
+    q = initial.reshape(-1).copy()
+    assert bellman_sweeps(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), rewards.shape[1], 0.99,
+                          1e-8, 100_000, q, fixed.reshape(-1), 300.0) == expected_sweeps
+    np.testing.assert_array_equal(q, expected)
