@@ -507,6 +507,24 @@ def _grown_rows(array, capacity):  # pragma: no cover
     return grown
 
 
+@njit
+def _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, true_counts, counts, split_of,
+                        margin):  # pragma: no cover
+    """Copy the count tables, branch counts and margins of a grown subtree's splits into their slots."""
+    n_rows, n_outcomes = grown_tables.shape[1], grown_tables.shape[2]
+    for i in range(split_of.shape[0]):
+        s = split_of[i]
+        if s < 0:
+            continue
+        slot = slots[s]
+        tables[slot] = 0  # a reused slot still holds its previous node's table
+        tables[slot, :n_rows, :n_outcomes] = grown_tables[s]
+        for k in range(n_outcomes):
+            branch_counts[slot, 0, k] = true_counts[s, k]
+            branch_counts[slot, 1, k] = counts[i, k] - true_counts[s, k]
+        margins[slot] = margin[s]
+
+
 class GrownSubtree(NamedTuple):
     """A subtree ``grow_subtree`` grew: its nodes in arrays, node 0 the root, children after their parent.
 
@@ -616,7 +634,7 @@ class CompiledTree:
         for i, node in enumerate(nodes, start=first):
             if hasattr(node, "true_branch"):
                 slot.append(node._slot)
-                size.append(len(node._indices))
+                size.append(node.n_experiences)
                 feature.append(node.feature)
                 if node.kind == NUMERIC:
                     low.append(math.nextafter(node.value, inf))
@@ -662,37 +680,18 @@ class CompiledTree:
     def _append_grown(self, grown: GrownSubtree, nodes: list, outcome_columns: list[int], slots: list[int]) -> int:
         """``_append`` for a subtree ``grow`` just grew, from its arrays (node i of ``grown`` is ``nodes[i]``)."""
         first, n = self.n_nodes, len(nodes)
-        is_split = grown.split_of >= 0
-        leaves = np.flatnonzero(~is_split)
-        self._reserve(first + n, self.n_leaves + len(leaves))
-        end = first + n
-        split = grown.split_of[is_split]
-        numeric, value = grown.numeric[split], grown.value[split]
-        self.feature[first:end] = 0
-        self.feature[first:end][is_split] = grown.feature[split]
-        self.low[first:end] = math.inf
-        self.low[first:end][is_split] = np.where(numeric, np.nextafter(value, math.inf), value)
-        self.high[first:end] = math.inf
-        self.high[first:end][is_split] = np.where(numeric, math.inf, value)
-        own = np.arange(first, end, dtype=np.int64)
-        self.children[2 * first:2 * end:2] = np.where(is_split, first + grown.false_child, own)
-        self.children[2 * first + 1:2 * end:2] = np.where(is_split, first + grown.true_child, own)
-        self.is_leaf[first:end] = ~is_split
-        self.leaf_number[first:end] = -1
-        self.leaf_number[first:end][leaves] = self.n_leaves + np.arange(len(leaves))
-        self.slot[first:end] = -1
-        if slots:
-            self.slot[first:end][is_split] = np.asarray(slots, dtype=np.int64)[split]
-        self.size[first:end] = grown.end - grown.start
+        n_leaves = n - len(grown.feature)
+        self._reserve(first + n, self.n_leaves + n_leaves)
+        _append_grown_kernel(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                             self.slot, self.size, self.leaf_probabilities, first, self.n_leaves, grown.split_of,
+                             grown.true_child, grown.false_child, grown.start, grown.end, grown.counts,
+                             grown.feature, grown.numeric, grown.value, np.nextafter(grown.value, math.inf),
+                             np.asarray(slots, dtype=np.int64), np.asarray(outcome_columns, dtype=np.int64))
         self.objects.extend(nodes)
-        counts = grown.counts[leaves]
-        probabilities = np.zeros((len(leaves), self.leaf_probabilities.shape[1]))
-        probabilities[:, outcome_columns] = counts / counts.sum(axis=1)[:, None]  # count / total, as _append
-        self.leaf_probabilities[self.n_leaves:self.n_leaves + len(leaves)] = probabilities
         for number, node in enumerate(nodes, start=first):
             node._node = number
-        self.n_nodes = end
-        self.n_leaves += len(leaves)
+        self.n_nodes = first + n
+        self.n_leaves += n_leaves
         return first
 
     def _reserve(self, n_nodes: int, n_leaves: int) -> None:
@@ -724,6 +723,49 @@ class CompiledTree:
         """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
         return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
                       np.ascontiguousarray(X, dtype=np.float64), self.root if start is None else int(start))
+
+
+@njit
+def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slot, size, leaf_probabilities,
+                         first, first_leaf, split_of, true_child, false_child, start, end, counts, split_feature,
+                         split_numeric, split_value, split_above, split_slots, outcome_columns):  # pragma: no cover
+    """Write the nodes of a grown subtree (``GrownSubtree``) as nodes ``first, first + 1, ...`` of the flattened
+    tree and its leaves' distributions ``count / total`` as leaves ``first_leaf, ...`` (``CompiledTree._append``)."""
+    leaf = first_leaf
+    for i in range(split_of.shape[0]):
+        node = first + i
+        s = split_of[i]
+        size[node] = end[i] - start[i]
+        if s >= 0:
+            feature[node] = split_feature[s]
+            if split_numeric[s]:  # x > v: low just above v, high = inf
+                low[node] = split_above[s]
+                high[node] = math.inf
+            else:  # x = v
+                low[node] = split_value[s]
+                high[node] = split_value[s]
+            children[2 * node] = first + false_child[i]
+            children[2 * node + 1] = first + true_child[i]
+            is_leaf[node] = False
+            leaf_number[node] = -1
+            slot[node] = split_slots[s]
+        else:
+            feature[node] = 0
+            low[node] = math.inf
+            high[node] = math.inf
+            children[2 * node] = node  # a leaf is its own child
+            children[2 * node + 1] = node
+            is_leaf[node] = True
+            leaf_number[node] = leaf
+            slot[node] = -1
+            total = 0
+            for k in range(counts.shape[1]):
+                total += counts[i, k]
+            row = leaf_probabilities[leaf]
+            row[:] = 0.0
+            for k in range(counts.shape[1]):
+                row[outcome_columns[k]] = counts[i, k] / total
+            leaf += 1
 
 
 @njit
@@ -964,24 +1006,21 @@ class TreeStatistics:
 
     def keep_grown_tables(self, grown: GrownSubtree) -> list[int]:
         """Give each split of a grown subtree a slot with its count table, branch counts and margin; their slots."""
-        n_rows, n_outcomes = len(self.row_feature), len(self.outcome_list)
-        slots = [self._allocate_slot() for _ in range(len(grown.feature))]
+        slots = self._allocate_slots(len(grown.feature))
         if slots:
-            nodes = np.flatnonzero(grown.split_of >= 0)
-            node_of_split = np.empty(len(slots), dtype=np.int64)
-            node_of_split[grown.split_of[nodes]] = nodes
-            where = np.asarray(slots, dtype=np.int64)
-            self.tables[where, :n_rows, :n_outcomes] = grown.tables
-            self.branch_counts[where, 0, :n_outcomes] = grown.true_counts
-            self.branch_counts[where, 1, :n_outcomes] = grown.counts[node_of_split] - grown.true_counts
-            self.margins[where] = grown.margin
+            _store_grown_tables(self.tables, self.branch_counts, self.margins, np.asarray(slots, dtype=np.int64),
+                                grown.tables, grown.true_counts, grown.counts, grown.split_of, grown.margin)
         return slots
+
+    def sorted_columns(self) -> list[tuple[int, Hashable]]:
+        """``(table column, outcome)`` pairs in sorted outcome order."""
+        if self._sorted_columns is None:
+            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
+        return self._sorted_columns
 
     def counts_of_columns(self, per_column: list[int]) -> dict[Hashable, int]:
         """``outcome -> count`` from counts per table column, in sorted outcome order, zeros left out."""
-        if self._sorted_columns is None:
-            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
-        return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
+        return {outcome: per_column[k] for k, outcome in self.sorted_columns() if per_column[k]}
 
     def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple:
         """Walk experience ``index`` down the flattened tree ``compiled``, counting it at every split on
@@ -1016,10 +1055,7 @@ class TreeStatistics:
         """``outcome -> count`` of these experiences, in sorted outcome order (``counts``: per table column)."""
         if counts is None:
             counts = np.bincount(self.outcome_column[indices], minlength=len(self.outcome_list))
-        per_column = counts.tolist()
-        if self._sorted_columns is None:
-            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
-        return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
+        return self.counts_of_columns(counts.tolist())
 
     def one_input(self, indices: np.ndarray) -> bool:
         """Whether these experiences all have the same input (then no test can split them)."""
@@ -1036,6 +1072,18 @@ class TreeStatistics:
         self.next_slot += 1
         self.reserve_tables(self.next_slot)
         return slot
+
+    def _allocate_slots(self, n: int) -> list[int]:
+        """``n`` slots, as ``n`` calls of ``_allocate_slot`` give them, without zeroing the reused ones' tables."""
+        free = self.free_slots
+        n_reused = min(n, len(free))
+        slots = free[len(free) - n_reused:][::-1]  # pop() order
+        del free[len(free) - n_reused:]
+        if n > n_reused:
+            slots.extend(range(self.next_slot, self.next_slot + n - n_reused))
+            self.next_slot += n - n_reused
+            self.reserve_tables(self.next_slot)
+        return slots
 
     def release(self, slots: list[int]) -> None:
         """Free the slots of discarded split nodes."""

@@ -150,16 +150,33 @@ class Split:
     gain: float
     true_branch: Split | Leaf
     false_branch: Split | Leaf
-    # Bookkeeping for incremental updates: the node's experiences and its row in the tree's
-    # table of count tables (see C45Tree._tables).
-    _indices: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
+    # Bookkeeping for incremental updates: the node's experiences, those it was grown with (in
+    # any order) and those added since (all later), and its row in the tree's table of count
+    # tables (see tree_engine.TreeStatistics).
+    _grown: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64), init=False, repr=False,
+                               compare=False)
+    _added: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
     _slot: int = field(default=-1, init=False, repr=False, compare=False)
     _node: int = field(default=-1, init=False, repr=False, compare=False)  # its number in the flattened tree
 
     @property
     def n_experiences(self) -> int:
         """Number of experiences that reached this node."""
-        return len(self._indices)
+        return len(self._grown) + len(self._added)
+
+    @property
+    def _indices(self) -> list[int]:
+        """The node's experiences in arrival order (ascending indices)."""
+        return self._index_array().tolist()
+
+    @_indices.setter
+    def _indices(self, indices: Sequence[int]) -> None:
+        self._grown = np.asarray(indices, dtype=np.int64)
+        self._added = []
+
+    def _index_array(self) -> np.ndarray:
+        """``_indices`` as an array (sorting the grown ones only when asked: most nodes never are)."""
+        return np.concatenate([np.sort(self._grown), np.asarray(self._added, dtype=np.int64)])
 
     def passes(self, x: Sequence[float]) -> bool:
         """True when input ``x`` goes to ``true_branch``."""
@@ -312,7 +329,7 @@ class C45Tree:
             # Where a bound proves that the split's test still gains the most
             # (tree_engine.add_along_path), keep it; elsewhere search all tests again.
             for split in path:
-                split._indices.append(index)
+                split._added.append(index)
             searched = {}
             if not certain.all():
                 to_search = np.flatnonzero(~certain)
@@ -329,7 +346,7 @@ class C45Tree:
                     statistics.margins[split._slot] = choice.margin
                     continue
                 # The best test at this node changed: regrow its subtree from its experiences.
-                self._replace(path, went_true, depth, split, *self._grow_nodes(np.asarray(split._indices)))
+                self._replace(path, went_true, depth, split, *self._grow_nodes(split._index_array()))
                 statistics.release([node._slot for node, _ in _walk_from(split) if isinstance(node, Split)])
                 return True
 
@@ -394,19 +411,22 @@ class C45Tree:
         split_of, one_input, counts = grown.split_of.tolist(), grown.one_input.tolist(), grown.counts.tolist()
         features, numeric, values = grown.feature.tolist(), grown.numeric.tolist(), grown.value.tolist()
         gains = grown.gain.tolist()
+        sorted_columns = statistics.sorted_columns()
+        bits = statistics.bits
         nodes: list[Node] = [None] * len(starts)  # type: ignore[list-item]
         for i in range(len(starts) - 1, -1, -1):  # children come after their parent
             s = split_of[i]
             if s < 0:
-                leaf = Leaf(statistics.counts_of_columns(counts[i]))
+                per_column = counts[i]
+                leaf = Leaf({outcome: per_column[k] for k, outcome in sorted_columns if per_column[k]})
                 leaf._indices = members[starts[i]:ends[i]]
                 leaf._one_input = one_input[i]
                 nodes[i] = leaf
                 continue
             split = Split(features[s], _NUMERIC if numeric[s] else _CATEGORICAL, values[s],
-                          statistics.bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
-            # Its experiences in arrival order: the two branches' ascending lists, merged.
-            split._indices = sorted(split.true_branch._indices + split.false_branch._indices)
+                          bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
+            # Its experiences: the leaves' under it, in the grown order (sorted if ever asked, Split._indices).
+            split._grown = grown.members[starts[i]:ends[i]]
             split._slot = slots[s]
             nodes[i] = split
         compiled = self._compiled
