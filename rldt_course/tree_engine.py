@@ -326,8 +326,10 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
                    margins, rows, column, n_outcomes, xlogx, min_gain):  # pragma: no cover
     """Walk input ``x`` down the flattened tree and count its experience at every split on the way.
 
-    Returns the split nodes of the path, the branch taken at each, the node's size, n * gain and
-    whether its test provably still wins (``add_along_path``), and the leaf reached.
+    Returns one array of rows, per split node of the path: its node number, the branch taken
+    (1: true), its size, its slot, the n * gain of its test and whether the test provably still
+    wins (``add_along_path``); then the leaf reached and how many tests on the path are not
+    proved (to be searched again).
     """
     depth = 0
     node = root
@@ -335,7 +337,7 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
         value = x[feature[node]]
         node = children[2 * node + (1 if (value >= low[node]) != (value > high[node]) else 0)]
         depth += 1
-    path = np.empty(depth, dtype=np.int64)
+    walk = np.empty((6, depth), dtype=np.int64)
     went_true = np.empty(depth, dtype=np.bool_)
     slots = np.empty(depth, dtype=np.int64)
     sizes = np.empty(depth, dtype=np.int64)
@@ -344,7 +346,7 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
     for d in range(depth):
         value = x[feature[node]]
         passes = (value >= low[node]) != (value > high[node])
-        path[d] = node
+        walk[0, d] = node
         went_true[d] = passes
         node_size[node] += 1
         slots[d] = node_slot[node]
@@ -355,7 +357,15 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
     certain = np.empty(depth, dtype=np.bool_)
     add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
                    thresholds, gains, certain)
-    return path, went_true, slots, sizes, gains, certain, node
+    n_uncertain = 0
+    for d in range(depth):
+        walk[1, d] = went_true[d]
+        walk[2, d] = sizes[d]
+        walk[3, d] = slots[d]
+        walk[4, d] = gains[d]
+        walk[5, d] = certain[d]
+        n_uncertain += not certain[d]
+    return walk, node, n_uncertain
 
 # --------------------------------------------------------------------------------------------
 # Growing a subtree, compiled
@@ -610,6 +620,10 @@ class CompiledTree:
             self.children[2 * parent._node + (1 if went_true else 0)] = top
         return dead_leaves, top
 
+    def subtree_slots(self, top: Any) -> list[int]:
+        """The slots of the split nodes under node ``top`` (included)."""
+        return _subtree_slots(self.children, self.is_leaf, self.slot, top._node).tolist()
+
     def _append(self, root: Any) -> int:
         """Append the nodes of the subtree ``root`` (pre-order, true branch first); its root's number.
 
@@ -787,6 +801,25 @@ def _subtree_leaves(children, is_leaf, leaf_number, top):  # pragma: no cover
             stack[depth + 1] = children[2 * node + 1]
             depth += 2
     return leaves[:n_leaves].copy(), n_nodes
+
+
+@njit
+def _subtree_slots(children, is_leaf, node_slot, top):  # pragma: no cover
+    """The slots of the split nodes under node ``top``."""
+    stack = np.empty(is_leaf.shape[0], dtype=np.int64)
+    slots = np.empty(is_leaf.shape[0], dtype=np.int64)
+    stack[0] = top
+    depth, n_slots = 1, 0
+    while depth > 0:
+        depth -= 1
+        node = stack[depth]
+        if not is_leaf[node]:
+            slots[n_slots] = node_slot[node]
+            n_slots += 1
+            stack[depth] = children[2 * node]
+            stack[depth + 1] = children[2 * node + 1]
+            depth += 2
+    return slots[:n_slots].copy()
 
 
 @njit
@@ -1022,9 +1055,10 @@ class TreeStatistics:
         """``outcome -> count`` from counts per table column, in sorted outcome order, zeros left out."""
         return {outcome: per_column[k] for k, outcome in self.sorted_columns() if per_column[k]}
 
-    def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple:
+    def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple[np.ndarray, int, int]:
         """Walk experience ``index`` down the flattened tree ``compiled``, counting it at every split on
-        the way: (path, went_true, slots, sizes, n * gains, certain, leaf node); see ``walk_and_count``."""
+        the way: (rows node, went_true, size, slot, n * gain, certain per split of the path; the leaf
+        node; how many splits are not certain), see ``walk_and_count``."""
         return walk_and_count(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                               compiled.slot, compiled.size, compiled.root, self.inputs[index], self.tables,
                               self.branch_counts, self.margins, self.rows[index], int(self.outcome_column[index]),

@@ -63,6 +63,7 @@ import numpy as np
 
 from rldt_course.tree_engine import (
     CATEGORICAL as _CATEGORICAL,
+    FIXED_POINT_SCALE,
     NUMERIC as _NUMERIC,
     CompiledTree,
     TreeStatistics,
@@ -318,40 +319,38 @@ class C45Tree:
 
         # Walk the experience down to its leaf, remembering the path, and count it at every split
         # on the way (compiled, on the flattened tree: tree_engine.walk_and_count).
-        compiled = self._compile()
-        numbers, went_true, slots, sizes, gains, certain, leaf_number = statistics.walk_and_count(compiled, index)
+        compiled = self._compiled if self._compiled is not None else self._compile()
+        walk, leaf_number, n_uncertain = statistics.walk_and_count(compiled, index)
+        numbers, went_true, sizes, slots, gains, certain = walk.tolist()
         objects = compiled.objects
-        path: list[Split] = [objects[number] for number in numbers.tolist()]
+        path: list[Split] = [objects[number] for number in numbers]
         leaf: Leaf = objects[leaf_number]
-        x_values = statistics.inputs[index].tolist()
 
         if path:
             # Where a bound proves that the split's test still gains the most
             # (tree_engine.add_along_path), keep it; elsewhere search all tests again.
-            for split in path:
+            scale = FIXED_POINT_SCALE
+            for split, gain, size in zip(path, gains, sizes):
                 split._added.append(index)
-            searched = {}
-            if not certain.all():
-                to_search = np.flatnonzero(~certain)
-                choices, _ = statistics.best_splits(statistics.tables, slots[to_search], sizes[to_search])
-                searched = dict(zip(to_search.tolist(), choices))
-            bits = statistics.bits
-            for depth, (split, gain, size) in enumerate(zip(path, gains.tolist(), sizes.tolist())):
-                if depth not in searched:
-                    split.gain = bits(gain, size)
-                    continue
-                choice = searched[depth]
-                if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
-                    split.gain = choice.gain
-                    statistics.margins[split._slot] = choice.margin
-                    continue
-                # The best test at this node changed: regrow its subtree from its experiences.
-                self._replace(path, went_true, depth, split, *self._grow_nodes(split._index_array()))
-                statistics.release([node._slot for node, _ in _walk_from(split) if isinstance(node, Split)])
-                return True
+                split.gain = gain / (size * scale)  # its gain in bits (TreeStatistics.bits)
+            if n_uncertain:
+                to_search = [depth for depth, proved in enumerate(certain) if not proved]
+                choices, _ = statistics.best_splits(statistics.tables, np.array([slots[d] for d in to_search]),
+                                                    np.array([sizes[d] for d in to_search]))
+                for depth, choice in zip(to_search, choices):
+                    split = path[depth]
+                    if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
+                        split.gain = choice.gain
+                        statistics.margins[split._slot] = choice.margin
+                        continue
+                    # The best test at this node changed: regrow its subtree from its experiences.
+                    old_slots = compiled.subtree_slots(split)
+                    self._replace(path, went_true, depth, split, *self._grow_nodes(split._index_array()))
+                    statistics.release(old_slots)
+                    return True
 
         # The experience reached `leaf` and every test above it still stands.
-        if leaf._one_input and x_values != statistics.inputs[leaf._indices[0]].tolist():
+        if leaf._one_input and statistics.inputs[index].tolist() != statistics.inputs[leaf._indices[0]].tolist():
             leaf._one_input = False
         leaf._indices.append(index)
         outcome = statistics.outcome_list[int(statistics.outcome_column[index])]

@@ -109,7 +109,9 @@ def test_walk_and_count_takes_the_path_of_the_python_nodes(seed):
     compiled = tree._compile()
     index = statistics.store(X[-1].tolist(), Y[-1])
     sizes_before = {id(node): len(node._indices) for node, _ in tree._walk() if isinstance(node, Split)}
-    numbers, went_true, slots, sizes, _, _, leaf = statistics.walk_and_count(compiled, index)
+    walk, leaf, n_uncertain = statistics.walk_and_count(compiled, index)
+    numbers, went_true, sizes, slots, _, certain = (np.asarray(row) for row in walk)
+    assert n_uncertain == len(certain) - int(certain.sum())
     path, node = [], tree.root_
     x = X[-1].tolist()
     while isinstance(node, Split):
