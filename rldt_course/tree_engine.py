@@ -263,6 +263,33 @@ def best_splits(tables: np.ndarray, slots: np.ndarray, n_outcomes: int, sizes: n
                        true_counts, totals)
 
 
+@njit
+def _search_nodes(tables, slots, n_outcomes, sizes, order, block, xlogx, min_gain):  # pragma: no cover
+    """``best_splits`` for a few nodes of the kept tables, packed: per node (found, table row of the
+    tested value, numeric, n * gain, margin)."""
+    n = slots.shape[0]
+    thresholds = np.empty(n, dtype=np.float64)
+    for p in range(n):
+        thresholds[p] = max(float(TIE_TOLERANCE), min_gain * sizes[p] * FIXED_POINT_SCALE)
+    found = np.zeros(n, dtype=np.bool_)
+    position = np.zeros(n, dtype=np.int64)
+    numeric = np.zeros(n, dtype=np.bool_)
+    gain = np.zeros(n, dtype=np.int64)
+    margin = np.zeros(n, dtype=np.int64)
+    true_counts = np.zeros((n, n_outcomes), dtype=np.int64)
+    totals = np.zeros((n, n_outcomes), dtype=np.int64)
+    _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds, found, position, numeric,
+                        gain, margin, true_counts, totals)
+    packed = np.empty((n, 5), dtype=np.int64)
+    for p in range(n):
+        packed[p, 0] = found[p]
+        packed[p, 1] = order[position[p]]
+        packed[p, 2] = numeric[p]
+        packed[p, 3] = gain[p]
+        packed[p, 4] = margin[p]
+    return packed
+
+
 # --------------------------------------------------------------------------------------------
 # One more experience along a path: the count tables and the bound
 # --------------------------------------------------------------------------------------------
@@ -1017,6 +1044,17 @@ class TreeStatistics:
                 self.bits(int(search.gain[p]), int(sizes[p])), int(search.margin[p]), yes, search.totals[p] - yes,
             ))
         return choices, search.totals
+
+    def search_nodes(self, slots: list[int], sizes: list[int]) -> list[tuple[int, str, float, float, int] | None]:
+        """``best_splits`` of kept nodes for ``add``: per node (feature, kind, value, gain in bits, margin), or None."""
+        layout = self.layout()
+        packed = _search_nodes(self.tables, np.array(slots, dtype=np.int64), len(self.outcome_list),
+                               np.array(sizes, dtype=np.int64), layout.order, layout.block, self.xlogx,
+                               float(self.min_gain))
+        row_feature, row_value = self.row_feature, self.row_value
+        return [(row_feature[row], NUMERIC if numeric else CATEGORICAL, row_value[row], gain / (size * FIXED_POINT_SCALE),
+                 margin) if found else None
+                for (found, row, numeric, gain, margin), size in zip(packed.tolist(), sizes)]
 
     @staticmethod
     def bits(gain: int, n: int) -> float:

@@ -335,13 +335,12 @@ class C45Tree:
                 split.gain = gain / (size * scale)  # its gain in bits (TreeStatistics.bits)
             if n_uncertain:
                 to_search = [depth for depth, proved in enumerate(certain) if not proved]
-                choices, _ = statistics.best_splits(statistics.tables, np.array([slots[d] for d in to_search]),
-                                                    np.array([sizes[d] for d in to_search]))
+                choices = statistics.search_nodes([slots[d] for d in to_search], [sizes[d] for d in to_search])
                 for depth, choice in zip(to_search, choices):
                     split = path[depth]
                     if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
-                        split.gain = choice.gain
-                        statistics.margins[split._slot] = choice.margin
+                        split.gain = choice[3]
+                        statistics.margins[split._slot] = choice[4]
                         continue
                     # The best test at this node changed: regrow its subtree from its experiences.
                     old_slots = compiled.subtree_slots(split)
