@@ -69,6 +69,18 @@ def xlogx_table(size: int, previous: np.ndarray | None = None) -> np.ndarray:
     return table if previous is None else np.concatenate([previous, table])
 
 
+_shared_xlogx = xlogx_table(2)
+
+
+def shared_xlogx_table(size: int) -> np.ndarray:
+    """``xlogx_table`` of at least ``size`` entries, computed once for every tree (the entries never differ)."""
+    global _shared_xlogx
+    if len(_shared_xlogx) < size:
+        # Writable, so the compiled functions see one array type, but no tree ever writes to it.
+        _shared_xlogx = xlogx_table(max(size, 2 * len(_shared_xlogx)), _shared_xlogx)
+    return _shared_xlogx
+
+
 # --------------------------------------------------------------------------------------------
 # The split search
 # --------------------------------------------------------------------------------------------
@@ -349,15 +361,18 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
 
 
 @njit
-def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, x, tables, branch_counts,
-                   margins, rows, column, n_outcomes, xlogx, min_gain):  # pragma: no cover
-    """Walk input ``x`` down the flattened tree and count its experience at every split on the way.
+def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, inputs, index, tables,
+                   branch_counts, margins, input_rows, outcome_column, n_outcomes, xlogx, min_gain):  # pragma: no cover
+    """Walk experience ``index`` down the flattened tree and count it at every split on the way.
 
     Returns one array of rows, per split node of the path: its node number, the branch taken
     (1: true), its size, its slot, the n * gain of its test and whether the test provably still
     wins (``add_along_path``); then the leaf reached and how many tests on the path are not
     proved (to be searched again).
     """
+    x = inputs[index]
+    rows = input_rows[index]
+    column = outcome_column[index]
     depth = 0
     node = root
     while not is_leaf[node]:
@@ -978,7 +993,7 @@ class TreeStatistics:
         self.outcome_column[index] = column
         self.n_experiences = index + 1
         if index + 1 >= len(self.xlogx):
-            self.xlogx = xlogx_table(max(index + 2, 2 * len(self.xlogx)), self.xlogx)
+            self.xlogx = shared_xlogx_table(index + 2)
         if grew:
             self.reserve_tables(self.next_slot)
         return index
@@ -1024,7 +1039,7 @@ class TreeStatistics:
             self.outcomes = sorted(self.outcome_list, key=outcome_sort_key)
             self._sorted_columns = None
         if end >= len(self.xlogx):
-            self.xlogx = xlogx_table(max(end + 1, 2 * len(self.xlogx)), self.xlogx)
+            self.xlogx = shared_xlogx_table(end + 1)
         self.reserve_tables(self.next_slot)
         return start
 
@@ -1098,8 +1113,8 @@ class TreeStatistics:
         the way: (rows node, went_true, size, slot, n * gain, certain per split of the path; the leaf
         node; how many splits are not certain), see ``walk_and_count``."""
         return walk_and_count(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
-                              compiled.slot, compiled.size, compiled.root, self.inputs[index], self.tables,
-                              self.branch_counts, self.margins, self.rows[index], int(self.outcome_column[index]),
+                              compiled.slot, compiled.size, compiled.root, self.inputs, index, self.tables,
+                              self.branch_counts, self.margins, self.rows, self.outcome_column,
                               len(self.outcome_list), self.xlogx, float(self.min_gain))
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:

@@ -124,6 +124,9 @@ class Leaf:
         return {outcome: count / total for outcome, count in self.counts.items()}
 
 
+_NO_EXPERIENCES = np.zeros(0, dtype=np.int64)  # shared: a node's `_grown` is replaced, never changed in place
+
+
 @dataclass
 class Split:
     """An internal node of the tree: a binary test on one input.
@@ -154,8 +157,7 @@ class Split:
     # Bookkeeping for incremental updates: the node's experiences, those it was grown with (in
     # any order) and those added since (all later), and its row in the tree's table of count
     # tables (see tree_engine.TreeStatistics).
-    _grown: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64), init=False, repr=False,
-                               compare=False)
+    _grown: np.ndarray = field(default_factory=lambda: _NO_EXPERIENCES, init=False, repr=False, compare=False)
     _added: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
     _slot: int = field(default=-1, init=False, repr=False, compare=False)
     _node: int = field(default=-1, init=False, repr=False, compare=False)  # its number in the flattened tree
