@@ -662,6 +662,39 @@ class CompiledTree:
             self.children[2 * parent._node + (1 if went_true else 0)] = top
         return dead_leaves, top
 
+    def rebuilt(self, outcomes: list[Hashable]) -> CompiledTree:
+        """The tree flattened again, without the nodes of replaced subtrees, with columns for ``outcomes``.
+
+        The same arrays ``build`` makes from the nodes (same numbering, pre-order, true branch
+        first), made from these arrays: ``outcomes`` (sorted) must include every outcome here, and
+        a new outcome's column is zero in every leaf.  Node objects get their new numbers.
+        """
+        order = _preorder(self.children, self.is_leaf, self.root)
+        n = len(order)
+        new = CompiledTree(outcomes)
+        new._reserve(n, 0)
+        number = np.full(self.n_nodes, -1, dtype=np.int64)
+        number[order] = np.arange(n)
+        is_leaf = self.is_leaf[order]
+        new.feature[:n] = self.feature[order]
+        new.low[:n] = self.low[order]
+        new.high[:n] = self.high[order]
+        new.children[:2 * n] = number[self.children[(2 * order[:, None] + np.arange(2)).ravel()]]
+        new.is_leaf[:n] = is_leaf
+        leaves = order[is_leaf]
+        new.leaf_number[:n] = -1
+        new.leaf_number[:n][is_leaf] = np.arange(len(leaves))
+        new.slot[:n] = self.slot[order]
+        new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
+        columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
+        new.leaf_probabilities = np.zeros((len(leaves), len(outcomes)))
+        new.leaf_probabilities[:, columns] = self.leaf_probabilities[self.leaf_number[leaves]]
+        new.objects = [self.objects[i] for i in order.tolist()]
+        for i, node in enumerate(new.objects):
+            node._node = i
+        new.n_nodes, new.n_leaves = n, len(leaves)
+        return new
+
     def subtree_slots(self, top: Any) -> list[int]:
         """The slots of the split nodes under node ``top`` (included)."""
         return _subtree_slots(self.children, self.is_leaf, self.slot, top._node).tolist()
@@ -843,6 +876,25 @@ def _subtree_leaves(children, is_leaf, leaf_number, top):  # pragma: no cover
             stack[depth + 1] = children[2 * node + 1]
             depth += 2
     return leaves[:n_leaves].copy(), n_nodes
+
+
+@njit
+def _preorder(children, is_leaf, root):  # pragma: no cover
+    """The nodes reachable from ``root`` in pre-order, the true branch first (``CompiledTree._append``'s order)."""
+    stack = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
+    order = np.empty(is_leaf.shape[0], dtype=np.int64)
+    stack[0] = root
+    depth, n = 1, 0
+    while depth > 0:
+        depth -= 1
+        node = stack[depth]
+        order[n] = node
+        n += 1
+        if not is_leaf[node]:
+            stack[depth] = children[2 * node]  # false branch, popped after the true branch's subtree
+            stack[depth + 1] = children[2 * node + 1]
+            depth += 2
+    return order[:n].copy()
 
 
 @njit

@@ -429,9 +429,7 @@ class C45Tree:
             split._grown = grown.members[starts[i]:ends[i]]
             split._slot = slots[s]
             nodes[i] = split
-        compiled = self._compiled
-        columns = None if compiled is None else [compiled.column.get(o, -1) for o in statistics.outcome_list]
-        return nodes[0], (grown, nodes, columns, slots)
+        return nodes[0], (grown, nodes, slots)
 
     def _grow_in_python(self, indices: np.ndarray) -> Node:
         """Grow the C4.5 subtree of a set of experiences from scratch, level by level: the algorithm.
@@ -496,14 +494,18 @@ class C45Tree:
                  grown: tuple) -> None:
         """Put `node` (grown from `grown`) where the path's node at `depth` (`old`, the leaf when depth == len(path)) was."""
         compiled = self._compiled
-        if compiled is not None and len(compiled.outcomes) == len(self.outcomes_) and not compiled.mostly_unreachable:
+        if compiled is not None:
+            compiled = self._with_every_outcome(compiled)
+            grown_subtree, nodes, slots = grown
+            columns = [compiled.column[outcome] for outcome in self._statistics.outcome_list]
             parent = path[depth - 1] if depth else None
-            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False, grown)
+            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False,
+                                     (grown_subtree, nodes, columns, slots))
             if self._routed is not None and self._routed[1] is compiled:  # rows to route again
                 self._splices.append(splice)
-        else:  # flatten the tree again when it is next asked
-            self._compiled = None
-            self._splices = []
+            if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out
+                self._compiled = compiled.rebuilt(self.outcomes_)
+                self._splices = []
         if depth == 0:
             self.root_ = node
         elif went_true[depth - 1]:
@@ -706,15 +708,20 @@ class C45Tree:
     def _leaf_changed(self, leaf: Leaf) -> None:
         """The counts of ``leaf`` changed, not the tree's structure: update its flattened distribution in place."""
         compiled = self._compiled
-        if compiled is not None and len(compiled.outcomes) == len(self.outcomes_):
-            self._changed_leaves.add(compiled.set_leaf(leaf))
-        else:
-            self._compiled = None
+        if compiled is not None:
+            self._changed_leaves.add(self._with_every_outcome(compiled).set_leaf(leaf))
+
+    def _with_every_outcome(self, compiled: CompiledTree) -> CompiledTree:
+        """``compiled``, or when an outcome arrived since it was made, the tree flattened again with a column for it."""
+        if len(compiled.outcomes) != len(self.outcomes_):
+            compiled = self._compiled = compiled.rebuilt(self.outcomes_)
+            self._splices = []
+        return compiled
 
     def _compile(self) -> CompiledTree:
         if self._compiled is None:
             self._compiled = CompiledTree.build(self.root_, self.outcomes_)  # type: ignore[arg-type]
-        return self._compiled
+        return self._with_every_outcome(self._compiled)
 
 
 # --------------------------------------------------------------------------------------------

@@ -78,11 +78,12 @@ def test_the_spliced_flat_tree_routes_as_the_nodes_and_a_fresh_flattening(seed):
     queries = np.ascontiguousarray(np.unique(X, axis=0))
     tree = C45Tree()
     previous = None
-    splices = 0
+    splices = unreachable_seen = 0
     for i, (x, y) in enumerate(zip(X.tolist(), Y)):
         tree.add(x, y)
         outcomes, probabilities, changed = tree._predict_all(queries)
         splices += len(tree._compiled.objects) > tree._compiled.n_nodes - tree._compiled.n_unreachable
+        unreachable_seen = max(unreachable_seen, tree._compiled.n_unreachable)
         expected_outcomes, expected = tree.predict_many(queries)
         np.testing.assert_array_equal(outcomes, expected_outcomes)
         np.testing.assert_array_equal(probabilities, expected)
@@ -97,7 +98,7 @@ def test_the_spliced_flat_tree_routes_as_the_nodes_and_a_fresh_flattening(seed):
         if changed is not None and previous is not None and len(previous[0]) == len(outcomes):
             np.testing.assert_array_equal(changed, (previous[1] != probabilities).any(axis=1))
         previous = (outcomes, probabilities.copy())
-    assert tree._compiled.n_unreachable > 0  # subtrees were spliced in, not only flattened afresh
+    assert unreachable_seen > 0  # subtrees were spliced in, not only flattened afresh
     assert splices
 
 
@@ -123,3 +124,120 @@ def test_walk_and_count_takes_the_path_of_the_python_nodes(seed):
     assert slots.tolist() == [split._slot for split, _ in path]
     assert sizes.tolist() == [sizes_before[id(split)] + 1 for split, _ in path]
     assert compiled.objects[leaf] is node
+
+
+def grown_by_adding(seed: int, n: int) -> tuple[C45Tree, np.ndarray, list]:
+    """A tree grown one experience at a time (regrowing subtrees, reusing slots, splicing, flattening again)."""
+    X, Y = random_experiences(300 + seed, n)
+    tree = C45Tree()
+    for x, y in zip(X.tolist(), Y):
+        tree.add(x, y)
+    return tree, X, Y
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_every_node_holds_the_experiences_routed_through_it(seed):
+    """A split's experiences (grown ones sorted when asked, then the added ones) and a leaf's are exactly,
+    in arrival order, the stored experiences whose input the tests above the node send to it."""
+    tree, X, _ = grown_by_adding(seed, 400)
+    reached: dict[int, list[int]] = {}
+    for i, x in enumerate(X.tolist()):
+        node = tree.root_
+        while True:
+            reached.setdefault(id(node), []).append(i)
+            if isinstance(node, Leaf):
+                break
+            node = node.true_branch if node.passes(x) else node.false_branch
+    compiled = tree._compile()
+    n_splits = 0
+    for node, _ in tree._walk():
+        assert node._indices == reached[id(node)]
+        assert node.n_experiences == len(reached[id(node)])
+        if isinstance(node, Split):
+            n_splits += 1
+            assert node._index_array().tolist() == reached[id(node)]
+            assert compiled.size[node._node] == node.n_experiences
+    assert n_splits > 3
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_kept_count_tables_are_the_count_tables_of_the_node_experiences(seed):
+    """After regrowths that freed slots (and reused them), each split's slot holds its experiences' count
+    table (zeros elsewhere) and its branches' outcome counts."""
+    tree, X, _ = grown_by_adding(seed, 400)
+    statistics = tree._statistics
+    assert statistics.free_slots or statistics.next_slot > sum(isinstance(n, Split) for n, _ in tree._walk())
+    n_rows, n_outcomes = len(statistics.row_feature), len(statistics.outcome_list)
+    for node, _ in tree._walk():
+        if not isinstance(node, Split):
+            continue
+        members = node._index_array()
+        expected = np.zeros_like(statistics.tables[node._slot])
+        expected[:n_rows, :n_outcomes] = statistics.count_tables([members])[0]
+        np.testing.assert_array_equal(statistics.tables[node._slot], expected)
+        passes = np.array([node.passes(x) for x in X[members]])
+        for branch, side in ((0, passes), (1, ~passes)):
+            counts = np.bincount(statistics.outcome_column[members[side]], minlength=n_outcomes)
+            np.testing.assert_array_equal(statistics.branch_counts[node._slot, branch, :n_outcomes], counts)
+
+
+def test_allocating_many_slots_gives_the_slots_one_at_a_time_would():
+    from rldt_course.tree_engine import TreeStatistics
+
+    one, many = TreeStatistics(1e-12), TreeStatistics(1e-12)
+    for statistics in (one, many):
+        statistics.store_many([[0, 1], [1, 0]], [0, 1])
+        statistics.next_slot = 6
+        statistics.reserve_tables(6)
+        statistics.free_slots = [4, 1, 5]
+    assert many._allocate_slots(5) == [one._allocate_slot() for _ in range(5)] == [5, 1, 4, 6, 7]
+    assert many.free_slots == one.free_slots == [] and many.next_slot == one.next_slot == 8
+    assert many.tables.shape[0] >= 8
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_search_of_kept_nodes_is_best_splits(seed):
+    tree, _, _ = grown_by_adding(seed, 300)
+    statistics = tree._statistics
+    splits = [node for node, _ in tree._walk() if isinstance(node, Split)]
+    slots, sizes = [s._slot for s in splits], [s.n_experiences for s in splits]
+    choices, _ = statistics.best_splits(statistics.tables, np.array(slots), np.array(sizes))
+    packed = statistics.search_nodes(slots, sizes)
+    assert len(packed) == len(choices) == len(splits)
+    for choice, found in zip(choices, packed):
+        assert (choice is None) == (found is None)
+        if choice is not None:
+            assert found == (choice.feature, choice.kind, choice.value, choice.gain, choice.margin)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_flattening_again_from_the_arrays_is_flattening_the_nodes(seed):
+    """``CompiledTree.rebuilt`` (drops replaced subtrees, adds outcome columns) makes the arrays ``build`` makes."""
+    tree, _, _ = grown_by_adding(seed, 300)
+    compiled = tree._compile()
+    outcomes = tree.outcomes_
+    widened = sorted(outcomes + [-7, 99.5])  # outcomes no leaf has seen yet
+    for targets in (outcomes, widened):
+        rebuilt = compiled.rebuilt(targets)
+        fresh = CompiledTree.build(copy.deepcopy(tree.root_), targets)
+        assert rebuilt.n_nodes == fresh.n_nodes and rebuilt.n_leaves == fresh.n_leaves and rebuilt.n_unreachable == 0
+        n, leaves = fresh.n_nodes, fresh.n_leaves
+        for name in ("feature", "low", "high", "is_leaf", "leaf_number", "slot"):
+            np.testing.assert_array_equal(getattr(rebuilt, name)[:n], getattr(fresh, name)[:n], err_msg=name)
+        np.testing.assert_array_equal(rebuilt.children[:2 * n], fresh.children[:2 * n])
+        splits = ~fresh.is_leaf[:n]
+        np.testing.assert_array_equal(rebuilt.size[:n][splits], fresh.size[:n][splits])
+        np.testing.assert_array_equal(rebuilt.leaf_probabilities[:leaves], fresh.leaf_probabilities[:leaves])
+        np.testing.assert_array_equal(rebuilt.outcomes, fresh.outcomes)
+        assert [node for node in rebuilt.objects] == [node for node in fresh.objects]
+        assert [node._node for node in rebuilt.objects] == list(range(n))
+        compiled = rebuilt
+
+
+def test_the_shared_xlogx_table_is_the_table():
+    from rldt_course.tree_engine import shared_xlogx_table, xlogx_table
+
+    table = shared_xlogx_table(3000)
+    assert len(table) >= 3000
+    np.testing.assert_array_equal(table[:3000], xlogx_table(3000))
+    assert shared_xlogx_table(10) is shared_xlogx_table(20)  # computed once, not per tree
