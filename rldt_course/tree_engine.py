@@ -1261,6 +1261,9 @@ def outcome_sort_key(outcome: Hashable) -> tuple:
 
 
 def check_outcome(y: Any) -> Hashable:
+    kind = type(y)
+    if kind is int or kind is bool or kind is float and y == y:  # the common outcomes, fine as they are (y == y: not NaN)
+        return y
     if isinstance(y, np.generic):
         y = y.item()
     try:
