@@ -5,7 +5,7 @@ Run with ``python -m benchmarks.bench_trees``.  Targets (issue 2's tree work): `
 stochastic outcome; ``predict_many`` on 10,000 rows under 5 ms median.  Issue 12: RL-DT's four
 trees fed experiment 2's recorded experience stream (``benchmarks/data/experiment2_stream.npz``,
 see ``benchmarks.experience_stream``), add + predict at most 240 us per experience, exact
-(``--stream`` runs only that).
+(``--stream`` runs only that); the same stream's adds alone are what RL-DT's ``TreeModel.add`` costs.
 """
 
 from __future__ import annotations
@@ -58,11 +58,12 @@ def time_adds(tree: C45Tree, X: np.ndarray, Y: np.ndarray) -> tuple[list[float],
     return wall, cpu
 
 
-def replay_stream(stream: dict, make_tree=C45Tree) -> tuple[float, list]:
+def replay_stream(stream: dict, make_tree=C45Tree, predict: bool = True) -> tuple[float, list]:
     """CPU seconds to feed the stream to RL-DT's trees, each experience added and then predicted at its input.
 
     The trees are the model's: one per state feature (its relative change), the reward and the
-    termination tree.  Returns the seconds and the trees.
+    termination tree.  ``predict=False``: only the adds (what ``TreeModel.add`` costs).  Returns
+    the seconds and the trees.
     """
     inputs, changes = stream["inputs"].tolist(), stream["changes"].tolist()
     rewards, terminated = stream["rewards"].tolist(), stream["terminated"].tolist()
@@ -71,7 +72,8 @@ def replay_stream(stream: dict, make_tree=C45Tree) -> tuple[float, list]:
     for x, change, reward, end in zip(inputs, changes, rewards, terminated):
         for tree, y in zip(trees, (*change, reward, end)):
             tree.add(x, y)
-            tree.predict(x)
+            if predict:
+                tree.predict(x)
     return time.process_time() - start, trees
 
 
@@ -91,6 +93,8 @@ def bench_stream(repeats: int = 3) -> float:
         assert tree.to_text() == C45Tree.from_data(stream["inputs"], Y).to_text(), "incremental tree differs"
     report(f"C4.5 add + predict, experiment 2's stream ({n} experiences, 4 trees)",
            statistics.median(seconds) * 1e6, "us", "<= 240 us per experience")
+    adds = [replay_stream(stream, predict=False)[0] / n for _ in range(repeats)]
+    report("C4.5 add alone, the same stream (4 trees)", statistics.median(adds) * 1e6, "us")
     return statistics.median(seconds)
 
 

@@ -20,7 +20,9 @@ changes which tree is grown.
 * **Growth** (``TreeStatistics.grow``): ``C45Tree._grow_in_python``, the growth of a subtree as
   the algorithm states it, compiled (the same tests, gains and experiences, node for node).
 * **Routing** (``CompiledTree``): the tree flattened into arrays, to predict many inputs at once.
-  A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again.
+  A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again;
+  when replaced subtrees fill most of the arrays, or a new outcome needs a column, the arrays are
+  laid out again from themselves (``CompiledTree.rebuilt``), not from the Python nodes.
 * **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).
 
 The compiled functions (numba, cached on disk after the first run) compute with integers or in
