@@ -364,13 +364,15 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
 
 @njit
 def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, inputs, index, tables,
-                   branch_counts, margins, input_rows, outcome_column, n_outcomes, xlogx, min_gain):  # pragma: no cover
-    """Walk experience ``index`` down the flattened tree and count it at every split on the way.
+                   branch_counts, margins, input_rows, outcome_column, n_outcomes, xlogx, min_gain, order,
+                   block):  # pragma: no cover
+    """Walk experience ``index`` down the flattened tree, count it at every split on the way, and
+    search again the splits whose test is not proved to win.
 
     Returns one array of rows, per split node of the path: its node number, the branch taken
     (1: true), its size, its slot, the n * gain of its test and whether the test provably still
-    wins (``add_along_path``); then the leaf reached and how many tests on the path are not
-    proved (to be searched again).
+    wins (``add_along_path``); then the leaf reached; then the search (``_search_nodes``, layout
+    ``order``, ``block``) of the unproved splits, in path order.
     """
     x = inputs[index]
     rows = input_rows[index]
@@ -409,7 +411,17 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
         walk[4, d] = gains[d]
         walk[5, d] = certain[d]
         n_uncertain += not certain[d]
-    return walk, node, n_uncertain
+    if n_uncertain == 0:  # most adds: every test on the path proved
+        return walk, node, np.empty((0, 5), dtype=np.int64)
+    to_search = np.empty(n_uncertain, dtype=np.int64)
+    sizes_searched = np.empty(n_uncertain, dtype=np.int64)
+    p = 0
+    for d in range(depth):
+        if not certain[d]:
+            to_search[p] = slots[d]
+            sizes_searched[p] = sizes[d]
+            p += 1
+    return walk, node, _search_nodes(tables, to_search, n_outcomes, sizes_searched, order, block, xlogx, min_gain)
 
 # --------------------------------------------------------------------------------------------
 # Growing a subtree, compiled
@@ -1120,6 +1132,10 @@ class TreeStatistics:
         packed = _search_nodes(self.tables, np.array(slots, dtype=np.int64), len(self.outcome_list),
                                np.array(sizes, dtype=np.int64), layout.order, layout.block, self.xlogx,
                                float(self.min_gain))
+        return self.choices(packed, sizes)
+
+    def choices(self, packed: np.ndarray, sizes: list[int]) -> list[tuple[int, str, float, float, int] | None]:
+        """The packed search of nodes of ``sizes`` experiences as (feature, kind, value, gain in bits, margin), or None."""
         row_feature, row_value = self.row_feature, self.row_value
         return [(row_feature[row], NUMERIC if numeric else CATEGORICAL, row_value[row], gain / (size * FIXED_POINT_SCALE),
                  margin) if found else None
@@ -1162,14 +1178,16 @@ class TreeStatistics:
         """``outcome -> count`` from counts per table column, in sorted outcome order, zeros left out."""
         return {outcome: per_column[k] for k, outcome in self.sorted_columns() if per_column[k]}
 
-    def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple[np.ndarray, int, int]:
+    def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple[np.ndarray, int, np.ndarray]:
         """Walk experience ``index`` down the flattened tree ``compiled``, counting it at every split on
-        the way: (rows node, went_true, size, slot, n * gain, certain per split of the path; the leaf
-        node; how many splits are not certain), see ``walk_and_count``."""
+        the way and searching the unproved ones again: (rows node, went_true, size, slot, n * gain,
+        certain per split of the path; the leaf node; the packed search of the unproved splits, see
+        ``choices``), see ``walk_and_count``."""
+        layout = self._layout if self._layout is not None else self.layout()
         return walk_and_count(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                               compiled.slot, compiled.size, compiled.root, self.inputs, index, self.tables,
                               self.branch_counts, self.margins, self.rows, self.outcome_column,
-                              len(self.outcome_list), self.xlogx, float(self.min_gain))
+                              len(self.outcome_list), self.xlogx, float(self.min_gain), layout.order, layout.block)
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
         """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""

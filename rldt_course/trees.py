@@ -322,7 +322,7 @@ class C45Tree:
         # Walk the experience down to its leaf, remembering the path, and count it at every split
         # on the way (compiled, on the flattened tree: tree_engine.walk_and_count).
         compiled = self._compiled if self._compiled is not None else self._compile()
-        walk, leaf_number, n_uncertain = statistics.walk_and_count(compiled, index)
+        walk, leaf_number, searched = statistics.walk_and_count(compiled, index)
         numbers, went_true, sizes, slots, gains, certain = walk.tolist()
         objects = compiled.objects
         path: list[Split] = [objects[number] for number in numbers]
@@ -335,9 +335,9 @@ class C45Tree:
             for split, gain, size in zip(path, gains, sizes):
                 split._added.append(index)
                 split.gain = gain / (size * scale)  # its gain in bits (TreeStatistics.bits)
-            if n_uncertain:
+            if len(searched):  # the tests not proved: searched again in the same compiled call
                 to_search = [depth for depth, proved in enumerate(certain) if not proved]
-                choices = statistics.search_nodes([slots[d] for d in to_search], [sizes[d] for d in to_search])
+                choices = statistics.choices(searched, [sizes[d] for d in to_search])
                 for depth, choice in zip(to_search, choices):
                     split = path[depth]
                     if choice is not None and choice[:3] == (split.feature, split.kind, split.value):

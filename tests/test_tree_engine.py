@@ -110,9 +110,11 @@ def test_walk_and_count_takes_the_path_of_the_python_nodes(seed):
     compiled = tree._compile()
     index = statistics.store(X[-1].tolist(), Y[-1])
     sizes_before = {id(node): len(node._indices) for node, _ in tree._walk() if isinstance(node, Split)}
-    walk, leaf, n_uncertain = statistics.walk_and_count(compiled, index)
+    walk, leaf, searched = statistics.walk_and_count(compiled, index)
     numbers, went_true, sizes, slots, _, certain = (np.asarray(row) for row in walk)
-    assert n_uncertain == len(certain) - int(certain.sum())
+    unproved = ~certain.astype(bool)
+    assert statistics.choices(searched, sizes[unproved].tolist()) == statistics.search_nodes(
+        slots[unproved].tolist(), sizes[unproved].tolist())
     path, node = [], tree.root_
     x = X[-1].tolist()
     while isinstance(node, Split):
