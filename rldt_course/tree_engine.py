@@ -479,44 +479,45 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             if outcome_column[perm[i]] != first:
                 pure = False
                 break
-        split_here = False
-        if pure:  # one outcome: a leaf
-            counts[node, first] = size_here
-        else:
-            if n_splits == split_capacity:  # room for one more count table
-                split_capacity *= 2
-                tables = _grown_rows(tables, split_capacity)
-                feature = _grown_rows(feature, split_capacity)
-                numeric = _grown_rows(numeric, split_capacity)
-                value = _grown_rows(value, split_capacity)
-                gain = _grown_rows(gain, split_capacity)
-                margin = _grown_rows(margin, split_capacity)
-                true_counts = _grown_rows(true_counts, split_capacity)
-            table = tables[n_splits]
-            table[:, :] = 0
-            for i in range(lo, hi):
-                member = perm[i]
-                column = outcome_column[member]
-                for f in range(d):
-                    table[rows[member, f], column] += 1
-            slot[0] = n_splits
-            size[0] = size_here
-            threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
-            _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
-                                is_numeric, chosen_gain, chosen_margin, yes, totals)
-            for k in range(n_outcomes):
-                counts[node, k] = totals[0, k]
-            split_here = found[0]
-        if not split_here:  # a leaf: does it hold one input only (then no test can ever split it)?
-            same = True
-            for i in range(lo + 1, hi):
-                for f in range(d):
-                    if inputs[perm[i], f] != inputs[perm[lo], f]:
-                        same = False
-                        break
-                if not same:
+        # Do its experiences all have the same input?  Then no test can split them (now or ever).
+        same = True
+        for i in range(lo + 1, hi):
+            for f in range(d):
+                if inputs[perm[i], f] != inputs[perm[lo], f]:
+                    same = False
                     break
+            if not same:
+                break
+        if pure or same:  # one outcome, or one input (every test would leave a branch empty): a leaf
+            for i in range(lo, hi):
+                counts[node, outcome_column[perm[i]]] += 1
             one_input[node] = same
+            continue
+        if n_splits == split_capacity:  # room for one more count table
+            split_capacity *= 2
+            tables = _grown_rows(tables, split_capacity)
+            feature = _grown_rows(feature, split_capacity)
+            numeric = _grown_rows(numeric, split_capacity)
+            value = _grown_rows(value, split_capacity)
+            gain = _grown_rows(gain, split_capacity)
+            margin = _grown_rows(margin, split_capacity)
+            true_counts = _grown_rows(true_counts, split_capacity)
+        table = tables[n_splits]
+        table[:, :] = 0
+        for i in range(lo, hi):
+            member = perm[i]
+            column = outcome_column[member]
+            for f in range(d):
+                table[rows[member, f], column] += 1
+        slot[0] = n_splits
+        size[0] = size_here
+        threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
+        _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
+                            is_numeric, chosen_gain, chosen_margin, yes, totals)
+        for k in range(n_outcomes):
+            counts[node, k] = totals[0, k]
+        if not found[0]:  # no test gains enough: a leaf (of several inputs)
+            one_input[node] = False
             continue
         # A split: record its test and divide its experiences, keeping their order, true branch first.
         s = n_splits
