@@ -823,6 +823,25 @@ class CompiledTree:
             row[self.column[outcome]] = count / total
         return number
 
+    def update_routing(self, X: np.ndarray, leaves: np.ndarray, probabilities: np.ndarray,
+                       splices: list[tuple[np.ndarray, int]], changed_leaves: set[int]) -> np.ndarray:
+        """Bring the kept routing of ``X`` up to date, in place; which rows' distributions changed.
+
+        ``leaves[r]`` is the leaf row r reached and ``probabilities[r]`` its distribution, as of
+        the last call.  Since then ``splices`` (in order: a later one may replace an earlier one's
+        leaves) replaced subtrees: rows in their dead leaves are routed again from the new subtree's
+        root; ``changed_leaves`` got new counts.  Those rows take their leaf's distribution now.
+        """
+        if splices:
+            dead = np.concatenate([dead_leaves for dead_leaves, _ in splices])
+            ends = np.cumsum([len(dead_leaves) for dead_leaves, _ in splices])
+            tops = np.array([top for _, top in splices], dtype=np.int64)
+        else:
+            dead, ends, tops = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return _update_routing(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                               self.leaf_probabilities, self.n_leaves, X, leaves, probabilities, dead,
+                               ends.astype(np.int64), tops, np.array(sorted(changed_leaves), dtype=np.int64))
+
     def route(self, X: np.ndarray, start: int | None = None) -> np.ndarray:
         """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
         return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
@@ -929,6 +948,46 @@ def _subtree_slots(children, is_leaf, node_slot, top):  # pragma: no cover
             stack[depth + 1] = children[2 * node + 1]
             depth += 2
     return slots[:n_slots].copy()
+
+
+@njit
+def _update_routing(feature, low, high, children, is_leaf, leaf_number, leaf_probabilities, n_leaves, X, leaves,
+                    probabilities, dead, ends, tops, changed_leaves):  # pragma: no cover
+    """``CompiledTree.update_routing`` compiled; the splices' dead leaves are ``dead[ends[j-1]:ends[j]]``."""
+    n_rows = X.shape[0]
+    touched = np.zeros(n_rows, dtype=np.bool_)
+    marked = np.zeros(n_leaves, dtype=np.bool_)
+    begin = 0
+    for j in range(tops.shape[0]):
+        marked[:] = False
+        for i in range(begin, ends[j]):
+            marked[dead[i]] = True
+        begin = ends[j]
+        for row in range(n_rows):
+            if marked[leaves[row]]:
+                node = tops[j]
+                while not is_leaf[node]:
+                    x = X[row, feature[node]]
+                    passes = (x >= low[node]) != (x > high[node])
+                    node = children[2 * node + (1 if passes else 0)]
+                leaves[row] = leaf_number[node]
+                touched[row] = True
+    if changed_leaves.shape[0]:
+        marked[:] = False
+        for i in range(changed_leaves.shape[0]):
+            marked[changed_leaves[i]] = True
+        for row in range(n_rows):
+            if marked[leaves[row]]:
+                touched[row] = True
+    changed = np.zeros(n_rows, dtype=np.bool_)
+    for row in range(n_rows):
+        if touched[row]:
+            leaf = leaves[row]
+            for k in range(probabilities.shape[1]):
+                if probabilities[row, k] != leaf_probabilities[leaf, k]:
+                    changed[row] = True
+                probabilities[row, k] = leaf_probabilities[leaf, k]
+    return changed
 
 
 @njit

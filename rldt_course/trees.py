@@ -574,24 +574,8 @@ class C45Tree:
             self._changed_leaves, self._splices = set(), []
             return compiled.outcomes.copy(), self._routed[3], None
         _, _, leaves, probabilities = routed
-        touched = np.zeros(len(X), dtype=bool)
-        for dead_leaves, top in self._splices:  # in order: a later splice may replace an earlier one's leaves
-            dead = np.zeros(compiled.n_leaves, dtype=bool)
-            dead[dead_leaves] = True
-            rows = np.flatnonzero(dead[leaves])
-            if rows.size:
-                leaves[rows] = compiled.route(X[rows], top)
-                touched[rows] = True
-        if self._changed_leaves:
-            changed_leaf = np.zeros(compiled.n_leaves, dtype=bool)
-            changed_leaf[list(self._changed_leaves)] = True
-            touched |= changed_leaf[leaves]
+        changed = compiled.update_routing(X, leaves, probabilities, self._splices, self._changed_leaves)
         self._changed_leaves, self._splices = set(), []
-        rows = np.flatnonzero(touched)
-        new = compiled.leaf_probabilities[leaves[rows]]
-        changed = np.zeros(len(X), dtype=bool)
-        changed[rows[(new != probabilities[rows]).any(axis=1)]] = True
-        probabilities[rows] = new
         return compiled.outcomes.copy(), probabilities, changed
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
