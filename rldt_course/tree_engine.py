@@ -623,6 +623,9 @@ class GrownSubtree(NamedTuple):
 # --------------------------------------------------------------------------------------------
 # Routing many inputs at once
 # --------------------------------------------------------------------------------------------
+_NO_NUMBERS = np.zeros(0, dtype=np.int64)  # an empty list of node or leaf numbers (never written to)
+
+
 class CompiledTree:
     """The tree flattened into arrays, so many inputs are routed at once, compiled.
 
@@ -834,13 +837,14 @@ class CompiledTree:
         """
         if splices:
             dead = np.concatenate([dead_leaves for dead_leaves, _ in splices])
-            ends = np.cumsum([len(dead_leaves) for dead_leaves, _ in splices])
+            ends = np.cumsum([len(dead_leaves) for dead_leaves, _ in splices], dtype=np.int64)
             tops = np.array([top for _, top in splices], dtype=np.int64)
         else:
-            dead, ends, tops = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+            dead = ends = tops = _NO_NUMBERS
+        changed = np.fromiter(changed_leaves, dtype=np.int64, count=len(changed_leaves)) if changed_leaves else _NO_NUMBERS
         return _update_routing(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
-                               self.leaf_probabilities, self.n_leaves, X, leaves, probabilities, dead,
-                               ends.astype(np.int64), tops, np.array(sorted(changed_leaves), dtype=np.int64))
+                               self.leaf_probabilities, self.n_leaves, X, leaves, probabilities, dead, ends, tops,
+                               changed)
 
     def route(self, X: np.ndarray, start: int | None = None) -> np.ndarray:
         """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
