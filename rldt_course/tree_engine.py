@@ -841,7 +841,9 @@ class CompiledTree:
             tops = np.array([top for _, top in splices], dtype=np.int64)
         else:
             dead = ends = tops = _NO_NUMBERS
-        changed = np.fromiter(changed_leaves, dtype=np.int64, count=len(changed_leaves)) if changed_leaves else _NO_NUMBERS
+        changed = _NO_NUMBERS
+        if changed_leaves:
+            changed = np.fromiter(changed_leaves, dtype=np.int64, count=len(changed_leaves))
         return _update_routing(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
                                self.leaf_probabilities, self.n_leaves, X, leaves, probabilities, dead, ends, tops,
                                changed)
@@ -1199,10 +1201,11 @@ class TreeStatistics:
         return self.choices(packed, sizes)
 
     def choices(self, packed: np.ndarray, sizes: list[int]) -> list[tuple[int, str, float, float, int] | None]:
-        """The packed search of nodes of ``sizes`` experiences as (feature, kind, value, gain in bits, margin), or None."""
+        """The packed search of nodes of ``sizes`` experiences: (feature, kind, value, gain in bits, margin) or None."""
         row_feature, row_value = self.row_feature, self.row_value
-        return [(row_feature[row], NUMERIC if numeric else CATEGORICAL, row_value[row], gain / (size * FIXED_POINT_SCALE),
-                 margin) if found else None
+        scale = FIXED_POINT_SCALE
+        return [(row_feature[row], NUMERIC if numeric else CATEGORICAL, row_value[row], gain / (size * scale), margin)
+                if found else None
                 for (found, row, numeric, gain, margin), size in zip(packed.tolist(), sizes)]
 
     @staticmethod

@@ -411,14 +411,17 @@ class C45Tree:
         split_of, one_input, counts = grown.split_of.tolist(), grown.one_input.tolist(), grown.counts.tolist()
         features, numeric, values = grown.feature.tolist(), grown.numeric.tolist(), grown.value.tolist()
         gains = grown.gain.tolist()
-        sorted_columns = statistics.sorted_columns()
+        sorted_columns, outcome_list = statistics.sorted_columns(), statistics.outcome_list
         bits = statistics.bits
         nodes: list[Node] = [None] * len(starts)  # type: ignore[list-item]
         for i in range(len(starts) - 1, -1, -1):  # children come after their parent
             s = split_of[i]
             if s < 0:
-                per_column = counts[i]
-                leaf = Leaf({outcome: per_column[k] for k, outcome in sorted_columns if per_column[k]})
+                per_column, size = counts[i], ends[i] - starts[i]
+                if size in per_column:  # pure: all its experiences in one column
+                    leaf = Leaf({outcome_list[per_column.index(size)]: size})
+                else:
+                    leaf = Leaf({outcome: per_column[k] for k, outcome in sorted_columns if per_column[k]})
                 leaf._indices = members[starts[i]:ends[i]]
                 leaf._one_input = one_input[i]
                 nodes[i] = leaf
