@@ -79,9 +79,11 @@ def replay_stream(stream: dict, make_tree=C45Tree, predict: bool = True) -> tupl
 
 def bench_stream(repeats: int = 3) -> float:
     """Median over ``repeats`` replays of the CPU time per experience of ``replay_stream`` (seconds)."""
-    from benchmarks.experience_stream import load
+    from benchmarks.experience_stream import load, stale_warning
 
     stream = load()
+    if stale_warning(stream):
+        print("warning:", stale_warning(stream))
     n = len(stream["rewards"])
     seconds = []
     for _ in range(repeats):

@@ -49,7 +49,7 @@ def record(path: Path = STREAM_PATH, n_episodes: int = 1500) -> dict:
         "changes": table[:, 1 + n_features: 1 + 2 * n_features].astype(np.int16),
         "rewards": table[:, -2],
         "terminated": table[:, -1].astype(bool),
-        "kick_table_sha256": np.array(hashlib.sha256(kick_table_path("default").read_bytes()).hexdigest()),
+        "kick_table_sha256": np.array(table_in_force()),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, **arrays)
@@ -60,6 +60,21 @@ def load(path: Path = STREAM_PATH) -> dict:
     """The recorded stream: ``inputs`` (n, 1 + features), ``changes`` (n, features), ``rewards``, ``terminated``."""
     with np.load(path) as data:
         return {key: data[key] for key in data.files}
+
+
+def table_in_force() -> str:
+    """SHA-256 of the shipped random-ball kick table, the table a stream recorded today would come from."""
+    return hashlib.sha256(kick_table_path("default").read_bytes()).hexdigest()
+
+
+def stale_warning(stream: dict) -> str | None:
+    """Why the stream is not today's experiment-2 workload (recorded against another kick table), or None."""
+    recorded = str(stream["kick_table_sha256"])
+    if recorded == table_in_force():
+        return None
+    return (f"the stream was recorded against the kick table {recorded[:12]}..., not the shipped "
+            f"{table_in_force()[:12]}...: it times the trees on an older workload; re-record it with "
+            "python -m benchmarks.experience_stream")
 
 
 if __name__ == "__main__":
