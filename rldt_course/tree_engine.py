@@ -20,7 +20,9 @@ changes which tree is grown.
 * **Growth** (``TreeStatistics.grow``): ``C45Tree._grow_in_python``, the growth of a subtree as
   the algorithm states it, compiled (the same tests, gains and experiences, node for node).
 * **Routing** (``CompiledTree``): the tree flattened into arrays, to predict many inputs at once.
-  A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again.
+  A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again;
+  when replaced subtrees fill most of the arrays, or a new outcome needs a column, the arrays are
+  laid out again from themselves (``CompiledTree.rebuilt``), not from the Python nodes.
 * **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).
 
 The compiled functions (numba, cached on disk after the first run) compute with integers or in
@@ -67,6 +69,18 @@ def xlogx_table(size: int, previous: np.ndarray | None = None) -> np.ndarray:
     new = [round(c * math.log2(c) * FIXED_POINT_SCALE) if c > 1 else 0 for c in range(start, size)]
     table = np.array(new, dtype=np.int64)
     return table if previous is None else np.concatenate([previous, table])
+
+
+_shared_xlogx = xlogx_table(2)
+
+
+def shared_xlogx_table(size: int) -> np.ndarray:
+    """``xlogx_table`` of at least ``size`` entries, computed once for every tree (the entries never differ)."""
+    global _shared_xlogx
+    if len(_shared_xlogx) < size:
+        # Writable, so the compiled functions see one array type, but no tree ever writes to it.
+        _shared_xlogx = xlogx_table(max(size, 2 * len(_shared_xlogx)), _shared_xlogx)
+    return _shared_xlogx
 
 
 # --------------------------------------------------------------------------------------------
@@ -263,6 +277,33 @@ def best_splits(tables: np.ndarray, slots: np.ndarray, n_outcomes: int, sizes: n
                        true_counts, totals)
 
 
+@njit
+def _search_nodes(tables, slots, n_outcomes, sizes, order, block, xlogx, min_gain):  # pragma: no cover
+    """``best_splits`` for a few nodes of the kept tables, packed: per node (found, table row of the
+    tested value, numeric, n * gain, margin)."""
+    n = slots.shape[0]
+    thresholds = np.empty(n, dtype=np.float64)
+    for p in range(n):
+        thresholds[p] = max(float(TIE_TOLERANCE), min_gain * sizes[p] * FIXED_POINT_SCALE)
+    found = np.zeros(n, dtype=np.bool_)
+    position = np.zeros(n, dtype=np.int64)
+    numeric = np.zeros(n, dtype=np.bool_)
+    gain = np.zeros(n, dtype=np.int64)
+    margin = np.zeros(n, dtype=np.int64)
+    true_counts = np.zeros((n, n_outcomes), dtype=np.int64)
+    totals = np.zeros((n, n_outcomes), dtype=np.int64)
+    _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds, found, position, numeric,
+                        gain, margin, true_counts, totals)
+    packed = np.empty((n, 5), dtype=np.int64)
+    for p in range(n):
+        packed[p, 0] = found[p]
+        packed[p, 1] = order[position[p]]
+        packed[p, 2] = numeric[p]
+        packed[p, 3] = gain[p]
+        packed[p, 4] = margin[p]
+    return packed
+
+
 # --------------------------------------------------------------------------------------------
 # One more experience along a path: the count tables and the bound
 # --------------------------------------------------------------------------------------------
@@ -322,20 +363,27 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
 
 
 @njit
-def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, x, tables, branch_counts,
-                   margins, rows, column, n_outcomes, xlogx, min_gain):  # pragma: no cover
-    """Walk input ``x`` down the flattened tree and count its experience at every split on the way.
+def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, inputs, index, tables,
+                   branch_counts, margins, input_rows, outcome_column, n_outcomes, xlogx, min_gain, order,
+                   block):  # pragma: no cover
+    """Walk experience ``index`` down the flattened tree, count it at every split on the way, and
+    search again the splits whose test is not proved to win.
 
-    Returns the split nodes of the path, the branch taken at each, the node's size, n * gain and
-    whether its test provably still wins (``add_along_path``), and the leaf reached.
+    Returns one array of rows, per split node of the path: its node number, the branch taken
+    (1: true), its size, its slot, the n * gain of its test and whether the test provably still
+    wins (``add_along_path``); then the leaf reached; then the search (``_search_nodes``, layout
+    ``order``, ``block``) of the unproved splits, in path order.
     """
+    x = inputs[index]
+    rows = input_rows[index]
+    column = outcome_column[index]
     depth = 0
     node = root
     while not is_leaf[node]:
         value = x[feature[node]]
         node = children[2 * node + (1 if (value >= low[node]) != (value > high[node]) else 0)]
         depth += 1
-    path = np.empty(depth, dtype=np.int64)
+    walk = np.empty((6, depth), dtype=np.int64)
     went_true = np.empty(depth, dtype=np.bool_)
     slots = np.empty(depth, dtype=np.int64)
     sizes = np.empty(depth, dtype=np.int64)
@@ -344,7 +392,7 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
     for d in range(depth):
         value = x[feature[node]]
         passes = (value >= low[node]) != (value > high[node])
-        path[d] = node
+        walk[0, d] = node
         went_true[d] = passes
         node_size[node] += 1
         slots[d] = node_slot[node]
@@ -355,7 +403,25 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
     certain = np.empty(depth, dtype=np.bool_)
     add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
                    thresholds, gains, certain)
-    return path, went_true, slots, sizes, gains, certain, node
+    n_uncertain = 0
+    for d in range(depth):
+        walk[1, d] = went_true[d]
+        walk[2, d] = sizes[d]
+        walk[3, d] = slots[d]
+        walk[4, d] = gains[d]
+        walk[5, d] = certain[d]
+        n_uncertain += not certain[d]
+    if n_uncertain == 0:  # most adds: every test on the path proved
+        return walk, node, np.empty((0, 5), dtype=np.int64)
+    to_search = np.empty(n_uncertain, dtype=np.int64)
+    sizes_searched = np.empty(n_uncertain, dtype=np.int64)
+    p = 0
+    for d in range(depth):
+        if not certain[d]:
+            to_search[p] = slots[d]
+            sizes_searched[p] = sizes[d]
+            p += 1
+    return walk, node, _search_nodes(tables, to_search, n_outcomes, sizes_searched, order, block, xlogx, min_gain)
 
 # --------------------------------------------------------------------------------------------
 # Growing a subtree, compiled
@@ -413,44 +479,45 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             if outcome_column[perm[i]] != first:
                 pure = False
                 break
-        split_here = False
-        if pure:  # one outcome: a leaf
-            counts[node, first] = size_here
-        else:
-            if n_splits == split_capacity:  # room for one more count table
-                split_capacity *= 2
-                tables = _grown_rows(tables, split_capacity)
-                feature = _grown_rows(feature, split_capacity)
-                numeric = _grown_rows(numeric, split_capacity)
-                value = _grown_rows(value, split_capacity)
-                gain = _grown_rows(gain, split_capacity)
-                margin = _grown_rows(margin, split_capacity)
-                true_counts = _grown_rows(true_counts, split_capacity)
-            table = tables[n_splits]
-            table[:, :] = 0
-            for i in range(lo, hi):
-                member = perm[i]
-                column = outcome_column[member]
-                for f in range(d):
-                    table[rows[member, f], column] += 1
-            slot[0] = n_splits
-            size[0] = size_here
-            threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
-            _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
-                                is_numeric, chosen_gain, chosen_margin, yes, totals)
-            for k in range(n_outcomes):
-                counts[node, k] = totals[0, k]
-            split_here = found[0]
-        if not split_here:  # a leaf: does it hold one input only (then no test can ever split it)?
-            same = True
-            for i in range(lo + 1, hi):
-                for f in range(d):
-                    if inputs[perm[i], f] != inputs[perm[lo], f]:
-                        same = False
-                        break
-                if not same:
+        # Do its experiences all have the same input?  Then no test can split them (now or ever).
+        same = True
+        for i in range(lo + 1, hi):
+            for f in range(d):
+                if inputs[perm[i], f] != inputs[perm[lo], f]:
+                    same = False
                     break
+            if not same:
+                break
+        if pure or same:  # one outcome, or one input (every test would leave a branch empty): a leaf
+            for i in range(lo, hi):
+                counts[node, outcome_column[perm[i]]] += 1
             one_input[node] = same
+            continue
+        if n_splits == split_capacity:  # room for one more count table
+            split_capacity *= 2
+            tables = _grown_rows(tables, split_capacity)
+            feature = _grown_rows(feature, split_capacity)
+            numeric = _grown_rows(numeric, split_capacity)
+            value = _grown_rows(value, split_capacity)
+            gain = _grown_rows(gain, split_capacity)
+            margin = _grown_rows(margin, split_capacity)
+            true_counts = _grown_rows(true_counts, split_capacity)
+        table = tables[n_splits]
+        table[:, :] = 0
+        for i in range(lo, hi):
+            member = perm[i]
+            column = outcome_column[member]
+            for f in range(d):
+                table[rows[member, f], column] += 1
+        slot[0] = n_splits
+        size[0] = size_here
+        threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
+        _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
+                            is_numeric, chosen_gain, chosen_margin, yes, totals)
+        for k in range(n_outcomes):
+            counts[node, k] = totals[0, k]
+        if not found[0]:  # no test gains enough: a leaf (of several inputs)
+            one_input[node] = False
             continue
         # A split: record its test and divide its experiences, keeping their order, true branch first.
         s = n_splits
@@ -507,6 +574,24 @@ def _grown_rows(array, capacity):  # pragma: no cover
     return grown
 
 
+@njit
+def _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, true_counts, counts, split_of,
+                        margin):  # pragma: no cover
+    """Copy the count tables, branch counts and margins of a grown subtree's splits into their slots."""
+    n_rows, n_outcomes = grown_tables.shape[1], grown_tables.shape[2]
+    for i in range(split_of.shape[0]):
+        s = split_of[i]
+        if s < 0:
+            continue
+        slot = slots[s]
+        tables[slot] = 0  # a reused slot still holds its previous node's table
+        tables[slot, :n_rows, :n_outcomes] = grown_tables[s]
+        for k in range(n_outcomes):
+            branch_counts[slot, 0, k] = true_counts[s, k]
+            branch_counts[slot, 1, k] = counts[i, k] - true_counts[s, k]
+        margins[slot] = margin[s]
+
+
 class GrownSubtree(NamedTuple):
     """A subtree ``grow_subtree`` grew: its nodes in arrays, node 0 the root, children after their parent.
 
@@ -538,6 +623,9 @@ class GrownSubtree(NamedTuple):
 # --------------------------------------------------------------------------------------------
 # Routing many inputs at once
 # --------------------------------------------------------------------------------------------
+_NO_NUMBERS = np.zeros(0, dtype=np.int64)  # an empty list of node or leaf numbers (never written to)
+
+
 class CompiledTree:
     """The tree flattened into arrays, so many inputs are routed at once, compiled.
 
@@ -592,6 +680,43 @@ class CompiledTree:
             self.children[2 * parent._node + (1 if went_true else 0)] = top
         return dead_leaves, top
 
+    def rebuilt(self, outcomes: list[Hashable]) -> CompiledTree:
+        """The tree flattened again, without the nodes of replaced subtrees, with columns for ``outcomes``.
+
+        The same arrays ``build`` makes from the nodes (same numbering, pre-order, true branch
+        first), made from these arrays: ``outcomes`` (sorted) must include every outcome here, and
+        a new outcome's column is zero in every leaf.  Node objects get their new numbers.
+        """
+        order = _preorder(self.children, self.is_leaf, self.root)
+        n = len(order)
+        new = CompiledTree(outcomes)
+        new._reserve(n, 0)
+        number = np.full(self.n_nodes, -1, dtype=np.int64)
+        number[order] = np.arange(n)
+        is_leaf = self.is_leaf[order]
+        new.feature[:n] = self.feature[order]
+        new.low[:n] = self.low[order]
+        new.high[:n] = self.high[order]
+        new.children[:2 * n] = number[self.children[(2 * order[:, None] + np.arange(2)).ravel()]]
+        new.is_leaf[:n] = is_leaf
+        leaves = order[is_leaf]
+        new.leaf_number[:n] = -1
+        new.leaf_number[:n][is_leaf] = np.arange(len(leaves))
+        new.slot[:n] = self.slot[order]
+        new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
+        columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
+        new.leaf_probabilities = np.zeros((len(leaves), len(outcomes)))
+        new.leaf_probabilities[:, columns] = self.leaf_probabilities[self.leaf_number[leaves]]
+        new.objects = [self.objects[i] for i in order.tolist()]
+        for i, node in enumerate(new.objects):
+            node._node = i
+        new.n_nodes, new.n_leaves = n, len(leaves)
+        return new
+
+    def subtree_slots(self, top: Any) -> list[int]:
+        """The slots of the split nodes under node ``top`` (included)."""
+        return _subtree_slots(self.children, self.is_leaf, self.slot, top._node).tolist()
+
     def _append(self, root: Any) -> int:
         """Append the nodes of the subtree ``root`` (pre-order, true branch first); its root's number.
 
@@ -616,7 +741,7 @@ class CompiledTree:
         for i, node in enumerate(nodes, start=first):
             if hasattr(node, "true_branch"):
                 slot.append(node._slot)
-                size.append(len(node._indices))
+                size.append(node.n_experiences)
                 feature.append(node.feature)
                 if node.kind == NUMERIC:
                     low.append(math.nextafter(node.value, inf))
@@ -662,37 +787,18 @@ class CompiledTree:
     def _append_grown(self, grown: GrownSubtree, nodes: list, outcome_columns: list[int], slots: list[int]) -> int:
         """``_append`` for a subtree ``grow`` just grew, from its arrays (node i of ``grown`` is ``nodes[i]``)."""
         first, n = self.n_nodes, len(nodes)
-        is_split = grown.split_of >= 0
-        leaves = np.flatnonzero(~is_split)
-        self._reserve(first + n, self.n_leaves + len(leaves))
-        end = first + n
-        split = grown.split_of[is_split]
-        numeric, value = grown.numeric[split], grown.value[split]
-        self.feature[first:end] = 0
-        self.feature[first:end][is_split] = grown.feature[split]
-        self.low[first:end] = math.inf
-        self.low[first:end][is_split] = np.where(numeric, np.nextafter(value, math.inf), value)
-        self.high[first:end] = math.inf
-        self.high[first:end][is_split] = np.where(numeric, math.inf, value)
-        own = np.arange(first, end, dtype=np.int64)
-        self.children[2 * first:2 * end:2] = np.where(is_split, first + grown.false_child, own)
-        self.children[2 * first + 1:2 * end:2] = np.where(is_split, first + grown.true_child, own)
-        self.is_leaf[first:end] = ~is_split
-        self.leaf_number[first:end] = -1
-        self.leaf_number[first:end][leaves] = self.n_leaves + np.arange(len(leaves))
-        self.slot[first:end] = -1
-        if slots:
-            self.slot[first:end][is_split] = np.asarray(slots, dtype=np.int64)[split]
-        self.size[first:end] = grown.end - grown.start
+        n_leaves = n - len(grown.feature)
+        self._reserve(first + n, self.n_leaves + n_leaves)
+        _append_grown_kernel(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                             self.slot, self.size, self.leaf_probabilities, first, self.n_leaves, grown.split_of,
+                             grown.true_child, grown.false_child, grown.start, grown.end, grown.counts,
+                             grown.feature, grown.numeric, grown.value, np.nextafter(grown.value, math.inf),
+                             np.asarray(slots, dtype=np.int64), np.asarray(outcome_columns, dtype=np.int64))
         self.objects.extend(nodes)
-        counts = grown.counts[leaves]
-        probabilities = np.zeros((len(leaves), self.leaf_probabilities.shape[1]))
-        probabilities[:, outcome_columns] = counts / counts.sum(axis=1)[:, None]  # count / total, as _append
-        self.leaf_probabilities[self.n_leaves:self.n_leaves + len(leaves)] = probabilities
         for number, node in enumerate(nodes, start=first):
             node._node = number
-        self.n_nodes = end
-        self.n_leaves += len(leaves)
+        self.n_nodes = first + n
+        self.n_leaves += n_leaves
         return first
 
     def _reserve(self, n_nodes: int, n_leaves: int) -> None:
@@ -720,10 +826,75 @@ class CompiledTree:
             row[self.column[outcome]] = count / total
         return number
 
+    def update_routing(self, X: np.ndarray, leaves: np.ndarray, probabilities: np.ndarray,
+                       splices: list[tuple[np.ndarray, int]], changed_leaves: set[int]) -> np.ndarray:
+        """Bring the kept routing of ``X`` up to date, in place; which rows' distributions changed.
+
+        ``leaves[r]`` is the leaf row r reached and ``probabilities[r]`` its distribution, as of
+        the last call.  Since then ``splices`` (in order: a later one may replace an earlier one's
+        leaves) replaced subtrees: rows in their dead leaves are routed again from the new subtree's
+        root; ``changed_leaves`` got new counts.  Those rows take their leaf's distribution now.
+        """
+        if splices:
+            dead = np.concatenate([dead_leaves for dead_leaves, _ in splices])
+            ends = np.cumsum([len(dead_leaves) for dead_leaves, _ in splices], dtype=np.int64)
+            tops = np.array([top for _, top in splices], dtype=np.int64)
+        else:
+            dead = ends = tops = _NO_NUMBERS
+        changed = _NO_NUMBERS
+        if changed_leaves:
+            changed = np.fromiter(changed_leaves, dtype=np.int64, count=len(changed_leaves))
+        return _update_routing(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                               self.leaf_probabilities, self.n_leaves, X, leaves, probabilities, dead, ends, tops,
+                               changed)
+
     def route(self, X: np.ndarray, start: int | None = None) -> np.ndarray:
         """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
         return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
                       np.ascontiguousarray(X, dtype=np.float64), self.root if start is None else int(start))
+
+
+@njit
+def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slot, size, leaf_probabilities,
+                         first, first_leaf, split_of, true_child, false_child, start, end, counts, split_feature,
+                         split_numeric, split_value, split_above, split_slots, outcome_columns):  # pragma: no cover
+    """Write the nodes of a grown subtree (``GrownSubtree``) as nodes ``first, first + 1, ...`` of the flattened
+    tree and its leaves' distributions ``count / total`` as leaves ``first_leaf, ...`` (``CompiledTree._append``)."""
+    leaf = first_leaf
+    for i in range(split_of.shape[0]):
+        node = first + i
+        s = split_of[i]
+        size[node] = end[i] - start[i]
+        if s >= 0:
+            feature[node] = split_feature[s]
+            if split_numeric[s]:  # x > v: low just above v, high = inf
+                low[node] = split_above[s]
+                high[node] = math.inf
+            else:  # x = v
+                low[node] = split_value[s]
+                high[node] = split_value[s]
+            children[2 * node] = first + false_child[i]
+            children[2 * node + 1] = first + true_child[i]
+            is_leaf[node] = False
+            leaf_number[node] = -1
+            slot[node] = split_slots[s]
+        else:
+            feature[node] = 0
+            low[node] = math.inf
+            high[node] = math.inf
+            children[2 * node] = node  # a leaf is its own child
+            children[2 * node + 1] = node
+            is_leaf[node] = True
+            leaf_number[node] = leaf
+            slot[node] = -1
+            total = 0
+            for k in range(counts.shape[1]):
+                total += counts[i, k]
+            row = leaf_probabilities[leaf]
+            row[:] = 0.0
+            for k in range(counts.shape[1]):
+                row[outcome_columns[k]] = counts[i, k] / total
+            leaf += 1
 
 
 @njit
@@ -745,6 +916,84 @@ def _subtree_leaves(children, is_leaf, leaf_number, top):  # pragma: no cover
             stack[depth + 1] = children[2 * node + 1]
             depth += 2
     return leaves[:n_leaves].copy(), n_nodes
+
+
+@njit
+def _preorder(children, is_leaf, root):  # pragma: no cover
+    """The nodes reachable from ``root`` in pre-order, the true branch first (``CompiledTree._append``'s order)."""
+    stack = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
+    order = np.empty(is_leaf.shape[0], dtype=np.int64)
+    stack[0] = root
+    depth, n = 1, 0
+    while depth > 0:
+        depth -= 1
+        node = stack[depth]
+        order[n] = node
+        n += 1
+        if not is_leaf[node]:
+            stack[depth] = children[2 * node]  # false branch, popped after the true branch's subtree
+            stack[depth + 1] = children[2 * node + 1]
+            depth += 2
+    return order[:n].copy()
+
+
+@njit
+def _subtree_slots(children, is_leaf, node_slot, top):  # pragma: no cover
+    """The slots of the split nodes under node ``top``."""
+    stack = np.empty(is_leaf.shape[0], dtype=np.int64)
+    slots = np.empty(is_leaf.shape[0], dtype=np.int64)
+    stack[0] = top
+    depth, n_slots = 1, 0
+    while depth > 0:
+        depth -= 1
+        node = stack[depth]
+        if not is_leaf[node]:
+            slots[n_slots] = node_slot[node]
+            n_slots += 1
+            stack[depth] = children[2 * node]
+            stack[depth + 1] = children[2 * node + 1]
+            depth += 2
+    return slots[:n_slots].copy()
+
+
+@njit
+def _update_routing(feature, low, high, children, is_leaf, leaf_number, leaf_probabilities, n_leaves, X, leaves,
+                    probabilities, dead, ends, tops, changed_leaves):  # pragma: no cover
+    """``CompiledTree.update_routing`` compiled; the splices' dead leaves are ``dead[ends[j-1]:ends[j]]``."""
+    n_rows = X.shape[0]
+    touched = np.zeros(n_rows, dtype=np.bool_)
+    marked = np.zeros(n_leaves, dtype=np.bool_)
+    begin = 0
+    for j in range(tops.shape[0]):
+        marked[:] = False
+        for i in range(begin, ends[j]):
+            marked[dead[i]] = True
+        begin = ends[j]
+        for row in range(n_rows):
+            if marked[leaves[row]]:
+                node = tops[j]
+                while not is_leaf[node]:
+                    x = X[row, feature[node]]
+                    passes = (x >= low[node]) != (x > high[node])
+                    node = children[2 * node + (1 if passes else 0)]
+                leaves[row] = leaf_number[node]
+                touched[row] = True
+    if changed_leaves.shape[0]:
+        marked[:] = False
+        for i in range(changed_leaves.shape[0]):
+            marked[changed_leaves[i]] = True
+        for row in range(n_rows):
+            if marked[leaves[row]]:
+                touched[row] = True
+    changed = np.zeros(n_rows, dtype=np.bool_)
+    for row in range(n_rows):
+        if touched[row]:
+            leaf = leaves[row]
+            for k in range(probabilities.shape[1]):
+                if probabilities[row, k] != leaf_probabilities[leaf, k]:
+                    changed[row] = True
+                probabilities[row, k] = leaf_probabilities[leaf, k]
+    return changed
 
 
 @njit
@@ -876,7 +1125,7 @@ class TreeStatistics:
         self.outcome_column[index] = column
         self.n_experiences = index + 1
         if index + 1 >= len(self.xlogx):
-            self.xlogx = xlogx_table(max(index + 2, 2 * len(self.xlogx)), self.xlogx)
+            self.xlogx = shared_xlogx_table(index + 2)
         if grew:
             self.reserve_tables(self.next_slot)
         return index
@@ -922,7 +1171,7 @@ class TreeStatistics:
             self.outcomes = sorted(self.outcome_list, key=outcome_sort_key)
             self._sorted_columns = None
         if end >= len(self.xlogx):
-            self.xlogx = xlogx_table(max(end + 1, 2 * len(self.xlogx)), self.xlogx)
+            self.xlogx = shared_xlogx_table(end + 1)
         self.reserve_tables(self.next_slot)
         return start
 
@@ -942,6 +1191,22 @@ class TreeStatistics:
                 self.bits(int(search.gain[p]), int(sizes[p])), int(search.margin[p]), yes, search.totals[p] - yes,
             ))
         return choices, search.totals
+
+    def search_nodes(self, slots: list[int], sizes: list[int]) -> list[tuple[int, str, float, float, int] | None]:
+        """``best_splits`` of kept nodes for ``add``: per node (feature, kind, value, gain in bits, margin), or None."""
+        layout = self.layout()
+        packed = _search_nodes(self.tables, np.array(slots, dtype=np.int64), len(self.outcome_list),
+                               np.array(sizes, dtype=np.int64), layout.order, layout.block, self.xlogx,
+                               float(self.min_gain))
+        return self.choices(packed, sizes)
+
+    def choices(self, packed: np.ndarray, sizes: list[int]) -> list[tuple[int, str, float, float, int] | None]:
+        """The packed search of nodes of ``sizes`` experiences: (feature, kind, value, gain in bits, margin) or None."""
+        row_feature, row_value = self.row_feature, self.row_value
+        scale = FIXED_POINT_SCALE
+        return [(row_feature[row], NUMERIC if numeric else CATEGORICAL, row_value[row], gain / (size * scale), margin)
+                if found else None
+                for (found, row, numeric, gain, margin), size in zip(packed.tolist(), sizes)]
 
     @staticmethod
     def bits(gain: int, n: int) -> float:
@@ -964,32 +1229,32 @@ class TreeStatistics:
 
     def keep_grown_tables(self, grown: GrownSubtree) -> list[int]:
         """Give each split of a grown subtree a slot with its count table, branch counts and margin; their slots."""
-        n_rows, n_outcomes = len(self.row_feature), len(self.outcome_list)
-        slots = [self._allocate_slot() for _ in range(len(grown.feature))]
+        slots = self._allocate_slots(len(grown.feature))
         if slots:
-            nodes = np.flatnonzero(grown.split_of >= 0)
-            node_of_split = np.empty(len(slots), dtype=np.int64)
-            node_of_split[grown.split_of[nodes]] = nodes
-            where = np.asarray(slots, dtype=np.int64)
-            self.tables[where, :n_rows, :n_outcomes] = grown.tables
-            self.branch_counts[where, 0, :n_outcomes] = grown.true_counts
-            self.branch_counts[where, 1, :n_outcomes] = grown.counts[node_of_split] - grown.true_counts
-            self.margins[where] = grown.margin
+            _store_grown_tables(self.tables, self.branch_counts, self.margins, np.asarray(slots, dtype=np.int64),
+                                grown.tables, grown.true_counts, grown.counts, grown.split_of, grown.margin)
         return slots
+
+    def sorted_columns(self) -> list[tuple[int, Hashable]]:
+        """``(table column, outcome)`` pairs in sorted outcome order."""
+        if self._sorted_columns is None:
+            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
+        return self._sorted_columns
 
     def counts_of_columns(self, per_column: list[int]) -> dict[Hashable, int]:
         """``outcome -> count`` from counts per table column, in sorted outcome order, zeros left out."""
-        if self._sorted_columns is None:
-            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
-        return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
+        return {outcome: per_column[k] for k, outcome in self.sorted_columns() if per_column[k]}
 
-    def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple:
+    def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple[np.ndarray, int, np.ndarray]:
         """Walk experience ``index`` down the flattened tree ``compiled``, counting it at every split on
-        the way: (path, went_true, slots, sizes, n * gains, certain, leaf node); see ``walk_and_count``."""
+        the way and searching the unproved ones again: (rows node, went_true, size, slot, n * gain,
+        certain per split of the path; the leaf node; the packed search of the unproved splits, see
+        ``choices``), see ``walk_and_count``."""
+        layout = self._layout if self._layout is not None else self.layout()
         return walk_and_count(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
-                              compiled.slot, compiled.size, compiled.root, self.inputs[index], self.tables,
-                              self.branch_counts, self.margins, self.rows[index], int(self.outcome_column[index]),
-                              len(self.outcome_list), self.xlogx, float(self.min_gain))
+                              compiled.slot, compiled.size, compiled.root, self.inputs, index, self.tables,
+                              self.branch_counts, self.margins, self.rows, self.outcome_column,
+                              len(self.outcome_list), self.xlogx, float(self.min_gain), layout.order, layout.block)
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
         """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""
@@ -1016,10 +1281,7 @@ class TreeStatistics:
         """``outcome -> count`` of these experiences, in sorted outcome order (``counts``: per table column)."""
         if counts is None:
             counts = np.bincount(self.outcome_column[indices], minlength=len(self.outcome_list))
-        per_column = counts.tolist()
-        if self._sorted_columns is None:
-            self._sorted_columns = sorted(enumerate(self.outcome_list), key=lambda item: outcome_sort_key(item[1]))
-        return {outcome: per_column[k] for k, outcome in self._sorted_columns if per_column[k]}
+        return self.counts_of_columns(counts.tolist())
 
     def one_input(self, indices: np.ndarray) -> bool:
         """Whether these experiences all have the same input (then no test can split them)."""
@@ -1036,6 +1298,18 @@ class TreeStatistics:
         self.next_slot += 1
         self.reserve_tables(self.next_slot)
         return slot
+
+    def _allocate_slots(self, n: int) -> list[int]:
+        """``n`` slots, as ``n`` calls of ``_allocate_slot`` give them, without zeroing the reused ones' tables."""
+        free = self.free_slots
+        n_reused = min(n, len(free))
+        slots = free[len(free) - n_reused:][::-1]  # pop() order
+        del free[len(free) - n_reused:]
+        if n > n_reused:
+            slots.extend(range(self.next_slot, self.next_slot + n - n_reused))
+            self.next_slot += n - n_reused
+            self.reserve_tables(self.next_slot)
+        return slots
 
     def release(self, slots: list[int]) -> None:
         """Free the slots of discarded split nodes."""
@@ -1074,6 +1348,9 @@ def outcome_sort_key(outcome: Hashable) -> tuple:
 
 
 def check_outcome(y: Any) -> Hashable:
+    kind = type(y)
+    if kind is int or kind is bool or kind is float and y == y:  # the common outcomes, fine as they are (y == y: not NaN)
+        return y
     if isinstance(y, np.generic):
         y = y.item()
     try:

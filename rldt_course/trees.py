@@ -63,6 +63,7 @@ import numpy as np
 
 from rldt_course.tree_engine import (
     CATEGORICAL as _CATEGORICAL,
+    FIXED_POINT_SCALE,
     NUMERIC as _NUMERIC,
     CompiledTree,
     TreeStatistics,
@@ -123,6 +124,9 @@ class Leaf:
         return {outcome: count / total for outcome, count in self.counts.items()}
 
 
+_NO_EXPERIENCES = np.zeros(0, dtype=np.int64)  # shared: a node's `_grown` is replaced, never changed in place
+
+
 @dataclass
 class Split:
     """An internal node of the tree: a binary test on one input.
@@ -150,16 +154,32 @@ class Split:
     gain: float
     true_branch: Split | Leaf
     false_branch: Split | Leaf
-    # Bookkeeping for incremental updates: the node's experiences and its row in the tree's
-    # table of count tables (see C45Tree._tables).
-    _indices: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
+    # Bookkeeping for incremental updates: the node's experiences, those it was grown with (in
+    # any order) and those added since (all later), and its row in the tree's table of count
+    # tables (see tree_engine.TreeStatistics).
+    _grown: np.ndarray = field(default_factory=lambda: _NO_EXPERIENCES, init=False, repr=False, compare=False)
+    _added: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
     _slot: int = field(default=-1, init=False, repr=False, compare=False)
     _node: int = field(default=-1, init=False, repr=False, compare=False)  # its number in the flattened tree
 
     @property
     def n_experiences(self) -> int:
         """Number of experiences that reached this node."""
-        return len(self._indices)
+        return len(self._grown) + len(self._added)
+
+    @property
+    def _indices(self) -> list[int]:
+        """The node's experiences in arrival order (ascending indices)."""
+        return self._index_array().tolist()
+
+    @_indices.setter
+    def _indices(self, indices: Sequence[int]) -> None:
+        self._grown = np.asarray(indices, dtype=np.int64)
+        self._added = []
+
+    def _index_array(self) -> np.ndarray:
+        """``_indices`` as an array (sorting the grown ones only when asked: most nodes never are)."""
+        return np.concatenate([np.sort(self._grown), np.asarray(self._added, dtype=np.int64)])
 
     def passes(self, x: Sequence[float]) -> bool:
         """True when input ``x`` goes to ``true_branch``."""
@@ -301,40 +321,37 @@ class C45Tree:
 
         # Walk the experience down to its leaf, remembering the path, and count it at every split
         # on the way (compiled, on the flattened tree: tree_engine.walk_and_count).
-        compiled = self._compile()
-        numbers, went_true, slots, sizes, gains, certain, leaf_number = statistics.walk_and_count(compiled, index)
+        compiled = self._compiled if self._compiled is not None else self._compile()
+        walk, leaf_number, searched = statistics.walk_and_count(compiled, index)
+        numbers, went_true, sizes, slots, gains, certain = walk.tolist()
         objects = compiled.objects
-        path: list[Split] = [objects[number] for number in numbers.tolist()]
+        path: list[Split] = [objects[number] for number in numbers]
         leaf: Leaf = objects[leaf_number]
-        x_values = statistics.inputs[index].tolist()
 
         if path:
             # Where a bound proves that the split's test still gains the most
             # (tree_engine.add_along_path), keep it; elsewhere search all tests again.
-            for split in path:
-                split._indices.append(index)
-            searched = {}
-            if not certain.all():
-                to_search = np.flatnonzero(~certain)
-                choices, _ = statistics.best_splits(statistics.tables, slots[to_search], sizes[to_search])
-                searched = dict(zip(to_search.tolist(), choices))
-            bits = statistics.bits
-            for depth, (split, gain, size) in enumerate(zip(path, gains.tolist(), sizes.tolist())):
-                if depth not in searched:
-                    split.gain = bits(gain, size)
-                    continue
-                choice = searched[depth]
-                if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
-                    split.gain = choice.gain
-                    statistics.margins[split._slot] = choice.margin
-                    continue
-                # The best test at this node changed: regrow its subtree from its experiences.
-                self._replace(path, went_true, depth, split, *self._grow_nodes(np.asarray(split._indices)))
-                statistics.release([node._slot for node, _ in _walk_from(split) if isinstance(node, Split)])
-                return True
+            scale = FIXED_POINT_SCALE
+            for split, gain, size in zip(path, gains, sizes):
+                split._added.append(index)
+                split.gain = gain / (size * scale)  # its gain in bits (TreeStatistics.bits)
+            if len(searched):  # the tests not proved: searched again in the same compiled call
+                to_search = [depth for depth, proved in enumerate(certain) if not proved]
+                choices = statistics.choices(searched, [sizes[d] for d in to_search])
+                for depth, choice in zip(to_search, choices):
+                    split = path[depth]
+                    if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
+                        split.gain = choice[3]
+                        statistics.margins[split._slot] = choice[4]
+                        continue
+                    # The best test at this node changed: regrow its subtree from its experiences.
+                    old_slots = compiled.subtree_slots(split)
+                    self._replace(path, went_true, depth, split, *self._grow_nodes(split._index_array()))
+                    statistics.release(old_slots)
+                    return True
 
         # The experience reached `leaf` and every test above it still stands.
-        if leaf._one_input and x_values != statistics.inputs[leaf._indices[0]].tolist():
+        if leaf._one_input and statistics.inputs[index].tolist() != statistics.inputs[leaf._indices[0]].tolist():
             leaf._one_input = False
         leaf._indices.append(index)
         outcome = statistics.outcome_list[int(statistics.outcome_column[index])]
@@ -394,24 +411,28 @@ class C45Tree:
         split_of, one_input, counts = grown.split_of.tolist(), grown.one_input.tolist(), grown.counts.tolist()
         features, numeric, values = grown.feature.tolist(), grown.numeric.tolist(), grown.value.tolist()
         gains = grown.gain.tolist()
+        sorted_columns, outcome_list = statistics.sorted_columns(), statistics.outcome_list
+        bits = statistics.bits
         nodes: list[Node] = [None] * len(starts)  # type: ignore[list-item]
         for i in range(len(starts) - 1, -1, -1):  # children come after their parent
             s = split_of[i]
             if s < 0:
-                leaf = Leaf(statistics.counts_of_columns(counts[i]))
+                per_column, size = counts[i], ends[i] - starts[i]
+                if size in per_column:  # pure: all its experiences in one column
+                    leaf = Leaf({outcome_list[per_column.index(size)]: size})
+                else:
+                    leaf = Leaf({outcome: per_column[k] for k, outcome in sorted_columns if per_column[k]})
                 leaf._indices = members[starts[i]:ends[i]]
                 leaf._one_input = one_input[i]
                 nodes[i] = leaf
                 continue
             split = Split(features[s], _NUMERIC if numeric[s] else _CATEGORICAL, values[s],
-                          statistics.bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
-            # Its experiences in arrival order: the two branches' ascending lists, merged.
-            split._indices = sorted(split.true_branch._indices + split.false_branch._indices)
+                          bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
+            # Its experiences: the leaves' under it, in the grown order (sorted if ever asked, Split._indices).
+            split._grown = grown.members[starts[i]:ends[i]]
             split._slot = slots[s]
             nodes[i] = split
-        compiled = self._compiled
-        columns = None if compiled is None else [compiled.column.get(o, -1) for o in statistics.outcome_list]
-        return nodes[0], (grown, nodes, columns, slots)
+        return nodes[0], (grown, nodes, slots)
 
     def _grow_in_python(self, indices: np.ndarray) -> Node:
         """Grow the C4.5 subtree of a set of experiences from scratch, level by level: the algorithm.
@@ -476,14 +497,18 @@ class C45Tree:
                  grown: tuple) -> None:
         """Put `node` (grown from `grown`) where the path's node at `depth` (`old`, the leaf when depth == len(path)) was."""
         compiled = self._compiled
-        if compiled is not None and len(compiled.outcomes) == len(self.outcomes_) and not compiled.mostly_unreachable:
+        if compiled is not None:
+            compiled = self._with_every_outcome(compiled)
+            grown_subtree, nodes, slots = grown
+            columns = [compiled.column[outcome] for outcome in self._statistics.outcome_list]
             parent = path[depth - 1] if depth else None
-            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False, grown)
+            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False,
+                                     (grown_subtree, nodes, columns, slots))
             if self._routed is not None and self._routed[1] is compiled:  # rows to route again
                 self._splices.append(splice)
-        else:  # flatten the tree again when it is next asked
-            self._compiled = None
-            self._splices = []
+            if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out
+                self._compiled = compiled.rebuilt(self.outcomes_)
+                self._splices = []
         if depth == 0:
             self.root_ = node
         elif went_true[depth - 1]:
@@ -552,24 +577,8 @@ class C45Tree:
             self._changed_leaves, self._splices = set(), []
             return compiled.outcomes.copy(), self._routed[3], None
         _, _, leaves, probabilities = routed
-        touched = np.zeros(len(X), dtype=bool)
-        for dead_leaves, top in self._splices:  # in order: a later splice may replace an earlier one's leaves
-            dead = np.zeros(compiled.n_leaves, dtype=bool)
-            dead[dead_leaves] = True
-            rows = np.flatnonzero(dead[leaves])
-            if rows.size:
-                leaves[rows] = compiled.route(X[rows], top)
-                touched[rows] = True
-        if self._changed_leaves:
-            changed_leaf = np.zeros(compiled.n_leaves, dtype=bool)
-            changed_leaf[list(self._changed_leaves)] = True
-            touched |= changed_leaf[leaves]
+        changed = compiled.update_routing(X, leaves, probabilities, self._splices, self._changed_leaves)
         self._changed_leaves, self._splices = set(), []
-        rows = np.flatnonzero(touched)
-        new = compiled.leaf_probabilities[leaves[rows]]
-        changed = np.zeros(len(X), dtype=bool)
-        changed[rows[(new != probabilities[rows]).any(axis=1)]] = True
-        probabilities[rows] = new
         return compiled.outcomes.copy(), probabilities, changed
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
@@ -686,15 +695,20 @@ class C45Tree:
     def _leaf_changed(self, leaf: Leaf) -> None:
         """The counts of ``leaf`` changed, not the tree's structure: update its flattened distribution in place."""
         compiled = self._compiled
-        if compiled is not None and len(compiled.outcomes) == len(self.outcomes_):
-            self._changed_leaves.add(compiled.set_leaf(leaf))
-        else:
-            self._compiled = None
+        if compiled is not None:
+            self._changed_leaves.add(self._with_every_outcome(compiled).set_leaf(leaf))
+
+    def _with_every_outcome(self, compiled: CompiledTree) -> CompiledTree:
+        """``compiled``, or when an outcome arrived since it was made, the tree flattened again with a column for it."""
+        if len(compiled.outcomes) != len(self.outcomes_):
+            compiled = self._compiled = compiled.rebuilt(self.outcomes_)
+            self._splices = []
+        return compiled
 
     def _compile(self) -> CompiledTree:
         if self._compiled is None:
             self._compiled = CompiledTree.build(self.root_, self.outcomes_)  # type: ignore[arg-type]
-        return self._compiled
+        return self._with_every_outcome(self._compiled)
 
 
 # --------------------------------------------------------------------------------------------
