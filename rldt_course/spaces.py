@@ -162,7 +162,8 @@ class LastStateIndex:
         self._index = -1
 
     def __call__(self, observation) -> int:
-        if observation is self._observation:
+        # (Made writeable since, an array that owns its data may have been changed: index it again.)
+        if observation is self._observation and not observation.flags.writeable:
             return self._index
         index = self.state_space.state_index(observation)
         if type(observation) is np.ndarray and observation.base is None and not observation.flags.writeable:

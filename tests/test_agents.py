@@ -176,6 +176,9 @@ def test_an_observation_is_indexed_again_unless_it_is_the_same_read_only_array()
     base[:] = (1, 0)
     assert index(view) == 5
     assert index([3, 0]) == 15 and index(frozen) == 13
+    frozen.flags.writeable = True  # it owns its data: it can be unfrozen and changed
+    frozen[:] = (0, 1)
+    assert index(frozen) == 1
     with pytest.raises(ValueError, match="outside the state space"):
         index(np.array([4, 0]))
 
