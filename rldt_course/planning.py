@@ -546,21 +546,45 @@ def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed,
 
 def reachable_states(transitions: sparse.csr_matrix, state: int, n_actions: int) -> np.ndarray:
     """The states a (S * A, S) model can reach from ``state`` (including it), ascending: breadth-first search."""
-    return _reachable(transitions.indptr, transitions.indices, int(state), int(n_actions),
-                      transitions.shape[1])
+    seen = np.zeros(transitions.shape[1], dtype=np.bool_)
+    _breadth_first(transitions.indptr, transitions.indices, int(state), int(n_actions), seen, _NO_REWARDS, 0.0)
+    return np.flatnonzero(seen)
+
+
+def reaches_reward(transitions: sparse.csr_matrix, rewards: np.ndarray, state: int, threshold: float,
+                   seen: np.ndarray) -> bool:
+    """Whether a state-action with reward >= ``threshold`` is reachable from ``state``: CHECK-POLICY's test.
+
+    ``rewards[reachable_states(...)].max() >= threshold`` (a NaN reward counts, as it makes that
+    max NaN), by the same search stopped at the first such reward.  ``seen`` (bool, S zeros) is
+    filled with the states visited: on False, every reachable state.
+    """
+    rewards = np.ascontiguousarray(rewards, dtype=np.float64)
+    return bool(_breadth_first(transitions.indptr, transitions.indices, int(state), rewards.shape[1], seen,
+                               rewards.reshape(-1), float(threshold)))
+
+
+_NO_REWARDS = np.zeros(0)
 
 
 @njit
-def _reachable(indptr, indices, state, n_actions, n_states):  # pragma: no cover
-    seen = np.zeros(n_states, dtype=np.bool_)
+def _breadth_first(indptr, indices, state, n_actions, seen, rewards, threshold):  # pragma: no cover
+    """Mark in ``seen`` the states reachable from ``state``.  With ``rewards`` (flat (S * A), else
+    empty) stop, returning True, at the first reachable state-action whose reward is not below
+    ``threshold``; False once every reachable state is marked."""
+    look = rewards.shape[0] > 0
     seen[state] = True
-    frontier = np.empty(n_states, dtype=np.int64)
+    frontier = np.empty(seen.shape[0], dtype=np.int64)
     frontier[0] = state
     end = 1
     start = 0
     while start < end:
         s = frontier[start]
         start += 1
+        if look:
+            for a in range(n_actions):
+                if not rewards[s * n_actions + a] < threshold:
+                    return True
         # The rows s * A .. s * A + A - 1 of P hold the successors of s.
         for j in range(indptr[s * n_actions], indptr[(s + 1) * n_actions]):
             t = indices[j]
@@ -568,7 +592,7 @@ def _reachable(indptr, indices, state, n_actions, n_states):  # pragma: no cover
                 seen[t] = True
                 frontier[end] = t
                 end += 1
-    return np.flatnonzero(seen)
+    return False
 
 
 def greedy_policy(q: np.ndarray) -> np.ndarray:

@@ -330,3 +330,25 @@ def test_value_iteration_with_a_mask_is_exact_whatever_share_of_rows_end_the_epi
     assert bellman_sweeps(matrix.indptr, matrix.indices, matrix.data, rewards.reshape(-1), rewards.shape[1], 0.99,
                           1e-8, 100_000, q, fixed.reshape(-1), 300.0) == expected_sweeps
     np.testing.assert_array_equal(q, expected)
+
+
+def test_reaches_reward_answers_the_max_over_the_reachable_states():
+    """CHECK-POLICY's test by the stopped search equals max R over reachable_states, NaN included."""
+    from rldt_course.planning import reachable_states, reaches_reward
+
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        n_states, n_actions = int(rng.integers(2, 12)), int(rng.integers(1, 4))
+        dense = (rng.random((n_states * n_actions, n_states)) < 0.15) * rng.random((n_states * n_actions, n_states))
+        matrix = sparse.csr_matrix(dense)
+        rewards = rng.normal(size=(n_states, n_actions))
+        if rng.random() < 0.2:
+            rewards[rng.integers(n_states), rng.integers(n_actions)] = np.nan
+        for state in range(n_states):
+            reachable = reachable_states(matrix, state, n_actions)
+            threshold = float(rng.normal())
+            seen = np.zeros(n_states, dtype=bool)
+            answer = reaches_reward(matrix, rewards, state, threshold, seen)
+            assert answer == (not rewards[reachable].max() < threshold)
+            if not answer:  # the search went everywhere it could
+                assert np.array_equal(np.flatnonzero(seen), reachable)

@@ -25,10 +25,9 @@ import numpy as np
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
-from rldt_course.jit import njit
 from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
-from rldt_course.planning import GAMMA, reachable_states, solve
+from rldt_course.planning import GAMMA, reachable_states, reaches_reward, solve
 from rldt_course.spaces import (
     StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
 )
@@ -284,7 +283,7 @@ class RLDT:
         """Whether the model predicts a reward of at least ``threshold`` reachable from ``state``.
 
         ``rewards[reachable_states(state)].max() >= threshold``, CHECK-POLICY's test, answered by a
-        search that stops at the first such reward (``_reaches``) and remembered per state while
+        search that stops at the first such reward (``planning.reaches_reward``) and remembered per state while
         the model stays the same.  A subclass's own ``reachable_states`` is asked instead.
         """
         arrays = self.model_arrays()
@@ -296,8 +295,7 @@ class RLDT:
         answer = self._reaches_answers.get(state)
         if answer is None:
             seen = np.zeros(transitions.shape[1], dtype=np.bool_)
-            answer = bool(_reaches(transitions.indptr, transitions.indices, np.ascontiguousarray(rewards).reshape(-1),
-                                   int(state), self.n_actions, float(threshold), seen))
+            answer = reaches_reward(transitions, rewards, state, threshold, seen)
             if not answer:  # the search saw every reachable state: keep them for the exploration bonus
                 if transitions is not self._reachable_in:
                     self._reachable, self._reachable_in = {}, transitions
@@ -327,30 +325,3 @@ class RLDT:
         """Q(s, .) for one observation, as last computed."""
         return self.q_[self.state_space.state_index(observation)].copy()
 
-
-@njit
-def _reaches(indptr, indices, rewards, state, n_actions, threshold, seen):  # pragma: no cover
-    """Breadth-first search of the model from ``state`` (as ``planning.reachable_states``) until a reward >= threshold.
-
-    True as soon as a reachable state-action's reward is not below ``threshold`` (a NaN reward
-    counts, as it makes numpy's max NaN); False after the whole search, with ``seen`` marking
-    every reachable state.
-    """
-    seen[state] = True
-    frontier = np.empty(seen.shape[0], dtype=np.int64)
-    frontier[0] = state
-    end = 1
-    start = 0
-    while start < end:
-        s = frontier[start]
-        start += 1
-        for a in range(n_actions):
-            if not rewards[s * n_actions + a] < threshold:
-                return True
-        for j in range(indptr[s * n_actions], indptr[(s + 1) * n_actions]):
-            t = indices[j]
-            if not seen[t]:
-                seen[t] = True
-                frontier[end] = t
-                end += 1
-    return False
