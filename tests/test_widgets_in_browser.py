@@ -143,16 +143,29 @@ def test_moving_the_episode_slider_redraws_the_picture(jupyter_lab, tmp_path):
 
             # Drag the slider's handle to the right end of its track: the last episode.
             handle = box.locator(".noUi-handle")
-            track = box.locator(".noUi-base").bounding_box()
-            grip = handle.bounding_box()
-            page.mouse.move(grip["x"] + grip["width"] / 2, grip["y"] + grip["height"] / 2)
-            page.mouse.down()
-            page.mouse.move(track["x"] + track["width"] + 40, grip["y"] + grip["height"] / 2, steps=12)
-            page.mouse.up()
+            for attempt in range(2):  # a drag that starts while the page still lays out is sometimes lost: drag again
+                track = box.locator(".noUi-base").bounding_box()
+                grip = handle.bounding_box()
+                page.mouse.move(grip["x"] + grip["width"] / 2, grip["y"] + grip["height"] / 2)
+                page.mouse.down()
+                page.mouse.move(track["x"] + track["width"] + 40, grip["y"] + grip["height"] / 2, steps=12)
+                page.mouse.up()
+                try:  # the readout follows the handle at once, before the kernel redraws
+                    page.wait_for_function("(el) => el.innerText.trim() !== '1'", arg=readout.element_handle(),
+                                           timeout=10_000)
+                    break
+                except sync_api.TimeoutError:
+                    page.screenshot(path=str(shots / f"slider_not_moved_{attempt + 1}.png"))
+                    if attempt == 1:
+                        raise
             # The redraw replaces the picture (the Output widget is cleared and drawn again): wait for the new one.
-            page.wait_for_function("([box, old]) => { const img = box.querySelector('.widget-output img');"
-                                   " return img !== null && img.complete && img.src !== old; }",
-                                   arg=[box.element_handle(), before_source], timeout=60_000)
+            try:
+                page.wait_for_function("([box, old]) => { const img = box.querySelector('.widget-output img');"
+                                       " return img !== null && img.complete && img.src !== old; }",
+                                       arg=[box.element_handle(), before_source], timeout=60_000)
+            except sync_api.TimeoutError:
+                page.screenshot(path=str(shots / "no_redraw_after_drag.png"))  # what the page showed instead
+                raise
             page.wait_for_timeout(500)
             last = readout.inner_text().strip()
             after = box.screenshot(path=str(shots / f"slider_episode_{last}.png"))
