@@ -137,8 +137,10 @@ def test_moving_the_episode_slider_redraws_the_picture(jupyter_lab, tmp_path):
             readout = box.locator(".widget-readout")
             assert readout.inner_text().strip() == "1"
             # The slider's redraw runs in the kernel after the cells run-all queued: let them finish first.
+            # (Idle alone can be a gap between two queued cells; a queued or running cell's prompt reads [*].)
             page.wait_for_function("window.jupyterapp.shell.currentWidget.sessionContext.session.kernel.status"
-                                   " === 'idle'", timeout=RUN_S * 1000)
+                                   " === 'idle' && ![...document.querySelectorAll('.jp-InputPrompt')]"
+                                   ".some((p) => p.innerText.includes('*'))", timeout=RUN_S * 1000)
             box.scroll_into_view_if_needed()
             page.wait_for_timeout(500)  # let the page settle after scrolling
             before_source = picture.get_attribute("src")
