@@ -39,11 +39,19 @@ class ModelArrays:
         Expected one-step reward R(s, a).
     terminals : numpy.ndarray of shape (S, A)
         Probability that (s, a) ends the episode (already taken out of ``transitions``).
+    changed_rows : numpy.ndarray of int, optional
+        The rows of ``transitions`` that may differ from those of ``changed_from``, ascending.
+    changed_from : scipy.sparse.csr_matrix, optional
+        The transitions of the model's previous arrays, for a model that keeps account of what
+        changed (None: it does not).  Such a model never modifies arrays it handed out, so a
+        planner may resume from its last solve (``planning.ResumedValueIteration``).
     """
 
     transitions: sparse.csr_matrix
     rewards: np.ndarray
     terminals: np.ndarray
+    changed_rows: np.ndarray | None = None
+    changed_from: sparse.csr_matrix | None = None
 
 
 class TabularModel:
@@ -340,6 +348,8 @@ class TreeModel:
             transitions,
             rewards.reshape(n_states, self.n_actions) if first or old_rewards is not rewards else previous.rewards,
             terminals.reshape(n_states, self.n_actions) if first or old_terminals is not terminals else previous.terminals,
+            changed_rows=None if first else rescale,
+            changed_from=None if first else previous.transitions,
         )
         return self._arrays
 

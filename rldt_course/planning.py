@@ -23,9 +23,16 @@ sweep's values.  They run compiled (numba, ``bellman_sweeps``), in the same orde
 as ``R + gamma * (P @ V)`` with scipy, so the values are bit-identical to that.  A sweep skips
 only backups that would give bit for bit the value they have (rows whose successors' values did
 not move, rows that are fixed or end the episode), so the number of sweeps is that of full sweeps too.
+
+``ResumedValueIteration`` is the planner RL-DT keeps between steps: it remembers the state values
+its last sweep read, so that after a change to a few rows of the model even the first sweep
+recomputes only those rows and the rows leading to states whose value moved since.  The same
+numbers again, bit for bit, in the same number of sweeps.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.sparse as sparse
@@ -145,6 +152,117 @@ def solve_arrays(
             "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
         )
     return q.reshape(n_states, n_actions)
+
+
+class ResumedValueIteration:
+    """COMPUTE-VALUES' value iteration (eq. 1) that goes on from where its last solve stopped.
+
+    RL-DT plans after most steps on a model that changed in a row or two since the last plan,
+    warm-started from the last Q.  Full Jacobi sweeps (``solve``) spend their first sweep
+    recomputing every state-action although almost none can move: a state-action's backup
+    reads only its own row of the model and the values V(s') = max_a' Q(s', a') of its
+    successors.  This planner remembers the state values its last sweep read, so the first
+    sweep of the next solve recomputes only
+
+    - the rows of the model that changed (``changed_rows``, the rewards, the fixed mask),
+    - and the rows leading to a state whose value V(s) differs from the one the last sweep read,
+
+    and every later sweep only the rows leading to a state whose value moved (all rows that
+    have successors, where many moved).  Every other row would get bit for bit the value it
+    has, so the values, each sweep's largest change and the number of sweeps are exactly those
+    of full sweeps from the same warm start (``solve``).  The index of predecessors (which rows
+    lead to each state) is kept between solves and updated with the changed rows.
+
+    Parameters
+    ----------
+    n_states, n_actions : int
+        The shape of the models solved, (S * A, S) transitions and (S, A) rewards.
+    """
+
+    def __init__(self, n_states: int, n_actions: int):
+        n_rows = n_states * n_actions
+        self.n_states, self.n_actions = int(n_states), int(n_actions)
+        self.sweeps_ = 0  # how many sweeps the last solve took
+        self._transitions = None  # the continuing transitions last solved (None: nothing solved yet)
+        self._gamma = None
+        self._q = np.zeros(n_rows)  # Q after the last solve, row s * A + a
+        self._values = np.zeros(n_states)  # the V(s') its last sweep read
+        self._rewards = np.zeros(n_rows)  # the rewards and the fixed mask last solved
+        self._fixed = np.zeros(n_rows, dtype=np.bool_)
+        self._fixed_value = np.zeros(1)  # the fixed rows' value last solved
+        # counters: [0] 1 while the above describe a finished solve, [1] how many states are pending (their
+        # V differs from what the last sweep read, in _pending), [2] extra index entries, [3] 1 when the
+        # live rows must be listed again, [4] how many there are.
+        self._counters = np.zeros(5, dtype=np.int64)
+        self._pending = np.empty(n_states, dtype=np.int64)
+        # The predecessors of each state t (rows with P(t | row) > 0, perhaps more: rows that no
+        # longer lead there are harmless, they recompute to the value they have): the rows of
+        # _predecessors[_first[t] .. _first[t + 1] - 1] as built, then those added since in a list
+        # per state (_head[t], _link, _extra_rows), until the index is built again.
+        self._first = np.zeros(n_states + 1, dtype=np.int64)
+        self._predecessors = np.zeros(0, dtype=np.int64)
+        self._head = np.full(n_states, -1, dtype=np.int64)
+        self._link = np.empty(max(64, n_rows // 4), dtype=np.int64)
+        self._extra_rows = np.empty_like(self._link)
+        self._live_rows = np.empty(n_rows, dtype=np.int64)  # rows with successors, not fixed
+        # Scratch space of the sweeps.
+        self._rows = np.empty(n_rows, dtype=np.int64)
+        self._marked = np.zeros(n_rows, dtype=np.bool_)
+        self._moved = np.empty(n_states, dtype=np.int64)
+        self._state_marked = np.zeros(n_states, dtype=np.bool_)
+
+    def solve(self, transitions: sparse.csr_matrix, rewards: np.ndarray, *, gamma: float = GAMMA,
+              tolerance: float = 1e-6, max_iterations: int = 100_000, initial_q: np.ndarray | None = None,
+              optimistic: np.ndarray | None = None, optimistic_value: float = 0.0,
+              changed_rows: np.ndarray | None = None, changed_from: sparse.csr_matrix | None = None) -> np.ndarray:
+        """``solve(transitions, rewards, ...)``, bit for bit, resumed from the last solve where it can be: Q (S, A).
+
+        ``changed_rows`` (int) are the rows of ``transitions`` that may differ from
+        those of ``changed_from``.  A model that keeps that account (``changed_from`` not None)
+        also promises that a matrix it handed out is never modified: given again, it is taken as
+        unchanged.  Without ``changed_from``, or when it is not the matrix last solved, every row
+        counts as changed.  The rewards and ``optimistic`` are compared with the last solve's.
+        A warm start other than the last solve's Q starts afresh.  Returns a new array.
+        """
+        n_rows = self.n_states * self.n_actions
+        if transitions.shape != (n_rows, self.n_states) or rewards.shape != (self.n_states, self.n_actions):
+            raise ValueError(f"the planner solves models of {self.n_states} states and {self.n_actions} actions: "
+                             f"got transitions {transitions.shape} and rewards {rewards.shape}")
+        if changed_from is None or self._transitions is None:
+            changed = None
+        elif transitions is self._transitions:
+            changed = _NO_ROWS
+        elif changed_from is self._transitions:
+            changed = np.asarray(changed_rows, dtype=np.int64)
+        else:
+            changed = None
+        if self._gamma != gamma:
+            changed = None
+        initial = np.zeros(n_rows) if initial_q is None else np.ascontiguousarray(initial_q, dtype=np.float64).reshape(-1)
+        fixed = _NO_FIXED if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
+        indices = transitions.indices
+        if len(indices) > len(self._predecessors):  # room to index the predecessors afresh (the index kept)
+            self._predecessors = np.concatenate([self._predecessors, np.empty(2 * len(indices), dtype=np.int64)])
+        self._transitions = None  # until the sweeps are done
+        sweeps = _resumed_sweeps(
+            transitions.indptr, indices, transitions.data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
+            fixed, float(optimistic_value), self.n_actions, float(gamma), float(tolerance), int(max_iterations),
+            initial, changed if changed is not None else _NO_ROWS, changed is None,
+            self._q, self._values, self._rewards, self._fixed, self._fixed_value,
+            self._counters, self._pending, self._first, self._predecessors, self._head, self._link, self._extra_rows,
+            self._live_rows, self._rows, self._marked, self._moved,
+            self._state_marked)
+        if sweeps < 0:
+            raise ValueError(f"changed_rows must be rows of the model, 0 .. {n_rows - 1}: got {changed_rows}")
+        if sweeps > max_iterations:
+            raise RuntimeError(
+                f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
+                "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
+            )
+        self._transitions, self._gamma = transitions, gamma
+        self.sweeps_ = sweeps
+        return self._q.reshape(self.n_states, self.n_actions).copy()
+
 
 
 @njit
@@ -542,6 +660,239 @@ def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed,
         if difference > change:
             change = difference
     return change
+
+
+_NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_FIXED = np.zeros(0, dtype=np.bool_)
+# ResumedValueIteration's counters.
+_SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE = range(5)
+
+
+@njit
+def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_actions, gamma, tolerance, max_iterations,
+                    initial_q, changed, all_changed, q, values, kept_rewards, kept_fixed, kept_fixed_value, counters,
+                    pending, first, predecessors, head, link, extra_rows, live_rows, rows, marked, moved,
+                    state_marked):  # pragma: no cover  (compiled)
+    """Eq. 1 swept until no Q moves by ``tolerance``, resumed from the last solve: ``ResumedValueIteration.solve``.
+
+    Every backup of a sweep reads ``values``, the previous sweep's V(s') (kept apart from Q, so Q
+    is updated in place).  A sweep recomputes one of: every row (a fresh start), the rows in
+    ``rows`` (those that changed or lead to a state whose value moved), or the live rows (those
+    with successors that are not fixed: where many values moved).  The rows it leaves out would
+    get bit for bit the Q they have.  Returns the number of sweeps, ``max_iterations + 1`` if it
+    did not converge.
+    """
+    n_rows = q.shape[0]
+    n_states = values.shape[0]
+    any_fixed = fixed.shape[0] > 0
+    for i in range(changed.shape[0]):
+        if not 0 <= changed[i] < n_rows:
+            return -1  # (before anything changed)
+    warm = counters[_SOLVED] == 1 and not all_changed
+    counters[_SOLVED] = 0  # until this solve is done
+    if warm:  # the warm start is the last solve's Q, bit for bit
+        last, given = q.view(np.int64), initial_q.view(np.int64)
+        for row in range(n_rows):
+            if last[row] != given[row]:
+                warm = False
+                break
+    if max_iterations < 1:
+        return max_iterations + 1
+    n_dirty = 0
+    if not warm:
+        q[:] = initial_q
+        for s in range(n_states):
+            values[s] = _best_action_value(q, s, n_actions)
+        kept_rewards[:] = rewards
+        for row in range(n_rows):
+            kept_fixed[row] = any_fixed and fixed[row]
+        kept_fixed_value[0] = fixed_value
+        _build_predecessor_index(indptr, indices, first, predecessors, head)
+        counters[_N_EXTRA] = 0
+        counters[_N_PENDING] = 0
+        counters[_LIVE_STALE] = 1
+    else:
+        # The rows whose model changed: their transitions (and their new successors into the index) ...
+        rebuild = False
+        for i in range(changed.shape[0]):
+            row = changed[i]
+            n_dirty = _mark(row, rows, marked, n_dirty)
+            for j in range(indptr[row], indptr[row + 1]):
+                if rebuild or _indexed(indices[j], row, first, predecessors, head, link, extra_rows):
+                    continue
+                entry = counters[_N_EXTRA]
+                if entry == link.shape[0]:  # the list of additions is full: index the model afresh
+                    rebuild = True
+                    continue
+                t = indices[j]
+                link[entry] = head[t]
+                extra_rows[entry] = row
+                head[t] = entry
+                counters[_N_EXTRA] = entry + 1
+        if rebuild:
+            _build_predecessor_index(indptr, indices, first, predecessors, head)
+            counters[_N_EXTRA] = 0
+        if changed.shape[0] > 0:
+            counters[_LIVE_STALE] = 1
+        # ... their rewards, bit for bit ...
+        new_rewards, old_rewards = rewards.view(np.int64), kept_rewards.view(np.int64)
+        for row in range(n_rows):
+            if new_rewards[row] != old_rewards[row]:
+                kept_rewards[row] = rewards[row]
+                n_dirty = _mark(row, rows, marked, n_dirty)
+        # ... and whether they are fixed, at which value.
+        kept_value = kept_fixed_value[0]  # (bit for bit: a zero's sign too)
+        value_changed = fixed_value != kept_value or math.copysign(1.0, fixed_value) != math.copysign(1.0, kept_value)
+        for row in range(n_rows):
+            now_fixed = any_fixed and fixed[row]
+            if now_fixed != kept_fixed[row]:
+                kept_fixed[row] = now_fixed
+                counters[_LIVE_STALE] = 1
+                n_dirty = _mark(row, rows, marked, n_dirty)
+            elif now_fixed and value_changed:
+                n_dirty = _mark(row, rows, marked, n_dirty)
+        kept_fixed_value[0] = fixed_value
+        # The states whose value the last solve moved after its last sweep read them: the rows leading there.
+        for i in range(counters[_N_PENDING]):
+            s = pending[i]
+            values[s] = _best_action_value(q, s, n_actions)
+            n_dirty = _mark_predecessors(s, first, predecessors, head, link, extra_rows, rows, marked, n_dirty)
+        counters[_N_PENDING] = 0
+        for i in range(n_dirty):
+            marked[rows[i]] = False
+    if not warm:  # a fresh start: the first sweep recomputes every row
+        for row in range(n_rows):
+            rows[row] = row
+        n_dirty = n_rows
+    # Each sweep recomputes rows[:n_dirty].  (The loops are written out here: a compiled helper that
+    # writes to arrays passed to it costs ~100 ns a call, more than the backup itself.)
+    for sweep in range(1, max_iterations + 1):
+        change = 0.0
+        for i in range(n_dirty):
+            row = rows[i]
+            if any_fixed and fixed[row]:
+                new = fixed_value
+            else:
+                new = _backup(indptr, indices, data, rewards, gamma, values, row)
+            change = max(change, abs(new - q[row]))
+            q[row] = new
+        done = change < tolerance
+        # The states of the rows recomputed whose value moved: the next sweep reads their new values.  After
+        # the last sweep they are pending instead (the next solve's first sweep reads them).
+        n_moved = 0
+        for i in range(n_dirty):
+            s = rows[i] // n_actions
+            if not state_marked[s]:
+                state_marked[s] = True
+                best = _best_action_value(q, s, n_actions)
+                if best != values[s]:
+                    if not done:
+                        values[s] = best
+                    moved[n_moved] = s
+                    n_moved += 1
+        for i in range(n_dirty):
+            state_marked[rows[i] // n_actions] = False
+        if done:
+            pending[:n_moved] = moved[:n_moved]
+            counters[_N_PENDING] = n_moved
+            counters[_SOLVED] = 1
+            return sweep
+        if 8 * n_moved > n_states:
+            # Many values moved: sweeping every live row is cheaper than finding the rows that depend on them.
+            if counters[_LIVE_STALE]:
+                n_live = 0
+                for row in range(n_rows):
+                    if indptr[row + 1] > indptr[row] and not kept_fixed[row]:
+                        live_rows[n_live] = row
+                        n_live += 1
+                counters[_N_LIVE] = n_live
+                counters[_LIVE_STALE] = 0
+            n_dirty = counters[_N_LIVE]
+            rows[:n_dirty] = live_rows[:n_dirty]
+            continue
+        n_dirty = 0
+        for i in range(n_moved):
+            s = moved[i]
+            for k in range(first[s], first[s + 1]):
+                row = predecessors[k]
+                if not marked[row]:
+                    marked[row] = True
+                    rows[n_dirty] = row
+                    n_dirty += 1
+            entry = head[s]
+            while entry >= 0:
+                row = extra_rows[entry]
+                if not marked[row]:
+                    marked[row] = True
+                    rows[n_dirty] = row
+                    n_dirty += 1
+                entry = link[entry]
+        for i in range(n_dirty):
+            marked[rows[i]] = False
+    return max_iterations + 1
+
+
+@njit
+def _mark(row, rows, marked, n):  # pragma: no cover  (compiled)
+    """Append ``row`` to rows[:n] unless it is marked there already; the new n."""
+    if not marked[row]:
+        marked[row] = True
+        rows[n] = row
+        n += 1
+    return n
+
+
+@njit
+def _mark_predecessors(state, first, predecessors, head, link, extra_rows, rows, marked, n):  # pragma: no cover
+    """Append the indexed predecessors of ``state`` to rows[:n] (each once); the new n."""
+    for k in range(first[state], first[state + 1]):
+        n = _mark(predecessors[k], rows, marked, n)
+    entry = head[state]
+    while entry >= 0:
+        n = _mark(extra_rows[entry], rows, marked, n)
+        entry = link[entry]
+    return n
+
+
+@njit
+def _indexed(state, row, first, predecessors, head, link, extra_rows):  # pragma: no cover  (compiled)
+    """Whether the index of predecessors lists ``row`` for ``state`` (its built part is ascending: bisected)."""
+    low, high = first[state], first[state + 1]
+    while low < high:
+        middle = (low + high) // 2
+        if predecessors[middle] < row:
+            low = middle + 1
+        else:
+            high = middle
+    if low < first[state + 1] and predecessors[low] == row:
+        return True
+    entry = head[state]
+    while entry >= 0:
+        if extra_rows[entry] == row:
+            return True
+        entry = link[entry]
+    return False
+
+
+@njit
+def _build_predecessor_index(indptr, indices, first, predecessors, head):  # pragma: no cover  (compiled)
+    """Index the predecessors of every state: ``predecessors[first[t] .. first[t + 1] - 1]`` the rows with
+    an entry for t, ascending (``predecessors`` at least as long as ``indices``); no additions (``head``)."""
+    n_states = first.shape[0] - 1
+    n_rows = indptr.shape[0] - 1
+    first[:] = 0
+    for j in range(indptr[n_rows]):
+        first[indices[j] + 1] += 1
+    for t in range(n_states):
+        first[t + 1] += first[t]
+    head[:] = first[:-1]  # where each state's next predecessor goes
+    for row in range(n_rows):
+        for j in range(indptr[row], indptr[row + 1]):
+            t = indices[j]
+            predecessors[head[t]] = row
+            head[t] += 1
+    head[:] = -1
+
 
 
 def reachable_states(transitions: sparse.csr_matrix, state: int, n_actions: int) -> np.ndarray:

@@ -329,3 +329,31 @@ def test_arrays_handed_out_stay_as_they_were_while_the_model_learns():
         for array, copy in zip((arrays.transitions.indptr, arrays.transitions.indices, arrays.transitions.data,
                                 arrays.rewards, arrays.terminals), copies):
             np.testing.assert_array_equal(array, copy)
+
+
+def test_to_arrays_says_which_rows_of_the_transitions_changed():
+    """Rows outside ``changed_rows`` are those of ``changed_from`` (the arrays before), entry for entry:
+    what lets the planner resume from its last solve."""
+    env = GridWorldEnv()
+    model = TreeModel(StateSpace((5, 5)), 4)
+    previous = model.to_arrays()
+    assert previous.changed_from is None  # the first arrays: no account of changes
+    n_changed = []
+    for experience in gridworld_experience(env):
+        model.add(*experience)
+        arrays = model.to_arrays()
+        if arrays is previous:
+            continue
+        assert arrays.changed_from is previous.transitions
+        old, new = previous.transitions, arrays.transitions
+        unchanged = np.setdiff1d(np.arange(new.shape[0]), arrays.changed_rows)
+        for row in unchanged:
+            np.testing.assert_array_equal(old.indices[old.indptr[row]:old.indptr[row + 1]],
+                                          new.indices[new.indptr[row]:new.indptr[row + 1]])
+            np.testing.assert_array_equal(old.data[old.indptr[row]:old.indptr[row + 1]],
+                                          new.data[new.indptr[row]:new.indptr[row + 1]])
+        if new is old:
+            assert arrays.changed_rows.size == 0
+        n_changed.append(arrays.changed_rows.size)
+        previous = arrays
+    assert 0 < np.median(n_changed) < 100  # usually a few of the 100 rows

@@ -352,3 +352,122 @@ def test_reaches_reward_answers_the_max_over_the_reachable_states():
             assert answer == (not rewards[reachable].max() < threshold)
             if not answer:  # the search went everywhere it could
                 assert np.array_equal(np.flatnonzero(seen), reachable)
+
+
+def _changed_model(rng, matrix, n_changes):
+    """``matrix`` with ``n_changes`` random rows made again (new successors, some left without): (matrix, rows)."""
+    dense = matrix.toarray()
+    n_rows, n_states = dense.shape
+    rows = np.unique(rng.integers(n_rows, size=n_changes))
+    for row in rows:
+        dense[row] = 0.0
+        if rng.random() < 0.8:
+            successors = rng.integers(n_states, size=int(rng.integers(1, 4)))
+            dense[row, successors] = rng.random(len(successors)) + 0.1
+            dense[row] *= float(rng.uniform(0.5, 0.99)) / dense[row].sum()
+    return sparse.csr_matrix(dense), rows
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_resumed_value_iteration_is_bit_identical_to_full_sweeps_through_a_run_of_changes(seed):
+    """Each solve resumes from the last (its first sweep only the changed rows and the rows whose successors'
+    values moved after the last sweep read them): the values and the number of sweeps must be those of full
+    sweeps from the same warm start, through changes of rows, rewards, the fixed mask, its value and the tolerance."""
+    from rldt_course.planning import ResumedValueIteration
+
+    rng = np.random.default_rng(seed)
+    matrix, rewards, fixed, initial = masked_problem(seed)
+    n_states, n_actions = rewards.shape
+    planner = ResumedValueIteration(n_states, n_actions)
+    q, fixed_value, tolerance = initial, 300.0, 1e-7
+    previous, changed_rows = None, None
+    for step in range(40):
+        mask = fixed if step % 3 else None
+        expected, expected_sweeps = reference_sweeps(matrix, rewards, 0.99, tolerance, q,
+                                                     mask if mask is not None else np.zeros_like(fixed), fixed_value)
+        got = planner.solve(matrix, rewards, gamma=0.99, tolerance=tolerance, initial_q=q, optimistic=mask,
+                            optimistic_value=fixed_value, changed_rows=changed_rows, changed_from=previous)
+        np.testing.assert_array_equal(got.reshape(-1), expected)  # bit for bit
+        assert planner.sweeps_ == expected_sweeps
+        q = got
+        # The next model: a few rows made again, now and then new rewards, another mask, value or tolerance.
+        previous = matrix
+        matrix, changed_rows = _changed_model(rng, matrix, int(rng.choice([0, 1, 2, 5, 40])))
+        if rng.random() < 0.3:
+            rewards = rewards.copy()
+            rewards[rng.integers(n_states), rng.integers(n_actions)] += float(rng.normal())
+        if rng.random() < 0.3:
+            fixed = fixed ^ (rng.random(fixed.shape) < 0.02)
+        if rng.random() < 0.1:
+            fixed_value = float(rng.choice([300.0, 250.0, -0.0, 0.0]))
+        if rng.random() < 0.1:
+            tolerance = float(rng.choice([1e-7, 1e-5, 1e-9]))
+
+
+def test_resumed_value_iteration_starts_afresh_when_it_cannot_resume():
+    """A warm start other than the last solve's Q, a matrix that is not the one the changes are from, a changed
+    gamma, a solve that ran out of sweeps: each time every row is swept again, and the numbers stay exact."""
+    from rldt_course.planning import ResumedValueIteration
+
+    rng = np.random.default_rng(11)
+    matrix, rewards, fixed, initial = masked_problem(2)
+    n_states, n_actions = rewards.shape
+    no_mask = np.zeros_like(fixed)
+    planner = ResumedValueIteration(n_states, n_actions)
+    solved = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=initial, changed_from=None)
+
+    def check(got, matrix, initial, gamma=0.99):
+        expected, sweeps = reference_sweeps(matrix, rewards, gamma, 1e-8, initial, no_mask, 0.0)
+        np.testing.assert_array_equal(got.reshape(-1), expected)
+        assert planner.sweeps_ == sweeps
+
+    other = solved + rng.normal(size=solved.shape) * 1e-3  # a warm start the planner did not hand out
+    check(planner.solve(matrix, rewards, tolerance=1e-8, initial_q=other, changed_rows=[], changed_from=matrix),
+          matrix, other)
+    solved = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=solved, changed_from=matrix)
+    changed, rows = _changed_model(rng, matrix, 5)
+    unrelated = sparse.csr_matrix(matrix.toarray())  # equal, but not the matrix last solved: no account of changes
+    check(planner.solve(changed, rewards, tolerance=1e-8, initial_q=solved, changed_rows=rows[:0],
+                        changed_from=unrelated), changed, solved)
+    solved = planner.solve(changed, rewards, tolerance=1e-8, initial_q=solved, changed_from=changed)
+    got = planner.solve(changed, rewards, gamma=0.9, tolerance=1e-8, initial_q=solved, changed_from=changed)
+    check(got, changed, solved, gamma=0.9)
+    with pytest.raises(RuntimeError, match="did not converge"):
+        planner.solve(changed, rewards, gamma=0.9, tolerance=0.0, max_iterations=2, initial_q=got,
+                      changed_from=changed)
+    check(planner.solve(changed, rewards, gamma=0.9, tolerance=1e-8, initial_q=got, changed_from=changed),
+          changed, got, gamma=0.9)
+    again, _ = _changed_model(rng, changed, 1)
+    with pytest.raises(ValueError, match="changed_rows must be rows of the model"):
+        planner.solve(again, rewards, gamma=0.9, tolerance=1e-8, initial_q=got, changed_rows=[rewards.size],
+                      changed_from=changed)
+    with pytest.raises(ValueError, match="solves models of"):
+        planner.solve(changed, rewards[:-1], tolerance=1e-8)
+
+
+def test_resumed_value_iteration_keeps_its_index_of_predecessors_through_many_changes():
+    """The rows a change adds to the index of predecessors fill its list of additions, which is then
+    indexed afresh (more entries than the model had at first: room made for them); exact throughout."""
+    from rldt_course.planning import ResumedValueIteration
+
+    rng = np.random.default_rng(5)
+    n_states, n_actions = 30, 2
+    transitions, rewards = random_mdp(rng, n_states, n_actions, 0.05)
+    matrix = sparse.csr_matrix(transitions.reshape(-1, n_states) * (rng.random((60, 30)) < 0.1))
+    planner = ResumedValueIteration(n_states, n_actions)
+    q = np.zeros((n_states, n_actions))
+    previous, rows, room = None, None, None
+    no_mask = np.zeros((n_states, n_actions), dtype=bool)
+    for step in range(60):
+        expected, sweeps = reference_sweeps(matrix, rewards, 0.99, 1e-9, q, no_mask, 0.0)
+        q = planner.solve(matrix, rewards, tolerance=1e-9, initial_q=q, changed_rows=rows, changed_from=previous)
+        np.testing.assert_array_equal(q.reshape(-1), expected)
+        assert planner.sweeps_ == sweeps
+        room = planner._predecessors.size if room is None else room
+        previous = matrix
+        dense = matrix.toarray()
+        rows = np.unique(rng.integers(60, size=6))
+        dense[rows] = (rng.random((len(rows), n_states)) < 0.3) * rng.random((len(rows), n_states))
+        dense[rows] *= 0.95 / np.maximum(dense[rows].sum(axis=1, keepdims=True), 1e-12)
+        matrix = sparse.csr_matrix(dense)
+    assert planner._predecessors.size > room  # the model outgrew the room first made for its index

@@ -27,7 +27,7 @@ from gymnasium import spaces
 from rldt_course.agents.action_selection import greedy_action
 from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
-from rldt_course.planning import GAMMA, reachable_states, reaches_reward, solve
+from rldt_course.planning import GAMMA, ResumedValueIteration, reachable_states, reaches_reward
 from rldt_course.spaces import (
     StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
 )
@@ -158,6 +158,7 @@ class RLDT:
             self.model_ = TabularModel(self.state_space, self.n_actions, known_threshold=1)
             self._outcomes: dict[tuple[int, int], tuple] = {}  # the one outcome seen so far per state-action
         self.q_ = np.zeros((n_states, self.n_actions))
+        self._planner = ResumedValueIteration(n_states, self.n_actions)  # COMPUTE-VALUES, resumed from its last solve
         self.mode_ = EXPLORATION
         self.mode_history_: list[str] = []  # the mode at each act, for the notebooks
         self._arrays: ModelArrays | None = None
@@ -243,8 +244,9 @@ class RLDT:
         optimistic = bonus if bonus is not None and bonus.any() else None
         # The model's transitions already leave out the chance that the episode ends there.
         tolerance = RELATIVE_TOLERANCE * max(1.0, self._largest_reward(arrays.rewards, optimistic, optimism))
-        self.q_ = solve(arrays.transitions, arrays.rewards, gamma=self.gamma, tolerance=tolerance,
-                        initial_q=self.q_, optimistic=optimistic, optimistic_value=optimism)
+        self.q_ = self._planner.solve(arrays.transitions, arrays.rewards, gamma=self.gamma, tolerance=tolerance,
+                                      initial_q=self.q_, optimistic=optimistic, optimistic_value=optimism,
+                                      changed_rows=arrays.changed_rows, changed_from=arrays.changed_from)
         self._bonus = bonus
         self._planned_arrays = arrays
         self._model_changed = False
