@@ -184,6 +184,7 @@ class ResumedValueIteration:
         self.n_states, self.n_actions = int(n_states), int(n_actions)
         self.sweeps_ = 0  # how many sweeps the last solve took
         self._transitions = None  # the continuing transitions last solved (None: nothing solved yet)
+        self._rewards_given = None  # the rewards array last solved
         self._gamma = None
         self._q = np.zeros(n_rows)  # Q after the last solve, row s * A + a
         self._values = np.zeros(n_states)  # the V(s') its last sweep read
@@ -192,8 +193,8 @@ class ResumedValueIteration:
         self._fixed_value = np.zeros(1)  # the fixed rows' value last solved
         # counters: [0] 1 while the above describe a finished solve, [1] how many states are pending (their
         # V differs from what the last sweep read, in _pending), [2] extra index entries, [3] 1 when the
-        # live rows must be listed again, [4] how many there are.
-        self._counters = np.zeros(5, dtype=np.int64)
+        # live rows must be listed again, [4] how many there are, [5] how many rows are fixed.
+        self._counters = np.zeros(6, dtype=np.int64)
         self._pending = np.empty(n_states, dtype=np.int64)
         # The predecessors of each state t (rows with P(t | row) > 0, perhaps more: rows that no
         # longer lead there are harmless, they recompute to the value they have): the rows of
@@ -220,14 +221,17 @@ class ResumedValueIteration:
         ``changed_rows`` (int) are the rows of ``transitions`` that may differ from
         those of ``changed_from``.  A model that keeps that account (``changed_from`` not None)
         also promises that a matrix it handed out is never modified: given again, it is taken as
-        unchanged.  Without ``changed_from``, or when it is not the matrix last solved, every row
-        counts as changed.  The rewards and ``optimistic`` are compared with the last solve's.
+        unchanged, and so are the rewards last solved.  Without ``changed_from``, or when it is not
+        the matrix last solved, every row counts as changed.  Other rewards and ``optimistic`` are
+        compared with the last solve's, bit for bit.
         A warm start other than the last solve's Q starts afresh.  Returns a new array.
         """
         n_rows = self.n_states * self.n_actions
         if transitions.shape != (n_rows, self.n_states) or rewards.shape != (self.n_states, self.n_actions):
             raise ValueError(f"the planner solves models of {self.n_states} states and {self.n_actions} actions: "
                              f"got transitions {transitions.shape} and rewards {rewards.shape}")
+        # The model's promise (changed_from given): the rewards last solved, given again, are unchanged.
+        same_rewards = changed_from is not None and rewards is self._rewards_given
         if changed_from is None or self._transitions is None:
             changed = None
         elif transitions is self._transitions:
@@ -243,11 +247,11 @@ class ResumedValueIteration:
         indices = transitions.indices
         if len(indices) > len(self._predecessors):  # room to index the predecessors afresh (the index kept)
             self._predecessors = np.concatenate([self._predecessors, np.empty(2 * len(indices), dtype=np.int64)])
-        self._transitions = None  # until the sweeps are done
+        self._transitions = self._rewards_given = None  # until the sweeps are done
         sweeps = _resumed_sweeps(
             transitions.indptr, indices, transitions.data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
             fixed, float(optimistic_value), self.n_actions, float(gamma), float(tolerance), int(max_iterations),
-            initial, changed if changed is not None else _NO_ROWS, changed is None,
+            initial, changed if changed is not None else _NO_ROWS, changed is None, same_rewards,
             self._q, self._values, self._rewards, self._fixed, self._fixed_value,
             self._counters, self._pending, self._first, self._predecessors, self._head, self._link, self._extra_rows,
             self._live_rows, self._rows, self._marked, self._moved,
@@ -259,7 +263,7 @@ class ResumedValueIteration:
                 f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
                 "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
             )
-        self._transitions, self._gamma = transitions, gamma
+        self._transitions, self._rewards_given, self._gamma = transitions, rewards, gamma
         self.sweeps_ = sweeps
         return self._q.reshape(self.n_states, self.n_actions).copy()
 
@@ -665,14 +669,14 @@ def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed,
 _NO_ROWS = np.zeros(0, dtype=np.int64)
 _NO_FIXED = np.zeros(0, dtype=np.bool_)
 # ResumedValueIteration's counters.
-_SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE = range(5)
+_SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED = range(6)
 
 
 @njit
 def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_actions, gamma, tolerance, max_iterations,
-                    initial_q, changed, all_changed, q, values, kept_rewards, kept_fixed, kept_fixed_value, counters,
-                    pending, first, predecessors, head, link, extra_rows, live_rows, rows, marked, moved,
-                    state_marked):  # pragma: no cover  (compiled)
+                    initial_q, changed, all_changed, same_rewards, q, values, kept_rewards, kept_fixed,
+                    kept_fixed_value, counters, pending, first, predecessors, head, link, extra_rows, live_rows, rows,
+                    marked, moved, state_marked):  # pragma: no cover  (compiled)
     """Eq. 1 swept until no Q moves by ``tolerance``, resumed from the last solve: ``ResumedValueIteration.solve``.
 
     Every backup of a sweep reads ``values``, the previous sweep's V(s') (kept apart from Q, so Q
@@ -692,10 +696,10 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
     counters[_SOLVED] = 0  # until this solve is done
     if warm:  # the warm start is the last solve's Q, bit for bit
         last, given = q.view(np.int64), initial_q.view(np.int64)
-        for row in range(n_rows):
-            if last[row] != given[row]:
-                warm = False
-                break
+        differ = 0
+        for row in range(n_rows):  # (without a branch: the loop runs vectorized)
+            differ |= last[row] ^ given[row]
+        warm = differ == 0
     if max_iterations < 1:
         return max_iterations + 1
     n_dirty = 0
@@ -704,8 +708,11 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
         for s in range(n_states):
             values[s] = _best_action_value(q, s, n_actions)
         kept_rewards[:] = rewards
+        n_fixed = 0
         for row in range(n_rows):
             kept_fixed[row] = any_fixed and fixed[row]
+            n_fixed += kept_fixed[row]
+        counters[_N_FIXED] = n_fixed
         kept_fixed_value[0] = fixed_value
         _build_predecessor_index(indptr, indices, first, predecessors, head)
         counters[_N_EXTRA] = 0
@@ -734,23 +741,28 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
             counters[_N_EXTRA] = 0
         if changed.shape[0] > 0:
             counters[_LIVE_STALE] = 1
-        # ... their rewards, bit for bit ...
-        new_rewards, old_rewards = rewards.view(np.int64), kept_rewards.view(np.int64)
-        for row in range(n_rows):
-            if new_rewards[row] != old_rewards[row]:
-                kept_rewards[row] = rewards[row]
-                n_dirty = _mark(row, rows, marked, n_dirty)
-        # ... and whether they are fixed, at which value.
+        # ... their rewards, bit for bit (unless they are the rewards last solved) ...
+        if not same_rewards:
+            new_rewards, old_rewards = rewards.view(np.int64), kept_rewards.view(np.int64)
+            for row in range(n_rows):
+                if new_rewards[row] != old_rewards[row]:
+                    kept_rewards[row] = rewards[row]
+                    n_dirty = _mark(row, rows, marked, n_dirty)
+        # ... and whether they are fixed, at which value (none were, none are: nothing to compare).
         kept_value = kept_fixed_value[0]  # (bit for bit: a zero's sign too)
         value_changed = fixed_value != kept_value or math.copysign(1.0, fixed_value) != math.copysign(1.0, kept_value)
-        for row in range(n_rows):
-            now_fixed = any_fixed and fixed[row]
-            if now_fixed != kept_fixed[row]:
-                kept_fixed[row] = now_fixed
-                counters[_LIVE_STALE] = 1
-                n_dirty = _mark(row, rows, marked, n_dirty)
-            elif now_fixed and value_changed:
-                n_dirty = _mark(row, rows, marked, n_dirty)
+        if any_fixed or counters[_N_FIXED] > 0:
+            n_fixed = 0
+            for row in range(n_rows):
+                now_fixed = any_fixed and fixed[row]
+                n_fixed += now_fixed
+                if now_fixed != kept_fixed[row]:
+                    kept_fixed[row] = now_fixed
+                    counters[_LIVE_STALE] = 1
+                    n_dirty = _mark(row, rows, marked, n_dirty)
+                elif now_fixed and value_changed:
+                    n_dirty = _mark(row, rows, marked, n_dirty)
+            counters[_N_FIXED] = n_fixed
         kept_fixed_value[0] = fixed_value
         # The states whose value the last solve moved after its last sweep read them: the rows leading there.
         for i in range(counters[_N_PENDING]):
