@@ -193,8 +193,8 @@ class ResumedValueIteration:
         self._fixed_value = np.zeros(1)  # the fixed rows' value last solved
         # counters: [0] 1 while the above describe a finished solve, [1] how many states are pending (their
         # V differs from what the last sweep read, in _pending), [2] extra index entries, [3] 1 when the
-        # live rows must be listed again, [4] how many there are, [5] how many rows are fixed.
-        self._counters = np.zeros(6, dtype=np.int64)
+        # live rows must be listed again, [4] how many there are, [5] how many rows are fixed, [6] the last stamp.
+        self._counters = np.zeros(7, dtype=np.int64)
         self._pending = np.empty(n_states, dtype=np.int64)
         # The predecessors of each state t (rows with P(t | row) > 0, perhaps more: rows that no
         # longer lead there are harmless, they recompute to the value they have): the rows of
@@ -208,9 +208,10 @@ class ResumedValueIteration:
         self._live_rows = np.empty(n_rows, dtype=np.int64)  # rows with successors, not fixed
         # Scratch space of the sweeps.
         self._rows = np.empty(n_rows, dtype=np.int64)
-        self._marked = np.zeros(n_rows, dtype=np.bool_)
         self._moved = np.empty(n_states, dtype=np.int64)
-        self._state_marked = np.zeros(n_states, dtype=np.bool_)
+        # Which rows (states) a list holds already: those whose stamp is the list's (counters[6]).
+        self._row_stamps = np.zeros(n_rows, dtype=np.int64)
+        self._state_stamps = np.zeros(n_states, dtype=np.int64)
 
     def solve(self, transitions: sparse.csr_matrix, rewards: np.ndarray, *, gamma: float = GAMMA,
               tolerance: float = 1e-6, max_iterations: int = 100_000, initial_q: np.ndarray | None = None,
@@ -242,7 +243,10 @@ class ResumedValueIteration:
             changed = None
         if self._gamma != gamma:
             changed = None
-        initial = np.zeros(n_rows) if initial_q is None else np.ascontiguousarray(initial_q, dtype=np.float64).reshape(-1)
+        if initial_q is None:
+            initial = np.zeros(n_rows)
+        else:
+            initial = np.ascontiguousarray(initial_q, dtype=np.float64).reshape(-1)
         fixed = _NO_FIXED if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
         indices = transitions.indices
         if len(indices) > len(self._predecessors):  # room to index the predecessors afresh (the index kept)
@@ -254,8 +258,7 @@ class ResumedValueIteration:
             initial, changed if changed is not None else _NO_ROWS, changed is None, same_rewards,
             self._q, self._values, self._rewards, self._fixed, self._fixed_value,
             self._counters, self._pending, self._first, self._predecessors, self._head, self._link, self._extra_rows,
-            self._live_rows, self._rows, self._marked, self._moved,
-            self._state_marked)
+            self._live_rows, self._rows, self._row_stamps, self._moved, self._state_stamps)
         if sweeps < 0:
             raise ValueError(f"changed_rows must be rows of the model, 0 .. {n_rows - 1}: got {changed_rows}")
         if sweeps > max_iterations:
@@ -669,14 +672,14 @@ def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed,
 _NO_ROWS = np.zeros(0, dtype=np.int64)
 _NO_FIXED = np.zeros(0, dtype=np.bool_)
 # ResumedValueIteration's counters.
-_SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED = range(6)
+_SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED, _STAMP = range(7)
 
 
 @njit
 def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_actions, gamma, tolerance, max_iterations,
                     initial_q, changed, all_changed, same_rewards, q, values, kept_rewards, kept_fixed,
                     kept_fixed_value, counters, pending, first, predecessors, head, link, extra_rows, live_rows, rows,
-                    marked, moved, state_marked):  # pragma: no cover  (compiled)
+                    row_stamps, moved, state_stamps):  # pragma: no cover  (compiled)
     """Eq. 1 swept until no Q moves by ``tolerance``, resumed from the last solve: ``ResumedValueIteration.solve``.
 
     Every backup of a sweep reads ``values``, the previous sweep's V(s') (kept apart from Q, so Q
@@ -719,11 +722,13 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
         counters[_N_PENDING] = 0
         counters[_LIVE_STALE] = 1
     else:
+        counters[_STAMP] += 1
+        stamp = counters[_STAMP]
         # The rows whose model changed: their transitions (and their new successors into the index) ...
         rebuild = False
         for i in range(changed.shape[0]):
             row = changed[i]
-            n_dirty = _mark(row, rows, marked, n_dirty)
+            n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
             for j in range(indptr[row], indptr[row + 1]):
                 if rebuild or _indexed(indices[j], row, first, predecessors, head, link, extra_rows):
                     continue
@@ -747,7 +752,7 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
             for row in range(n_rows):
                 if new_rewards[row] != old_rewards[row]:
                     kept_rewards[row] = rewards[row]
-                    n_dirty = _mark(row, rows, marked, n_dirty)
+                    n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
         # ... and whether they are fixed, at which value (none were, none are: nothing to compare).
         kept_value = kept_fixed_value[0]  # (bit for bit: a zero's sign too)
         value_changed = fixed_value != kept_value or math.copysign(1.0, fixed_value) != math.copysign(1.0, kept_value)
@@ -759,19 +764,18 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
                 if now_fixed != kept_fixed[row]:
                     kept_fixed[row] = now_fixed
                     counters[_LIVE_STALE] = 1
-                    n_dirty = _mark(row, rows, marked, n_dirty)
+                    n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
                 elif now_fixed and value_changed:
-                    n_dirty = _mark(row, rows, marked, n_dirty)
+                    n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
             counters[_N_FIXED] = n_fixed
         kept_fixed_value[0] = fixed_value
         # The states whose value the last solve moved after its last sweep read them: the rows leading there.
         for i in range(counters[_N_PENDING]):
             s = pending[i]
             values[s] = _best_action_value(q, s, n_actions)
-            n_dirty = _mark_predecessors(s, first, predecessors, head, link, extra_rows, rows, marked, n_dirty)
+            n_dirty = _mark_predecessors(s, first, predecessors, head, link, extra_rows, rows, row_stamps, stamp,
+                                         n_dirty)
         counters[_N_PENDING] = 0
-        for i in range(n_dirty):
-            marked[rows[i]] = False
     if not warm:  # a fresh start: the first sweep recomputes every row
         for row in range(n_rows):
             rows[row] = row
@@ -792,18 +796,18 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
         # The states of the rows recomputed whose value moved: the next sweep reads their new values.  After
         # the last sweep they are pending instead (the next solve's first sweep reads them).
         n_moved = 0
+        counters[_STAMP] += 1
+        stamp = counters[_STAMP]
         for i in range(n_dirty):
             s = rows[i] // n_actions
-            if not state_marked[s]:
-                state_marked[s] = True
+            if state_stamps[s] != stamp:
+                state_stamps[s] = stamp
                 best = _best_action_value(q, s, n_actions)
                 if best != values[s]:
                     if not done:
                         values[s] = best
                     moved[n_moved] = s
                     n_moved += 1
-        for i in range(n_dirty):
-            state_marked[rows[i] // n_actions] = False
         if done:
             pending[:n_moved] = moved[:n_moved]
             counters[_N_PENDING] = n_moved
@@ -823,45 +827,46 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
             rows[:n_dirty] = live_rows[:n_dirty]
             continue
         n_dirty = 0
+        counters[_STAMP] += 1
+        stamp = counters[_STAMP]
         for i in range(n_moved):
             s = moved[i]
             for k in range(first[s], first[s + 1]):
                 row = predecessors[k]
-                if not marked[row]:
-                    marked[row] = True
+                if row_stamps[row] != stamp:
+                    row_stamps[row] = stamp
                     rows[n_dirty] = row
                     n_dirty += 1
             entry = head[s]
             while entry >= 0:
                 row = extra_rows[entry]
-                if not marked[row]:
-                    marked[row] = True
+                if row_stamps[row] != stamp:
+                    row_stamps[row] = stamp
                     rows[n_dirty] = row
                     n_dirty += 1
                 entry = link[entry]
-        for i in range(n_dirty):
-            marked[rows[i]] = False
     return max_iterations + 1
 
 
 @njit
-def _mark(row, rows, marked, n):  # pragma: no cover  (compiled)
-    """Append ``row`` to rows[:n] unless it is marked there already; the new n."""
-    if not marked[row]:
-        marked[row] = True
+def _mark(row, rows, stamps, stamp, n):  # pragma: no cover  (compiled)
+    """Append ``row`` to rows[:n] unless it is there already (its stamp is ``stamp``); the new n."""
+    if stamps[row] != stamp:
+        stamps[row] = stamp
         rows[n] = row
         n += 1
     return n
 
 
 @njit
-def _mark_predecessors(state, first, predecessors, head, link, extra_rows, rows, marked, n):  # pragma: no cover
+def _mark_predecessors(state, first, predecessors, head, link, extra_rows, rows, stamps, stamp,
+                       n):  # pragma: no cover  (compiled)
     """Append the indexed predecessors of ``state`` to rows[:n] (each once); the new n."""
     for k in range(first[state], first[state + 1]):
-        n = _mark(predecessors[k], rows, marked, n)
+        n = _mark(predecessors[k], rows, stamps, stamp, n)
     entry = head[state]
     while entry >= 0:
-        n = _mark(extra_rows[entry], rows, marked, n)
+        n = _mark(extra_rows[entry], rows, stamps, stamp, n)
         entry = link[entry]
     return n
 
