@@ -154,12 +154,13 @@ class LastStateIndex:
         The space the observations are indexed in.
     """
 
-    __slots__ = ("state_space", "_observation", "_index")
+    __slots__ = ("state_space", "_observation", "_index", "_features")
 
     def __init__(self, state_space: StateSpace):
         self.state_space = state_space
         self._observation = None
         self._index = -1
+        self._features = None  # the remembered observation's features, once asked for
 
     def __call__(self, observation) -> int:
         # (Made writeable since, an array that owns its data may have been changed: index it again.)
@@ -167,8 +168,20 @@ class LastStateIndex:
             return self._index
         index = self.state_space.state_index(observation)
         if type(observation) is np.ndarray and observation.base is None and not observation.flags.writeable:
-            self._observation, self._index = observation, index
+            self._observation, self._index, self._features = observation, index, None
         return index
+
+    def features(self, observation) -> tuple[tuple[int, ...], int]:
+        """``(state_space.features(observation), its index)``, remembered as the index is (RL-DT's trees take features)."""
+        if observation is self._observation and not observation.flags.writeable:
+            if self._features is None:
+                self._features = self.state_space.features(observation)
+            return self._features, self._index
+        features = self.state_space.features(observation)
+        index = self.state_space.index(features)
+        if type(observation) is np.ndarray and observation.base is None and not observation.flags.writeable:
+            self._observation, self._index, self._features = observation, index, features
+        return features, index
 
 
 # Dense per-state-action tables (values, visits, model rewards) larger than this are refused before

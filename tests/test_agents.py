@@ -153,7 +153,7 @@ def test_state_index_is_index_of_features_with_the_same_errors():
 
 
 def test_an_observation_is_indexed_again_unless_it_is_the_same_read_only_array():
-    """R-MAX and Q-LEARNING remember the index of the last read-only observation; anything that can
+    """R-MAX, Q-LEARNING and RL-DT remember the index of the last read-only observation; anything that can
     change in place is indexed afresh."""
     from gymnasium import spaces
 
@@ -181,9 +181,20 @@ def test_an_observation_is_indexed_again_unless_it_is_the_same_read_only_array()
     assert index(frozen) == 1
     with pytest.raises(ValueError, match="outside the state space"):
         index(np.array([4, 0]))
+    # RL-DT's features come from the same memory, with the same index.
+    other = np.array([3, 2])
+    other.flags.writeable = False
+    assert index.features(other) == ((3, 2), 17) and index(other) == 17 and index.features(other) == ((3, 2), 17)
+    assert index(frozen) == 1 and index.features(frozen) == ((0, 1), 1)
+    writeable = np.array([1, 4])
+    assert index.features(writeable) == ((1, 4), 9)
+    writeable[:] = (2, 0)
+    assert index.features(writeable) == ((2, 0), 10)
+    with pytest.raises(ValueError, match="outside the state space"):
+        index.features(np.array([0, 5]))
 
 
-@pytest.mark.parametrize("agent_class", [RMax, QLearning])
+@pytest.mark.parametrize("agent_class", [RMax, QLearning, RLDT])
 def test_agents_given_writeable_observations_changed_in_place_learn_the_same(agent_class):
     """An env that writes its observations into two buffers in turn gets the same agent as one that
     returns read-only arrays (the index memory must not mistake a changed buffer for its old state)."""

@@ -29,7 +29,7 @@ from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
 from rldt_course.planning import GAMMA, ResumedValueIteration, reachable_states, reaches_reward
 from rldt_course.spaces import (
-    StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
+    LastStateIndex, StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
 )
 
 EXPLORATION = "exploration"
@@ -133,6 +133,7 @@ class RLDT:
         self.exploration = exploration
         # The spaces first: on an env the agents cannot learn (a Box space), that is the real problem.
         self.state_space = StateSpace.from_gym(observation_space)
+        self._state_index = LastStateIndex(self.state_space)  # each observation read once, not three times
         self.n_actions = n_actions_of(action_space)
         check_table_size(self.state_space, self.n_actions, 4, "RL-DT")
         self.rmax = check_rmax(rmax, "RL-DT")
@@ -175,7 +176,7 @@ class RLDT:
 
     def act(self, observation) -> int:
         """Line 5, a <- argmax_a' Q(s, a'), after CHECK-POLICY and COMPUTE-VALUES for this state."""
-        state = self.state_space.state_index(observation)
+        state = self._state_index(observation)
         if self.exploration == TWO_MODE:
             exploring = self.check_policy(state)
             bonus = self._least_visited(state) if exploring else None
@@ -203,10 +204,10 @@ class RLDT:
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """Lines 6-8: count the visit and UPDATE-MODEL with the experience."""
         reward = check_reward(reward)
-        state_features = self.state_space.features(observation)
-        next_features = self.state_space.features(next_observation)
+        state_features, state = self._state_index.features(observation)
+        next_features, _ = self._state_index.features(next_observation)
         action = check_action(action, self.n_actions)
-        self.visits_[self.state_space.index(state_features), action] += 1  # line 7
+        self.visits_[state, action] += 1  # line 7
         if self.update_model(state_features, action, float(reward), next_features, bool(terminated)):
             self._model_changed = True
 
