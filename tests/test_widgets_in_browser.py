@@ -6,6 +6,11 @@ episode 1 to the last episode, and checks that the picture under the slider chan
 screenshots (and one of the whole window) are saved (``RLDT_SCREENSHOT_DIR``, default: pytest's
 temporary folder) to look at.
 
+Nothing is tried twice: a slider whose picture is not redrawn fails the test, as it would fail a
+student.  That is how it caught ipykernel 7.0 to 7.3 leaving a request from the page unread (the
+kernel idle, the slider's new value never handled) in one run in five to ten; ipykernel 7.4 fixed it
+(``environment.txt`` pins it, ``pyproject.toml`` sets the floor).
+
 It needs the ``chromium`` package (``apt-get install chromium``; ``.ci/run`` installs it) and
 Playwright, which is pointed at ``/usr/bin/chromium`` and never downloads a browser of its own.
 It skips when either is missing.
@@ -35,16 +40,6 @@ WIDGET_CELL = "02-steps-2"  # the step-through cell (see the notebook)
 SERVER_START_S = 60
 RUN_S = 120  # running the notebook in the page; it takes seconds
 REDRAW_S = 20  # the redraw after a drag: usually under a second
-
-
-class NoRedraw(AssertionError):
-    """The slider moved in the page but the picture was never redrawn.
-
-    Seen in about one run in four since the speed work of issue 12 (never before it in our runs):
-    the readout shows the new episode, the kernel is idle with its main thread waiting on its
-    sockets (faulthandler dumps), and the slider's new value never reaches the kernel, not in
-    150 s either.  The cause in the page was not found; the test tries the whole scene again.
-    """
 
 
 def free_port() -> int:
@@ -104,6 +99,12 @@ def jupyter_lab(tmp_path):
         log.close()
 
 
+def kernel_log_tail(root: Path, characters: int = 3000) -> str:
+    """The end of jupyter lab's log (the kernel's warnings and tracebacks land there), for a failure message."""
+    log = root.parent / "jupyter.log"
+    return f"\n--- end of {log}:\n{log.read_text()[-characters:]}" if log.is_file() else ""
+
+
 def image_of(png: bytes) -> np.ndarray:
     from PIL import Image
 
@@ -124,8 +125,8 @@ def test_moving_the_episode_slider_redraws_the_picture(jupyter_lab, tmp_path):
         browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True,
                                              args=["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"])
 
-        def drag_once(shots):
-            page = browser.new_page(viewport={"width": 1600, "height": 1100})
+        page = browser.new_page(viewport={"width": 1600, "height": 1100})
+        try:
             page.goto(url)
             page.wait_for_function("window.jupyterapp && window.jupyterapp.shell.currentWidget "
                                    "&& window.jupyterapp.shell.currentWidget.sessionContext "
@@ -133,17 +134,16 @@ def test_moving_the_episode_slider_redraws_the_picture(jupyter_lab, tmp_path):
             page.wait_for_function("window.jupyterapp.shell.currentWidget.sessionContext.session.kernel"
                                    " && window.jupyterapp.shell.currentWidget.sessionContext.session.kernel.status"
                                    " === 'idle'", timeout=60_000)
+            # Not awaited: the command's promise settles only when every cell has run.
+            page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
             box = page.locator(".jp-OutputArea-output .widget-vbox").first
-            for attempt in range(2):  # a run-all issued while the page still settles is sometimes lost: ask again
-                # Not awaited: the command's promise settles only when every cell has run.
-                page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
-                try:
-                    box.wait_for(timeout=RUN_S * 1000 // 2)
-                    break
-                except sync_api.TimeoutError:
-                    page.screenshot(path=str(shots / f"no_slider_after_run_all_{attempt + 1}.png"))
-                    if attempt == 1:
-                        raise
+            try:
+                box.wait_for(timeout=RUN_S * 1000)
+            except sync_api.TimeoutError:
+                page.screenshot(path=str(shots / "no_slider_after_run_all.png"))
+                raise AssertionError(
+                    f"the slider cell did not show its slider within {RUN_S} s of run-all: a cell failed, "
+                    f"or the cells never reached the kernel{kernel_log_tail(root)}") from None
             picture = box.locator(".widget-output img")
             picture.wait_for(timeout=RUN_S * 1000)
             readout = box.locator(".widget-readout")
@@ -160,57 +160,41 @@ def test_moving_the_episode_slider_redraws_the_picture(jupyter_lab, tmp_path):
 
             # Drag the slider's handle to the right end of its track: the last episode.
             handle = box.locator(".noUi-handle")
-            for attempt in range(2):  # a drag that starts while the page still lays out is sometimes lost: drag again
-                track = box.locator(".noUi-base").bounding_box()
-                grip = handle.bounding_box()
-                page.mouse.move(grip["x"] + grip["width"] / 2, grip["y"] + grip["height"] / 2)
-                page.mouse.down()
-                page.mouse.move(track["x"] + track["width"] + 40, grip["y"] + grip["height"] / 2, steps=12)
-                page.mouse.up()
-                try:  # the readout follows the handle at once, before the kernel redraws
-                    page.wait_for_function("(el) => el.innerText.trim() !== '1'", arg=readout.element_handle(),
-                                           timeout=10_000)
-                    break
-                except sync_api.TimeoutError:
-                    page.screenshot(path=str(shots / f"slider_not_moved_{attempt + 1}.png"))
-                    if attempt == 1:
-                        raise
+            track = box.locator(".noUi-base").bounding_box()
+            grip = handle.bounding_box()
+            page.mouse.move(grip["x"] + grip["width"] / 2, grip["y"] + grip["height"] / 2)
+            page.mouse.down()
+            page.mouse.move(track["x"] + track["width"] + 40, grip["y"] + grip["height"] / 2, steps=12)
+            page.mouse.up()
+            # The readout follows the handle at once, in the page; the release sends the new value to the kernel.
+            try:
+                page.wait_for_function("(el) => el.innerText.trim() !== '1'", arg=readout.element_handle(),
+                                       timeout=10_000)
+            except sync_api.TimeoutError:
+                page.screenshot(path=str(shots / "slider_not_moved.png"))
+                raise AssertionError("dragging the slider's handle did not move its readout off episode 1") from None
             # The redraw replaces the picture (the Output widget is cleared and drawn again): wait for the new one.
-            # Headless Chromium may hold back animation frames, and JupyterLab's message loop, which sends the
-            # slider's new value to the kernel, runs on them: the value once reached the kernel a minute late,
-            # right when a screenshot was taken.  So the wait takes a screenshot every half second (each draws
-            # a frame) and looks for the new picture itself instead of polling on animation frames.
+            # Polled on a timer, not on animation frames, which headless Chromium may hold back.
             redrawn = ("([box, old]) => { const img = box.querySelector('.widget-output img');"
                        " return img !== null && img.complete && img.src !== old; }")
             dragged = time.monotonic()
-            while not page.evaluate(redrawn, [box.element_handle(), before_source]):
-                if time.monotonic() > dragged + REDRAW_S:
-                    page.screenshot(path=str(shots / "no_redraw_after_drag.png"))  # what the page showed instead
-                    page.close()
-                    raise NoRedraw(f"the picture was not redrawn within {REDRAW_S} s of dragging the slider")
-                page.wait_for_timeout(250)
+            try:
+                page.wait_for_function(redrawn, arg=[box.element_handle(), before_source], polling=250,
+                                       timeout=REDRAW_S * 1000)
+            except sync_api.TimeoutError:
+                page.screenshot(path=str(shots / "no_redraw_after_drag.png"))  # what the page showed instead
+                raise AssertionError(
+                    f"the slider reads {readout.inner_text().strip()!r} but the picture was not redrawn within "
+                    f"{REDRAW_S} s: the slider's new value did not reach the kernel, or the redraw failed there"
+                    f"{kernel_log_tail(root)}") from None
             redraw_s = time.monotonic() - dragged
             page.wait_for_timeout(500)
             last = readout.inner_text().strip()
             after = box.screenshot(path=str(shots / f"slider_episode_{last}.png"))
             page.screenshot(path=str(shots / "jupyterlab.png"))  # the whole window, for a look
-            page.close()
-            return before, after, last, redraw_s
-
-        try:
-            # A drag sometimes never reaches the kernel (see NoRedraw): then the whole scene once more, in a new page.
-            for attempt in range(1, 4):
-                tries = shots / f"attempt_{attempt}"
-                tries.mkdir(exist_ok=True)
-                try:
-                    before, after, last, redraw_s = drag_once(tries)
-                    break
-                except NoRedraw:
-                    if attempt == 3:
-                        raise
         finally:
             browser.close()
-    print(f"redrawn {redraw_s:.1f} s after the drag, attempt {attempt}")
+    print(f"redrawn {redraw_s:.1f} s after the drag")
     assert last == "10", f"the slider reads {last!r} after being dragged to its end"
     first, moved = image_of(before), image_of(after)
     assert first.shape == moved.shape, "the frame changed size as the slider moved"
