@@ -212,6 +212,7 @@ class ResumedValueIteration:
         # Which rows (states) a list holds already: those whose stamp is the list's (counters[6]).
         self._row_stamps = np.zeros(n_rows, dtype=np.int64)
         self._state_stamps = np.zeros(n_states, dtype=np.int64)
+        self._state_of_row = np.arange(n_rows, dtype=np.int64) // n_actions  # (a lookup: cheaper than dividing)
 
     def solve(self, transitions: sparse.csr_matrix, rewards: np.ndarray, *, gamma: float = GAMMA,
               tolerance: float = 1e-6, max_iterations: int = 100_000, initial_q: np.ndarray | None = None,
@@ -258,7 +259,7 @@ class ResumedValueIteration:
             initial, changed if changed is not None else _NO_ROWS, changed is None, same_rewards,
             self._q, self._values, self._rewards, self._fixed, self._fixed_value,
             self._counters, self._pending, self._first, self._predecessors, self._head, self._link, self._extra_rows,
-            self._live_rows, self._rows, self._row_stamps, self._moved, self._state_stamps)
+            self._live_rows, self._rows, self._row_stamps, self._moved, self._state_stamps, self._state_of_row)
         if sweeps < 0:
             raise ValueError(f"changed_rows must be rows of the model, 0 .. {n_rows - 1}: got {changed_rows}")
         if sweeps > max_iterations:
@@ -679,7 +680,7 @@ _SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED, _STAMP = range(7)
 def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_actions, gamma, tolerance, max_iterations,
                     initial_q, changed, all_changed, same_rewards, q, values, kept_rewards, kept_fixed,
                     kept_fixed_value, counters, pending, first, predecessors, head, link, extra_rows, live_rows, rows,
-                    row_stamps, moved, state_stamps):  # pragma: no cover  (compiled)
+                    row_stamps, moved, state_stamps, state_of_row):  # pragma: no cover  (compiled)
     """Eq. 1 swept until no Q moves by ``tolerance``, resumed from the last solve: ``ResumedValueIteration.solve``.
 
     Every backup of a sweep reads ``values``, the previous sweep's V(s') (kept apart from Q, so Q
@@ -799,7 +800,7 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
         counters[_STAMP] += 1
         stamp = counters[_STAMP]
         for i in range(n_dirty):
-            s = rows[i] // n_actions
+            s = state_of_row[rows[i]]
             if state_stamps[s] != stamp:
                 state_stamps[s] = stamp
                 best = _best_action_value(q, s, n_actions)
