@@ -814,7 +814,7 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
             counters[_N_PENDING] = n_moved
             counters[_SOLVED] = 1
             return sweep
-        if 8 * n_moved > n_states:
+        if 4 * n_moved > n_states:
             # Many values moved: sweeping every live row is cheaper than finding the rows that depend on them.
             if counters[_LIVE_STALE]:
                 n_live = 0
