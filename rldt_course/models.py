@@ -195,7 +195,9 @@ class TreeModel:
     bit-identical to a model built from scratch.  While nothing in the model changed it returns
     the same ``ModelArrays`` object; what did not change in a new one (the rewards, the
     terminations, the layout of the transitions) is the same array as in the one before, so
-    the arrays handed out are to be read, not modified.
+    the arrays handed out are to be read, not modified.  A new one names the rows of the
+    transitions it made again (``changed_rows``, against ``changed_from``), so that the planner
+    need not look at the others.
     """
 
     def __init__(self, state_space: StateSpace, n_actions: int, tree_factory=None, relative_effects: bool = True):

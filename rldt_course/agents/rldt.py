@@ -238,7 +238,9 @@ class RLDT:
 
         In exploration mode the least-visited state-actions (``bonus``, bool (S, A)) get the
         R-MAX bonus: they are valued as if they gave the maximum reward forever
-        (``models.with_optimism``, given to value iteration as a mask).
+        (``models.with_optimism``, given to value iteration as a mask).  The planner resumes from
+        its last solve where the model tells which rows changed (``planning.ResumedValueIteration``):
+        the values of full sweeps, bit for bit.
         """
         arrays = self.model_arrays()
         optimism = self.rmax / (1.0 - self.gamma)
