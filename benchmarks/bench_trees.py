@@ -127,7 +127,7 @@ def main() -> None:
     report("predict_mean_many, 10,000 rows", median_seconds(lambda: tree.predict_mean_many(rows)) * 1e3, "ms")
 
     def flatten_and_predict() -> None:
-        tree._compiled = None  # what predict_many costs right after an add changed the tree
+        tree._with_every_outcome(tree._compiled, rebuild=True)  # laid out again, as after a big change
         tree.predict_many(rows)
 
     report("predict_many right after a change (flatten + route)", median_seconds(flatten_and_predict) * 1e3, "ms")

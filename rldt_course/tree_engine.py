@@ -19,7 +19,10 @@ changes which tree is grown.
   along the path in one compiled call.
 * **Growth** (``TreeStatistics.grow``): ``C45Tree._grow_in_python``, the growth of a subtree as
   the algorithm states it, compiled (the same tests, gains and experiences, node for node).
-* **Routing** (``CompiledTree``): the tree flattened into arrays, to predict many inputs at once.
+* **The tree** (``CompiledTree``): the tree flattened into arrays, which is how ``C45Tree`` keeps it
+  while it learns (``add_experience`` does one add's bookkeeping on it in one compiled call; the
+  ``Split`` / ``Leaf`` objects are made from the arrays only when the tree is read), and routes
+  many inputs at once.
   A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again;
   when replaced subtrees fill most of the arrays, or a new outcome needs a column, the arrays are
   laid out again from themselves (``CompiledTree.rebuilt``), not from the Python nodes.
@@ -99,14 +102,18 @@ class CandidateLayout:
     row_feature: np.ndarray  # sorted position -> its input
     row_value: np.ndarray  # sorted position -> its value
     block: np.ndarray  # input -> first sorted position of its block (and one past the end)
+    feature_of_row: np.ndarray  # table row -> its input
+    value_of_row: np.ndarray  # table row -> its value
 
     @classmethod
     def build(cls, row_feature: list[int], row_value: list[float]) -> CandidateLayout:
         order = np.array(sorted(range(len(row_feature)), key=lambda r: (row_feature[r], row_value[r])), dtype=np.int64)
-        features = np.asarray(row_feature, dtype=np.int64)[order]
+        feature_of_row = np.asarray(row_feature, dtype=np.int64)
+        value_of_row = np.asarray(row_value, dtype=np.float64)
+        features = feature_of_row[order]
         n_features = int(features.max()) + 1
         block = np.searchsorted(features, np.arange(n_features + 1), side="left").astype(np.int64)
-        return cls(order, features, np.asarray(row_value, dtype=np.float64)[order], block)
+        return cls(order, features, value_of_row[order], block, feature_of_row, value_of_row)
 
 
 @njit
@@ -423,6 +430,104 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
             p += 1
     return walk, node, _search_nodes(tables, to_search, n_outcomes, sizes_searched, order, block, xlogx, min_gain)
 
+# What ``add_experience`` found (its first return value).
+LEAF_SAME = 0  # the leaf saw its one outcome again: no prediction changed
+LEAF_ONE_INPUT = 1  # the leaf's distribution changed; its experiences share one input, so it cannot split
+LEAF_CHANGED = 2  # the leaf's distribution changed and it may now split: grow it again
+REGROW = 3  # the best test of a split on the path changed: regrow its subtree
+
+
+@njit
+def add_experience(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
+                   node_numeric, node_gain, leaf_first, leaf_one_input, leaf_counts, leaf_probabilities, leaf_of,
+                   table_column, root, inputs, index, tables, branch_counts, margins, input_rows, outcome_column,
+                   n_outcomes, xlogx, min_gain, order, block, feature_of_row, value_of_row):  # pragma: no cover
+    """``C45Tree.add``'s bookkeeping for experience ``index`` on the flattened tree, in one call.
+
+    ``walk_and_count`` counts it at every split of its path (writing each split's n * gain) and
+    searches the splits not proved to keep their test; a searched split whose best test is its own
+    takes the search's gain and margin.  The leaf reached gets the experience (``leaf_of``), its
+    outcome count and, when it is not pure, its distribution ``count / total``.  Returns (what was
+    found: ``LEAF_SAME`` ... ``REGROW``, the node to grow again (the first split on the path whose
+    test changed, else the leaf), its parent (-1: the root), whether it is its parent's true
+    branch, the leaf's number).
+    """
+    walk, leaf, searched = walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, inputs,
+                                          index, tables, branch_counts, margins, input_rows, outcome_column,
+                                          n_outcomes, xlogx, min_gain, order, block)
+    depth = walk.shape[1]
+    for d in range(depth):
+        node_gain[walk[0, d]] = walk[4, d]
+    # The leaf (if a split above it is regrown, the leaf goes with its subtree: its counts do not matter).
+    leaf_of[index] = leaf
+    number = leaf_number[leaf]
+    if leaf_one_input[leaf]:
+        other = leaf_first[leaf]
+        for f in range(inputs.shape[1]):
+            if inputs[index, f] != inputs[other, f]:
+                leaf_one_input[leaf] = False
+                break
+    counts = leaf_counts[number]
+    counts[table_column[outcome_column[index]]] += 1
+    n_seen, total = 0, 0
+    for k in range(counts.shape[0]):
+        if counts[k] > 0:
+            n_seen += 1
+            total += counts[k]
+    if n_seen == 1:
+        status = LEAF_SAME
+    else:
+        row = leaf_probabilities[number]
+        for k in range(counts.shape[0]):
+            row[k] = counts[k] / total
+        status = LEAF_ONE_INPUT if leaf_one_input[leaf] else LEAF_CHANGED
+    # The splits searched again, in path order: the first whose best test is not its own is regrown.
+    p = 0
+    for d in range(depth):
+        if walk[5, d]:
+            continue
+        node = walk[0, d]
+        row_of_value = searched[p, 1]
+        if (searched[p, 0] != 0 and feature_of_row[row_of_value] == feature[node]
+                and value_of_row[row_of_value] == node_value[node] and (searched[p, 2] != 0) == node_numeric[node]):
+            node_gain[node] = searched[p, 3]
+            margins[node_slot[node]] = searched[p, 4]
+            p += 1
+            continue
+        if d == 0:
+            return REGROW, node, -1, False, number
+        return REGROW, node, walk[0, d - 1], walk[1, d - 1] != 0, number
+    if depth == 0:
+        return status, leaf, -1, False, number
+    return status, leaf, walk[0, depth - 1], walk[1, depth - 1] != 0, number
+
+
+@njit
+def _members_under(children, is_leaf, leaf_of, n_experiences, top):  # pragma: no cover
+    """The experiences (ascending) in the leaves under node ``top``."""
+    marked = np.zeros(is_leaf.shape[0], dtype=np.bool_)
+    stack = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
+    stack[0] = top
+    depth = 1
+    while depth > 0:
+        depth -= 1
+        node = stack[depth]
+        if is_leaf[node]:
+            marked[node] = True
+        else:
+            stack[depth] = children[2 * node]
+            stack[depth + 1] = children[2 * node + 1]
+            depth += 2
+    members = np.empty(n_experiences, dtype=np.int64)
+    n = 0
+    for i in range(n_experiences):
+        leaf = leaf_of[i]
+        if leaf >= 0 and marked[leaf]:
+            members[n] = i
+            n += 1
+    return members[:n].copy()
+
+
 # --------------------------------------------------------------------------------------------
 # Growing a subtree, compiled
 # --------------------------------------------------------------------------------------------
@@ -627,22 +732,30 @@ _NO_NUMBERS = np.zeros(0, dtype=np.int64)  # an empty list of node or leaf numbe
 
 
 class CompiledTree:
-    """The tree flattened into arrays, so many inputs are routed at once, compiled.
+    """The tree flattened into arrays: what ``C45Tree`` keeps of its nodes, and how it routes many inputs at once.
 
     Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
     and ``high = inf``; ``x = v`` has ``low = high = v``.  Node ``root`` is the root;
     ``children[2i]`` is where node i's false branch is, ``children[2i + 1]`` its true branch, and
-    a leaf is its own child.  A regrown subtree is appended (``splice``) and the one it replaced
-    left unreachable, so a tree that changes in one place is not flattened again.  Flattening
-    writes each node's number into the node (``node._node``): a tree has one flattened copy.
+    a leaf is its own child.  A regrown subtree is appended (``splice_grown``) and the one it
+    replaced left unreachable, so a tree that changes in one place is not flattened again.
+
+    For a tree ``C45Tree`` grows, the arrays are the tree: each split's test and n * gain, each
+    leaf's outcome counts and whether its experiences share one input, and the leaf holding each
+    experience.  The ``Split`` / ``Leaf`` objects a reader sees (``objects``, ``C45Tree.root_``)
+    are made from them when first asked for, and made again after the tree changed; ``add``
+    never needs them.  A tree flattened from nodes (``build``) keeps the nodes it was given.
     """
 
-    def __init__(self, outcomes: list[Hashable]) -> None:
+    def __init__(self, outcomes: list[Hashable], node_types: tuple[type, type] | None = None) -> None:
         self.outcomes = np.array(outcomes)
+        self.outcome_list = list(outcomes)  # the outcomes themselves (numpy may have converted them above)
         self.column = {outcome: k for k, outcome in enumerate(outcomes)}  # outcome -> its column
+        self.node_types = node_types  # (Split, Leaf): what ``objects`` makes
         self.n_nodes = 0
         self.n_leaves = 0
         self.n_unreachable = 0  # nodes of replaced subtrees, still in the arrays
+        self.n_experiences = 0  # experiences in ``leaf_of``
         self.root = 0
         self.feature = np.zeros(0, dtype=np.int64)  # per node (0 for leaves)
         self.low = np.zeros(0)
@@ -652,32 +765,104 @@ class CompiledTree:
         self.leaf_number = np.zeros(0, dtype=np.int64)  # per node: its row in leaf_probabilities (-1 for splits)
         self.slot = np.zeros(0, dtype=np.int64)  # per split node: its slot in TreeStatistics (-1 for leaves)
         self.size = np.zeros(0, dtype=np.int64)  # per split node: how many experiences reached it
-        self.objects: list[Any] = []  # node number -> the Split or Leaf
+        self.value = np.zeros(0)  # per split node: the tested value
+        self.numeric = np.zeros(0, dtype=np.bool_)  # per split node: x > value (else x = value)
+        self.gain = np.zeros(0, dtype=np.int64)  # per split node: n * gain of its test, fixed point
+        self.first = np.zeros(0, dtype=np.int64)  # per leaf node: its first experience
+        self.one_input = np.zeros(0, dtype=np.bool_)  # per leaf node: all its experiences have one input
+        self.leaf_of = np.full(0, -1, dtype=np.int64)  # per experience: the leaf node holding it
         self.leaf_probabilities = np.zeros((0, len(outcomes)))  # (leaves, outcomes), rows past n_leaves unused
+        self.leaf_counts = np.zeros((0, len(outcomes)), dtype=np.int64)  # (leaves, outcomes) outcome counts
+        self.table_column: np.ndarray | None = None  # TreeStatistics' outcome column -> column here
+        self._objects: list[Any] | None = []  # node number -> the Split or Leaf (None: made when asked for)
 
     @classmethod
     def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
-        """Flatten the tree under ``root`` (nodes with ``feature``/``kind``/``value`` and branches, leaves with ``counts``)."""
+        """Flatten the tree under ``root`` (nodes with ``feature``/``kind``/``value`` and branches, leaves with ``counts``).
+
+        Flattening writes each node's number into the node (``node._node``).
+        """
         compiled = cls(outcomes)
         compiled.root = compiled._append(root)
         return compiled
 
-    def splice(self, old: Any, new: Any, parent: Any | None, went_true: bool,
-               grown: tuple[GrownSubtree, list, list[int]] | None = None) -> tuple[np.ndarray, int]:
-        """Put the subtree ``new`` where ``old`` was (under ``parent``'s true or false branch; the root if None).
+    @classmethod
+    def grown(cls, grown: GrownSubtree, slots: list[int], outcomes: list[Hashable], outcome_list: list[Hashable],
+              n_experiences: int, node_types: tuple[type, type]) -> CompiledTree:
+        """The tree ``TreeStatistics.grow`` grew, flattened from its arrays (``outcome_list``: the statistics' columns)."""
+        compiled = cls(outcomes, node_types)
+        compiled._objects = None
+        compiled.table_column = np.array([compiled.column[outcome] for outcome in outcome_list], dtype=np.int64)
+        compiled.reserve_experiences(n_experiences)
+        compiled.root = compiled._append_grown(grown, slots)
+        return compiled
 
-        ``grown``: the arrays ``new`` was made from, its nodes in their order, and the table
-        column -> outcome column mapping (then ``new`` is appended without walking it).  Returns
-        the leaf numbers of the replaced subtree and the node number of ``new``'s root: the inputs
-        that reached those leaves are to be routed again, from that node.
+    # ---------------------------------------------------------------- the nodes as objects
+    @property
+    def objects(self) -> list[Any]:
+        """Node number -> its ``Split`` or ``Leaf`` (None for the nodes of replaced subtrees)."""
+        if self._objects is None:
+            self._objects = self._make_objects()
+        return self._objects
+
+    def forget_objects(self) -> None:
+        """The arrays changed: the node objects made before are a picture of the tree as it was."""
+        if self.node_types is not None:
+            self._objects = None
+
+    def _make_objects(self) -> list[Any]:
+        """``Split`` / ``Leaf`` objects of the reachable nodes, from the arrays, with their experiences."""
+        split_type, leaf_type = self.node_types  # type: ignore[misc]
+        objects: list[Any] = [None] * self.n_nodes
+        order = _preorder(self.children, self.is_leaf, self.root).tolist()
+        # Each leaf's experiences, ascending (arrival order).
+        holding = self.leaf_of[:self.n_experiences]
+        experiences = np.flatnonzero(holding >= 0)
+        by_leaf = experiences[np.argsort(holding[experiences], kind="stable")]
+        leaves_sorted = holding[by_leaf]
+        members: dict[int, np.ndarray] = {}
+        outcome_list, scale = self.outcome_list, FIXED_POINT_SCALE
+        children, feature, value = self.children.tolist(), self.feature.tolist(), self.value.tolist()
+        for node in reversed(order):  # children before their parent
+            if self.is_leaf[node]:
+                begin, end = np.searchsorted(leaves_sorted, [node, node + 1]).tolist()
+                mine = members[node] = by_leaf[begin:end]
+                counts = self.leaf_counts[self.leaf_number[node]].tolist()
+                leaf = leaf_type({outcome_list[k]: c for k, c in enumerate(counts) if c})
+                leaf._indices = mine.tolist()
+                leaf._one_input = bool(self.one_input[node])
+                objects[node] = leaf
+            else:
+                false, true = children[2 * node], children[2 * node + 1]
+                size = int(self.size[node])
+                split = split_type(feature[node], NUMERIC if self.numeric[node] else CATEGORICAL, value[node],
+                                   int(self.gain[node]) / (size * scale), objects[true], objects[false])
+                mine = members[node] = np.sort(np.concatenate([members.pop(true), members.pop(false)]))
+                split._grown = mine
+                split._slot = int(self.slot[node])
+                objects[node] = split
+            objects[node]._node = node
+        return objects
+
+    # ---------------------------------------------------------------- changing the tree
+    def members(self, top: int) -> np.ndarray:
+        """The experiences under node ``top``, ascending."""
+        return _members_under(self.children, self.is_leaf, self.leaf_of, self.n_experiences, top)
+
+    def splice_grown(self, old: int, parent: int, went_true: bool, grown: GrownSubtree,
+                     slots: list[int]) -> tuple[np.ndarray, int]:
+        """Put the subtree ``grown`` where node ``old`` was (``parent``'s true or false branch; the root if -1).
+
+        Returns the leaf numbers of the replaced subtree and the node number of the new subtree's
+        root: the inputs that reached those leaves are to be routed again, from that node.
         """
-        dead_leaves, n_dead = _subtree_leaves(self.children, self.is_leaf, self.leaf_number, old._node)
+        dead_leaves, n_dead = _subtree_leaves(self.children, self.is_leaf, self.leaf_number, old)
         self.n_unreachable += n_dead
-        top = self._append(new) if grown is None else self._append_grown(*grown)
-        if parent is None:
+        top = self._append_grown(grown, slots)
+        if parent < 0:
             self.root = top
         else:
-            self.children[2 * parent._node + (1 if went_true else 0)] = top
+            self.children[2 * parent + (1 if went_true else 0)] = top
         return dead_leaves, top
 
     def rebuilt(self, outcomes: list[Hashable]) -> CompiledTree:
@@ -685,37 +870,51 @@ class CompiledTree:
 
         The same arrays ``build`` makes from the nodes (same numbering, pre-order, true branch
         first), made from these arrays: ``outcomes`` (sorted) must include every outcome here, and
-        a new outcome's column is zero in every leaf.  Node objects get their new numbers.
+        a new outcome's column is zero in every leaf.  Node objects already made get their new numbers.
         """
         order = _preorder(self.children, self.is_leaf, self.root)
         n = len(order)
-        new = CompiledTree(outcomes)
+        new = CompiledTree(outcomes, self.node_types)
         new._reserve(n, 0)
         number = np.full(self.n_nodes, -1, dtype=np.int64)
         number[order] = np.arange(n)
         is_leaf = self.is_leaf[order]
-        new.feature[:n] = self.feature[order]
-        new.low[:n] = self.low[order]
-        new.high[:n] = self.high[order]
+        for name in ("feature", "low", "high", "slot", "value", "numeric", "gain", "first", "one_input"):
+            getattr(new, name)[:n] = getattr(self, name)[order]
         new.children[:2 * n] = number[self.children[(2 * order[:, None] + np.arange(2)).ravel()]]
         new.is_leaf[:n] = is_leaf
         leaves = order[is_leaf]
         new.leaf_number[:n] = -1
         new.leaf_number[:n][is_leaf] = np.arange(len(leaves))
-        new.slot[:n] = self.slot[order]
         new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
         columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
         new.leaf_probabilities = np.zeros((len(leaves), len(outcomes)))
         new.leaf_probabilities[:, columns] = self.leaf_probabilities[self.leaf_number[leaves]]
-        new.objects = [self.objects[i] for i in order.tolist()]
-        for i, node in enumerate(new.objects):
-            node._node = i
+        new.leaf_counts = np.zeros((len(leaves), len(outcomes)), dtype=np.int64)
+        new.leaf_counts[:, columns] = self.leaf_counts[self.leaf_number[leaves]]
+        new.reserve_experiences(self.n_experiences)
+        holding = self.leaf_of[:self.n_experiences]
+        new.leaf_of[:self.n_experiences] = np.where(holding >= 0, number[holding], -1)
+        if self._objects is not None:
+            new._objects = [self._objects[i] for i in order.tolist()]
+            for i, node in enumerate(new._objects):
+                node._node = i
+        else:
+            new._objects = None
         new.n_nodes, new.n_leaves = n, len(leaves)
         return new
 
-    def subtree_slots(self, top: Any) -> list[int]:
+    def subtree_slots(self, top: int) -> list[int]:
         """The slots of the split nodes under node ``top`` (included)."""
-        return _subtree_slots(self.children, self.is_leaf, self.slot, top._node).tolist()
+        return _subtree_slots(self.children, self.is_leaf, self.slot, top).tolist()
+
+    def reserve_experiences(self, n_experiences: int) -> None:
+        """Room in ``leaf_of`` for ``n_experiences`` experiences (which is how many there are)."""
+        if n_experiences > len(self.leaf_of):
+            grown = np.full(max(n_experiences, 2 * len(self.leaf_of), 16), -1, dtype=np.int64)
+            grown[:len(self.leaf_of)] = self.leaf_of
+            self.leaf_of = grown
+        self.n_experiences = n_experiences
 
     def _append(self, root: Any) -> int:
         """Append the nodes of the subtree ``root`` (pre-order, true branch first); its root's number.
@@ -735,14 +934,16 @@ class CompiledTree:
         self._reserve(first + len(nodes), self.n_leaves + n_leaves)
         inf = math.inf
         feature, low, high, children, is_leaf, leaf_number = [], [], [], [], [], []
-        slot, size = [], []
+        slot, size, value, numeric = [], [], [], []
         column = self.column
-        rows = []
+        rows, counts = [], []
         for i, node in enumerate(nodes, start=first):
             if hasattr(node, "true_branch"):
                 slot.append(node._slot)
                 size.append(node.n_experiences)
                 feature.append(node.feature)
+                value.append(node.value)
+                numeric.append(node.kind == NUMERIC)
                 if node.kind == NUMERIC:
                     low.append(math.nextafter(node.value, inf))
                     high.append(inf)
@@ -757,6 +958,8 @@ class CompiledTree:
                 slot.append(-1)
                 size.append(0)
                 feature.append(0)
+                value.append(0.0)
+                numeric.append(False)
                 low.append(inf)
                 high.append(inf)
                 children.append(i)  # a leaf is its own child
@@ -764,10 +967,13 @@ class CompiledTree:
                 is_leaf.append(True)
                 leaf_number.append(self.n_leaves + len(rows))
                 row = [0.0] * len(column)
+                count_row = [0] * len(column)
                 total = sum(node.counts.values())
                 for outcome, count in node.counts.items():
                     row[column[outcome]] = count / total
+                    count_row[column[outcome]] = count
                 rows.append(row)
+                counts.append(count_row)
         end = first + len(nodes)
         self.feature[first:end] = feature
         self.low[first:end] = low
@@ -777,26 +983,30 @@ class CompiledTree:
         self.leaf_number[first:end] = leaf_number
         self.slot[first:end] = slot
         self.size[first:end] = size
+        self.value[first:end] = value
+        self.numeric[first:end] = numeric
         self.objects.extend(nodes)
         if rows:
             self.leaf_probabilities[self.n_leaves:self.n_leaves + len(rows)] = rows
+            self.leaf_counts[self.n_leaves:self.n_leaves + len(rows)] = counts
         self.n_nodes = end
         self.n_leaves += len(rows)
         return first
 
-    def _append_grown(self, grown: GrownSubtree, nodes: list, outcome_columns: list[int], slots: list[int]) -> int:
-        """``_append`` for a subtree ``grow`` just grew, from its arrays (node i of ``grown`` is ``nodes[i]``)."""
-        first, n = self.n_nodes, len(nodes)
+    def _append_grown(self, grown: GrownSubtree, slots: list[int]) -> int:
+        """``_append`` for a subtree ``grow`` just grew, from its arrays: no node objects are made."""
+        first, n = self.n_nodes, len(grown.split_of)
         n_leaves = n - len(grown.feature)
         self._reserve(first + n, self.n_leaves + n_leaves)
         _append_grown_kernel(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
-                             self.slot, self.size, self.leaf_probabilities, first, self.n_leaves, grown.split_of,
-                             grown.true_child, grown.false_child, grown.start, grown.end, grown.counts,
-                             grown.feature, grown.numeric, grown.value, np.nextafter(grown.value, math.inf),
-                             np.asarray(slots, dtype=np.int64), np.asarray(outcome_columns, dtype=np.int64))
-        self.objects.extend(nodes)
-        for number, node in enumerate(nodes, start=first):
-            node._node = number
+                             self.slot, self.size, self.value, self.numeric, self.gain, self.first, self.one_input,
+                             self.leaf_probabilities, self.leaf_counts, self.leaf_of, first, self.n_leaves,
+                             grown.members, grown.split_of, grown.true_child, grown.false_child, grown.start,
+                             grown.end, grown.counts, grown.one_input, grown.feature, grown.numeric, grown.value,
+                             np.nextafter(grown.value, math.inf), grown.gain, np.asarray(slots, dtype=np.int64),
+                             self.table_column)
+        if self._objects is not None:
+            self._objects.extend([None] * n)
         self.n_nodes = first + n
         self.n_leaves += n_leaves
         return first
@@ -804,27 +1014,32 @@ class CompiledTree:
     def _reserve(self, n_nodes: int, n_leaves: int) -> None:
         if n_nodes > len(self.feature):
             capacity = max(n_nodes, 2 * len(self.feature))
-            self.feature, self.low, self.high = (_grown(a, capacity) for a in (self.feature, self.low, self.high))
-            self.is_leaf, self.leaf_number = _grown(self.is_leaf, capacity), _grown(self.leaf_number, capacity)
-            self.slot, self.size = _grown(self.slot, capacity), _grown(self.size, capacity)
+            for name in ("feature", "low", "high", "is_leaf", "leaf_number", "slot", "size", "value", "numeric",
+                         "gain", "first", "one_input"):
+                setattr(self, name, _grown(getattr(self, name), capacity))
             self.children = _grown(self.children, 2 * capacity)
         if n_leaves > len(self.leaf_probabilities):
-            self.leaf_probabilities = _grown(self.leaf_probabilities, max(n_leaves, 2 * len(self.leaf_probabilities)))
+            capacity = max(n_leaves, 2 * len(self.leaf_probabilities))
+            self.leaf_probabilities = _grown(self.leaf_probabilities, capacity)
+            self.leaf_counts = _grown(self.leaf_counts, capacity)
 
     @property
     def mostly_unreachable(self) -> bool:
         """Whether replaced subtrees take most of the arrays (then flattening the tree again pays)."""
         return self.n_unreachable > 64 + 2 * (self.n_nodes - self.n_unreachable)
 
-    def set_leaf(self, leaf: Any) -> int:
-        """Write a leaf's distribution ``count / total`` (its outcomes must all be columns here); its leaf number."""
-        number = int(self.leaf_number[leaf._node])
-        row = self.leaf_probabilities[number]
-        row[:] = 0.0
-        total = sum(leaf.counts.values())
-        for outcome, count in leaf.counts.items():
-            row[self.column[outcome]] = count / total
-        return number
+    # ---------------------------------------------------------------- routing
+    def leaf_distribution(self, number: int) -> dict[Hashable, float]:
+        """Leaf ``number``'s prediction ``P(outcome) = count / total``, in sorted outcome order (as ``Leaf.distribution``)."""
+        counts = self.leaf_counts[number].tolist()
+        total = sum(counts)
+        outcome_list = self.outcome_list
+        return {outcome_list[k]: c / total for k, c in enumerate(counts) if c}
+
+    def route_one(self, x: Any) -> int:
+        """Leaf number of one input (a sequence of floats)."""
+        return _route_one(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                          np.asarray(x, dtype=np.float64), self.root)
 
     def update_routing(self, X: np.ndarray, leaves: np.ndarray, probabilities: np.ndarray,
                        splices: list[tuple[np.ndarray, int]], changed_leaves: set[int]) -> np.ndarray:
@@ -855,11 +1070,14 @@ class CompiledTree:
 
 
 @njit
-def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slot, size, leaf_probabilities,
-                         first, first_leaf, split_of, true_child, false_child, start, end, counts, split_feature,
-                         split_numeric, split_value, split_above, split_slots, outcome_columns):  # pragma: no cover
+def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slot, size, node_value, node_numeric,
+                         node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts, leaf_of, first,
+                         first_leaf, members, split_of, true_child, false_child, start, end, counts, one_input,
+                         split_feature, split_numeric, split_value, split_above, split_gain, split_slots,
+                         outcome_columns):  # pragma: no cover
     """Write the nodes of a grown subtree (``GrownSubtree``) as nodes ``first, first + 1, ...`` of the flattened
-    tree and its leaves' distributions ``count / total`` as leaves ``first_leaf, ...`` (``CompiledTree._append``)."""
+    tree, its leaves' counts and distributions ``count / total`` as leaves ``first_leaf, ...``, and which leaf
+    holds each of its experiences (``CompiledTree._append_grown``)."""
     leaf = first_leaf
     for i in range(split_of.shape[0]):
         node = first + i
@@ -878,6 +1096,9 @@ def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slo
             is_leaf[node] = False
             leaf_number[node] = -1
             slot[node] = split_slots[s]
+            node_value[node] = split_value[s]
+            node_numeric[node] = split_numeric[s]
+            node_gain[node] = split_gain[s]
         else:
             feature[node] = 0
             low[node] = math.inf
@@ -887,13 +1108,22 @@ def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slo
             is_leaf[node] = True
             leaf_number[node] = leaf
             slot[node] = -1
+            node_value[node] = 0.0
+            node_numeric[node] = False
+            node_gain[node] = 0
+            leaf_first[node] = members[start[i]]
+            leaf_one_input[node] = one_input[i]
+            for j in range(start[i], end[i]):
+                leaf_of[members[j]] = node
             total = 0
             for k in range(counts.shape[1]):
                 total += counts[i, k]
             row = leaf_probabilities[leaf]
             row[:] = 0.0
+            leaf_counts[leaf, :] = 0
             for k in range(counts.shape[1]):
                 row[outcome_columns[k]] = counts[i, k] / total
+                leaf_counts[leaf, outcome_columns[k]] = counts[i, k]
             leaf += 1
 
 
@@ -994,6 +1224,15 @@ def _update_routing(feature, low, high, children, is_leaf, leaf_number, leaf_pro
                     changed[row] = True
                 probabilities[row, k] = leaf_probabilities[leaf, k]
     return changed
+
+
+@njit
+def _route_one(feature, low, high, children, is_leaf, leaf_number, x, start):  # pragma: no cover
+    node = start
+    while not is_leaf[node]:
+        value = x[feature[node]]
+        node = children[2 * node + (1 if (value >= low[node]) != (value > high[node]) else 0)]
+    return leaf_number[node]
 
 
 @njit
@@ -1255,6 +1494,22 @@ class TreeStatistics:
                               compiled.slot, compiled.size, compiled.root, self.inputs, index, self.tables,
                               self.branch_counts, self.margins, self.rows, self.outcome_column,
                               len(self.outcome_list), self.xlogx, float(self.min_gain), layout.order, layout.block)
+
+    def add_experience(self, compiled: CompiledTree, index: int) -> tuple[int, int, int, bool, int]:
+        """``add_experience`` of stored experience ``index`` on ``compiled``, the tree's flattened arrays (which
+        must have a column for every outcome): (what was found, node to grow again, its parent, whether it is
+        the parent's true branch, the leaf's number)."""
+        layout = self._layout if self._layout is not None else self.layout()
+        if index >= len(compiled.leaf_of):
+            compiled.reserve_experiences(index + 1)
+        compiled.n_experiences = index + 1
+        return add_experience(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                              compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
+                              compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
+                              compiled.leaf_probabilities, compiled.leaf_of, compiled.table_column, compiled.root,
+                              self.inputs, index, self.tables, self.branch_counts, self.margins, self.rows,
+                              self.outcome_column, len(self.outcome_list), self.xlogx, float(self.min_gain),
+                              layout.order, layout.block, layout.feature_of_row, layout.value_of_row)
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
         """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""

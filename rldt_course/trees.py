@@ -32,6 +32,10 @@ either proves from a bound that the node's test is still the best one (most node
 where the best test changed is the subtree regrown from the node's experiences (``_grow``).
 The result is exactly the tree ``C45Tree.from_data`` builds from scratch.
 
+While it learns, the tree is kept flattened into arrays (``tree_engine.CompiledTree``); the
+``Split`` and ``Leaf`` nodes below are made from them when someone reads the tree (``root_``,
+drawing it), so adding an experience builds no Python objects.
+
 This module is the algorithm (``_grow_in_python`` grows a subtree as stated above).  The
 bookkeeping behind it (the experience buffers, the count tables, the bound) and the compiled
 parts (the split search, the same growth compiled, walking and routing on the flattened tree)
@@ -63,13 +67,14 @@ import numpy as np
 
 from rldt_course.tree_engine import (
     CATEGORICAL as _CATEGORICAL,
-    FIXED_POINT_SCALE,
+    LEAF_CHANGED,
+    LEAF_SAME,
     NUMERIC as _NUMERIC,
+    REGROW,
     CompiledTree,
     TreeStatistics,
     as_input_matrix,
     as_input_vector,
-    outcome_sort_key,
     plain_input,
 )
 
@@ -107,8 +112,8 @@ class Leaf:
     """
 
     counts: dict[Hashable, int]
-    # Bookkeeping for incremental updates: indices of the experiences in this leaf, and whether
-    # they all have the same input (then no test can split them).
+    # What the tree knows of the leaf besides its counts: indices of the experiences in this leaf,
+    # and whether they all have the same input (then no test can split them).
     _indices: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
     _one_input: bool = field(default=False, init=False, repr=False, compare=False)
     _node: int = field(default=-1, init=False, repr=False, compare=False)  # its number in the flattened tree
@@ -154,9 +159,9 @@ class Split:
     gain: float
     true_branch: Split | Leaf
     false_branch: Split | Leaf
-    # Bookkeeping for incremental updates: the node's experiences, those it was grown with (in
-    # any order) and those added since (all later), and its row in the tree's table of count
-    # tables (see tree_engine.TreeStatistics).
+    # What the tree knows of the node besides its test: the node's experiences, those it was grown
+    # with (in any order) and those added since (all later), and its row in the tree's table of
+    # count tables (see tree_engine.TreeStatistics).
     _grown: np.ndarray = field(default_factory=lambda: _NO_EXPERIENCES, init=False, repr=False, compare=False)
     _added: list[int] = field(default_factory=list, init=False, repr=False, compare=False)
     _slot: int = field(default=-1, init=False, repr=False, compare=False)
@@ -239,18 +244,29 @@ class C45Tree:
     Notes
     -----
     The experiences and the count tables of the split nodes live in a
-    ``tree_engine.TreeStatistics``; the split search and the routing of many inputs are
-    compiled there.
+    ``tree_engine.TreeStatistics``, the tree itself in a flattened ``tree_engine.CompiledTree``
+    (the nodes of ``root_`` are made from it when read); the split search, the updates along a
+    path and the routing of many inputs are compiled there.
     """
 
     def __init__(self, min_gain: float = 1e-12) -> None:
         self.min_gain = min_gain
-        self.root_: Node | None = None
         self._statistics = TreeStatistics(min_gain)
+        # The tree itself, flattened (None before any experience): nodes are made from it when read (root_).
         self._compiled: CompiledTree | None = None
         self._routed: tuple | None = None  # what _predict_all keeps between calls
         self._changed_leaves: set[int] = set()  # leaves of the compiled tree updated since
         self._splices: list[tuple[np.ndarray, int]] = []  # subtrees of the compiled tree replaced since
+
+    @property
+    def root_(self) -> Node | None:
+        """The tree's root node (None before any experience), made from the flattened tree when read.
+
+        Read it again after adding experiences: the nodes are the tree as it was when they were read.
+        """
+        if self._compiled is None:
+            return None
+        return self._compiled.objects[self._compiled.root]
 
     @property
     def n_experiences_(self) -> int:
@@ -292,7 +308,7 @@ class C45Tree:
         tree = cls(**kwargs)
         tree._statistics.store_many(X, Y)
         if tree.n_experiences_:
-            tree.root_ = tree._grow(np.arange(tree.n_experiences_))
+            tree._compiled = tree._flattened_growth(np.arange(tree.n_experiences_))
         return tree
 
     def add(self, x: Sequence[float], y: Hashable) -> bool:
@@ -314,61 +330,28 @@ class C45Tree:
         """
         statistics = self._statistics
         index = statistics.store(x, y)
-        if self.root_ is None:
-            self.root_ = self._make_leaf([index])
-            self._compiled = None
+        compiled = self._compiled
+        if compiled is None:  # the first experience: a leaf
+            self._compiled = self._flattened_growth(np.array([index]))
             return True
+        if len(compiled.outcomes) != len(statistics.outcome_list):  # a new outcome: a column for it
+            compiled = self._with_every_outcome(compiled)
+        compiled.forget_objects()  # nodes read before this add show the tree as it was
 
-        # Walk the experience down to its leaf, remembering the path, and count it at every split
-        # on the way (compiled, on the flattened tree: tree_engine.walk_and_count).
-        compiled = self._compiled if self._compiled is not None else self._compile()
-        walk, leaf_number, searched = statistics.walk_and_count(compiled, index)
-        numbers, went_true, sizes, slots, gains, certain = walk.tolist()
-        objects = compiled.objects
-        path: list[Split] = [objects[number] for number in numbers]
-        leaf: Leaf = objects[leaf_number]
-
-        if path:
-            # Where a bound proves that the split's test still gains the most
-            # (tree_engine.add_along_path), keep it; elsewhere search all tests again.
-            scale = FIXED_POINT_SCALE
-            for split, gain, size in zip(path, gains, sizes):
-                split._added.append(index)
-                split.gain = gain / (size * scale)  # its gain in bits (TreeStatistics.bits)
-            if len(searched):  # the tests not proved: searched again in the same compiled call
-                to_search = [depth for depth, proved in enumerate(certain) if not proved]
-                choices = statistics.choices(searched, [sizes[d] for d in to_search])
-                for depth, choice in zip(to_search, choices):
-                    split = path[depth]
-                    if choice is not None and choice[:3] == (split.feature, split.kind, split.value):
-                        split.gain = choice[3]
-                        statistics.margins[split._slot] = choice[4]
-                        continue
-                    # The best test at this node changed: regrow its subtree from its experiences.
-                    old_slots = compiled.subtree_slots(split)
-                    self._replace(path, went_true, depth, split, *self._grow_nodes(split._index_array()))
-                    statistics.release(old_slots)
-                    return True
-
-        # The experience reached `leaf` and every test above it still stands.
-        if leaf._one_input and statistics.inputs[index].tolist() != statistics.inputs[leaf._indices[0]].tolist():
-            leaf._one_input = False
-        leaf._indices.append(index)
-        outcome = statistics.outcome_list[int(statistics.outcome_column[index])]
-        if outcome in leaf.counts:
-            leaf.counts[outcome] += 1
-        else:
-            leaf.counts[outcome] = 1
-            leaf.counts = {o: leaf.counts[o] for o in sorted(leaf.counts, key=outcome_sort_key)}
-        if len(leaf.counts) == 1:
-            return False  # still pure, same outcome: same prediction, no split possible
-        self._leaf_changed(leaf)
-        if leaf._one_input:
-            return True  # one state-action, several outcomes: a new distribution, no split
-        regrown, grown = self._grow_nodes(np.asarray(leaf._indices))
-        if isinstance(regrown, Split):
-            self._replace(path, went_true, len(path), leaf, regrown, grown)
-        return True
+        # Walk the experience down to its leaf and count it at every split on the way.  Where a
+        # bound proves that a split's test still gains the most (tree_engine.add_along_path), keep
+        # it; elsewhere search all tests again.  All compiled, on the flattened tree
+        # (tree_engine.add_experience), which says what the walk found:
+        found, node, parent, went_true, leaf = statistics.add_experience(compiled, index)
+        if found == REGROW:  # the best test at a split changed: regrow its subtree from its experiences
+            self._regrow(node, parent, went_true)
+            return True
+        if found == LEAF_SAME:
+            return False  # a pure leaf saw its outcome again: same prediction, no split possible
+        self._changed_leaves.add(leaf)
+        if found == LEAF_CHANGED:  # a new distribution, of several inputs: maybe it splits now
+            self._regrow(node, parent, went_true)
+        return True  # (LEAF_ONE_INPUT: one state-action, several outcomes: a new distribution, no split)
 
     def add_many(self, X: Any, Y: Sequence[Hashable]) -> bool:
         """Add experiences one by one (from scratch in one go when the tree is empty).
@@ -378,11 +361,10 @@ class C45Tree:
         bool
             True when any of the additions may have changed a prediction (see ``add``).
         """
-        if self.root_ is None:
+        if self._compiled is None:
             self._statistics.store_many(X, Y)
             if self.n_experiences_:
-                self.root_ = self._grow(np.arange(self.n_experiences_))
-                self._compiled = None
+                self._compiled = self._flattened_growth(np.arange(self.n_experiences_))
                 return True
             return False
         X_checked, Y_list = self._statistics.check_many(X, Y)
@@ -392,47 +374,21 @@ class C45Tree:
         return changed
 
     def _grow(self, indices: np.ndarray) -> Node:
-        """Grow the C4.5 subtree of a set of experiences from scratch (compiled).
+        """Grow the C4.5 subtree of a set of experiences from scratch (compiled), as nodes.
 
         ``tree_engine.TreeStatistics.grow`` runs ``_grow_in_python`` below compiled, node for
-        node the same tests, gains and experiences; here its arrays become the tree's nodes.
+        node the same tests, gains and experiences; its arrays are flattened and made nodes.
         ``indices`` are ascending (arrival order), as every node's ``_indices`` are.
         """
-        return self._grow_nodes(indices)[0]
+        flattened = self._flattened_growth(indices)
+        return flattened.objects[flattened.root]
 
-    def _grow_nodes(self, indices: np.ndarray) -> tuple[Node, tuple]:
-        """``_grow``, and what the flattened tree needs to take the subtree in (``CompiledTree.splice``)."""
+    def _flattened_growth(self, indices: np.ndarray) -> CompiledTree:
+        """The subtree ``_grow`` grows, flattened (its splits' count tables kept in their slots)."""
         statistics = self._statistics
         grown = statistics.grow(indices)
-        slots = statistics.keep_grown_tables(grown)
-        members = grown.members.tolist()
-        starts, ends = grown.start.tolist(), grown.end.tolist()
-        true_child, false_child = grown.true_child.tolist(), grown.false_child.tolist()
-        split_of, one_input, counts = grown.split_of.tolist(), grown.one_input.tolist(), grown.counts.tolist()
-        features, numeric, values = grown.feature.tolist(), grown.numeric.tolist(), grown.value.tolist()
-        gains = grown.gain.tolist()
-        sorted_columns, outcome_list = statistics.sorted_columns(), statistics.outcome_list
-        bits = statistics.bits
-        nodes: list[Node] = [None] * len(starts)  # type: ignore[list-item]
-        for i in range(len(starts) - 1, -1, -1):  # children come after their parent
-            s = split_of[i]
-            if s < 0:
-                per_column, size = counts[i], ends[i] - starts[i]
-                if size in per_column:  # pure: all its experiences in one column
-                    leaf = Leaf({outcome_list[per_column.index(size)]: size})
-                else:
-                    leaf = Leaf({outcome: per_column[k] for k, outcome in sorted_columns if per_column[k]})
-                leaf._indices = members[starts[i]:ends[i]]
-                leaf._one_input = one_input[i]
-                nodes[i] = leaf
-                continue
-            split = Split(features[s], _NUMERIC if numeric[s] else _CATEGORICAL, values[s],
-                          bits(gains[s], ends[i] - starts[i]), nodes[true_child[i]], nodes[false_child[i]])
-            # Its experiences: the leaves' under it, in the grown order (sorted if ever asked, Split._indices).
-            split._grown = grown.members[starts[i]:ends[i]]
-            split._slot = slots[s]
-            nodes[i] = split
-        return nodes[0], (grown, nodes, slots)
+        return CompiledTree.grown(grown, statistics.keep_grown_tables(grown), statistics.outcomes,
+                                  statistics.outcome_list, statistics.n_experiences, (Split, Leaf))
 
     def _grow_in_python(self, indices: np.ndarray) -> Node:
         """Grow the C4.5 subtree of a set of experiences from scratch, level by level: the algorithm.
@@ -493,28 +449,20 @@ class C45Tree:
         leaf._one_input = self._statistics.one_input(np.asarray(indices))
         return leaf
 
-    def _replace(self, path: list[Split], went_true: list[bool], depth: int, old: Node, node: Node,
-                 grown: tuple) -> None:
-        """Put `node` (grown from `grown`) where the path's node at `depth` (`old`, the leaf when depth == len(path)) was."""
-        compiled = self._compiled
-        if compiled is not None:
-            compiled = self._with_every_outcome(compiled)
-            grown_subtree, nodes, slots = grown
-            columns = [compiled.column[outcome] for outcome in self._statistics.outcome_list]
-            parent = path[depth - 1] if depth else None
-            splice = compiled.splice(old, node, parent, bool(went_true[depth - 1]) if depth else False,
-                                     (grown_subtree, nodes, columns, slots))
-            if self._routed is not None and self._routed[1] is compiled:  # rows to route again
-                self._splices.append(splice)
-            if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out
-                self._compiled = compiled.rebuilt(self.outcomes_)
-                self._splices = []
-        if depth == 0:
-            self.root_ = node
-        elif went_true[depth - 1]:
-            path[depth - 1].true_branch = node
-        else:
-            path[depth - 1].false_branch = node
+    def _regrow(self, node: int, parent: int, went_true: bool) -> None:
+        """Grow the subtree of node ``node`` of the flattened tree again from its experiences and put it in
+        its place (under ``parent``, -1: the root); a leaf that grows into a leaf stays as it is."""
+        compiled, statistics = self._compiled, self._statistics
+        grown = statistics.grow(compiled.members(node))
+        if compiled.is_leaf[node] and grown.split_of[0] < 0:
+            return
+        old_slots = compiled.subtree_slots(node)
+        splice = compiled.splice_grown(node, parent, went_true, grown, statistics.keep_grown_tables(grown))
+        statistics.release(old_slots)
+        if self._routed is not None and self._routed[1] is compiled:  # rows to route again
+            self._splices.append(splice)
+        if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out
+            self._with_every_outcome(compiled, rebuild=True)
 
     # ---------------------------------------------------------------- predictions
     def predict(self, x: Sequence[float]) -> dict[Hashable, float]:
@@ -525,8 +473,9 @@ class C45Tree:
         ValueError
             Before any experience was added, or when ``x`` is malformed.
         """
-        leaf = self._leaf_of(self._check_input(x))
-        return leaf.distribution()
+        x = self._check_input(x)
+        compiled = self._compile()
+        return compiled.leaf_distribution(compiled.route_one(x))
 
     def predict_mean(self, x: Sequence[float]) -> float:
         """The average outcome in the leaf matching ``x`` (the reward tree's R(s, a)).
@@ -659,13 +608,13 @@ class C45Tree:
 
     # ---------------------------------------------------------------- input checks
     def _check_input(self, x: Any) -> np.ndarray:
-        if self.root_ is None:
+        if self._compiled is None:
             raise ValueError("the tree has no experiences yet: add experiences first")
         values = plain_input(x, self.n_features_in_)
         return values if values is not None else as_input_vector(x, self.n_features_in_)
 
     def _check_inputs(self, X: Any) -> np.ndarray:
-        if self.root_ is None:
+        if self._compiled is None:
             raise ValueError("the tree has no experiences yet: add experiences first")
         return as_input_matrix(X, self.n_features_in_)
 
@@ -685,30 +634,19 @@ class C45Tree:
                     "number: use predict() for a distribution instead"
                 )
 
-    # ---------------------------------------------------------------- prediction helpers
-    def _leaf_of(self, x: np.ndarray) -> Leaf:
-        node = self.root_
-        while isinstance(node, Split):
-            node = node.true_branch if node.passes(x) else node.false_branch
-        return node  # type: ignore[return-value]
-
-    def _leaf_changed(self, leaf: Leaf) -> None:
-        """The counts of ``leaf`` changed, not the tree's structure: update its flattened distribution in place."""
-        compiled = self._compiled
-        if compiled is not None:
-            self._changed_leaves.add(self._with_every_outcome(compiled).set_leaf(leaf))
-
-    def _with_every_outcome(self, compiled: CompiledTree) -> CompiledTree:
-        """``compiled``, or when an outcome arrived since it was made, the tree flattened again with a column for it."""
-        if len(compiled.outcomes) != len(self.outcomes_):
+    # ---------------------------------------------------------------- the flattened tree
+    def _with_every_outcome(self, compiled: CompiledTree, rebuild: bool = False) -> CompiledTree:
+        """``compiled``, or when an outcome arrived since it was made (or ``rebuild``), the tree flattened again
+        with a column for every outcome."""
+        if rebuild or len(compiled.outcomes) != len(self.outcomes_):
             compiled = self._compiled = compiled.rebuilt(self.outcomes_)
+            compiled.table_column = np.array([compiled.column[outcome] for outcome in self._statistics.outcome_list],
+                                             dtype=np.int64)
             self._splices = []
         return compiled
 
     def _compile(self) -> CompiledTree:
-        if self._compiled is None:
-            self._compiled = CompiledTree.build(self.root_, self.outcomes_)  # type: ignore[arg-type]
-        return self._with_every_outcome(self._compiled)
+        return self._with_every_outcome(self._compiled)  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------------------------

@@ -243,3 +243,55 @@ def test_the_shared_xlogx_table_is_the_table():
     assert len(table) >= 3000
     np.testing.assert_array_equal(table[:3000], xlogx_table(3000))
     assert shared_xlogx_table(10) is shared_xlogx_table(20)  # computed once, not per tree
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nodes_made_from_the_flattened_tree_are_the_nodes_grown_in_python(seed):
+    """``root_`` is made from the arrays ``add`` keeps (no node objects are kept while adding): after each
+    batch of adds it is, node for node and with each node's experiences, the tree ``_grow_in_python``
+    grows from scratch on the same experiences."""
+    X, Y = random_experiences(400 + seed, 360)
+    tree = C45Tree()
+    for i, (x, y) in enumerate(zip(X.tolist(), Y)):
+        tree.add(x, y)
+        if i % 40 != 39:
+            continue
+        reference = C45Tree()
+        reference._statistics.store_many(X[:i + 1], Y[:i + 1])
+        python_root = reference._grow_in_python(np.arange(i + 1))
+        root = tree.root_
+        assert root == python_root  # tests, values, gains (bit for bit) and leaf counts
+        compiled = tree._compiled
+        for made, grown in pairs_of_nodes(root, python_root):
+            assert made._indices == grown._indices
+            assert made.n_experiences == grown.n_experiences
+            assert compiled.objects[made._node] is made
+            if isinstance(made, Leaf):
+                assert made._one_input == grown._one_input
+            else:
+                assert compiled.slot[made._node] == made._slot
+                assert compiled.size[made._node] == made.n_experiences
+
+
+def test_the_nodes_read_are_the_tree_as_it_was_and_reading_again_gives_the_tree_now():
+    X, Y = random_experiences(7, 200)
+    tree = C45Tree()
+    for x, y in zip(X[:150].tolist(), Y[:150]):
+        tree.add(x, y)
+    before = tree.root_
+    assert tree.root_ is before  # made once, until the tree changes
+    kept = copy.deepcopy(before)
+    for x, y in zip(X[150:].tolist(), Y[150:]):
+        tree.add(x, y)
+    assert before == kept  # a picture of the tree when read: adding does not change it
+    after = tree.root_
+    assert after is not before and after == C45Tree.from_data(X, Y).root_
+    assert sum(leaf.n_experiences for leaf, _ in tree._walk() if isinstance(leaf, Leaf)) == 200
+    # predict, from the arrays, is the distribution of the leaf the nodes send the input to
+    for x in X[::7].tolist():
+        assert tree.predict(x) == python_leaf(tree, x).distribution()
+    # a copy of the tree goes on as the tree does
+    twin = copy.deepcopy(tree)
+    for x, y in zip(X[:50].tolist(), Y[:50]):
+        assert twin.add(x, y) == tree.add(x, y)
+    assert twin.root_ == tree.root_ and twin.root_ is not tree.root_
