@@ -143,6 +143,12 @@ def _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, t
             for i in range(start, end):
                 row = order[i]
                 side_size = 0
+                for k in range(n_outcomes):
+                    side_size += table[row, k]
+                if side_size == 0:  # a value not seen at this node (most, deep in the tree): no test
+                    gains[2 * start + (i - start)] = INVALID
+                    gains[2 * start + width + (i - start)] = INVALID
+                    continue
                 side_terms = 0
                 other_terms = 0
                 below_size = 0
@@ -150,7 +156,6 @@ def _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, t
                 above_terms = 0
                 for k in range(n_outcomes):
                     c = table[row, k]
-                    side_size += c
                     side_terms += xlogx[c]
                     other_terms += xlogx[totals[p, k] - c]
                     cumulative[k] += c
