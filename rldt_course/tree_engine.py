@@ -549,6 +549,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     true_child = np.full(capacity, -1, dtype=np.int64)
     false_child = np.full(capacity, -1, dtype=np.int64)
     split_of = np.full(capacity, -1, dtype=np.int64)
+    parent_of = np.full(capacity, -1, dtype=np.int64)
     one_input = np.zeros(capacity, dtype=np.bool_)
     counts = np.zeros((capacity, n_outcomes), dtype=np.int64)
     split_capacity = 8
@@ -613,12 +614,26 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             margin = _grown_rows(margin, split_capacity)
             true_counts = _grown_rows(true_counts, split_capacity)
         table = tables[n_splits]
-        table[:, :] = 0
-        for i in range(lo, hi):
-            member = perm[i]
-            column = outcome_column[member]
-            for f in range(d):
-                table[rows[member, f], column] += 1
+        # Its count table: its parent's less its sibling's, when the sibling was split (so counted)
+        # and that is less work than counting its experiences (the same integers either way).
+        parent_node = parent_of[node]
+        sibling_split = -1
+        if parent_node >= 0:
+            sibling = true_child[parent_node] if false_child[parent_node] == node else false_child[parent_node]
+            sibling_split = split_of[sibling]
+        if sibling_split >= 0 and size_here * d > n_rows * n_outcomes:
+            parent_table = tables[split_of[parent_node]]
+            sibling_table = tables[sibling_split]
+            for r in range(n_rows):
+                for k in range(n_outcomes):
+                    table[r, k] = parent_table[r, k] - sibling_table[r, k]
+        else:
+            table[:, :] = 0
+            for i in range(lo, hi):
+                member = perm[i]
+                column = outcome_column[member]
+                for f in range(d):
+                    table[rows[member, f], column] += 1
         slot[0] = n_splits
         size[0] = size_here
         threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
@@ -659,6 +674,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             true_child = _grown_rows(true_child, capacity)
             false_child = _grown_rows(false_child, capacity)
             split_of = _grown_rows(split_of, capacity)
+            parent_of = _grown_rows(parent_of, capacity)
             one_input = _grown_rows(one_input, capacity)
             counts = _grown_rows(counts, capacity)
         t, e = n_nodes, n_nodes + 1
@@ -668,8 +684,13 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         start[e], end[e] = lo + n_true, hi
         split_of[t] = -1
         split_of[e] = -1
-        stack[top] = t
-        stack[top + 1] = e
+        parent_of[t] = node
+        parent_of[e] = node
+        # The smaller branch is grown first (popped first), so the larger one can take its count
+        # table as the difference.  The order only numbers the nodes; the subtree is the same.
+        small, large = (t, e) if n_true <= n_false else (e, t)
+        stack[top] = large
+        stack[top + 1] = small
         top += 2
     return (perm, start[:n_nodes], end[:n_nodes], true_child[:n_nodes], false_child[:n_nodes], split_of[:n_nodes],
             one_input[:n_nodes], counts[:n_nodes], tables[:n_splits], feature[:n_splits], numeric[:n_splits],
