@@ -901,7 +901,7 @@ class CompiledTree:
         order = _preorder(self.children, self.is_leaf, self.root)
         n = len(order)
         new = CompiledTree(outcomes, self.node_types)
-        new._reserve(n, 0)
+        new._reserve(2 * n, 0)  # room for the subtrees spliced in next (not one array growth per splice)
         number = np.full(self.n_nodes, -1, dtype=np.int64)
         number[order] = np.arange(n)
         is_leaf = self.is_leaf[order]
@@ -914,10 +914,10 @@ class CompiledTree:
         new.leaf_number[:n][is_leaf] = np.arange(len(leaves))
         new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
         columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
-        new.leaf_probabilities = np.zeros((len(leaves), len(outcomes)))
-        new.leaf_probabilities[:, columns] = self.leaf_probabilities[self.leaf_number[leaves]]
-        new.leaf_counts = np.zeros((len(leaves), len(outcomes)), dtype=np.int64)
-        new.leaf_counts[:, columns] = self.leaf_counts[self.leaf_number[leaves]]
+        new.leaf_probabilities = np.zeros((2 * len(leaves), len(outcomes)))
+        new.leaf_probabilities[:len(leaves), columns] = self.leaf_probabilities[self.leaf_number[leaves]]
+        new.leaf_counts = np.zeros((2 * len(leaves), len(outcomes)), dtype=np.int64)
+        new.leaf_counts[:len(leaves), columns] = self.leaf_counts[self.leaf_number[leaves]]
         new.reserve_experiences(self.n_experiences)
         holding = self.leaf_of[:self.n_experiences]
         new.leaf_of[:self.n_experiences] = np.where(holding >= 0, number[holding], -1)
