@@ -231,7 +231,8 @@ class C45Tree:
     Attributes
     ----------
     root_ : Split or Leaf or None
-        The tree; None before the first experience.
+        The tree; None before the first experience.  Its nodes show the tree as it was when
+        read: read ``root_`` again after adding experiences.
     n_experiences_ : int
         Number of experiences added.
     n_features_in_ : int or None
