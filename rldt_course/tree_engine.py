@@ -118,10 +118,10 @@ class CandidateLayout:
 
 @njit
 def _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds,
-                        found, position, numeric, chosen_gain, margin, yes_counts, totals):  # pragma: no cover
+                        found, position, numeric, chosen_gain, margin, yes_counts, totals, gains,
+                        cumulative):  # pragma: no cover
+    """(``gains``: room for 2 * rows, ``cumulative`` for ``n_outcomes`` integers, the caller's scratch.)"""
     n_rows = order.shape[0]
-    gains = np.empty(2 * n_rows, dtype=np.int64)
-    cumulative = np.empty(n_outcomes, dtype=np.int64)
     for p in range(slots.shape[0]):
         table = tables[slots[p]]
         n = sizes[p]
@@ -284,7 +284,8 @@ def best_splits(tables: np.ndarray, slots: np.ndarray, n_outcomes: int, sizes: n
     true_counts = np.zeros((n, n_outcomes), dtype=np.int64)
     totals = np.zeros((n, n_outcomes), dtype=np.int64)
     _best_splits_kernel(tables, np.ascontiguousarray(slots, dtype=np.int64), n_outcomes, sizes, layout.order,
-                        layout.block, xlogx, thresholds, found, position, numeric, gain, margin, true_counts, totals)
+                        layout.block, xlogx, thresholds, found, position, numeric, gain, margin, true_counts, totals,
+                        np.empty(2 * len(layout.order), dtype=np.int64), np.empty(n_outcomes, dtype=np.int64))
     return SplitSearch(found, layout.row_feature[position], numeric, layout.row_value[position], gain, margin,
                        true_counts, totals)
 
@@ -305,7 +306,8 @@ def _search_nodes(tables, slots, n_outcomes, sizes, order, block, xlogx, min_gai
     true_counts = np.zeros((n, n_outcomes), dtype=np.int64)
     totals = np.zeros((n, n_outcomes), dtype=np.int64)
     _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds, found, position, numeric,
-                        gain, margin, true_counts, totals)
+                        gain, margin, true_counts, totals, np.empty(2 * order.shape[0], dtype=np.int64),
+                        np.empty(n_outcomes, dtype=np.int64))
     packed = np.empty((n, 5), dtype=np.int64)
     for p in range(n):
         packed[p, 0] = found[p]
@@ -543,7 +545,8 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     n = members.shape[0]
     perm = members.copy()
     scratch = np.empty(n, dtype=np.int64)
-    capacity = 16
+    # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes).
+    capacity = min(2 * n + 1, 64)
     start = np.empty(capacity, dtype=np.int64)
     end = np.empty(capacity, dtype=np.int64)
     true_child = np.full(capacity, -1, dtype=np.int64)
@@ -552,8 +555,8 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     parent_of = np.full(capacity, -1, dtype=np.int64)
     one_input = np.zeros(capacity, dtype=np.bool_)
     counts = np.zeros((capacity, n_outcomes), dtype=np.int64)
-    split_capacity = 8
-    tables = np.zeros((split_capacity, n_rows, n_outcomes), dtype=np.int32)
+    split_capacity = 16
+    tables = np.empty((split_capacity, n_rows, n_outcomes), dtype=np.int32)  # each is written before it is read
     feature = np.empty(split_capacity, dtype=np.int64)
     numeric = np.empty(split_capacity, dtype=np.bool_)
     value = np.empty(split_capacity, dtype=np.float64)
@@ -571,6 +574,8 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     chosen_margin = np.zeros(1, dtype=np.int64)
     yes = np.zeros((1, n_outcomes), dtype=np.int64)
     totals = np.zeros((1, n_outcomes), dtype=np.int64)
+    gains_scratch = np.empty(2 * order.shape[0], dtype=np.int64)
+    cumulative_scratch = np.empty(n_outcomes, dtype=np.int64)
     d = inputs.shape[1]
 
     n_nodes = 1
@@ -638,7 +643,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         size[0] = size_here
         threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
         _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
-                            is_numeric, chosen_gain, chosen_margin, yes, totals)
+                            is_numeric, chosen_gain, chosen_margin, yes, totals, gains_scratch, cumulative_scratch)
         for k in range(n_outcomes):
             counts[node, k] = totals[0, k]
         if not found[0]:  # no test gains enough: a leaf (of several inputs)
@@ -1063,9 +1068,9 @@ class CompiledTree:
         return {outcome_list[k]: c / total for k, c in enumerate(counts) if c}
 
     def route_one(self, x: Any) -> int:
-        """Leaf number of one input (a sequence of floats)."""
+        """Leaf number of one input (a sequence of floats; a tuple is the quickest to hand over)."""
         return _route_one(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
-                          np.asarray(x, dtype=np.float64), self.root)
+                          tuple(x), self.root)
 
     def update_routing(self, X: np.ndarray, leaves: np.ndarray, probabilities: np.ndarray,
                        splices: list[tuple[np.ndarray, int]], changed_leaves: set[int]) -> np.ndarray:
