@@ -258,6 +258,7 @@ class C45Tree:
         self._routed: tuple | None = None  # what _predict_all keeps between calls
         self._changed_leaves: set[int] = set()  # leaves of the compiled tree updated since
         self._splices: list[tuple[np.ndarray, int]] = []  # subtrees of the compiled tree replaced since
+        self._rerouted: np.ndarray | None = None  # rows routed again when the tree was laid out again since
 
     @property
     def root_(self) -> Node | None:
@@ -524,11 +525,12 @@ class C45Tree:
         if routed is None or routed[0] is not X or routed[1] is not compiled:
             leaves = compiled.route(X)
             self._routed = (X, compiled, leaves, compiled.leaf_probabilities[leaves])
-            self._changed_leaves, self._splices = set(), []
+            self._changed_leaves, self._splices, self._rerouted = set(), [], None
             return compiled.outcomes.copy(), self._routed[3], None
         _, _, leaves, probabilities = routed
-        changed = compiled.update_routing(X, leaves, probabilities, self._splices, self._changed_leaves)
-        self._changed_leaves, self._splices = set(), []
+        changed = compiled.update_routing(X, leaves, probabilities, self._splices, self._changed_leaves,
+                                          self._rerouted)
+        self._changed_leaves, self._splices, self._rerouted = set(), [], None
         return compiled.outcomes.copy(), probabilities, changed
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
@@ -640,9 +642,20 @@ class C45Tree:
         """``compiled``, or when an outcome arrived since it was made (or ``rebuild``), the tree flattened again
         with a column for every outcome."""
         if rebuild or len(compiled.outcomes) != len(self.outcomes_):
-            compiled = self._compiled = compiled.rebuilt(self.outcomes_)
+            old, compiled = compiled, compiled.rebuilt(self.outcomes_)
             compiled.table_column = np.array([compiled.column[outcome] for outcome in self._statistics.outcome_list],
                                              dtype=np.int64)
+            routed = self._routed
+            if routed is not None and routed[1] is old and len(compiled.outcomes) == len(old.outcomes):
+                # The same outcomes: the kept routing goes on, in the new leaf numbers (_predict_all).
+                X, _, leaves, probabilities = routed
+                rerouted = old.reroute(X, leaves, self._splices)
+                self._rerouted = rerouted if self._rerouted is None else self._rerouted | rerouted
+                leaves[:] = compiled.renumbered[leaves]
+                renumbered = compiled.renumbered.tolist()
+                self._changed_leaves = {renumbered[leaf] for leaf in self._changed_leaves if renumbered[leaf] >= 0}
+                self._routed = (X, compiled, leaves, probabilities)
+            self._compiled = compiled
             self._splices = []
         return compiled
 

@@ -295,3 +295,26 @@ def test_the_nodes_read_are_the_tree_as_it_was_and_reading_again_gives_the_tree_
     for x, y in zip(X[:50].tolist(), Y[:50]):
         assert twin.add(x, y) == tree.add(x, y)
     assert twin.root_ == tree.root_ and twin.root_ is not tree.root_
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_kept_routing_survives_laying_the_tree_out_again(seed, monkeypatch):
+    """Laying the arrays out again after every regrowth (as happens when replaced subtrees fill them) keeps
+    the routing of the inputs: the probabilities and the rows flagged as changed stay those of a fresh routing."""
+    monkeypatch.setattr(CompiledTree, "mostly_unreachable", property(lambda self: self.n_unreachable > 0))
+    X, Y = random_experiences(500 + seed, 400)
+    queries = np.ascontiguousarray(np.unique(X, axis=0))
+    tree = C45Tree()
+    previous, kept = None, 0
+    for i, (x, y) in enumerate(zip(X.tolist(), Y)):
+        tree.add(x, y)
+        if i % 3:  # several adds (and layouts) between predictions too
+            continue
+        outcomes, probabilities, changed = tree._predict_all(queries)
+        np.testing.assert_array_equal(probabilities, tree.predict_many(queries)[1])
+        if changed is not None and previous is not None and len(previous[0]) == len(outcomes):
+            np.testing.assert_array_equal(changed, (previous[1] != probabilities).any(axis=1))
+            kept += 1
+        previous = (outcomes, probabilities.copy())
+    assert tree._compiled.n_unreachable == 0  # laid out again after the last regrowth
+    assert kept > 50  # the routing was kept (not routed afresh) across the layouts
