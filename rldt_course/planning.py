@@ -630,10 +630,12 @@ def _backup(indptr, indices, data, rewards, gamma, values, row):  # pragma: no c
     """Eq. 1 for one state-action (one row of the (S * A, S) model): R(s, a) + gamma sum_s' P(s' | s, a) V(s').
 
     The sum runs in the matrix's order, as scipy's product sums it, so the values are bit-identical.
+    The positions are taken as unsigned (a CSR matrix has no negative ones): numba then leaves out
+    its test for a negative index at each of the three reads, which made this loop twice as slow.
     """
     total = 0.0
-    for j in range(indptr[row], indptr[row + 1]):
-        total += data[j] * values[indices[j]]
+    for j in range(np.uint64(indptr[row]), np.uint64(indptr[row + 1])):
+        total += data[j] * values[np.uint64(indices[j])]
     return rewards[row] + gamma * total
 
 
