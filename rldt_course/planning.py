@@ -147,11 +147,16 @@ def solve_arrays(
     sweeps = bellman_sweeps(indptr, indices, data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
                             n_actions, float(gamma), float(tolerance), int(max_iterations), q, fixed, float(optimistic_value))
     if sweeps > max_iterations:
-        raise RuntimeError(
-            f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
-            "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
-        )
+        raise _not_converged(tolerance, max_iterations)
     return q.reshape(n_states, n_actions)
+
+
+def _not_converged(tolerance: float, max_iterations: int) -> RuntimeError:
+    """The error of a value iteration that ran out of sweeps (``solve``, ``ResumedValueIteration``)."""
+    return RuntimeError(
+        f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
+        "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
+    )
 
 
 class ResumedValueIteration:
@@ -263,14 +268,10 @@ class ResumedValueIteration:
         if sweeps < 0:
             raise ValueError(f"changed_rows must be rows of the model, 0 .. {n_rows - 1}: got {changed_rows}")
         if sweeps > max_iterations:
-            raise RuntimeError(
-                f"value iteration did not converge to {tolerance} in {max_iterations} sweeps: "
-                "raise max_iterations or tolerance, or check that transition rows sum to at most 1"
-            )
+            raise _not_converged(tolerance, max_iterations)
         self._transitions, self._rewards_given, self._gamma = transitions, rewards, gamma
         self.sweeps_ = sweeps
         return self._q.reshape(self.n_states, self.n_actions).copy()
-
 
 
 @njit
