@@ -535,14 +535,78 @@ def _members_under(children, is_leaf, leaf_of, n_experiences, top):  # pragma: n
     return members[:n].copy()
 
 
+@njit
+def _old_subtree(children, is_leaf, leaf_of, n_experiences, top, added):  # pragma: no cover
+    """The subtree under node ``top`` that a regrowth replaces, as ``_grow_kernel`` reads it to keep its parts.
+
+    Returns its experiences (ascending, as ``_members_under``) and its nodes numbered in pre-order
+    from 0 (``top``): ``local_of`` (node number -> that number, -1 outside), ``old_node`` (the
+    inverse), ``old_parent``, ``old_size`` (experiences under each), ``old_end`` (one past the
+    last node of each one's subtree: node j is under node i when ``i <= j < old_end[i]``), and
+    ``tainted``: the nodes on the path of experience ``added`` (-1: none), which the add that
+    stored it counted but did not finish updating, so they may differ from their growth.
+    """
+    local_of = np.full(is_leaf.shape[0], -1, dtype=np.int64)
+    old_node = np.empty(is_leaf.shape[0], dtype=np.int64)
+    old_parent = np.empty(is_leaf.shape[0], dtype=np.int64)
+    stack = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
+    parents = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
+    stack[0], parents[0] = top, -1
+    depth, n_old = 1, 0
+    while depth > 0:
+        depth -= 1
+        node = stack[depth]
+        local_of[node] = n_old
+        old_node[n_old] = node
+        old_parent[n_old] = parents[depth]
+        if not is_leaf[node]:
+            stack[depth], parents[depth] = children[2 * node], n_old
+            stack[depth + 1], parents[depth + 1] = children[2 * node + 1], n_old
+            depth += 2
+        n_old += 1
+    old_size = np.zeros(n_old, dtype=np.int64)
+    members = np.empty(n_experiences, dtype=np.int64)
+    n = 0
+    for i in range(n_experiences):
+        leaf = leaf_of[i]
+        if leaf >= 0 and local_of[leaf] >= 0:
+            members[n] = i
+            n += 1
+            old_size[local_of[leaf]] += 1
+    old_end = np.empty(n_old, dtype=np.int64)
+    for j in range(n_old):
+        old_end[j] = j + 1
+    for j in range(n_old - 1, 0, -1):  # children come after their parent in pre-order
+        old_size[old_parent[j]] += old_size[j]
+        old_end[old_parent[j]] = max(old_end[old_parent[j]], old_end[j])
+    tainted = np.zeros(n_old, dtype=np.bool_)
+    if added >= 0 and leaf_of[added] >= 0 and local_of[leaf_of[added]] >= 0:
+        j = local_of[leaf_of[added]]
+        while j >= 0:
+            tainted[j] = True
+            j = old_parent[j]
+    return (members[:n].copy(), local_of, old_node[:n_old].copy(), old_parent[:n_old].copy(), old_size, old_end,
+            tainted)
+
+
 # --------------------------------------------------------------------------------------------
 # Growing a subtree, compiled
 # --------------------------------------------------------------------------------------------
 @njit
 def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value,
-                 xlogx, min_gain):  # pragma: no cover
-    """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``grow_subtree``)."""
+                 xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, kept_tables,
+                 kept_slot):  # pragma: no cover
+    """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``GrownSubtree``).
+
+    When it replaces an old subtree (``_old_subtree``; ``old_node`` empty: none), a node whose
+    experiences are exactly those of an old node that is not ``tainted`` is that node: the growth
+    of the same experiences is the same subtree (the tree is a function of its experiences), which
+    is there already, with its count tables (``kept_tables[kept_slot[node]]``).  Such a node is
+    not grown again; ``reused`` names it.
+    """
     n = members.shape[0]
+    reusing = old_node.shape[0] > 0
+    n_kept = 0  # old nodes kept, with the subtrees under them
     perm = members.copy()
     scratch = np.empty(n, dtype=np.int64)
     # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes).
@@ -555,6 +619,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     parent_of = np.full(capacity, -1, dtype=np.int64)
     one_input = np.zeros(capacity, dtype=np.bool_)
     counts = np.zeros((capacity, n_outcomes), dtype=np.int64)
+    reused = np.full(capacity, -1, dtype=np.int64)
     split_capacity = 16
     tables = np.empty((split_capacity, n_rows, n_outcomes), dtype=np.int32)  # each is written before it is read
     feature = np.empty(split_capacity, dtype=np.int64)
@@ -589,6 +654,27 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         node = stack[top]
         lo, hi = start[node], end[node]
         size_here = hi - lo
+        same_as = -1  # the old node with the same experiences, if any
+        if reusing:
+            # The one old node that may hold the same experiences: the ancestor of the first one's old
+            # leaf with as many experiences (sizes grow strictly towards the root).  It does when every
+            # one of them is under it.  (The root's is the old root: it is what is regrown.)
+            j = local_of[leaf_of[perm[lo]]]
+            while old_size[j] < size_here and old_parent[j] >= 0:
+                j = old_parent[j]
+            if node == 0:
+                same_as = 0
+            elif old_size[j] == size_here:
+                same_as = j
+                for i in range(lo, hi):
+                    mine = local_of[leaf_of[perm[i]]]
+                    if mine < j or mine >= old_end[j]:
+                        same_as = -1
+                        break
+            if same_as > 0 and not tainted[same_as]:
+                reused[node] = old_node[same_as]
+                n_kept += old_end[same_as] - same_as
+                continue
         first = outcome_column[perm[lo]]
         pure = True
         for i in range(lo + 1, hi):
@@ -621,14 +707,25 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         table = tables[n_splits]
         # Its count table: its parent's less its sibling's, when the sibling was split (so counted)
         # and that is less work than counting its experiences (the same integers either way).
+        # (A kept sibling split has its table in its slot.)  Or, less work still, the table of the old
+        # split with the same experiences (the add counted the new experience in it too).
         parent_node = parent_of[node]
         sibling_split = -1
+        kept_sibling = -1
         if parent_node >= 0:
             sibling = true_child[parent_node] if false_child[parent_node] == node else false_child[parent_node]
             sibling_split = split_of[sibling]
-        if sibling_split >= 0 and size_here * d > n_rows * n_outcomes:
+            if reused[sibling] >= 0 and kept_slot[reused[sibling]] >= 0:
+                kept_sibling = kept_slot[reused[sibling]]
+        counting = size_here * d > n_rows * n_outcomes
+        if same_as >= 0 and kept_slot[old_node[same_as]] >= 0 and counting:
+            kept_table = kept_tables[kept_slot[old_node[same_as]]]
+            for r in range(n_rows):
+                for k in range(n_outcomes):
+                    table[r, k] = kept_table[r, k]
+        elif (sibling_split >= 0 or kept_sibling >= 0) and counting:
             parent_table = tables[split_of[parent_node]]
-            sibling_table = tables[sibling_split]
+            sibling_table = tables[sibling_split] if sibling_split >= 0 else kept_tables[kept_sibling]
             for r in range(n_rows):
                 for k in range(n_outcomes):
                     table[r, k] = parent_table[r, k] - sibling_table[r, k]
@@ -682,6 +779,8 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             parent_of = _grown_rows(parent_of, capacity)
             one_input = _grown_rows(one_input, capacity)
             counts = _grown_rows(counts, capacity)
+            reused = _grown_rows(reused, capacity)
+            reused[n_nodes:] = -1
         t, e = n_nodes, n_nodes + 1
         n_nodes += 2
         true_child[node], false_child[node] = t, e
@@ -699,7 +798,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         top += 2
     return (perm, start[:n_nodes], end[:n_nodes], true_child[:n_nodes], false_child[:n_nodes], split_of[:n_nodes],
             one_input[:n_nodes], counts[:n_nodes], tables[:n_splits], feature[:n_splits], numeric[:n_splits],
-            value[:n_splits], gain[:n_splits], margin[:n_splits], true_counts[:n_splits])
+            value[:n_splits], gain[:n_splits], margin[:n_splits], true_counts[:n_splits], reused[:n_nodes], n_kept)
 
 
 @njit
@@ -728,6 +827,129 @@ def _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, tru
         margins[slot] = margin[s]
 
 
+# What ``_regrow_in_place`` did (its first return value).
+REGROWN = 0  # the new subtree is in place
+STAYS_A_LEAF = 1  # the node was a leaf and grew into a leaf: nothing changed
+NEEDS_ROOM = 2  # the arrays are too small for the new subtree: nothing changed, make room and call again
+
+
+@njit
+def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
+                     node_numeric, node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts, leaf_of,
+                     table_column, n_nodes, n_leaves, n_experiences, top, parent, went_true, added, tables,
+                     branch_counts, margins, free, n_free, next_slot, rows, outcome_column, inputs, n_rows,
+                     n_outcomes, order, block, row_feature, row_value, xlogx, min_gain):  # pragma: no cover
+    """``TreeStatistics.regrow`` in one call: grow the subtree of node ``top`` of the flattened tree again
+    from its experiences, keeping the old subtree's nodes whose experiences are unchanged (``_grow_kernel``;
+    ``added``: see ``_old_subtree``), and put it in place of the old one.
+
+    The new splits take slots from the free ones (``free[:n_free]``, the last first) and then from
+    ``next_slot`` on, with their count tables, branch counts and margins (``_store_grown_tables``); the new
+    nodes are appended to the tree's arrays (``_append_grown_kernel``) and hung under ``parent`` (-1: the
+    root); the slots of the old splits not kept are freed.  Returns (``REGROWN``, ``STAYS_A_LEAF`` or
+    ``NEEDS_ROOM``, the new subtree's root node, nodes of the old subtree not kept, nodes and leaves
+    appended, ``n_free``, ``next_slot``, the old subtree's leaf numbers); with ``NEEDS_ROOM`` nothing
+    was changed (but margins, which only become exact) and the counts are what the arrays must make room for
+    besides what they hold (nodes, leaves, slots past ``next_slot``).
+    """
+    members, local_of, old_node, old_parent, old_size, old_end, tainted = _old_subtree(
+        children, is_leaf, leaf_of, n_experiences, top, added)
+    if added >= 0 and tainted[0]:
+        _confirm_path(tainted, local_of[leaf_of[added]], old_node, old_parent, old_size, node_slot, feature,
+                      node_value, node_numeric, leaf_number, leaf_counts, leaf_one_input, tables, margins,
+                      n_outcomes, order, block, row_feature, row_value, xlogx, min_gain)
+    (perm, start, end, true_child, false_child, split_of, one_input, counts, grown_tables, split_feature,
+     split_numeric, split_value, split_gain, split_margin, true_counts, reused, n_kept) = _grow_kernel(
+        members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value, xlogx,
+        min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, tables, node_slot)
+    no_leaves = np.empty(0, dtype=np.int64)
+    if is_leaf[top] and split_of[0] < 0:
+        return STAYS_A_LEAF, top, 0, 0, 0, n_free, next_slot, no_leaves
+    n_splits = split_feature.shape[0]
+    n_new = 0
+    for i in range(reused.shape[0]):
+        n_new += reused[i] < 0
+    n_new_leaves = n_new - n_splits
+    n_fresh = max(0, n_splits - n_free)  # slots past next_slot
+    if (n_nodes + n_new > feature.shape[0] or n_leaves + n_new_leaves > leaf_counts.shape[0]
+            or next_slot + n_fresh > tables.shape[0]):
+        return NEEDS_ROOM, top, 0, n_new, n_new_leaves, n_free, n_fresh, no_leaves
+    leaves, n_dead, dead_slots = _replaced_parts(children, is_leaf, leaf_number, node_slot, top, reused)
+    slots = np.empty(n_splits, dtype=np.int64)
+    for s in range(n_splits):
+        if n_free > 0:
+            n_free -= 1
+            slots[s] = free[n_free]
+        else:
+            slots[s] = next_slot
+            next_slot += 1
+    _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, true_counts, counts, split_of,
+                        split_margin)
+    for i in range(dead_slots.shape[0]):  # (free has room for every slot)
+        free[n_free] = dead_slots[i]
+        n_free += 1
+    split_above = np.empty(n_splits, dtype=np.float64)
+    for s in range(n_splits):
+        split_above[s] = np.nextafter(split_value[s], math.inf)
+    _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
+                         node_numeric, node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts,
+                         leaf_of, n_nodes, n_leaves, perm, split_of, true_child, false_child, start, end, counts,
+                         one_input, split_feature, split_numeric, split_value, split_above, split_gain, slots,
+                         table_column, reused)
+    if parent >= 0:
+        children[2 * parent + (1 if went_true else 0)] = n_nodes
+    return REGROWN, n_nodes, n_dead, n_new, n_new_leaves, n_free, next_slot, leaves
+
+
+@njit
+def _confirm_path(tainted, leaf, old_node, old_parent, old_size, node_slot, node_feature, node_value, node_numeric,
+                  leaf_number, leaf_counts, leaf_one_input, tables, margins, n_outcomes, order, block, row_feature,
+                  row_value, xlogx, min_gain):  # pragma: no cover
+    """Clear ``tainted`` (see ``_old_subtree``) from the bottom of the added experience's path (old subtree
+    node ``leaf`` and up) for as long as the nodes are what their growth would be: the leaf cannot split
+    (one outcome or one input), and each split's test is still its best (searched again, as ``add_experience``
+    searches a node, which takes the search's margin).  The subtree's root is left alone: it is regrown."""
+    node = old_node[leaf]
+    if not leaf_one_input[node]:
+        n_seen = 0
+        for k in range(leaf_counts.shape[1]):
+            n_seen += leaf_counts[leaf_number[node], k] > 0
+        if n_seen > 1:
+            return
+    tainted[leaf] = False
+    slot = np.zeros(1, dtype=np.int64)
+    size = np.zeros(1, dtype=np.int64)
+    threshold = np.zeros(1, dtype=np.float64)
+    found = np.zeros(1, dtype=np.bool_)
+    position = np.zeros(1, dtype=np.int64)
+    is_numeric = np.zeros(1, dtype=np.bool_)
+    chosen_gain = np.zeros(1, dtype=np.int64)
+    chosen_margin = np.zeros(1, dtype=np.int64)
+    yes = np.zeros((1, n_outcomes), dtype=np.int64)
+    totals = np.zeros((1, n_outcomes), dtype=np.int64)
+    gains_scratch = np.empty(2 * order.shape[0], dtype=np.int64)
+    cumulative_scratch = np.empty(n_outcomes, dtype=np.int64)
+    j = old_parent[leaf]
+    while j > 0:
+        node = old_node[j]
+        slot[0] = node_slot[node]
+        size[0] = old_size[j]
+        threshold[0] = max(float(TIE_TOLERANCE), min_gain * old_size[j] * FIXED_POINT_SCALE)
+        _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
+                            is_numeric, chosen_gain, chosen_margin, yes, totals, gains_scratch, cumulative_scratch)
+        if not (found[0] and row_feature[position[0]] == node_feature[node]
+                and row_value[position[0]] == node_value[node] and is_numeric[0] == node_numeric[node]):
+            return
+        margins[slot[0]] = chosen_margin[0]
+        tainted[j] = False
+        j = old_parent[j]
+
+
+_NO_OLD_NODES = np.zeros(0, dtype=np.int64)
+_NO_OLD_FLAGS = np.zeros(0, dtype=np.bool_)
+_NO_OLD_TABLES = np.zeros((0, 0, 0), dtype=np.int32)
+
+
 class GrownSubtree(NamedTuple):
     """A subtree ``grow_subtree`` grew: its nodes in arrays, node 0 the root, children after their parent.
 
@@ -737,6 +959,9 @@ class GrownSubtree(NamedTuple):
     row ``split_of[i]`` of the split arrays its test, n * gain, margin, count table and the
     outcome counts of its true branch.  ``counts[i]`` are the node's outcome counts per table
     column; ``one_input[i]`` (leaves) whether all its experiences have the same input.
+    A regrowth keeps parts of the subtree it replaces: node i is the old subtree's node
+    ``reused[i]`` when that is not -1 (neither split nor leaf here, nothing else about it is
+    filled in); ``n_kept`` old nodes are kept so, counting the nodes under them.
     """
 
     members: np.ndarray
@@ -754,6 +979,8 @@ class GrownSubtree(NamedTuple):
     gain: np.ndarray
     margin: np.ndarray
     true_counts: np.ndarray
+    reused: np.ndarray
+    n_kept: int
 
 
 # --------------------------------------------------------------------------------------------
@@ -897,16 +1124,19 @@ class CompiledTree:
         """Put the subtree ``grown`` where node ``old`` was (``parent``'s true or false branch; the root if -1).
 
         Returns the leaf numbers of the replaced subtree and the node number of the new subtree's
-        root: the inputs that reached those leaves are to be routed again, from that node.
+        root: the inputs that reached those leaves are to be routed again, from that node (the
+        leaves it kept too: the tests above them changed).  And the slots of the replaced subtree's
+        splits that were not kept, now free.
         """
-        dead_leaves, n_dead = _subtree_leaves(self.children, self.is_leaf, self.leaf_number, old)
+        leaves, n_dead, dead_slots = _replaced_parts(self.children, self.is_leaf, self.leaf_number, self.slot, old,
+                                                     grown.reused)
         self.n_unreachable += n_dead
         top = self._append_grown(grown, slots)
         if parent < 0:
             self.root = top
         else:
             self.children[2 * parent + (1 if went_true else 0)] = top
-        return dead_leaves, top
+        return (leaves, top), dead_slots.tolist()
 
     def rebuilt(self, outcomes: list[Hashable]) -> CompiledTree:
         """The tree flattened again, without the nodes of replaced subtrees, with columns for ``outcomes``.
@@ -1039,8 +1269,12 @@ class CompiledTree:
         return first
 
     def _append_grown(self, grown: GrownSubtree, slots: list[int]) -> int:
-        """``_append`` for a subtree ``grow`` just grew, from its arrays: no node objects are made."""
-        first, n = self.n_nodes, len(grown.split_of)
+        """``_append`` for a subtree ``grow`` just grew, from its arrays: no node objects are made.
+
+        Its kept old nodes (``GrownSubtree.reused``) stay where they are; the new ones are appended.
+        """
+        n_reused = int(np.count_nonzero(grown.reused >= 0)) if grown.n_kept else 0
+        first, n = self.n_nodes, len(grown.split_of) - n_reused
         n_leaves = n - len(grown.feature)
         self._reserve(first + n, self.n_leaves + n_leaves)
         _append_grown_kernel(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
@@ -1049,7 +1283,7 @@ class CompiledTree:
                              grown.members, grown.split_of, grown.true_child, grown.false_child, grown.start,
                              grown.end, grown.counts, grown.one_input, grown.feature, grown.numeric, grown.value,
                              np.nextafter(grown.value, math.inf), grown.gain, np.asarray(slots, dtype=np.int64),
-                             self.table_column)
+                             self.table_column, grown.reused)
         if self._objects is not None:
             self._objects.extend([None] * n)
         self.n_nodes = first + n
@@ -1124,13 +1358,24 @@ def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slo
                          node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts, leaf_of, first,
                          first_leaf, members, split_of, true_child, false_child, start, end, counts, one_input,
                          split_feature, split_numeric, split_value, split_above, split_gain, split_slots,
-                         outcome_columns):  # pragma: no cover
+                         outcome_columns, reused):  # pragma: no cover
     """Write the nodes of a grown subtree (``GrownSubtree``) as nodes ``first, first + 1, ...`` of the flattened
     tree, its leaves' counts and distributions ``count / total`` as leaves ``first_leaf, ...``, and which leaf
-    holds each of its experiences (``CompiledTree._append_grown``)."""
+    holds each of its experiences (``CompiledTree._append_grown``).  A kept old node (``reused``) is not
+    written: its parent points to it where it is."""
+    number = np.empty(split_of.shape[0], dtype=np.int64)
+    n_new = 0
+    for i in range(split_of.shape[0]):
+        if reused[i] >= 0:
+            number[i] = reused[i]
+        else:
+            number[i] = first + n_new
+            n_new += 1
     leaf = first_leaf
     for i in range(split_of.shape[0]):
-        node = first + i
+        if reused[i] >= 0:
+            continue
+        node = number[i]
         s = split_of[i]
         size[node] = end[i] - start[i]
         if s >= 0:
@@ -1141,8 +1386,8 @@ def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slo
             else:  # x = v
                 low[node] = split_value[s]
                 high[node] = split_value[s]
-            children[2 * node] = first + false_child[i]
-            children[2 * node + 1] = first + true_child[i]
+            children[2 * node] = number[false_child[i]]
+            children[2 * node + 1] = number[true_child[i]]
             is_leaf[node] = False
             leaf_number[node] = -1
             slot[node] = split_slots[s]
@@ -1196,6 +1441,38 @@ def _subtree_leaves(children, is_leaf, leaf_number, top):  # pragma: no cover
             stack[depth + 1] = children[2 * node + 1]
             depth += 2
     return leaves[:n_leaves].copy(), n_nodes
+
+
+@njit
+def _replaced_parts(children, is_leaf, leaf_number, node_slot, top, reused):  # pragma: no cover
+    """The leaf numbers under node ``top``, how many of its subtree's nodes are not kept (under no node of
+    ``reused``, see ``GrownSubtree``) and the slots of those splits."""
+    kept = np.zeros(is_leaf.shape[0], dtype=np.bool_)
+    for i in range(reused.shape[0]):
+        if reused[i] >= 0:
+            kept[reused[i]] = True
+    stack = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
+    under_kept = np.empty(is_leaf.shape[0] + 1, dtype=np.bool_)
+    leaves = np.empty(is_leaf.shape[0], dtype=np.int64)
+    slots = np.empty(is_leaf.shape[0], dtype=np.int64)
+    stack[0], under_kept[0] = top, kept[top]
+    depth, n_leaves, n_dead, n_slots = 1, 0, 0, 0
+    while depth > 0:
+        depth -= 1
+        node, is_kept = stack[depth], under_kept[depth]
+        n_dead += not is_kept
+        if is_leaf[node]:
+            leaves[n_leaves] = leaf_number[node]
+            n_leaves += 1
+        else:
+            if not is_kept:
+                slots[n_slots] = node_slot[node]
+                n_slots += 1
+            false, true = children[2 * node], children[2 * node + 1]
+            stack[depth], under_kept[depth] = false, is_kept or kept[false]
+            stack[depth + 1], under_kept[depth + 1] = true, is_kept or kept[true]
+            depth += 2
+    return leaves[:n_leaves].copy(), n_dead, slots[:n_slots].copy()
 
 
 @njit
@@ -1361,7 +1638,9 @@ class TreeStatistics:
         self.tables = np.zeros((0, 0, 0), dtype=np.int32)
         self.branch_counts = np.zeros((0, 2, 0), dtype=np.int64)
         self.margins = np.zeros(0, dtype=np.int64)
-        self.free_slots: list[int] = []
+        # The slots of discarded split nodes, a stack (free[:n_free], the last taken first), with room for every slot.
+        self._free = np.zeros(0, dtype=np.int64)
+        self.n_free = 0
         self.next_slot = 0
         self.xlogx = xlogx_table(2)
         self._layout: CandidateLayout | None = None
@@ -1522,10 +1801,54 @@ class TreeStatistics:
     def grow(self, indices: np.ndarray) -> GrownSubtree:
         """Grow the C4.5 subtree of experiences ``indices`` (compiled ``C45Tree._grow_in_python``)."""
         layout = self.layout()
+        none = _NO_OLD_NODES
         return GrownSubtree(*_grow_kernel(
             np.ascontiguousarray(indices, dtype=np.int64), self.rows, self.outcome_column, self.inputs,
             len(self.row_feature), len(self.outcome_list), layout.order, layout.block, layout.row_feature,
-            layout.row_value, self.xlogx, float(self.min_gain)))
+            layout.row_value, self.xlogx, float(self.min_gain), none, none, none, none, none, none, _NO_OLD_FLAGS,
+            _NO_OLD_TABLES, none))
+
+    def regrow(self, compiled: CompiledTree, top: int, parent: int, went_true: bool,
+               added: int) -> tuple[np.ndarray, int] | None:
+        """Grow the subtree of node ``top`` of ``compiled`` again from its experiences, as ``grow`` does, and put it
+        in the old one's place (``parent``'s true or false branch; the root if -1), in one compiled call.
+
+        A node of the new subtree whose experiences are exactly those of a node of the old one is
+        that node, which stays where it is with its slot: the same experiences grow the same subtree.
+        Except on the path of experience ``added`` (the one just added: the add counted it there but
+        stopped at ``top``), as far as its nodes are not confirmed (``_confirm_path``).
+
+        Returns None when a leaf grew into a leaf (nothing changed), else the splice: the leaf
+        numbers of the old subtree and the new subtree's root, where the inputs that reached those
+        leaves are to be routed again from (the kept leaves too: the tests above them changed).
+        """
+        layout = self._layout if self._layout is not None else self.layout()
+        while True:
+            (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_slot, leaves) = _regrow_in_place(
+                compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
+                compiled.gain, compiled.first, compiled.one_input, compiled.leaf_probabilities,
+                compiled.leaf_counts, compiled.leaf_of, compiled.table_column, compiled.n_nodes, compiled.n_leaves,
+                compiled.n_experiences, top, parent, went_true, added, self.tables, self.branch_counts,
+                self.margins, self._free, self.n_free, self.next_slot, self.rows, self.outcome_column, self.inputs,
+                len(self.row_feature), len(self.outcome_list), layout.order, layout.block, layout.row_feature,
+                layout.row_value, self.xlogx, float(self.min_gain))
+            if status != NEEDS_ROOM:
+                break
+            # Rarely (the arrays double): make room, and grow again.
+            compiled._reserve(compiled.n_nodes + n_new, compiled.n_leaves + n_new_leaves)
+            self.reserve_tables(self.next_slot + next_slot)
+        if status == STAYS_A_LEAF:
+            return None
+        self.n_free, self.next_slot = n_free, next_slot
+        compiled.n_unreachable += n_dead
+        compiled.n_nodes += n_new
+        compiled.n_leaves += n_new_leaves
+        if parent < 0:
+            compiled.root = new_top
+        if compiled._objects is not None:
+            compiled._objects.extend([None] * n_new)
+        return leaves, new_top
 
     def keep_grown_tables(self, grown: GrownSubtree) -> list[int]:
         """Give each split of a grown subtree a slot with its count table, branch counts and margin; their slots."""
@@ -1605,9 +1928,20 @@ class TreeStatistics:
         return bool((inputs == inputs[0]).all())
 
     # ---------------------------------------------------------------- slots
+    @property
+    def free_slots(self) -> list[int]:
+        """The slots free for new split nodes (the last is taken first)."""
+        return self._free[:self.n_free].tolist()
+
+    @free_slots.setter
+    def free_slots(self, slots: list[int]) -> None:
+        self.n_free = 0
+        self.release(slots)
+
     def _allocate_slot(self) -> int:
-        if self.free_slots:
-            slot = self.free_slots.pop()
+        if self.n_free:
+            self.n_free -= 1
+            slot = int(self._free[self.n_free])
             self.tables[slot] = 0
             return slot
         slot = self.next_slot
@@ -1617,10 +1951,9 @@ class TreeStatistics:
 
     def _allocate_slots(self, n: int) -> list[int]:
         """``n`` slots, as ``n`` calls of ``_allocate_slot`` give them, without zeroing the reused ones' tables."""
-        free = self.free_slots
-        n_reused = min(n, len(free))
-        slots = free[len(free) - n_reused:][::-1]  # pop() order
-        del free[len(free) - n_reused:]
+        n_reused = min(n, self.n_free)
+        slots = self._free[self.n_free - n_reused:self.n_free][::-1].tolist()  # pop() order
+        self.n_free -= n_reused
         if n > n_reused:
             slots.extend(range(self.next_slot, self.next_slot + n - n_reused))
             self.next_slot += n - n_reused
@@ -1629,7 +1962,11 @@ class TreeStatistics:
 
     def release(self, slots: list[int]) -> None:
         """Free the slots of discarded split nodes."""
-        self.free_slots.extend(slots)
+        end = self.n_free + len(slots)
+        if end > len(self._free):
+            self._free = _grown(self._free, max(end, len(self.tables)))
+        self._free[self.n_free:end] = slots
+        self.n_free = end
 
     def reserve_tables(self, n_slots: int) -> None:
         """Grow the (slots, rows, outcomes) array, doubling any dimension that is too small."""
@@ -1645,6 +1982,7 @@ class TreeStatistics:
         branch_counts[: have[0], :, : have[2]] = self.branch_counts
         self.branch_counts = branch_counts
         self.margins = _grown(self.margins, shape[0])
+        self._free = _grown(self._free, shape[0])  # room for every slot (``_regrow_in_place`` frees slots in place)
 
 
 # --------------------------------------------------------------------------------------------

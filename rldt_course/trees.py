@@ -455,12 +455,11 @@ class C45Tree:
         """Grow the subtree of node ``node`` of the flattened tree again from its experiences and put it in
         its place (under ``parent``, -1: the root); a leaf that grows into a leaf stays as it is."""
         compiled, statistics = self._compiled, self._statistics
-        grown = statistics.grow(compiled.members(node))
-        if compiled.is_leaf[node] and grown.split_of[0] < 0:
+        # The parts of the old subtree whose experiences did not change are kept as they are (the same
+        # experiences grow the same subtree), but on the path of the experience just added.
+        splice = statistics.regrow(compiled, node, parent, went_true, added=statistics.n_experiences - 1)
+        if splice is None:
             return
-        old_slots = compiled.subtree_slots(node)
-        splice = compiled.splice_grown(node, parent, went_true, grown, statistics.keep_grown_tables(grown))
-        statistics.release(old_slots)
         if self._routed is not None and self._routed[1] is compiled:  # rows to route again
             self._splices.append(splice)
         if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out
