@@ -318,3 +318,70 @@ def test_the_kept_routing_survives_laying_the_tree_out_again(seed, monkeypatch):
         previous = (outcomes, probabilities.copy())
     assert tree._compiled.n_unreachable == 0  # laid out again after the last regrowth
     assert kept > 50  # the routing was kept (not routed afresh) across the layouts
+
+
+def checked_regrowths(seed: int, monkeypatch) -> dict[str, int]:
+    """Add a stream one experience at a time, checking every regrowth against ``_grow_in_python``: the new
+    subtree is, node for node, with each node's experiences, count table and branch counts, the subtree grown
+    in Python from its experiences; the nodes it kept (old node numbers) have margins that are still bounds
+    (at most the exact margin), the new ones the exact margin.  How many regrowths and kept nodes there were."""
+    from rldt_course.tree_engine import TreeStatistics
+
+    X, Y = random_experiences(seed, 300)
+    tree = C45Tree()
+    checked = {"regrowths": 0, "kept": 0, "kept on the path": 0}
+    regrow = TreeStatistics.regrow
+
+    def checked_regrow(statistics, compiled, top, parent, went_true, added):
+        n_before = compiled.n_nodes
+        splice = regrow(statistics, compiled, top, parent, went_true, added)
+        if splice is None:
+            return splice
+        new_top = splice[1]
+        compiled.forget_objects()
+        grown = compiled.objects[new_top]
+        reference = C45Tree()  # the same experiences, grown in Python (its own slots)
+        reference._statistics.store_many(statistics.inputs[:statistics.n_experiences],
+                                         [statistics.outcome_list[c]
+                                          for c in statistics.outcome_column[:statistics.n_experiences]])
+        python = reference._grow_in_python(compiled.members(new_top))
+        assert grown == python  # tests, values, gains (bit for bit) and leaf counts
+        n_rows, n_outcomes = len(statistics.row_feature), len(statistics.outcome_list)
+        python_statistics = reference._statistics
+        column_order = [python_statistics.outcome_index[o] for o in statistics.outcome_list]
+        row_order = [python_statistics.value_row[f][v] for f, v in zip(statistics.row_feature, statistics.row_value)]
+        for made, expected in pairs_of_nodes(grown, python):
+            assert made._indices == expected._indices
+            kept = made._node < n_before
+            checked["kept"] += kept
+            if isinstance(made, Leaf):
+                assert made._one_input == expected._one_input
+                checked["kept on the path"] += kept and added in made._indices
+                continue
+            table = statistics.tables[made._slot, :n_rows, :n_outcomes]
+            python_table = python_statistics.tables[expected._slot][np.ix_(row_order, column_order)]
+            np.testing.assert_array_equal(table, python_table)
+            np.testing.assert_array_equal(statistics.branch_counts[made._slot, :, :n_outcomes],
+                                          python_statistics.branch_counts[expected._slot][:, column_order])
+            margin, exact = statistics.margins[made._slot], python_statistics.margins[expected._slot]
+            assert margin <= exact if kept else margin == exact
+        checked["regrowths"] += 1
+        return splice
+
+    monkeypatch.setattr(TreeStatistics, "regrow", checked_regrow)
+    for x, y in zip(X.tolist(), Y):
+        tree.add(x, y)
+    assert tree.root_ == C45Tree.from_data(X, Y).root_
+    return checked
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_regrowth_keeps_unchanged_subtrees_and_is_the_python_growth(seed, monkeypatch):
+    checked = checked_regrowths(600 + seed, monkeypatch)
+    assert checked["regrowths"] > 10 and checked["kept"] > 0
+
+
+def test_regrowths_keep_nodes_on_the_added_experiences_path_too(monkeypatch):
+    """Over a few streams, some regrowths keep the leaf the added experience reached (confirmed: it cannot split,
+    and the tests above it are still the best), and the trees stay exact."""
+    assert sum(checked_regrowths(seed, monkeypatch)["kept on the path"] for seed in range(700, 704)) > 0
