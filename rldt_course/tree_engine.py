@@ -717,13 +717,13 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             sibling_split = split_of[sibling]
             if reused[sibling] >= 0 and kept_slot[reused[sibling]] >= 0:
                 kept_sibling = kept_slot[reused[sibling]]
-        counting = size_here * d > n_rows * n_outcomes
-        if same_as >= 0 and kept_slot[old_node[same_as]] >= 0 and counting:
+        counting_costs_more = size_here * d > n_rows * n_outcomes
+        if same_as >= 0 and kept_slot[old_node[same_as]] >= 0 and counting_costs_more:
             kept_table = kept_tables[kept_slot[old_node[same_as]]]
             for r in range(n_rows):
                 for k in range(n_outcomes):
                     table[r, k] = kept_table[r, k]
-        elif (sibling_split >= 0 or kept_sibling >= 0) and counting:
+        elif (sibling_split >= 0 or kept_sibling >= 0) and counting_costs_more:
             parent_table = tables[split_of[parent_node]]
             sibling_table = tables[sibling_split] if sibling_split >= 0 else kept_tables[kept_sibling]
             for r in range(n_rows):
@@ -855,9 +855,8 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
     members, local_of, old_node, old_parent, old_size, old_end, tainted = _old_subtree(
         children, is_leaf, leaf_of, n_experiences, top, added)
     if added >= 0 and tainted[0]:
-        _confirm_path(tainted, local_of[leaf_of[added]], old_node, old_parent, old_size, node_slot, feature,
-                      node_value, node_numeric, leaf_number, leaf_counts, leaf_one_input, tables, margins,
-                      n_outcomes, order, block, row_feature, row_value, xlogx, min_gain)
+        _confirm_path(tainted, local_of[leaf_of[added]], old_node, old_parent, old_size, node_slot, node_gain,
+                      leaf_number, leaf_counts, leaf_one_input, tables, margins, rows[added], min_gain)
     (perm, start, end, true_child, false_child, split_of, one_input, counts, grown_tables, split_feature,
      split_numeric, split_value, split_gain, split_margin, true_counts, reused, n_kept) = _grow_kernel(
         members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value, xlogx,
@@ -902,13 +901,14 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
 
 
 @njit
-def _confirm_path(tainted, leaf, old_node, old_parent, old_size, node_slot, node_feature, node_value, node_numeric,
-                  leaf_number, leaf_counts, leaf_one_input, tables, margins, n_outcomes, order, block, row_feature,
-                  row_value, xlogx, min_gain):  # pragma: no cover
+def _confirm_path(tainted, leaf, old_node, old_parent, old_size, node_slot, node_gain, leaf_number, leaf_counts,
+                  leaf_one_input, tables, margins, added_rows, min_gain):  # pragma: no cover
     """Clear ``tainted`` (see ``_old_subtree``) from the bottom of the added experience's path (old subtree
     node ``leaf`` and up) for as long as the nodes are what their growth would be: the leaf cannot split
-    (one outcome or one input), and each split's test is still its best (searched again, as ``add_experience``
-    searches a node, which takes the search's margin).  The subtree's root is left alone: it is regrown."""
+    (one outcome or one input), and each split's test provably still wins, as ``add_along_path`` found
+    (below the regrown node, the add stopped before it looked): no input value new at the node (the added
+    experience's rows ``added_rows`` counted more than once), the lowered margin above the tie tolerance and
+    the gain enough.  The subtree's root is left alone: it is regrown."""
     node = old_node[leaf]
     if not leaf_one_input[node]:
         n_seen = 0
@@ -917,30 +917,19 @@ def _confirm_path(tainted, leaf, old_node, old_parent, old_size, node_slot, node
         if n_seen > 1:
             return
     tainted[leaf] = False
-    slot = np.zeros(1, dtype=np.int64)
-    size = np.zeros(1, dtype=np.int64)
-    threshold = np.zeros(1, dtype=np.float64)
-    found = np.zeros(1, dtype=np.bool_)
-    position = np.zeros(1, dtype=np.int64)
-    is_numeric = np.zeros(1, dtype=np.bool_)
-    chosen_gain = np.zeros(1, dtype=np.int64)
-    chosen_margin = np.zeros(1, dtype=np.int64)
-    yes = np.zeros((1, n_outcomes), dtype=np.int64)
-    totals = np.zeros((1, n_outcomes), dtype=np.int64)
-    gains_scratch = np.empty(2 * order.shape[0], dtype=np.int64)
-    cumulative_scratch = np.empty(n_outcomes, dtype=np.int64)
     j = old_parent[leaf]
     while j > 0:
         node = old_node[j]
-        slot[0] = node_slot[node]
-        size[0] = old_size[j]
-        threshold[0] = max(float(TIE_TOLERANCE), min_gain * old_size[j] * FIXED_POINT_SCALE)
-        _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
-                            is_numeric, chosen_gain, chosen_margin, yes, totals, gains_scratch, cumulative_scratch)
-        if not (found[0] and row_feature[position[0]] == node_feature[node]
-                and row_value[position[0]] == node_value[node] and is_numeric[0] == node_numeric[node]):
+        table = tables[node_slot[node]]
+        for r in added_rows:
+            seen = 0
+            for k in range(table.shape[1]):
+                seen += table[r, k]
+            if seen == 1:  # only the added experience has this value: new tests, it was searched
+                return
+        threshold = max(float(TIE_TOLERANCE), min_gain * old_size[j] * FIXED_POINT_SCALE)
+        if not (margins[node_slot[node]] > TIE_TOLERANCE and node_gain[node] > threshold):
             return
-        margins[slot[0]] = chosen_margin[0]
         tainted[j] = False
         j = old_parent[j]
 
