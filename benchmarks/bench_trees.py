@@ -6,6 +6,8 @@ stochastic outcome; ``predict_many`` on 10,000 rows under 5 ms median.  Issue 12
 trees fed experiment 2's recorded experience stream (``benchmarks/data/experiment2_stream.npz``,
 see ``benchmarks.experience_stream``), add + predict at most 240 us per experience, exact
 (``--stream`` runs only that); the same stream's adds alone are what RL-DT's ``TreeModel.add`` costs.
+``--regrowth`` times only the regrowths of subtrees within those adds (``C45Tree._regrow``: about 1,700
+of them, the CPU they take in all), issue 12: half of main's before regrowths kept unchanged subtrees.
 """
 
 from __future__ import annotations
@@ -100,9 +102,41 @@ def bench_stream(repeats: int = 3) -> float:
     return statistics.median(seconds)
 
 
+class _TimedRegrowth(C45Tree):
+    """A ``C45Tree`` that adds up the CPU time of its regrowths (``_regrow``) in ``seconds``, for all such trees."""
+
+    seconds = 0.0
+    count = 0
+
+    def _regrow(self, node: int, parent: int, went_true: bool) -> None:
+        start = time.process_time()
+        super()._regrow(node, parent, went_true)
+        _TimedRegrowth.seconds += time.process_time() - start
+        _TimedRegrowth.count += 1
+
+
+def bench_regrowth(repeats: int = 5) -> float:
+    """Median over ``repeats`` replays of experiment 2's stream (adds alone) of the CPU its regrowths take (seconds)."""
+    from benchmarks.experience_stream import load
+
+    stream = load()
+    replay_stream(stream, _TimedRegrowth, predict=False)  # compiled code loaded, caches warm
+    seconds = []
+    for _ in range(repeats):
+        _TimedRegrowth.seconds, _TimedRegrowth.count = 0.0, 0
+        replay_stream(stream, _TimedRegrowth, predict=False)
+        seconds.append(_TimedRegrowth.seconds)
+    report(f"C4.5 regrowths in the stream's adds ({_TimedRegrowth.count} of them), in all",
+           statistics.median(seconds) * 1e3, "ms")
+    return statistics.median(seconds)
+
+
 def main() -> None:
     import sys
 
+    if "--regrowth" in sys.argv[1:]:
+        bench_regrowth()
+        return
     bench_stream()
     if "--stream" in sys.argv[1:]:
         return

@@ -19,6 +19,8 @@ changes which tree is grown.
   along the path in one compiled call.
 * **Growth** (``TreeStatistics.grow``): ``C45Tree._grow_in_python``, the growth of a subtree as
   the algorithm states it, compiled (the same tests, gains and experiences, node for node).
+  A *regrowth* (``TreeStatistics.regrow``) keeps the nodes of the subtree it replaces whose
+  experiences did not change, as they are: the same experiences grow the same subtree.
 * **The tree** (``CompiledTree``): the tree flattened into arrays, which is how ``C45Tree`` keeps it
   while it learns (``add_experience`` does one add's bookkeeping on it in one compiled call; the
   ``Split`` / ``Leaf`` objects are made from the arrays only when the tree is read), and routes
@@ -995,8 +997,8 @@ class CompiledTree:
     Every test is written as ``(x >= low) != (x > high)``: ``x > v`` has ``low`` just above v
     and ``high = inf``; ``x = v`` has ``low = high = v``.  Node ``root`` is the root;
     ``children[2i]`` is where node i's false branch is, ``children[2i + 1]`` its true branch, and
-    a leaf is its own child.  A regrown subtree is appended (``splice_grown``) and the one it
-    replaced left unreachable, so a tree that changes in one place is not flattened again.
+    a leaf is its own child.  A regrown subtree is appended (``TreeStatistics.regrow``) and what it did not
+    keep of the one it replaced left unreachable, so a tree that changes in one place is not flattened again.
 
     For a tree ``C45Tree`` grows, the arrays are the tree: each split's test and n * gain, each
     leaf's outcome counts and whether its experiences share one input, and the leaf holding each
@@ -1108,25 +1110,6 @@ class CompiledTree:
         """The experiences under node ``top``, ascending."""
         return _members_under(self.children, self.is_leaf, self.leaf_of, self.n_experiences, top)
 
-    def splice_grown(self, old: int, parent: int, went_true: bool, grown: GrownSubtree,
-                     slots: list[int]) -> tuple[np.ndarray, int]:
-        """Put the subtree ``grown`` where node ``old`` was (``parent``'s true or false branch; the root if -1).
-
-        Returns the leaf numbers of the replaced subtree and the node number of the new subtree's
-        root: the inputs that reached those leaves are to be routed again, from that node (the
-        leaves it kept too: the tests above them changed).  And the slots of the replaced subtree's
-        splits that were not kept, now free.
-        """
-        leaves, n_dead, dead_slots = _replaced_parts(self.children, self.is_leaf, self.leaf_number, self.slot, old,
-                                                     grown.reused)
-        self.n_unreachable += n_dead
-        top = self._append_grown(grown, slots)
-        if parent < 0:
-            self.root = top
-        else:
-            self.children[2 * parent + (1 if went_true else 0)] = top
-        return (leaves, top), dead_slots.tolist()
-
     def rebuilt(self, outcomes: list[Hashable]) -> CompiledTree:
         """The tree flattened again, without the nodes of replaced subtrees, with columns for ``outcomes``.
 
@@ -1167,10 +1150,6 @@ class CompiledTree:
             new._objects = None
         new.n_nodes, new.n_leaves = n, len(leaves)
         return new
-
-    def subtree_slots(self, top: int) -> list[int]:
-        """The slots of the split nodes under node ``top`` (included)."""
-        return _subtree_slots(self.children, self.is_leaf, self.slot, top).tolist()
 
     def reserve_experiences(self, n_experiences: int) -> None:
         """Room in ``leaf_of`` for ``n_experiences`` experiences (which is how many there are)."""
@@ -1412,27 +1391,6 @@ def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slo
 
 
 @njit
-def _subtree_leaves(children, is_leaf, leaf_number, top):  # pragma: no cover
-    """The leaf numbers under node ``top`` and how many nodes the subtree has."""
-    stack = np.empty(is_leaf.shape[0], dtype=np.int64)
-    leaves = np.empty(is_leaf.shape[0], dtype=np.int64)
-    stack[0] = top
-    depth, n_leaves, n_nodes = 1, 0, 0
-    while depth > 0:
-        depth -= 1
-        node = stack[depth]
-        n_nodes += 1
-        if is_leaf[node]:
-            leaves[n_leaves] = leaf_number[node]
-            n_leaves += 1
-        else:
-            stack[depth] = children[2 * node]
-            stack[depth + 1] = children[2 * node + 1]
-            depth += 2
-    return leaves[:n_leaves].copy(), n_nodes
-
-
-@njit
 def _replaced_parts(children, is_leaf, leaf_number, node_slot, top, reused):  # pragma: no cover
     """The leaf numbers under node ``top``, how many of its subtree's nodes are not kept (under no node of
     ``reused``, see ``GrownSubtree``) and the slots of those splits."""
@@ -1481,25 +1439,6 @@ def _preorder(children, is_leaf, root):  # pragma: no cover
             stack[depth + 1] = children[2 * node + 1]
             depth += 2
     return order[:n].copy()
-
-
-@njit
-def _subtree_slots(children, is_leaf, node_slot, top):  # pragma: no cover
-    """The slots of the split nodes under node ``top``."""
-    stack = np.empty(is_leaf.shape[0], dtype=np.int64)
-    slots = np.empty(is_leaf.shape[0], dtype=np.int64)
-    stack[0] = top
-    depth, n_slots = 1, 0
-    while depth > 0:
-        depth -= 1
-        node = stack[depth]
-        if not is_leaf[node]:
-            slots[n_slots] = node_slot[node]
-            n_slots += 1
-            stack[depth] = children[2 * node]
-            stack[depth + 1] = children[2 * node + 1]
-            depth += 2
-    return slots[:n_slots].copy()
 
 
 @njit

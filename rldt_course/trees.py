@@ -29,7 +29,8 @@ experiences that reached it and, per input, a table ``value -> outcome counts``.
 walks the new experience down the tree and updates those tables; at each node on the way it
 either proves from a bound that the node's test is still the best one (most nodes, see
 ``tree_engine.add_along_path``) or searches all tests again from the tables.  Only
-where the best test changed is the subtree regrown from the node's experiences (``_grow``).
+where the best test changed is the subtree regrown from the node's experiences (``_grow``),
+keeping the parts of the old one whose experiences did not change: they would grow the same.
 The result is exactly the tree ``C45Tree.from_data`` builds from scratch.
 
 While it learns, the tree is kept flattened into arrays (``tree_engine.CompiledTree``); the
