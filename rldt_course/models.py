@@ -236,6 +236,8 @@ class TreeModel:
         # The continuing transitions handed out last, as CSR arrays (never modified once handed out:
         # a changed model gets new arrays).  int32 indices where no row count can overflow them, as
         # scipy keeps them; a scipy matrix over such arrays neither scans nor copies them.
+        self._pending = np.empty(n_rows, dtype=np.int64)  # scratch of _eq3_store: the rows it leaves
+        self._pending_counts = np.empty(n_rows, dtype=np.int64)
         index_dtype = np.int32 if n_rows * state_space.n_states < 2**31 else np.int64
         self._csr = (np.zeros(n_rows + 1, dtype=index_dtype), np.zeros(0, dtype=index_dtype), np.zeros(0))
         self._all_rows = np.arange(n_rows)
@@ -292,7 +294,7 @@ class TreeModel:
             if not np.array_equal(empty, self._empty_at_build):
                 rebuild_all = True  # a tree's first experience: its outcomes are next values from now on
             self._empty_at_build = empty
-        eq3_rows = None  # bool per row: a feature prediction changed there (None: nowhere)
+        eq3_rows = None  # the rows where a feature prediction changed, ascending (None: nowhere)
         for key, tree in zip(self._feature_keys, self.feature_trees_):
             if key not in self._stale:
                 continue
@@ -301,46 +303,44 @@ class TreeModel:
             self._predictions[key] = (outcomes, probabilities)
             if rebuild_all:
                 continue
-            if old is None or not _same_outcomes(old[0], outcomes):
+            if old is None or (changed_rows is None and not _same_outcomes(old[0], outcomes)):
                 rebuild_all = True  # a new outcome: compare nothing, rebuild everything
                 continue
             if changed_rows is None:  # the tree cannot say which rows changed: compare them
-                changed_rows = (old[1] != probabilities).any(axis=1)
-            eq3_rows = changed_rows if eq3_rows is None else eq3_rows | changed_rows
+                changed_rows = np.flatnonzero((old[1] != probabilities).any(axis=1))
+            eq3_rows = changed_rows if eq3_rows is None else np.union1d(eq3_rows, changed_rows)
         old_terminals = self._predictions.get("terminal")
         old_rewards = self._predictions.get("reward")
         # New predictions equal to the old ones keep the old array, so that "the same array" means
         # "the same predictions" (and the agent's caches keyed on it stay valid).
-        terminal_rows = None  # bool per row: P(end | s, a) changed there (None: nowhere)
+        terminal_rows = None  # the rows where P(end | s, a) changed, ascending (None: nowhere)
         if "terminal" in self._stale:
-            terminals = self._mean_prediction(self.termination_tree_)
-            if old_terminals is not None:
-                terminal_rows = old_terminals != terminals
-                if not terminal_rows.any():
-                    terminals, terminal_rows = old_terminals, None
+            terminals, terminal_rows = self._mean_prediction(self.termination_tree_, old_terminals)
             self._predictions["terminal"] = terminals
         if "reward" in self._stale:
-            rewards = self._mean_prediction(self.reward_tree_)
-            if old_rewards is not None and np.array_equal(old_rewards, rewards):
-                rewards = old_rewards
-            self._predictions["reward"] = rewards
+            self._predictions["reward"], _ = self._mean_prediction(self.reward_tree_, old_rewards)
         self._stale.clear()
         terminals, rewards = self._predictions["terminal"], self._predictions["reward"]
+        at_once = False  # eq. 3 and the transitions of the rows rescale made in one pass (below)
         if rebuild_all:
             self._eq3_outcomes = None
             self._feature_transitions(self._all_rows)
             rescale = self._all_rows
+        elif terminal_rows is None and eq3_rows is not None and eq3_rows.size:  # the usual change
+            rescale, at_once = eq3_rows, True
         else:
-            rescale = eq3_rows.nonzero()[0] if eq3_rows is not None else self._all_rows[:0]
+            rescale = eq3_rows if eq3_rows is not None else self._all_rows[:0]
             if rescale.size:
                 self._feature_transitions(rescale)
             # The rows to scale by 1 - P(end) again: eq. 3 changed there, or the termination did.
             if terminal_rows is not None:
-                rescale = (terminal_rows if eq3_rows is None else eq3_rows | terminal_rows).nonzero()[0]
+                rescale = terminal_rows if eq3_rows is None else np.union1d(eq3_rows, terminal_rows)
         if not (first or rescale.size or old_rewards is not rewards):
             return self._arrays  # the trees changed, their predictions did not
         n_states = self._n_states
-        if rescale.size:
+        if at_once:
+            transitions = self._transitions_of_rows(rescale, terminals)
+        elif rescale.size:
             transitions = self._continuing_transitions(terminals, rescale)
         else:
             transitions = self._arrays.transitions
@@ -367,14 +367,23 @@ class TreeModel:
         self._csr = (indptr, indices, data)
         return _csr_matrix(data, indices, indptr, (len(self._columns), self._n_states))
 
-    def _feature_transitions(self, rows: np.ndarray) -> None:
-        """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
+    def _transitions_of_rows(self, rows: np.ndarray, terminals: np.ndarray) -> sparse.csr_matrix:
+        """``_feature_transitions(rows)`` then ``_continuing_transitions(terminals, rows)``, in one compiled call
+        (``_eq3_and_csr``) unless rows are pending (too wide for the compiled pass or the padded rows)."""
+        changes, offsets, absolute, probabilities = self._eq3_arguments()
+        n_pending, indptr, indices, data = _eq3_and_csr(
+            rows, self._next_features, absolute, changes, offsets, probabilities, self._nvec, self._strides,
+            self._columns, self._probabilities, self._n_entries, self._pending, self._pending_counts, *self._csr,
+            terminals)
+        if n_pending:
+            self._store_pending(rows, n_pending)
+            return self._continuing_transitions(terminals, rows)
+        self._csr = (indptr, indices, data)
+        return _csr_matrix(data, indices, indptr, (len(self._columns), self._n_states))
 
-        Every row starts at its own state with probability 1, then each feature's change is
-        applied in turn (product over features); changes that clip to the same next state add up.
-        Compiled (``_eq3_store``) for rows of up to 16 combinations, in numpy and scipy
-        (``_eq3_rows_sparse``) for bigger ones; both give the same numbers bit for bit.
-        """
+    def _eq3_arguments(self) -> tuple:
+        """What eq. 3 takes from the feature trees: (outcomes one after the other, where each tree's begin,
+        which trees' outcomes are next values, each tree's probabilities of every row)."""
         if self._eq3_outcomes is None:
             predictions = [self._predictions[key] for key in self._feature_keys]
             changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
@@ -384,16 +393,28 @@ class TreeModel:
             absolute = ~self._empty_trees() if not self.relative_effects else np.zeros(len(predictions), dtype=bool)
             self._eq3_outcomes = (changes, offsets, absolute)
         changes, offsets, absolute = self._eq3_outcomes
-        probabilities = tuple(self._predictions[key][1] for key in self._feature_keys)
-        pending = np.empty(len(rows), dtype=np.int64)
-        pending_counts = np.empty(len(rows), dtype=np.int64)
+        return changes, offsets, absolute, tuple([self._predictions[key][1] for key in self._feature_keys])
+
+    def _feature_transitions(self, rows: np.ndarray) -> None:
+        """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
+
+        Every row starts at its own state with probability 1, then each feature's change is
+        applied in turn (product over features); changes that clip to the same next state add up.
+        Compiled (``_eq3_store``) for rows of up to 16 combinations, in numpy and scipy
+        (``_eq3_rows_sparse``) for bigger ones; both give the same numbers bit for bit.
+        """
+        changes, offsets, absolute, probabilities = self._eq3_arguments()
         n_pending = _eq3_store(rows, self._next_features, absolute, changes, offsets, probabilities, self._nvec,
-                               self._strides, self._columns, self._probabilities, self._n_entries, pending,
-                               pending_counts)
-        if not n_pending:
-            return
-        # Rows wider than the padded storage, or with more combinations than the compiled pass takes.
-        pending, pending_counts = pending[:n_pending], pending_counts[:n_pending]
+                               self._strides, self._columns, self._probabilities, self._n_entries, self._pending,
+                               self._pending_counts)
+        if n_pending:
+            self._store_pending(rows, n_pending)
+
+    def _store_pending(self, rows: np.ndarray, n_pending: int) -> None:
+        """Eq. 3 for the rows ``_eq3_store`` left pending (``_pending[:n_pending]``, positions in ``rows``): rows
+        wider than the padded storage (widened for them), or with more combinations than the compiled pass takes."""
+        changes, offsets, absolute, probabilities = self._eq3_arguments()
+        pending, pending_counts = self._pending[:n_pending].copy(), self._pending_counts[:n_pending].copy()
         small, big = rows[pending[pending_counts >= 0]], rows[pending[pending_counts < 0]]
         width = int(pending_counts.max())
         if big.size:
@@ -457,8 +478,8 @@ class TreeModel:
     def _empty_trees(self) -> np.ndarray:
         return np.array([tree.n_experiences_ == 0 for tree in self.feature_trees_])
 
-    def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray]:
-        """(outcomes, probabilities of every state-action, the rows that may have changed or None)."""
+    def _feature_prediction(self, tree) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(outcomes, probabilities of every state-action, the rows that changed, ascending, or None: unknown)."""
         if tree.n_experiences_ == 0:  # nothing seen yet: predict no change
             return np.array([0]), np.ones((len(self._all_inputs), 1)), None
         if isinstance(tree, C45Tree):  # keeps the routing of the state-actions while the tree's structure stands
@@ -466,15 +487,31 @@ class TreeModel:
         outcomes, probabilities = tree.predict_many(self._all_inputs)
         return np.asarray(outcomes), np.ascontiguousarray(probabilities, dtype=np.float64), None
 
-    def _mean_prediction(self, tree) -> np.ndarray:
+    def _mean_prediction(self, tree, old: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """The tree's mean outcome for every state-action, and the rows where it differs from ``old``, ascending.
+
+        ``old`` itself (and rows None) where no row differs: the same array means the same predictions.
+        """
         if tree.n_experiences_ == 0:
-            return np.zeros(len(self._all_inputs))
-        if isinstance(tree, C45Tree):
-            outcomes, probabilities, _ = tree._predict_all(self._all_inputs)
+            means, changed = np.zeros(len(self._all_inputs)), None
+        elif isinstance(tree, C45Tree):
+            outcomes, probabilities, changed = tree._predict_all(self._all_inputs)
             if outcomes.dtype.kind not in "biuf":  # not all numbers: the tree's own error says so
                 tree._require_numeric_outcomes()
-            return probabilities @ outcomes.astype(float)  # as predict_mean_many computes it
-        return np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
+            if old is not None and changed is not None and not changed.size:
+                return old, None  # no distribution changed
+            # As predict_mean_many computes it, for every row: BLAS's sums of products depend on a row's
+            # place in the matrix, so the changed rows alone would not give the same bits.
+            means = probabilities @ outcomes.astype(float)
+        else:
+            means, changed = np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64), None
+        if old is None:
+            return means, None
+        # A row's mean depends on its distribution alone: where the tree says none changed, it is as it was.
+        rows = np.flatnonzero(old != means) if changed is None else changed[old[changed] != means[changed]]
+        if not rows.size:
+            return old, None
+        return means, rows
 
 
 # Rows of eq. 3 with at most this many (change_1, ..., change_n) combinations are built compiled.  Up
@@ -577,6 +614,23 @@ def _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, 
                 out_probabilities[row, j] = 0.0
         out_n_entries[row] = n_out
     return n_pending
+
+
+@njit
+def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
+                 out_probabilities, out_n_entries, pending, pending_counts, indptr, indices, data,
+                 terminals):  # pragma: no cover
+    """``_eq3_store`` then, unless rows are pending, ``_updated_csr`` for the same rows: (rows pending, CSR arrays).
+
+    With rows pending the CSR arrays are the ones given (nothing made).
+    """
+    n_pending = _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
+                           out_probabilities, out_n_entries, pending, pending_counts)
+    if n_pending:
+        return n_pending, indptr, indices, data
+    new_indptr, new_indices, new_data = _updated_csr(indptr, indices, data, rows, out_columns, out_probabilities,
+                                                     out_n_entries, terminals)
+    return 0, new_indptr, new_indices, new_data
 
 
 @njit

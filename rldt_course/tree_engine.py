@@ -759,20 +759,6 @@ class GrownSubtree(NamedTuple):
 # --------------------------------------------------------------------------------------------
 # Routing many inputs at once
 # --------------------------------------------------------------------------------------------
-_NO_NUMBERS = np.zeros(0, dtype=np.int64)  # an empty list of node or leaf numbers (never written to)
-_NO_FLAGS = np.zeros(0, dtype=np.bool_)
-
-
-def _spliced(splices: list[tuple[np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The splices' dead leaves one after the other, where each splice's end, and the new subtrees' roots."""
-    if not splices:
-        return _NO_NUMBERS, _NO_NUMBERS, _NO_NUMBERS
-    dead = np.concatenate([dead_leaves for dead_leaves, _ in splices])
-    ends = np.cumsum([len(dead_leaves) for dead_leaves, _ in splices], dtype=np.int64)
-    tops = np.array([top for _, top in splices], dtype=np.int64)
-    return dead, ends, tops
-
-
 class CompiledTree:
     """The tree flattened into arrays: what ``C45Tree`` keeps of its nodes, and how it routes many inputs at once.
 
@@ -1086,33 +1072,6 @@ class CompiledTree:
         return _route_one(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
                           tuple(x), self.root)
 
-    def update_routing(self, X: np.ndarray, leaves: np.ndarray, probabilities: np.ndarray,
-                       splices: list[tuple[np.ndarray, int]], changed_leaves: set[int],
-                       rerouted: np.ndarray | None = None) -> np.ndarray:
-        """Bring the kept routing of ``X`` up to date, in place; which rows' distributions changed.
-
-        ``leaves[r]`` is the leaf row r reached and ``probabilities[r]`` its distribution, as of
-        the last call.  Since then ``splices`` (in order: a later one may replace an earlier one's
-        leaves) replaced subtrees: rows in their dead leaves are routed again from the new subtree's
-        root; ``changed_leaves`` got new counts; rows marked ``rerouted`` were routed again already
-        (``reroute``).  Those rows take their leaf's distribution now.
-        """
-        dead, ends, tops = _spliced(splices)
-        changed = _NO_NUMBERS
-        if changed_leaves:
-            changed = np.fromiter(changed_leaves, dtype=np.int64, count=len(changed_leaves))
-        return _update_routing(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
-                               self.leaf_probabilities, self.n_leaves, X, leaves, probabilities, dead, ends, tops,
-                               changed, _NO_FLAGS if rerouted is None else rerouted)
-
-    def reroute(self, X: np.ndarray, leaves: np.ndarray, splices: list[tuple[np.ndarray, int]]) -> np.ndarray:
-        """``update_routing``'s routing of the rows in dead leaves alone (``leaves`` in place, no distribution
-        taken): which rows were routed again."""
-        touched = np.zeros(len(X), dtype=np.bool_)
-        _reroute(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number, self.n_leaves, X,
-                 leaves, *_spliced(splices), touched)
-        return touched
-
     def route(self, X: np.ndarray, start: int | None = None) -> np.ndarray:
         """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
         return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
@@ -1234,57 +1193,6 @@ def _subtree_slots(children, is_leaf, node_slot, top):  # pragma: no cover
             stack[depth + 1] = children[2 * node + 1]
             depth += 2
     return slots[:n_slots].copy()
-
-
-@njit
-def _reroute(feature, low, high, children, is_leaf, leaf_number, n_leaves, X, leaves, dead, ends, tops,
-             touched):  # pragma: no cover
-    """Route the rows in the splices' dead leaves (``dead[ends[j-1]:ends[j]]``) again from the new subtrees'
-    roots ``tops``, in place, and mark them ``touched``."""
-    n_rows = X.shape[0]
-    marked = np.zeros(n_leaves, dtype=np.bool_)
-    begin = 0
-    for j in range(tops.shape[0]):
-        marked[:] = False
-        for i in range(begin, ends[j]):
-            marked[dead[i]] = True
-        begin = ends[j]
-        for row in range(n_rows):
-            if marked[leaves[row]]:
-                node = tops[j]
-                while not is_leaf[node]:
-                    x = X[row, feature[node]]
-                    passes = (x >= low[node]) != (x > high[node])
-                    node = children[2 * node + (1 if passes else 0)]
-                leaves[row] = leaf_number[node]
-                touched[row] = True
-
-
-@njit
-def _update_routing(feature, low, high, children, is_leaf, leaf_number, leaf_probabilities, n_leaves, X, leaves,
-                    probabilities, dead, ends, tops, changed_leaves, rerouted):  # pragma: no cover
-    """``CompiledTree.update_routing`` compiled; the splices' dead leaves are ``dead[ends[j-1]:ends[j]]``."""
-    n_rows = X.shape[0]
-    touched = np.zeros(n_rows, dtype=np.bool_)
-    for row in range(rerouted.shape[0]):
-        touched[row] = rerouted[row]
-    _reroute(feature, low, high, children, is_leaf, leaf_number, n_leaves, X, leaves, dead, ends, tops, touched)
-    if changed_leaves.shape[0]:
-        marked = np.zeros(n_leaves, dtype=np.bool_)
-        for i in range(changed_leaves.shape[0]):
-            marked[changed_leaves[i]] = True
-        for row in range(n_rows):
-            if marked[leaves[row]]:
-                touched[row] = True
-    changed = np.zeros(n_rows, dtype=np.bool_)
-    for row in range(n_rows):
-        if touched[row]:
-            leaf = leaves[row]
-            for k in range(probabilities.shape[1]):
-                if probabilities[row, k] != leaf_probabilities[leaf, k]:
-                    changed[row] = True
-                probabilities[row, k] = leaf_probabilities[leaf, k]
-    return changed
 
 
 @njit

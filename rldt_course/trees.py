@@ -65,6 +65,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from rldt_course.kept_routing import KeptRouting
 from rldt_course.tree_engine import (
     CATEGORICAL as _CATEGORICAL,
     LEAF_CHANGED,
@@ -255,10 +256,9 @@ class C45Tree:
         self._statistics = TreeStatistics(min_gain)
         # The tree itself, flattened (None before any experience): nodes are made from it when read (root_).
         self._compiled: CompiledTree | None = None
-        self._routed: tuple | None = None  # what _predict_all keeps between calls
+        self._routed: KeptRouting | None = None  # what _predict_all keeps between calls
         self._changed_leaves: set[int] = set()  # leaves of the compiled tree updated since
         self._splices: list[tuple[np.ndarray, int]] = []  # subtrees of the compiled tree replaced since
-        self._rerouted: np.ndarray | None = None  # rows routed again when the tree was laid out again since
 
     @property
     def root_(self) -> Node | None:
@@ -461,7 +461,7 @@ class C45Tree:
         old_slots = compiled.subtree_slots(node)
         splice = compiled.splice_grown(node, parent, went_true, grown, statistics.keep_grown_tables(grown))
         statistics.release(old_slots)
-        if self._routed is not None and self._routed[1] is compiled:  # rows to route again
+        if self._routed is not None and self._routed.compiled is compiled:  # rows to route again
             self._splices.append(splice)
         if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out
             self._with_every_outcome(compiled, rebuild=True)
@@ -514,24 +514,24 @@ class C45Tree:
         """``predict_many`` for a model that asks about the same inputs again and again (RL-DT's every state-action).
 
         ``X`` is trusted: a C-contiguous float64 array that is never modified (it is not checked).
-        The routing of the rows is kept between calls: only the rows that reached a regrown
-        subtree are routed again, and only the rows in leaves whose counts changed are updated.
-        Returns ``(outcomes, probabilities, changed)``: ``probabilities`` is the tree's own array,
-        updated in place by the next call; ``changed`` marks the rows whose distribution differs
-        from the previous call's (None: the first call for ``X``, or the tree was flattened again).
+        The routing of the rows is kept between calls (``kept_routing.KeptRouting``): only the
+        rows that reached a regrown subtree are routed again, and only the rows in leaves whose
+        counts changed are updated.  Returns ``(outcomes, probabilities, changed)``: ``outcomes``
+        and ``probabilities`` are the tree's own arrays (to be read; ``probabilities`` is updated
+        in place by the next call); ``changed`` are the rows whose distribution differs from the
+        previous call's, ascending (None: the first call for ``X``, or the tree was flattened
+        again with a new outcome).  While ``changed`` is not None the outcomes are those of the
+        previous call.
         """
         compiled = self._compile()
         routed = self._routed
-        if routed is None or routed[0] is not X or routed[1] is not compiled:
-            leaves = compiled.route(X)
-            self._routed = (X, compiled, leaves, compiled.leaf_probabilities[leaves])
-            self._changed_leaves, self._splices, self._rerouted = set(), [], None
-            return compiled.outcomes.copy(), self._routed[3], None
-        _, _, leaves, probabilities = routed
-        changed = compiled.update_routing(X, leaves, probabilities, self._splices, self._changed_leaves,
-                                          self._rerouted)
-        self._changed_leaves, self._splices, self._rerouted = set(), [], None
-        return compiled.outcomes.copy(), probabilities, changed
+        if routed is None or routed.X is not X or routed.compiled is not compiled:
+            self._routed = KeptRouting(X, compiled)
+            self._changed_leaves, self._splices = set(), []
+            return compiled.outcomes, self._routed.probabilities, None
+        changed = routed.update(self._splices, self._changed_leaves)
+        self._changed_leaves, self._splices = set(), []
+        return compiled.outcomes, routed.probabilities, changed
 
     def predict_mean_many(self, X: Any) -> np.ndarray:
         """Average outcome of the matching leaf for each row of ``X``, shape (n,)."""
@@ -646,15 +646,12 @@ class C45Tree:
             compiled.table_column = np.array([compiled.column[outcome] for outcome in self._statistics.outcome_list],
                                              dtype=np.int64)
             routed = self._routed
-            if routed is not None and routed[1] is old and len(compiled.outcomes) == len(old.outcomes):
+            if routed is not None and routed.compiled is old and len(compiled.outcomes) == len(old.outcomes):
                 # The same outcomes: the kept routing goes on, in the new leaf numbers (_predict_all).
-                X, _, leaves, probabilities = routed
-                rerouted = old.reroute(X, leaves, self._splices)
-                self._rerouted = rerouted if self._rerouted is None else self._rerouted | rerouted
-                leaves[:] = compiled.renumbered[leaves]
+                routed.reroute(self._splices)
+                routed.renumber(compiled)
                 renumbered = compiled.renumbered.tolist()
                 self._changed_leaves = {renumbered[leaf] for leaf in self._changed_leaves if renumbered[leaf] >= 0}
-                self._routed = (X, compiled, leaves, probabilities)
             self._compiled = compiled
             self._splices = []
         return compiled

@@ -96,7 +96,7 @@ def test_the_spliced_flat_tree_routes_as_the_nodes_and_a_fresh_flattening(seed):
                 distribution = leaf.distribution()
                 assert [distribution.get(o, 0.0) for o in outcomes.tolist()] == probabilities[row].tolist()
         if changed is not None and previous is not None and len(previous[0]) == len(outcomes):
-            np.testing.assert_array_equal(changed, (previous[1] != probabilities).any(axis=1))
+            np.testing.assert_array_equal(changed, np.flatnonzero((previous[1] != probabilities).any(axis=1)))
         previous = (outcomes, probabilities.copy())
     assert unreachable_seen > 0  # subtrees were spliced in, not only flattened afresh
     assert splices
@@ -313,7 +313,7 @@ def test_the_kept_routing_survives_laying_the_tree_out_again(seed, monkeypatch):
         outcomes, probabilities, changed = tree._predict_all(queries)
         np.testing.assert_array_equal(probabilities, tree.predict_many(queries)[1])
         if changed is not None and previous is not None and len(previous[0]) == len(outcomes):
-            np.testing.assert_array_equal(changed, (previous[1] != probabilities).any(axis=1))
+            np.testing.assert_array_equal(changed, np.flatnonzero((previous[1] != probabilities).any(axis=1)))
             kept += 1
         previous = (outcomes, probabilities.copy())
     assert tree._compiled.n_unreachable == 0  # laid out again after the last regrowth

@@ -1,0 +1,260 @@
+"""The leaf each of a fixed set of inputs reaches in a C4.5 tree, kept up to date while the tree learns.
+
+RL-DT's model asks its trees about the same inputs after every change: the inputs
+``<a, x_1..x_n>`` of every state-action (``models.TreeModel.to_arrays``).  A change of a tree
+touches few of them.  An add changes the counts of one leaf, and a regrowth replaces one
+subtree (``tree_engine.CompiledTree.splice_grown``).  ``KeptRouting`` keeps, for every input,
+the leaf it reaches and that leaf's distribution.  It also keeps the reverse, an index from each
+leaf to the inputs in it (a list of rows per leaf).  So an update looks only at the rows of the
+leaves that changed and routes again only the rows of replaced leaves, each from the root of
+the subtree that replaced them.  It costs a few microseconds where routing every input again
+would cost hundreds.
+
+The index is one singly linked list of rows per leaf: ``head[leaf]`` is its first row (-1: none)
+and ``link[row]`` the next.  A row routed again moves to the front of its new leaf's list.  The
+leaves of a replaced subtree are never reused, and their lists are emptied as their rows move.
+A list's order does not matter.  The rows an update hands back are sorted.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from rldt_course.jit import njit
+
+_NO_NUMBERS = np.zeros(0, dtype=np.int64)  # no leaves (never written to)
+# Up to this many rows are sorted by insertion; more by flagging them and reading all flags in order.
+_SORTED_AT_MOST = 48
+_LOCKSTEP = 16  # rows routed together
+
+
+class KeptRouting:
+    """The routing of the rows of ``X`` through a flattened tree (``tree_engine.CompiledTree``), kept between changes.
+
+    Parameters
+    ----------
+    X : numpy.ndarray of shape (n, d)
+        The inputs, float64 and C-contiguous.  They are kept, not copied, and must not be modified.
+    compiled : CompiledTree
+        The tree to route them through now.
+
+    Attributes
+    ----------
+    leaves : numpy.ndarray of int, shape (n,)
+        The leaf number each row reaches.
+    probabilities : numpy.ndarray of shape (n, k)
+        Each row's leaf distribution as of the last ``update`` (the array callers read; updated in place).
+    """
+
+    def __init__(self, X: np.ndarray, compiled: Any) -> None:
+        self.X = X
+        self.compiled = compiled
+        self.leaves = compiled.route(X)
+        self.probabilities = compiled.leaf_probabilities[self.leaves]
+        n_rows = len(X)
+        self.head = np.full(max(len(compiled.leaf_probabilities), compiled.n_leaves, 1), -1, dtype=np.int64)
+        self.link = np.empty(n_rows, dtype=np.int64)
+        _index_rows(self.leaves, self.head, self.link)
+        # Rows routed again (``reroute``) whose distribution the next ``update`` compares and takes:
+        # touched[:counts[0]], each once (``marked``).
+        self.touched = np.empty(n_rows, dtype=np.int64)
+        self.marked = np.zeros(n_rows, dtype=np.bool_)
+        self.counts = np.zeros(1, dtype=np.int64)
+        self.moving = np.empty(n_rows, dtype=np.int64)  # scratch: the rows of one splice
+        self.moving_marked = np.zeros(n_rows, dtype=np.bool_)  # scratch of sorting rows (all False between uses)
+
+    def _room_for_leaves(self, n_leaves: int) -> None:
+        """Room in ``head`` for ``n_leaves`` leaves (new leaves hold no rows yet)."""
+        head = np.full(max(n_leaves, 2 * len(self.head)), -1, dtype=np.int64)
+        head[:len(self.head)] = self.head
+        self.head = head
+
+    def update(self, splices: list[tuple[np.ndarray, int]], changed_leaves: set[int]) -> np.ndarray:
+        """Bring the routing up to date after ``splices`` and new counts in ``changed_leaves``; the rows whose
+        distribution changed since the last update, ascending.
+
+        ``splices`` (dead leaf numbers, node number of the new subtree's root), in the order they
+        were made (a later one may replace an earlier one's leaves): the rows in dead leaves are
+        routed again from the new subtree's root.  Those rows, the rows of ``changed_leaves`` and
+        the rows routed again by ``reroute`` take their leaf's distribution now.
+        """
+        compiled = self.compiled
+        changed = _NO_NUMBERS
+        if changed_leaves:
+            changed = np.fromiter(changed_leaves, dtype=np.int64, count=len(changed_leaves))
+        if not splices:  # (most updates: fewer arrays to hand to the compiled code)
+            return _refresh(compiled.leaf_probabilities, self.leaves, self.probabilities, self.head, self.link,
+                            self.touched, self.marked, self.counts, self.moving_marked, changed)
+        if compiled.n_leaves > len(self.head):
+            self._room_for_leaves(compiled.n_leaves)
+        return _update(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                       compiled.leaf_number, compiled.leaf_probabilities, self.X, self.leaves, self.probabilities,
+                       self.head, self.link, self.touched, self.marked, self.counts, self.moving, self.moving_marked,
+                       *_spliced(splices), changed)
+
+    def reroute(self, splices: list[tuple[np.ndarray, int]]) -> None:
+        """``update``'s routing of the rows in the splices' dead leaves alone, on the tree as it is; their
+        distributions are taken (and compared) at the next ``update``."""
+        if not splices:
+            return
+        compiled = self.compiled
+        if compiled.n_leaves > len(self.head):
+            self._room_for_leaves(compiled.n_leaves)
+        _move_rows(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                   compiled.leaf_number, self.X, self.leaves, self.head, self.link, self.touched, self.marked,
+                   self.counts, self.moving, self.moving_marked, *_spliced(splices))
+
+    def renumber(self, compiled: Any) -> None:
+        """Go on in ``compiled``, the tree laid out again (``CompiledTree.rebuilt``): the same leaves under new
+        numbers (``compiled.renumbered``: old number -> new, -1 for leaves of replaced subtrees, which are empty)."""
+        renumbered = compiled.renumbered
+        if len(renumbered) > len(self.head):
+            self._room_for_leaves(len(renumbered))
+        self.leaves[:] = renumbered[self.leaves]
+        live = np.flatnonzero(renumbered >= 0)
+        head = np.full(max(len(compiled.leaf_probabilities), compiled.n_leaves, 1), -1, dtype=np.int64)
+        head[renumbered[live]] = self.head[live]
+        self.head = head
+        self.compiled = compiled
+
+
+def _spliced(splices: list[tuple[np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The splices' dead leaves one after the other, where each splice's end, and the new subtrees' roots."""
+    if not splices:
+        return _NO_NUMBERS, _NO_NUMBERS, _NO_NUMBERS
+    if len(splices) == 1:  # the usual case, without numpy's concatenation
+        dead, top = splices[0]
+        return dead, np.array([len(dead)], dtype=np.int64), np.array([top], dtype=np.int64)
+    dead = np.concatenate([dead_leaves for dead_leaves, _ in splices])
+    ends = np.cumsum([len(dead_leaves) for dead_leaves, _ in splices], dtype=np.int64)
+    tops = np.array([top for _, top in splices], dtype=np.int64)
+    return dead, ends, tops
+
+
+@njit
+def _index_rows(leaves, head, link):  # pragma: no cover
+    """Put every row in its leaf's list (``head`` all -1 before)."""
+    for row in range(leaves.shape[0] - 1, -1, -1):  # from the last: each list ascending
+        leaf = leaves[row]
+        link[row] = head[leaf]
+        head[leaf] = row
+
+
+@njit
+def _touch(row, touched, marked, counts):  # pragma: no cover
+    if not marked[row]:
+        marked[row] = True
+        touched[counts[0]] = row
+        counts[0] += 1
+
+
+@njit
+def _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
+               moving, scratch, dead, ends, tops):  # pragma: no cover
+    """Route the rows in the splices' dead leaves (``dead[ends[j-1]:ends[j]]``) again from the new subtrees'
+    roots ``tops``, in order, moving them to their new leaves' lists, and mark them touched.
+
+    Each splice's rows are routed in ascending order (the rows' inputs and routing are then read
+    front to back, which the memory caches follow), several rows at once: a leaf is its own child
+    (its test never passes), so rows that reached a leaf stay there while the others go on.
+    """
+    n_rows = leaves.shape[0]
+    nodes = np.empty(_LOCKSTEP, dtype=np.int64)
+    begin = 0
+    for j in range(tops.shape[0]):
+        n_moving = 0
+        for i in range(begin, ends[j]):
+            leaf = dead[i]
+            row = head[leaf]
+            head[leaf] = -1
+            while row >= 0:
+                moving[n_moving] = row
+                n_moving += 1
+                row = link[row]
+        begin = ends[j]
+        _sort_rows(moving, n_moving, scratch)
+        top = tops[j]
+        for start in range(0, n_moving, _LOCKSTEP):
+            n = min(n_moving - start, _LOCKSTEP)
+            for t in range(n):
+                nodes[t] = top
+            going = True
+            while going:
+                going = False
+                for t in range(n):
+                    node = nodes[t]
+                    x = X[moving[start + t], feature[node]]
+                    following = children[2 * node + ((x >= low[node]) != (x > high[node]))]
+                    nodes[t] = following
+                    going |= following != node
+            for t in range(n):
+                row = moving[start + t]
+                new_leaf = leaf_number[nodes[t]]
+                leaves[row] = new_leaf
+                link[row] = head[new_leaf]
+                head[new_leaf] = row
+                _touch(row, touched, marked, counts)
+
+
+@njit
+def _sort_rows(rows, n, scratch):  # pragma: no cover
+    """Sort the distinct rows ``rows[:n]`` in place (``scratch``: all False, of one flag per row, left so)."""
+    if n <= _SORTED_AT_MOST:  # few: insertion sort
+        for a in range(1, n):
+            row = rows[a]
+            b = a - 1
+            while b >= 0 and rows[b] > row:
+                rows[b + 1] = rows[b]
+                b -= 1
+            rows[b + 1] = row
+        return
+    for t in range(n):  # many: flag them, read the flags off in order
+        scratch[rows[t]] = True
+    t = 0
+    for row in range(scratch.shape[0]):
+        if scratch[row]:
+            scratch[row] = False
+            rows[t] = row
+            t += 1
+
+
+@njit
+def _update(feature, low, high, children, is_leaf, leaf_number, leaf_probabilities, X, leaves, probabilities, head,
+            link, touched, marked, counts, moving, scratch, dead, ends, tops, changed_leaves):  # pragma: no cover
+    """``KeptRouting.update`` compiled: move the rows of dead leaves, then ``_refresh``."""
+    _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
+               moving, scratch, dead, ends, tops)
+    return _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, marked, counts, scratch,
+                    changed_leaves)
+
+
+@njit
+def _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, marked, counts, scratch,
+             changed_leaves):  # pragma: no cover
+    """Mark the rows of ``changed_leaves``; every marked row takes its leaf's distribution (marks cleared).
+    Returns the rows where it differs from the one they had, ascending."""
+    for i in range(changed_leaves.shape[0]):
+        row = head[changed_leaves[i]]
+        while row >= 0:
+            _touch(row, touched, marked, counts)
+            row = link[row]
+    n_touched = counts[0]
+    counts[0] = 0
+    _sort_rows(touched, n_touched, scratch)
+    changed = np.empty(n_touched, dtype=np.int64)
+    n_changed = 0
+    for t in range(n_touched):
+        row = touched[t]
+        marked[row] = False
+        leaf = leaves[row]
+        differs = False
+        for k in range(probabilities.shape[1]):
+            value = leaf_probabilities[leaf, k]
+            if probabilities[row, k] != value:
+                differs = True
+            probabilities[row, k] = value
+        changed[n_changed] = row
+        n_changed += differs
+    return changed[:n_changed]
