@@ -27,7 +27,7 @@ from rldt_course.jit import njit
 _NO_NUMBERS = np.zeros(0, dtype=np.int64)  # no leaves (never written to)
 # Up to this many rows are sorted by insertion; more by flagging them and reading all flags in order.
 _SORTED_AT_MOST = 48
-_LOCKSTEP = 16  # rows routed together
+_STACK = 64  # subtrees still to split when rerouting (deeper ones are walked down row by row)
 
 
 class KeptRouting:
@@ -62,8 +62,8 @@ class KeptRouting:
         self.touched = np.empty(n_rows, dtype=np.int64)
         self.marked = np.zeros(n_rows, dtype=np.bool_)
         self.counts = np.zeros(1, dtype=np.int64)
-        self.moving = np.empty(n_rows, dtype=np.int64)  # scratch: the rows of one splice
-        self.moving_marked = np.zeros(n_rows, dtype=np.bool_)  # scratch of sorting rows (all False between uses)
+        self.moving = np.empty((2, n_rows), dtype=np.int64)  # scratch: the rows of one splice
+        self.sort_flags = np.zeros(n_rows, dtype=np.bool_)  # scratch of sorting rows (all False between uses)
 
     def _room_for_leaves(self, n_leaves: int) -> None:
         """Room in ``head`` for ``n_leaves`` leaves (new leaves hold no rows yet)."""
@@ -81,17 +81,15 @@ class KeptRouting:
         the rows routed again by ``reroute`` take their leaf's distribution now.
         """
         compiled = self.compiled
-        changed = _NO_NUMBERS
-        if changed_leaves:
-            changed = np.fromiter(changed_leaves, dtype=np.int64, count=len(changed_leaves))
+        changed = np.array(tuple(changed_leaves), dtype=np.int64) if changed_leaves else _NO_NUMBERS
         if not splices:  # (most updates: fewer arrays to hand to the compiled code)
             return _refresh(compiled.leaf_probabilities, self.leaves, self.probabilities, self.head, self.link,
-                            self.touched, self.marked, self.counts, self.moving_marked, changed)
+                            self.touched, self.marked, self.counts, self.sort_flags, changed)
         if compiled.n_leaves > len(self.head):
             self._room_for_leaves(compiled.n_leaves)
         return _update(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                        compiled.leaf_number, compiled.leaf_probabilities, self.X, self.leaves, self.probabilities,
-                       self.head, self.link, self.touched, self.marked, self.counts, self.moving, self.moving_marked,
+                       self.head, self.link, self.touched, self.marked, self.counts, self.moving, self.sort_flags,
                        *_spliced(splices), changed)
 
     def reroute(self, splices: list[tuple[np.ndarray, int]]) -> None:
@@ -104,7 +102,7 @@ class KeptRouting:
             self._room_for_leaves(compiled.n_leaves)
         _move_rows(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                    compiled.leaf_number, self.X, self.leaves, self.head, self.link, self.touched, self.marked,
-                   self.counts, self.moving, self.moving_marked, *_spliced(splices))
+                   self.counts, self.moving, *_spliced(splices))
 
     def renumber(self, compiled: Any) -> None:
         """Go on in ``compiled``, the tree laid out again (``CompiledTree.rebuilt``): the same leaves under new
@@ -152,16 +150,15 @@ def _touch(row, touched, marked, counts):  # pragma: no cover
 
 @njit
 def _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
-               moving, scratch, dead, ends, tops):  # pragma: no cover
+               moving, dead, ends, tops):  # pragma: no cover
     """Route the rows in the splices' dead leaves (``dead[ends[j-1]:ends[j]]``) again from the new subtrees'
     roots ``tops``, in order, moving them to their new leaves' lists, and mark them touched.
 
-    Each splice's rows are routed in ascending order (the rows' inputs and routing are then read
-    front to back, which the memory caches follow), several rows at once: a leaf is its own child
-    (its test never passes), so rows that reached a leaf stay there while the others go on.
+    A splice's rows are split by each test of the new subtree in turn, all rows of a node at a time
+    (``moving``: two rows of scratch, one row number per input each), rather than walked down
+    one by one: the tests of one node do not wait on each other.
     """
-    n_rows = leaves.shape[0]
-    nodes = np.empty(_LOCKSTEP, dtype=np.int64)
+    stack = np.empty((_STACK, 4), dtype=np.int64)  # (node, begin, end, which row of moving) still to split
     begin = 0
     for j in range(tops.shape[0]):
         n_moving = 0
@@ -170,28 +167,39 @@ def _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, he
             row = head[leaf]
             head[leaf] = -1
             while row >= 0:
-                moving[n_moving] = row
+                moving[0, n_moving] = row
                 n_moving += 1
                 row = link[row]
         begin = ends[j]
-        _sort_rows(moving, n_moving, scratch)
-        top = tops[j]
-        for start in range(0, n_moving, _LOCKSTEP):
-            n = min(n_moving - start, _LOCKSTEP)
-            for t in range(n):
-                nodes[t] = top
-            going = True
-            while going:
-                going = False
-                for t in range(n):
-                    node = nodes[t]
-                    x = X[moving[start + t], feature[node]]
-                    following = children[2 * node + ((x >= low[node]) != (x > high[node]))]
-                    nodes[t] = following
-                    going |= following != node
-            for t in range(n):
-                row = moving[start + t]
-                new_leaf = leaf_number[nodes[t]]
+        stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = tops[j], 0, n_moving, 0
+        depth = 1
+        while depth > 0:
+            depth -= 1
+            node, b, e, side = stack[depth, 0], stack[depth, 1], stack[depth, 2], stack[depth, 3]
+            while b < e and not is_leaf[node] and depth < _STACK:
+                f, above, below = feature[node], low[node], high[node]
+                source, target = moving[side], moving[1 - side]
+                true_end, false_begin = b, e  # rows passing the test go to the front, the others to the back
+                for t in range(b, e):
+                    row = source[t]
+                    x = X[row, f]
+                    passes = (x >= above) != (x > below)
+                    target[true_end] = row  # both places written, one kept: no branch to mispredict
+                    target[false_begin - 1] = row
+                    true_end += passes
+                    false_begin -= 1 - passes
+                side = 1 - side
+                stack[depth, 0], stack[depth, 1], stack[depth, 2], stack[depth, 3] = (
+                    children[2 * node], true_end, e, side)
+                depth += 1
+                node, e = children[2 * node + 1], true_end
+            for t in range(b, e):  # at a leaf (or, past the stack's depth, walked down one by one)
+                row = moving[side, t]
+                below_node = node
+                while not is_leaf[below_node]:
+                    x = X[row, feature[below_node]]
+                    below_node = children[2 * below_node + ((x >= low[below_node]) != (x > high[below_node]))]
+                new_leaf = leaf_number[below_node]
                 leaves[row] = new_leaf
                 link[row] = head[new_leaf]
                 head[new_leaf] = row
@@ -225,7 +233,7 @@ def _update(feature, low, high, children, is_leaf, leaf_number, leaf_probabiliti
             link, touched, marked, counts, moving, scratch, dead, ends, tops, changed_leaves):  # pragma: no cover
     """``KeptRouting.update`` compiled: move the rows of dead leaves, then ``_refresh``."""
     _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
-               moving, scratch, dead, ends, tops)
+               moving, dead, ends, tops)
     return _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, marked, counts, scratch,
                     changed_leaves)
 

@@ -187,10 +187,11 @@ class TreeModel:
 
     Notes
     -----
-    ``to_arrays`` keeps the model of every state-action and, after experiences were added,
-    re-predicts all state-actions with the trees that changed but rebuilds eq. 3 only for the
-    state-actions whose predictions changed (usually a handful of the thousands), and makes
-    only those rows of the continuing transitions again (``_updated_csr``).  Each rebuilt row is
+    ``to_arrays`` keeps the model of every state-action and, after experiences were added, asks
+    the trees that changed which state-actions' predictions changed (a ``C45Tree`` keeps the
+    leaf of every state-action and knows which leaves changed: ``kept_routing``; another tree's
+    predictions are compared), rebuilds eq. 3 only for those (usually a handful of the
+    thousands), and makes only those rows of the continuing transitions again.  Each rebuilt row is
     computed exactly as a rebuild of the whole model would compute it, so the arrays are
     bit-identical to a model built from scratch.  While nothing in the model changed it returns
     the same ``ModelArrays`` object; what did not change in a new one (the rewards, the
@@ -232,7 +233,8 @@ class TreeModel:
         self._n_entries = np.zeros(n_rows, dtype=np.int64)
         self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
         self._feature_keys = [f"feature{i}" for i in range(state_space.n_features)]
-        self._eq3_outcomes: tuple | None = None  # (changes, offsets, absolute) of eq. 3, while the outcomes stand
+        # What eq. 3 takes from the feature trees (_eq3_arguments), while their outcomes and arrays stand.
+        self._eq3_outcomes: tuple | None = None
         # The continuing transitions handed out last, as CSR arrays (never modified once handed out:
         # a changed model gets new arrays).  int32 indices where no row count can overflow them, as
         # scipy keeps them; a scipy matrix over such arrays neither scans nor copies them.
@@ -301,6 +303,8 @@ class TreeModel:
             old = self._predictions.get(key)
             outcomes, probabilities, changed_rows = self._feature_prediction(tree)
             self._predictions[key] = (outcomes, probabilities)
+            if old is None or old[1] is not probabilities:
+                self._eq3_outcomes = None  # a new array of the tree's probabilities
             if rebuild_all:
                 continue
             if old is None or (changed_rows is None and not _same_outcomes(old[0], outcomes)):
@@ -371,15 +375,18 @@ class TreeModel:
         """``_feature_transitions(rows)`` then ``_continuing_transitions(terminals, rows)``, in one compiled call
         (``_eq3_and_csr``) unless rows are pending (too wide for the compiled pass or the padded rows)."""
         changes, offsets, absolute, probabilities = self._eq3_arguments()
-        n_pending, indptr, indices, data = _eq3_and_csr(
+        indptr, indices, data = self._csr
+        new_data = np.empty(len(data))
+        n_pending, in_place = _eq3_and_csr(
             rows, self._next_features, absolute, changes, offsets, probabilities, self._nvec, self._strides,
-            self._columns, self._probabilities, self._n_entries, self._pending, self._pending_counts, *self._csr,
-            terminals)
+            self._columns, self._probabilities, self._n_entries, self._pending, self._pending_counts, indptr,
+            indices, data, terminals, new_data)
         if n_pending:
             self._store_pending(rows, n_pending)
+        if not in_place:  # rows pending, or rows with other next states: the general update
             return self._continuing_transitions(terminals, rows)
-        self._csr = (indptr, indices, data)
-        return _csr_matrix(data, indices, indptr, (len(self._columns), self._n_states))
+        self._csr = (indptr, indices, new_data)
+        return _csr_matrix(new_data, indices, indptr, (len(self._columns), self._n_states))
 
     def _eq3_arguments(self) -> tuple:
         """What eq. 3 takes from the feature trees: (outcomes one after the other, where each tree's begin,
@@ -391,9 +398,8 @@ class TreeModel:
             # Where tree i's outcome is the next value itself (the ablation, once the tree has
             # experience), eq. 3 adds it to 0 instead of x_i (``_origins``).
             absolute = ~self._empty_trees() if not self.relative_effects else np.zeros(len(predictions), dtype=bool)
-            self._eq3_outcomes = (changes, offsets, absolute)
-        changes, offsets, absolute = self._eq3_outcomes
-        return changes, offsets, absolute, tuple([self._predictions[key][1] for key in self._feature_keys])
+            self._eq3_outcomes = (changes, offsets, absolute, tuple(p[1] for p in predictions))
+        return self._eq3_outcomes
 
     def _feature_transitions(self, rows: np.ndarray) -> None:
         """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
@@ -618,19 +624,42 @@ def _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, 
 
 @njit
 def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
-                 out_probabilities, out_n_entries, pending, pending_counts, indptr, indices, data,
-                 terminals):  # pragma: no cover
-    """``_eq3_store`` then, unless rows are pending, ``_updated_csr`` for the same rows: (rows pending, CSR arrays).
+                 out_probabilities, out_n_entries, pending, pending_counts, indptr, indices, data, terminals,
+                 new_data):  # pragma: no cover
+    """``_eq3_store``, then the continuing transitions' data with the same rows made again, in ``new_data``,
+    where that keeps the layout: (rows pending, whether ``new_data`` is the new data).
 
-    With rows pending the CSR arrays are the ones given (nothing made).
+    The usual change keeps every row's next states (``indptr`` and ``indices`` stay; scipy's
+    matrix takes them as they are), and arrays made here cost more to hand back than to fill.
+    With rows pending, or a row whose next states changed, ``new_data`` is not filled (False):
+    ``_updated_csr`` makes the arrays.
     """
     n_pending = _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
                            out_probabilities, out_n_entries, pending, pending_counts)
     if n_pending:
-        return n_pending, indptr, indices, data
-    new_indptr, new_indices, new_data = _updated_csr(indptr, indices, data, rows, out_columns, out_probabilities,
-                                                     out_n_entries, terminals)
-    return 0, new_indptr, new_indices, new_data
+        return n_pending, False
+    for t in range(rows.shape[0]):  # the same next states in every row made again?
+        row = rows[t]
+        scale = 1.0 - terminals[row]
+        at, end = indptr[row], indptr[row + 1]
+        for j in range(out_n_entries[row]):
+            if out_probabilities[row, j] * scale != 0.0:
+                if at == end or indices[at] != out_columns[row, j]:
+                    return 0, False
+                at += 1
+        if at != end:
+            return 0, False
+    new_data[:] = data
+    for t in range(rows.shape[0]):  # as _updated_csr writes them
+        row = rows[t]
+        scale = 1.0 - terminals[row]
+        at = indptr[row]
+        for j in range(out_n_entries[row]):
+            value = out_probabilities[row, j] * scale
+            if value != 0.0:
+                new_data[at] = value
+                at += 1
+    return 0, True
 
 
 @njit

@@ -23,7 +23,8 @@ changes which tree is grown.
   while it learns (``add_experience`` does one add's bookkeeping on it in one compiled call; the
   ``Split`` / ``Leaf`` objects are made from the arrays only when the tree is read), and routes
   many inputs at once.
-  A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again;
+  A regrown subtree is spliced in, so only the inputs that reached the replaced one are routed again
+  (``kept_routing`` keeps the routing of RL-DT's state-actions between changes);
   when replaced subtrees fill most of the arrays, or a new outcome needs a column, the arrays are
   laid out again from themselves (``CompiledTree.rebuilt``), not from the Python nodes.
 * **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).

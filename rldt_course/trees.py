@@ -523,7 +523,9 @@ class C45Tree:
         again with a new outcome).  While ``changed`` is not None the outcomes are those of the
         previous call.
         """
-        compiled = self._compile()
+        compiled = self._compiled
+        if len(compiled.outcomes) != len(self._statistics.outcome_list):  # a new outcome: a column for it
+            compiled = self._compile()
         routed = self._routed
         if routed is None or routed.X is not X or routed.compiled is not compiled:
             self._routed = KeptRouting(X, compiled)

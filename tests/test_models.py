@@ -357,3 +357,63 @@ def test_to_arrays_says_which_rows_of_the_transitions_changed():
         n_changed.append(arrays.changed_rows.size)
         previous = arrays
     assert 0 < np.median(n_changed) < 100  # usually a few of the 100 rows
+
+
+def _noisy_experience(rng: np.random.Generator):
+    """One experience of a small noisy MDP on 6 x 5 states: moves that sometimes slip, a goal that ends it."""
+    state = (int(rng.integers(6)), int(rng.integers(5)))
+    action = int(rng.integers(3))
+    x1, x2 = state
+    if action == 0 and rng.random() < 0.8:
+        x1 = min(x1 + 1, 5)
+    elif action == 1:
+        x2 = max(x2 - int(rng.integers(1, 3)), 0)
+    goal = action == 2 and x1 == 5
+    terminated = bool(goal and rng.random() < 0.7)
+    reward = 10.0 if goal else (-1.0 if rng.random() < 0.9 else -2.0)
+    return state, action, reward, (x1, x2), terminated
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_to_arrays_at_every_step_is_a_build_from_scratch(seed):
+    """After every experience the kept model equals one built afresh on copies of its trees, bit for bit;
+    ``changed_rows`` are exactly the rows whose eq. 3 or termination changed (every row after a new
+    outcome), and what did not change is the same array as before."""
+    import copy
+
+    space, n_actions = StateSpace((6, 5)), 3
+    rng = np.random.default_rng(seed)
+    model = TreeModel(space, n_actions)
+    previous = previous_fresh = None
+    kept_rows = 0
+    for _ in range(300):
+        model.add(*_noisy_experience(rng))
+        arrays = model.to_arrays()
+        fresh = TreeModel(space, n_actions)
+        fresh.feature_trees_ = copy.deepcopy(model.feature_trees_)
+        fresh.reward_tree_ = copy.deepcopy(model.reward_tree_)
+        fresh.termination_tree_ = copy.deepcopy(model.termination_tree_)
+        full = fresh.to_arrays()
+        for name in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(arrays.transitions, name), getattr(full.transitions, name))
+        np.testing.assert_array_equal(arrays.rewards, full.rewards)
+        np.testing.assert_array_equal(arrays.terminals, full.terminals)
+        if previous is not None and arrays is not previous:
+            assert arrays.changed_from is previous.transitions
+            old = [previous_fresh._predictions[key] for key in fresh._feature_keys]
+            new = [fresh._predictions[key] for key in fresh._feature_keys]
+            if all(np.array_equal(o[0], n[0]) for o, n in zip(old, new)):
+                differs = np.zeros(len(fresh._all_inputs), dtype=bool)
+                for o, n in zip(old, new):
+                    differs |= (o[1] != n[1]).any(axis=1)
+                differs |= previous_fresh._predictions["terminal"] != fresh._predictions["terminal"]
+                np.testing.assert_array_equal(arrays.changed_rows, np.flatnonzero(differs))
+                kept_rows += 1
+            else:  # a new outcome: every row made again
+                np.testing.assert_array_equal(arrays.changed_rows, np.arange(len(fresh._all_inputs)))
+            assert (arrays.rewards is previous.rewards) == np.array_equal(arrays.rewards, previous.rewards)
+            assert (arrays.terminals is previous.terminals) == np.array_equal(arrays.terminals, previous.terminals)
+        elif previous is not None:  # nothing changed: the same arrays
+            np.testing.assert_array_equal(full.transitions.data, previous.transitions.data)
+        previous, previous_fresh = arrays, fresh
+    assert kept_rows > 100  # mostly rows made again, not the whole model
