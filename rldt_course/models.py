@@ -765,9 +765,7 @@ def _csr_matrix(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape
     if not _CSR_ATTRIBUTES:
         return sparse.csr_matrix((data, indices, indptr), shape=shape)
     matrix = sparse.csr_matrix.__new__(sparse.csr_matrix)
-    matrix.__dict__.update(_CSR_ATTRIBUTES)
-    matrix._shape = shape
-    matrix.data, matrix.indices, matrix.indptr = data, indices, indptr
+    matrix.__dict__ = {**_CSR_ATTRIBUTES, "_shape": shape, "data": data, "indices": indices, "indptr": indptr}
     return matrix
 
 
