@@ -234,12 +234,12 @@ class TreeModel:
         self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
         self._feature_keys = [f"feature{i}" for i in range(state_space.n_features)]
         # What eq. 3 takes from the feature trees (_eq3_arguments), while their outcomes and arrays stand.
-        self._eq3_outcomes: tuple | None = None
+        self._eq3_inputs: tuple | None = None
+        self._pending = np.empty(n_rows, dtype=np.int64)  # scratch of _eq3_store: the rows it leaves
+        self._pending_counts = np.empty(n_rows, dtype=np.int64)
         # The continuing transitions handed out last, as CSR arrays (never modified once handed out:
         # a changed model gets new arrays).  int32 indices where no row count can overflow them, as
         # scipy keeps them; a scipy matrix over such arrays neither scans nor copies them.
-        self._pending = np.empty(n_rows, dtype=np.int64)  # scratch of _eq3_store: the rows it leaves
-        self._pending_counts = np.empty(n_rows, dtype=np.int64)
         index_dtype = np.int32 if n_rows * state_space.n_states < 2**31 else np.int64
         self._csr = (np.zeros(n_rows + 1, dtype=index_dtype), np.zeros(0, dtype=index_dtype), np.zeros(0))
         self._all_rows = np.arange(n_rows)
@@ -304,7 +304,7 @@ class TreeModel:
             outcomes, probabilities, changed_rows = self._feature_prediction(tree)
             self._predictions[key] = (outcomes, probabilities)
             if old is None or old[1] is not probabilities:
-                self._eq3_outcomes = None  # a new array of the tree's probabilities
+                self._eq3_inputs = None  # a new array of the tree's probabilities
             if rebuild_all:
                 continue
             if old is None or (changed_rows is None and not _same_outcomes(old[0], outcomes)):
@@ -327,7 +327,7 @@ class TreeModel:
         terminals, rewards = self._predictions["terminal"], self._predictions["reward"]
         at_once = False  # eq. 3 and the transitions of the rows rescale made in one pass (below)
         if rebuild_all:
-            self._eq3_outcomes = None
+            self._eq3_inputs = None
             self._feature_transitions(self._all_rows)
             rescale = self._all_rows
         elif terminal_rows is None and eq3_rows is not None and eq3_rows.size:  # the usual change
@@ -391,15 +391,15 @@ class TreeModel:
     def _eq3_arguments(self) -> tuple:
         """What eq. 3 takes from the feature trees: (outcomes one after the other, where each tree's begin,
         which trees' outcomes are next values, each tree's probabilities of every row)."""
-        if self._eq3_outcomes is None:
+        if self._eq3_inputs is None:
             predictions = [self._predictions[key] for key in self._feature_keys]
             changes = np.concatenate([np.asarray(p[0], dtype=np.int64) for p in predictions])
             offsets = np.cumsum([0] + [len(p[0]) for p in predictions]).astype(np.int64)
             # Where tree i's outcome is the next value itself (the ablation, once the tree has
             # experience), eq. 3 adds it to 0 instead of x_i (``_origins``).
             absolute = ~self._empty_trees() if not self.relative_effects else np.zeros(len(predictions), dtype=bool)
-            self._eq3_outcomes = (changes, offsets, absolute, tuple(p[1] for p in predictions))
-        return self._eq3_outcomes
+            self._eq3_inputs = (changes, offsets, absolute, tuple(p[1] for p in predictions))
+        return self._eq3_inputs
 
     def _feature_transitions(self, rows: np.ndarray) -> None:
         """Eq. 3 for the state-actions ``rows``: P(s' | s, a) from the feature trees, before termination.
@@ -420,7 +420,7 @@ class TreeModel:
         """Eq. 3 for the rows ``_eq3_store`` left pending (``_pending[:n_pending]``, positions in ``rows``): rows
         wider than the padded storage (widened for them), or with more combinations than the compiled pass takes."""
         changes, offsets, absolute, probabilities = self._eq3_arguments()
-        pending, pending_counts = self._pending[:n_pending].copy(), self._pending_counts[:n_pending].copy()
+        pending, pending_counts = self._pending[:n_pending], self._pending_counts[:n_pending]
         small, big = rows[pending[pending_counts >= 0]], rows[pending[pending_counts < 0]]
         width = int(pending_counts.max())
         if big.size:
@@ -513,7 +513,7 @@ class TreeModel:
             means, changed = np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64), None
         if old is None:
             return means, None
-        # A row's mean depends on its distribution alone: where the tree says none changed, it is as it was.
+        # A row's mean follows from its distribution (at its place): where the tree says none changed, it stands.
         rows = np.flatnonzero(old != means) if changed is None else changed[old[changed] != means[changed]]
         if not rows.size:
             return old, None
