@@ -102,7 +102,7 @@ class KeptRouting:
             self._room_for_leaves(compiled.n_leaves)
         _move_rows(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                    compiled.leaf_number, self.X, self.leaves, self.head, self.link, self.touched, self.marked,
-                   self.counts, self.moving, *_spliced(splices))
+                   self.counts, self.moving, self.sort_flags, *_spliced(splices))
 
     def renumber(self, compiled: Any) -> None:
         """Go on in ``compiled``, the tree laid out again (``CompiledTree.rebuilt``): the same leaves under new
@@ -150,7 +150,7 @@ def _touch(row, touched, marked, counts):  # pragma: no cover
 
 @njit
 def _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
-               moving, dead, ends, tops):  # pragma: no cover
+               moving, scratch, dead, ends, tops):  # pragma: no cover
     """Route the rows in the splices' dead leaves (``dead[ends[j-1]:ends[j]]``) again from the new subtrees'
     roots ``tops``, in order, moving them to their new leaves' lists, and mark them touched.
 
@@ -171,6 +171,7 @@ def _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, he
                 n_moving += 1
                 row = link[row]
         begin = ends[j]
+        _sort_rows(moving[0], n_moving, scratch)  # inputs read in order, front to back (or back to front)
         stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = tops[j], 0, n_moving, 0
         depth = 1
         while depth > 0:
@@ -233,7 +234,7 @@ def _update(feature, low, high, children, is_leaf, leaf_number, leaf_probabiliti
             link, touched, marked, counts, moving, scratch, dead, ends, tops, changed_leaves):  # pragma: no cover
     """``KeptRouting.update`` compiled: move the rows of dead leaves, then ``_refresh``."""
     _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
-               moving, dead, ends, tops)
+               moving, scratch, dead, ends, tops)
     return _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, marked, counts, scratch,
                     changed_leaves)
 
