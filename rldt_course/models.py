@@ -24,6 +24,7 @@ import scipy.sparse as sparse
 
 from rldt_course.jit import njit
 from rldt_course.spaces import StateSpace
+from rldt_course.tree_group import TreeGroup
 from rldt_course.trees import C45Tree
 
 
@@ -232,6 +233,8 @@ class TreeModel:
         self._n_entries = np.zeros(n_rows, dtype=np.int64)
         self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
         self._feature_keys = [f"feature{i}" for i in range(state_space.n_features)]
+        self._tree_keys = [*self._feature_keys, "reward", "terminal"]  # what a change of each tree makes stale
+        self._tree_group: TreeGroup | None = None  # the trees, when they are our C45Trees (made at the first add)
         self._eq3_outcomes: tuple | None = None  # (changes, offsets, absolute) of eq. 3, while the outcomes stand
         # The continuing transitions handed out last, as CSR arrays (never modified once handed out:
         # a changed model gets new arrays).  int32 indices where no row count can overflow them, as
@@ -244,18 +247,25 @@ class TreeModel:
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
         x = (int(action), *state)
+        n_features = len(self.feature_trees_)
+        if self.relative_effects:
+            targets = [int(next_state[i]) - int(state[i]) for i in range(n_features)]
+        else:
+            targets = [int(next_state[i]) for i in range(n_features)]
+        trees = (*self.feature_trees_, self.reward_tree_, self.termination_tree_)
+        outcomes = (*targets, float(reward), bool(terminated))
+        # Our C4.5 trees take the experience together, in one compiled call (tree_group); others one by one.
+        if self._tree_group is None or self._tree_group.trees != trees:
+            self._tree_group = TreeGroup.of(trees)
+        if self._tree_group is not None:
+            flags = self._tree_group.add(x, outcomes)
+        else:
+            flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
         changed = False
-        for i, tree in enumerate(self.feature_trees_):
-            target = int(next_state[i]) - int(state[i]) if self.relative_effects else int(next_state[i])
-            if tree.add(x, target):
+        for key, flag in zip(self._tree_keys, flags):
+            if flag:
                 changed = True
-                self._stale.add(self._feature_keys[i])
-        if self.reward_tree_.add(x, float(reward)):
-            changed = True
-            self._stale.add("reward")
-        if self.termination_tree_.add(x, bool(terminated)):
-            changed = True
-            self._stale.add("terminal")
+                self._stale.add(key)
         self.n_experiences_ += 1
         return changed
 

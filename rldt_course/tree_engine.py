@@ -757,6 +757,52 @@ class GrownSubtree(NamedTuple):
 
 
 # --------------------------------------------------------------------------------------------
+# Arrays a compiled view holds
+# --------------------------------------------------------------------------------------------
+class _Viewed:
+    """An array attribute that a compiled view of its owner holds (``rldt_course.tree_group``).
+
+    The view shares the arrays' memory, so writes in place reach it; an array *replaced* (grown,
+    laid out again) would not, so assigning the attribute drops the owner's view (``_view``), to
+    be made again when next needed.  Reading is a plain attribute read: with no ``__get__``,
+    Python returns the instance's own value.
+    """
+
+    # How many times any viewed attribute of any object was assigned: while it stays the same, every view
+    # made before is current (a new CompiledTree or TreeStatistics assigns its arrays too).
+    assignments = 0
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __set__(self, instance: Any, value: Any) -> None:
+        attributes = instance.__dict__
+        attributes[self.name] = value
+        attributes["_view"] = None
+        _Viewed.assignments += 1
+
+
+def _viewed(*names: str):
+    """Class decorator: these attributes are ``_Viewed``, and the view is left out of pickles and copies."""
+
+    def decorate(cls: type) -> type:
+        for name in names:
+            descriptor = _Viewed()
+            descriptor.__set_name__(cls, name)
+            setattr(cls, name, descriptor)
+
+        def __getstate__(self) -> dict:
+            state = self.__dict__.copy()
+            state["_view"] = None  # compiled code's objects are made again, not copied
+            return state
+
+        cls.__getstate__ = __getstate__
+        return cls
+
+    return decorate
+
+
+# --------------------------------------------------------------------------------------------
 # Routing many inputs at once
 # --------------------------------------------------------------------------------------------
 _NO_NUMBERS = np.zeros(0, dtype=np.int64)  # an empty list of node or leaf numbers (never written to)
@@ -773,6 +819,9 @@ def _spliced(splices: list[tuple[np.ndarray, int]]) -> tuple[np.ndarray, np.ndar
     return dead, ends, tops
 
 
+# The arrays ``add_experience`` reads and writes (``tree_group`` keeps a compiled view of them).
+@_viewed("feature", "low", "high", "children", "is_leaf", "leaf_number", "slot", "size", "value", "numeric", "gain",
+         "first", "one_input", "leaf_of", "leaf_probabilities", "leaf_counts", "table_column")
 class CompiledTree:
     """The tree flattened into arrays: what ``C45Tree`` keeps of its nodes, and how it routes many inputs at once.
 
@@ -790,6 +839,7 @@ class CompiledTree:
     """
 
     def __init__(self, outcomes: list[Hashable], node_types: tuple[type, type] | None = None) -> None:
+        self._view: Any = None  # a compiled view of the arrays (tree_group), dropped when one is replaced
         self.outcomes = np.array(outcomes)
         self.outcome_list = list(outcomes)  # the outcomes themselves (numpy may have converted them above)
         self.column = {outcome: k for k, outcome in enumerate(outcomes)}  # outcome -> its column
@@ -937,7 +987,8 @@ class CompiledTree:
         new.leaf_probabilities[:len(leaves), columns] = self.leaf_probabilities[self.leaf_number[leaves]]
         new.leaf_counts = np.zeros((2 * len(leaves), len(outcomes)), dtype=np.int64)
         new.leaf_counts[:len(leaves), columns] = self.leaf_counts[self.leaf_number[leaves]]
-        new.reserve_experiences(self.n_experiences)
+        new.reserve_experiences(len(self.leaf_of))  # the same room for experiences to come
+        new.n_experiences = self.n_experiences
         holding = self.leaf_of[:self.n_experiences]
         new.leaf_of[:self.n_experiences] = np.where(holding >= 0, number[holding], -1)
         if self._objects is not None:
@@ -1324,6 +1375,10 @@ class Choice(NamedTuple):
     false_counts: np.ndarray
 
 
+# The arrays (and what they are made from: the layout, the outcomes, min_gain) that ``add_experience``
+# reads and writes (``tree_group`` keeps a compiled view of them).
+@_viewed("inputs", "rows", "outcome_column", "tables", "branch_counts", "margins", "xlogx", "_layout", "outcomes",
+         "min_gain")
 class TreeStatistics:
     """The experiences of one C4.5 tree and the count tables of its split nodes.
 
@@ -1346,6 +1401,7 @@ class TreeStatistics:
     """
 
     def __init__(self, min_gain: float) -> None:
+        self._view: Any = None  # a compiled view of the arrays (tree_group), dropped when one is replaced
         self.min_gain = min_gain
         self.n_experiences = 0
         self.n_features: int | None = None

@@ -344,7 +344,11 @@ class C45Tree:
         # bound proves that a split's test still gains the most (tree_engine.add_along_path), keep
         # it; elsewhere search all tests again.  All compiled, on the flattened tree
         # (tree_engine.add_experience), which says what the walk found:
-        found, node, parent, went_true, leaf = statistics.add_experience(compiled, index)
+        return self._updated(*statistics.add_experience(compiled, index))
+
+    def _updated(self, found: int, node: int, parent: int, went_true: bool, leaf: int) -> bool:
+        """The rest of ``add`` once the walk found ``found`` (``tree_engine.add_experience``): grow where the tree
+        changed; whether a prediction may have changed.  (``tree_group`` does the walk for several trees at once.)"""
         if found == REGROW:  # the best test at a split changed: regrow its subtree from its experiences
             self._regrow(node, parent, went_true)
             return True

@@ -1,0 +1,385 @@
+"""RL-DT's UPDATE-MODEL in one compiled call: one experience added to all of a model's C4.5 trees.
+
+``models.TreeModel.add`` gives the same input ``x = <a, s_1, ..., s_n>`` to every tree of the
+model (one per state feature, the reward tree, the termination tree), each with its own outcome.
+Adding it tree by tree (``C45Tree.add``) costs mostly Python: checking ``x`` again for every
+tree, looking up its values, and handing some thirty arrays to the compiled
+``tree_engine.add_experience`` of each tree, which numba unpacks one argument at a time.
+
+``TreeGroup.add`` does the same adds, with the same results, in one compiled call:
+
+* Each tree's arrays are reachable through two **compiled views** (numba structrefs that share
+  the arrays' memory): one of its ``TreeStatistics``, one of its flattened ``CompiledTree``.
+  A view is made once and kept until its owner replaces one of the arrays (``tree_engine._Viewed``
+  drops it then), and one compiled object holds every tree's views, so the call hands over one
+  argument instead of thirty per tree.
+* The call does, for each tree, what ``TreeStatistics.store`` and ``C45Tree.add`` do for an
+  *ordinary* experience: one whose input values and outcome the tree has seen before and for
+  which its buffers have room.  It writes the experience to the buffers and runs
+  ``add_experience``; the tree's growth (``C45Tree._regrow``) and the rest of ``add`` then
+  follow in Python, as ``add`` itself does them (``C45Tree._updated``).
+* For anything else (a new input value or outcome, a full buffer, the first experience, an
+  input or outcome ``add`` would check the careful way) the call leaves that tree untouched and
+  the tree gets ``C45Tree.add`` itself.  The trees are independent, so each tree ends up exactly
+  as ``C45Tree.add`` would leave it, whichever way it went.
+
+A group is made only of ``C45Tree`` objects (exactly that class): a student's own tree, or a
+subclass, gets its own ``add``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable, Sequence
+from typing import Any
+
+import numpy as np
+from numba import types
+from numba.typed import List
+from numba.experimental import structref
+
+from rldt_course.jit import njit
+from rldt_course.tree_engine import (LEAF_SAME, CompiledTree, TreeStatistics, _Viewed, add_experience,
+                                     plain_input)
+from rldt_course.trees import C45Tree
+
+__all__ = ["TreeGroup"]
+
+# An experience the compiled call left to ``C45Tree.add`` (the first value of a tree's result row).
+NOT_ORDINARY = -1
+_EXACT = 2**53  # integers up to this are exactly floats: compared as floats, they compare as Python compares them
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled views
+# --------------------------------------------------------------------------------------------
+@structref.register
+class StatisticsViewType(types.StructRef):
+    """numba's type of a ``StatisticsView``."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(kind)) for name, kind in fields)
+
+
+class StatisticsView(structref.StructRefProxy):
+    """A ``TreeStatistics``' arrays as compiled code sees them (the same memory), with its layout and outcomes.
+
+    ``outcome_values[k]`` is the outcome of table column k as a float (NaN where it is not a
+    number a float holds exactly: no outcome given as a float finds it, so ``add`` decides).
+    """
+
+
+_STATISTICS_FIELDS = ("inputs", "rows", "outcome_column", "tables", "branch_counts", "margins", "xlogx", "order",
+                      "block", "feature_of_row", "value_of_row", "outcome_values", "min_gain")
+structref.define_constructor(StatisticsView, StatisticsViewType, list(_STATISTICS_FIELDS))
+structref.define_boxing(StatisticsViewType, StatisticsView)
+
+
+@structref.register
+class TreeViewType(types.StructRef):
+    """numba's type of a ``TreeView``."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(kind)) for name, kind in fields)
+
+
+class TreeView(structref.StructRefProxy):
+    """A ``CompiledTree``'s arrays as compiled code sees them (the same memory); ``n_columns`` its outcome columns
+    (-1: it keeps no ``table_column``, so it is never updated here)."""
+
+
+_TREE_FIELDS = ("feature", "low", "high", "children", "is_leaf", "leaf_number", "slot", "size", "value", "numeric",
+                "gain", "first", "one_input", "leaf_counts", "leaf_probabilities", "leaf_of", "table_column",
+                "n_columns")
+structref.define_constructor(TreeView, TreeViewType, list(_TREE_FIELDS))
+structref.define_boxing(TreeViewType, TreeView)
+
+
+@structref.register
+class GroupViewType(types.StructRef):
+    """numba's type of a ``GroupView``."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(kind)) for name, kind in fields)
+
+
+class GroupView(structref.StructRefProxy):
+    """Every tree's two views in one object (compiled code takes one argument, not one per view)."""
+
+
+structref.define_constructor(GroupView, GroupViewType, ["statistics", "trees"])
+structref.define_boxing(GroupViewType, GroupView)
+
+
+@njit
+def _statistics_view(inputs, rows, outcome_column, tables, branch_counts, margins, xlogx, order, block,
+                     feature_of_row, value_of_row, outcome_values, min_gain):  # pragma: no cover
+    return StatisticsView(inputs, rows, outcome_column, tables, branch_counts, margins, xlogx, order, block,
+                          feature_of_row, value_of_row, outcome_values, min_gain)
+
+
+@njit
+def _tree_view(feature, low, high, children, is_leaf, leaf_number, slot, size, value, numeric, gain, first,
+               one_input, leaf_counts, leaf_probabilities, leaf_of, table_column, n_columns):  # pragma: no cover
+    return TreeView(feature, low, high, children, is_leaf, leaf_number, slot, size, value, numeric, gain, first,
+                    one_input, leaf_counts, leaf_probabilities, leaf_of, table_column, n_columns)
+
+
+@njit
+def _group_view(statistics_view, tree_view):  # pragma: no cover
+    """A group view holding one tree's views (``_set_member`` puts the others in)."""
+    statistics = List()
+    statistics.append(statistics_view)
+    trees = List()
+    trees.append(tree_view)
+    return GroupView(statistics, trees)
+
+
+@njit
+def _set_member(group, t, statistics_view, tree_view):  # pragma: no cover
+    """Tree t's views in the group view (t at most the number of trees in it so far)."""
+    if t == len(group.statistics):
+        group.statistics.append(statistics_view)
+        group.trees.append(tree_view)
+    else:
+        group.statistics[t] = statistics_view
+        group.trees[t] = tree_view
+
+
+def _as_float(outcome: Any) -> float:
+    """An outcome as the float that compares with others as Python compares it; NaN if there is none."""
+    kind = type(outcome)
+    if kind is float:
+        return outcome
+    if (kind is int or kind is bool) and -_EXACT <= outcome <= _EXACT:
+        return float(outcome)
+    return math.nan  # (matches nothing: such an outcome is looked up by ``add`` itself)
+
+
+def _array(dtype: Any, ndim: int) -> types.Array:
+    return types.Array(dtype, ndim, "C")
+
+
+# What each field of a view is, as the engine makes the arrays (C-contiguous, writable): every tree's views
+# must have these types to sit in one group.  An array made otherwise gives a view of another type, and that
+# tree adds on its own.
+_STATISTICS_VIEW = StatisticsViewType(list(zip(_STATISTICS_FIELDS, (
+    _array(types.float64, 2), _array(types.int64, 2), _array(types.int64, 1), _array(types.int32, 3),
+    _array(types.int64, 3), _array(types.int64, 1), _array(types.int64, 1), _array(types.int64, 1),
+    _array(types.int64, 1), _array(types.int64, 1), _array(types.float64, 1), _array(types.float64, 1),
+    types.float64))))
+_TREE_VIEW = TreeViewType(list(zip(_TREE_FIELDS, (
+    _array(types.int64, 1), _array(types.float64, 1), _array(types.float64, 1), _array(types.int64, 1),
+    _array(types.boolean, 1), _array(types.int64, 1), _array(types.int64, 1), _array(types.int64, 1),
+    _array(types.float64, 1), _array(types.boolean, 1), _array(types.int64, 1), _array(types.int64, 1),
+    _array(types.boolean, 1), _array(types.int64, 2), _array(types.float64, 2), _array(types.int64, 1),
+    _array(types.int64, 1), types.int64))))
+
+
+def statistics_view(statistics: TreeStatistics) -> StatisticsView | None:
+    """The kept view of ``statistics``, made again if one of its arrays was replaced since (None: arrays
+    not as the engine makes them)."""
+    view = statistics._view
+    if view is None:
+        layout = statistics.layout()  # (before the view: making the layout drops the view)
+        outcome_values = np.array([_as_float(outcome) for outcome in statistics.outcome_list], dtype=np.float64)
+        view = _statistics_view(statistics.inputs, statistics.rows, statistics.outcome_column, statistics.tables,
+                                statistics.branch_counts, statistics.margins, statistics.xlogx, layout.order,
+                                layout.block, layout.feature_of_row, layout.value_of_row, outcome_values,
+                                float(statistics.min_gain))
+        if view._type != _STATISTICS_VIEW:
+            return None
+        statistics._view = view
+    return view
+
+
+def tree_view(compiled: CompiledTree) -> TreeView | None:
+    """The kept view of ``compiled``, made again if one of its arrays was replaced since (None: arrays not as
+    the engine makes them)."""
+    view = compiled._view
+    if view is None:
+        table_column = compiled.table_column
+        n_columns = len(compiled.outcomes)
+        if table_column is None:  # (a tree flattened from nodes: not one C45Tree keeps)
+            table_column, n_columns = np.zeros(0, dtype=np.int64), -1
+        view = _tree_view(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                          compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
+                          compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
+                          compiled.leaf_probabilities, compiled.leaf_of, table_column, n_columns)
+        if view._type != _TREE_VIEW:
+            return None
+        compiled._view = view
+    return view
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled call
+# --------------------------------------------------------------------------------------------
+@njit
+def _row_of_value(view, f, value):  # pragma: no cover
+    """The table row of input ``f`` = ``value`` (-1: a value the tree has not seen), by bisection of the layout."""
+    block, order, value_of_row = view.block, view.order, view.value_of_row
+    if f + 1 >= block.shape[0]:
+        return -1
+    low, high = block[f], block[f + 1]
+    while low < high:
+        middle = (low + high) // 2
+        if value_of_row[order[middle]] < value:
+            low = middle + 1
+        else:
+            high = middle
+    if low < block[f + 1] and value_of_row[order[low]] == value:
+        return order[low]
+    return -1
+
+
+@njit
+def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma: no cover
+    """Add ``x`` with ``outcomes[t]`` to tree t of the group, each tree for which the experience is ordinary.
+
+    ``rows`` is scratch for one input's table rows.  Per tree, ``results[t]`` is
+    ``add_experience``'s (what was found, node, parent, true branch, leaf number), or ``NOT_ORDINARY``
+    first when the tree was left untouched.  Each tree is checked fully before it is written to.
+    """
+    d = rows.shape[0]
+    for t in range(results.shape[0]):
+        statistics = group.statistics[t]
+        tree = group.trees[t]
+        results[t, 0] = NOT_ORDINARY
+        index = indexes[t]
+        n_outcomes = statistics.outcome_values.shape[0]
+        # Room in the buffers, and no column missing in the flattened tree (store and add would make them).
+        if (statistics.inputs.shape[1] != d or index >= statistics.inputs.shape[0]
+                or index + 1 >= statistics.xlogx.shape[0] or index >= tree.leaf_of.shape[0]
+                or tree.n_columns != n_outcomes or tree.table_column.shape[0] != n_outcomes):
+            continue
+        column = -1
+        for k in range(n_outcomes):
+            if statistics.outcome_values[k] == outcomes[t]:
+                column = k
+                break
+        if column < 0:  # a new outcome (or one to check the careful way)
+            continue
+        seen = True
+        for f in range(d):
+            rows[f] = _row_of_value(statistics, f, x[f])
+            if rows[f] < 0:  # a new input value
+                seen = False
+                break
+        if not seen:
+            continue
+        # TreeStatistics.store's writes, then C45Tree.add's compiled bookkeeping.
+        for f in range(d):
+            statistics.inputs[index, f] = x[f]
+            statistics.rows[index, f] = rows[f]
+        statistics.outcome_column[index] = column
+        found, node, parent, went_true, leaf = add_experience(
+            tree.feature, tree.low, tree.high, tree.children, tree.is_leaf, tree.leaf_number, tree.slot, tree.size,
+            tree.value, tree.numeric, tree.gain, tree.first, tree.one_input, tree.leaf_counts,
+            tree.leaf_probabilities, tree.leaf_of, tree.table_column, roots[t], statistics.inputs, index,
+            statistics.tables, statistics.branch_counts, statistics.margins, statistics.rows,
+            statistics.outcome_column, n_outcomes, statistics.xlogx, statistics.min_gain, statistics.order,
+            statistics.block, statistics.feature_of_row, statistics.value_of_row)
+        results[t, 0] = found
+        results[t, 1] = node
+        results[t, 2] = parent
+        results[t, 3] = went_true
+        results[t, 4] = leaf
+
+
+# --------------------------------------------------------------------------------------------
+# The group
+# --------------------------------------------------------------------------------------------
+class TreeGroup:
+    """C4.5 trees that learn from the same inputs, each with its own outcomes: RL-DT's model trees.
+
+    Parameters
+    ----------
+    trees : sequence of C45Tree
+        The trees, exactly ``C45Tree`` objects (see ``of``).
+    """
+
+    def __init__(self, trees: Sequence[C45Tree]) -> None:
+        self.trees = tuple(trees)
+        for tree in self.trees:
+            if type(tree) is not C45Tree:
+                raise TypeError(f"a TreeGroup holds C45Tree objects, got {type(tree).__name__}: add to it tree by tree")
+        self._results = np.zeros((len(self.trees), 5), dtype=np.int64)
+        self._rows = np.zeros(0, dtype=np.int64)
+        self._members: list[tuple] = []  # per tree, the two views in the group view
+        self._group: GroupView | None = None
+        self._checked_at = -1  # _Viewed.assignments when the group's views were last found current
+
+    @classmethod
+    def of(cls, trees: Sequence[Any]) -> TreeGroup | None:
+        """A group of these trees, or None when one is not a ``C45Tree`` (then each tree adds on its own)."""
+        trees = tuple(trees)
+        if not trees or any(type(tree) is not C45Tree for tree in trees):
+            return None
+        return cls(trees)
+
+    def add(self, x: Sequence[float], outcomes: Sequence[Hashable]) -> list[bool]:
+        """Add input ``x`` to every tree, with ``outcomes[t]`` to tree t: ``[tree.add(x, y) for ...]``, the same
+        trees and the same flags (True where the tree's predictions may have changed, see ``C45Tree.add``)."""
+        trees = self.trees
+        if len(outcomes) != len(trees):
+            raise ValueError(f"got {len(outcomes)} outcomes for {len(trees)} trees: give one outcome per tree")
+        values = plain_input(x, trees[0]._statistics.n_features)
+        compiled_trees = [tree._compiled for tree in trees]
+        group = None
+        if values is not None and None not in compiled_trees:  # else checked the careful way, or a first add
+            group = self._group if _Viewed.assignments == self._checked_at else self._current_view()
+        if group is None:
+            return [tree.add(x, y) for tree, y in zip(trees, outcomes)]
+        if len(self._rows) != len(values):
+            self._rows = np.zeros(len(values), dtype=np.int64)
+        as_floats = []
+        for y in outcomes:  # (_as_float, inline: this runs for every tree at every step)
+            kind = type(y)
+            if kind is float:
+                as_floats.append(y)
+            elif (kind is int or kind is bool) and -_EXACT <= y <= _EXACT:
+                as_floats.append(float(y))
+            else:
+                as_floats.append(math.nan)
+        results = self._results
+        _add_to_group(group, tuple(values), tuple(as_floats), tuple([compiled.root for compiled in compiled_trees]),
+                      tuple([tree._statistics.n_experiences for tree in trees]), self._rows, results)
+        flags = []
+        for tree, compiled, y, (found, node, parent, went_true, leaf) in zip(trees, compiled_trees, outcomes,
+                                                                               results.tolist()):
+            if found == NOT_ORDINARY:
+                flags.append(tree.add(x, y))
+                continue
+            # What TreeStatistics.store and C45Tree.add do besides the compiled call.
+            statistics = tree._statistics
+            n_experiences = statistics.n_experiences + 1
+            statistics.n_experiences = n_experiences
+            compiled.n_experiences = n_experiences
+            compiled.forget_objects()
+            flags.append(False if found == LEAF_SAME else tree._updated(found, node, parent, went_true != 0, leaf))
+        return flags
+
+    def _current_view(self) -> GroupView | None:
+        """The group's compiled view, with tree t's views made again where its arrays (or its flattened tree) were
+        replaced since (None: a tree's arrays are not as the engine makes them)."""
+        members = self._members
+        for t, tree in enumerate(self.trees):
+            statistics, compiled = tree._statistics, tree._compiled
+            statistics_view_, tree_view_ = statistics._view, compiled._view
+            if t < len(members) and members[t][0] is statistics_view_ and members[t][1] is tree_view_ \
+                    and statistics_view_ is not None and tree_view_ is not None:
+                continue
+            statistics_view_, tree_view_ = statistics_view(statistics), tree_view(compiled)
+            if statistics_view_ is None or tree_view_ is None:
+                return None
+            if self._group is None:
+                self._group = _group_view(statistics_view_, tree_view_)
+            else:
+                _set_member(self._group, t, statistics_view_, tree_view_)
+            if t < len(members):
+                members[t] = (statistics_view_, tree_view_)
+            else:
+                members.append((statistics_view_, tree_view_))
+        self._checked_at = _Viewed.assignments
+        return self._group

@@ -1,0 +1,209 @@
+"""RL-DT's trees updated together (tree_group): the same trees and flags as C45Tree.add tree by tree."""
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+from benchmarks.experience_stream import load
+from rldt_course import tree_group
+from rldt_course.jit import njit
+from rldt_course.models import TreeModel
+from rldt_course.spaces import StateSpace
+from rldt_course.tree_group import TreeGroup
+from rldt_course.trees import C45Tree
+
+
+def _same_tree(grouped: C45Tree, alone: C45Tree) -> None:
+    """The two trees are the same: text, predictions, experiences and the flattened arrays."""
+    assert grouped.to_text() == alone.to_text()
+    assert grouped.n_experiences_ == alone.n_experiences_ and grouped.outcomes_ == alone.outcomes_
+    a, b = grouped._statistics, alone._statistics
+    n = a.n_experiences
+    np.testing.assert_array_equal(a.inputs[:n], b.inputs[:n])
+    np.testing.assert_array_equal(a.rows[:n], b.rows[:n])
+    np.testing.assert_array_equal(a.outcome_column[:n], b.outcome_column[:n])
+    np.testing.assert_array_equal(a.margins[:a.next_slot], b.margins[:b.next_slot])
+    c, d = grouped._compiled, alone._compiled
+    assert c.root == d.root and c.n_nodes == d.n_nodes and c.n_experiences == d.n_experiences
+    for name in ("feature", "low", "high", "gain", "size", "leaf_number"):
+        np.testing.assert_array_equal(getattr(c, name)[:c.n_nodes], getattr(d, name)[:d.n_nodes])
+    np.testing.assert_array_equal(c.leaf_counts[:c.n_leaves], d.leaf_counts[:d.n_leaves])
+    np.testing.assert_array_equal(c.leaf_of[:n], d.leaf_of[:n])
+
+
+def _replay(stream, n_trees: int, make=C45Tree):
+    """Feed the same experiences to a group and to trees alone; every step's flags must agree.
+
+    Returns the group, and how many tree adds the compiled call did and left to ``C45Tree.add``.
+    """
+    grouped = [make() for _ in range(n_trees)]
+    alone = [make() for _ in range(n_trees)]
+    group = TreeGroup(grouped)
+    done = left = 0
+    for x, outcomes in stream:
+        group._results[:, 0] = -2  # (not a value the compiled call writes: it ran, or not)
+        flags = group.add(x, outcomes)
+        assert flags == [tree.add(x, y) for tree, y in zip(alone, outcomes)], (x, outcomes)
+        if group._results[0, 0] == -2:
+            left += n_trees
+        else:
+            left_here = int((group._results[:, 0] == tree_group.NOT_ORDINARY).sum())
+            done, left = done + n_trees - left_here, left + left_here
+    for a, b in zip(grouped, alone):
+        _same_tree(a, b)
+    return group, done, left
+
+
+def test_group_on_experiment_2s_stream_gives_the_trees_c45tree_add_gives():
+    stream = load()
+    n = 3000  # regrows, rebuilt layouts, buffer growth, new outcomes along the way
+    inputs = stream["inputs"][:n].tolist()
+    outcomes = np.column_stack([stream["changes"][:n], stream["rewards"][:n]]).tolist()
+    terminated = stream["terminated"][:n].tolist()
+    experiences = [(x, [int(c) for c in row[:-1]] + [float(row[-1]), bool(end)])
+                   for x, row, end in zip(inputs, outcomes, terminated)]
+    _, done, left = _replay(experiences, len(experiences[0][1]))
+    assert done > 0.9 * (done + left)  # (most adds are ordinary)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_group_falls_back_for_new_values_and_outcomes_and_full_buffers(seed):
+    """Values and outcomes keep arriving (new rows and columns), and the stream outgrows every buffer."""
+    rng = np.random.default_rng(seed)
+    experiences = []
+    for i in range(700):
+        width = 2 + i // 50  # the inputs' ranges widen: new values late in the stream
+        x = (int(rng.integers(0, 3)), int(rng.integers(0, width)), float(rng.integers(0, width)) / 2)
+        noisy = rng.random() < 0.2
+        change = int(rng.integers(-2, 3)) if noisy else int(x[0] - 1)
+        reward = float(rng.integers(-3, 3 + i // 100))  # new rewards late in the stream
+        experiences.append((x, [change, reward, bool(x[1] == 0 and x[0] == 2)]))
+    group, done, left = _replay(experiences, 3)
+    assert done > 0 and left > 50  # both ways, many times
+    # The views followed the trees' arrays through every replacement.
+    for tree in group.trees:
+        _views_hold_the_arrays(tree)
+
+
+def test_group_takes_inputs_and_outcomes_it_does_not_know_to_c45tree_add():
+    experiences = [((0, 1), [1, -1.0]), ((0, 1), [1, -1.0]), ((1, 2), [0, -1.0]), ((1, 2), [0, 5.0]),
+                   (np.array([1, 2]), [0, 5.0]),  # an array: checked the careful way
+                   ((1.0, 2.0), [np.int64(0), np.float64(5.0)]),  # numpy outcomes
+                   ((0, 2), ["left", -1.0]),  # a string outcome
+                   ((0, 2), [2**60, -1.0]),  # an integer no float holds exactly
+                   ((0, 1), [True, -1.0]), ((0, 2), [1, 0.0]), ((1, 1), [0.0, -0.0]), ((1, 1), [1, 5])]
+    _, done, left = _replay(experiences, 2)
+    assert done > 0 and left > 0
+
+
+def test_group_raises_what_c45tree_add_raises():
+    group, alone = TreeGroup([C45Tree(), C45Tree()]), [C45Tree(), C45Tree()]
+    group.add((0, 1), [0, 1.0])
+    with pytest.raises(ValueError, match="NaN") as grouped_error:
+        group.add((0, 1), [0, float("nan")])
+    with pytest.raises(ValueError, match="NaN") as alone_error:
+        alone[0].add((0, 1), 0)
+        alone[1].add((0, 1), float("nan"))
+    assert str(grouped_error.value) == str(alone_error.value)
+    with pytest.raises(ValueError, match="3 values but earlier inputs had 2"):
+        group.add((0, 1, 2), [0, 1.0])
+    with pytest.raises(ValueError, match="one outcome per tree"):
+        group.add((0, 1), [0])
+
+
+def test_a_group_is_made_of_c45trees_only():
+    class MyTree(C45Tree):
+        pass
+
+    assert TreeGroup.of([C45Tree(), MyTree()]) is None
+    assert TreeGroup.of([]) is None
+    with pytest.raises(TypeError, match="C45Tree"):
+        TreeGroup([C45Tree(), object()])
+
+
+class _CountingTree(C45Tree):
+    """A student's tree: its own class, so the model adds to it tree by tree."""
+
+    adds = 0
+
+    def add(self, x, y):
+        _CountingTree.adds += 1
+        return super().add(x, y)
+
+
+@pytest.mark.parametrize("factory", [_CountingTree, None])
+def test_tree_model_gives_the_same_model_with_and_without_the_group(factory):
+    stream = load()
+    space = StateSpace((int(stream["inputs"][:, 1].max()) + 1, int(stream["inputs"][:, 2].max()) + 1))
+    n_actions = int(stream["inputs"][:, 0].max()) + 1
+    model = TreeModel(space, n_actions, tree_factory=factory)
+    reference = TreeModel(space, n_actions)
+    reference._tree_group = None
+    _CountingTree.adds = 0
+    for i in range(1500):
+        action, *state = stream["inputs"][i].tolist()
+        next_state = [s + c for s, c in zip(state, stream["changes"][i].tolist())]
+        reward, end = float(stream["rewards"][i]), bool(stream["terminated"][i])
+        trees = (*reference.feature_trees_, reference.reward_tree_, reference.termination_tree_)
+        x = (action, *state)
+        expected = [tree.add(x, y) for tree, y in zip(trees, [*(n - s for n, s in zip(next_state, state)), reward, end])]
+        assert model.add(tuple(state), action, reward, tuple(next_state), end) == any(expected)
+    assert (model._tree_group is None) == (factory is not None)
+    assert _CountingTree.adds == (1500 * 4 if factory is not None else 0)
+    for mine, theirs in zip((*model.feature_trees_, model.reward_tree_, model.termination_tree_),
+                            (*reference.feature_trees_, reference.reward_tree_, reference.termination_tree_)):
+        assert mine.to_text() == theirs.to_text()
+    np.testing.assert_array_equal(model.to_arrays().rewards, reference.to_arrays().rewards)
+    # Trees swapped in after the first adds (as tests and notebooks do) are the ones added to.
+    model.reward_tree_ = C45Tree()
+    model.add((0, 0), 0, 1.0, (0, 0), False)
+    assert model.reward_tree_.n_experiences_ == 1
+
+
+def test_a_tree_with_views_copies_and_pickles():
+    group = TreeGroup([C45Tree(), C45Tree()])
+    for i in range(40):
+        group.add((i % 3, i % 5), [i % 2, float(i % 3 == 0)])
+    tree = group.trees[0]
+    assert tree._statistics._view is not None and tree._compiled._view is not None
+    twins = (copy.deepcopy(tree), pickle.loads(pickle.dumps(tree)))
+    changed = tree.add((1, 1), 1)
+    for twin in twins:
+        assert twin._statistics._view is None and twin._compiled._view is None
+        assert twin.add((1, 1), 1) == changed
+        assert twin.to_text() == tree.to_text()
+
+
+@njit
+def _view_data(statistics, tree):  # pragma: no cover
+    return (statistics.inputs.ctypes.data, statistics.rows.ctypes.data, statistics.outcome_column.ctypes.data,
+            statistics.tables.ctypes.data, statistics.branch_counts.ctypes.data, statistics.margins.ctypes.data,
+            statistics.xlogx.ctypes.data, tree.feature.ctypes.data, tree.children.ctypes.data,
+            tree.leaf_counts.ctypes.data, tree.leaf_probabilities.ctypes.data, tree.leaf_of.ctypes.data)
+
+
+def _views_hold_the_arrays(tree: C45Tree) -> None:
+    """A tree's views, where kept, share the memory of the arrays the tree keeps now."""
+    statistics, compiled = tree._statistics, tree._compiled
+    if statistics._view is None or compiled._view is None:
+        return
+    arrays = (statistics.inputs, statistics.rows, statistics.outcome_column, statistics.tables,
+              statistics.branch_counts, statistics.margins, statistics.xlogx, compiled.feature, compiled.children,
+              compiled.leaf_counts, compiled.leaf_probabilities, compiled.leaf_of)
+    assert list(_view_data(statistics._view, compiled._view)) == [array.ctypes.data for array in arrays]
+
+
+def test_a_replaced_array_drops_the_view():
+    group = TreeGroup([C45Tree()])
+    for i in range(10):
+        group.add((i % 2, i % 3), [i % 2])
+    compiled = group.trees[0]._compiled
+    view = compiled._view
+    assert view is not None and view._type == tree_group._TREE_VIEW
+    compiled._reserve(4 * len(compiled.feature), 0)  # every node array replaced by a larger one
+    assert compiled._view is None
+    group.add((1, 1), [1])
+    assert compiled._view is not None and compiled._view is not view
+    _views_hold_the_arrays(group.trees[0])
