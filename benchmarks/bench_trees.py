@@ -5,7 +5,8 @@ Run with ``python -m benchmarks.bench_trees``.  Targets (issue 2's tree work): `
 stochastic outcome; ``predict_many`` on 10,000 rows under 5 ms median.  Issue 12: RL-DT's four
 trees fed experiment 2's recorded experience stream (``benchmarks/data/experiment2_stream.npz``,
 see ``benchmarks.experience_stream``), add + predict at most 240 us per experience, exact
-(``--stream`` runs only that); the same stream's adds alone are what RL-DT's ``TreeModel.add`` costs.
+(``--stream`` runs only that); the same stream's adds alone, in one call for the four trees
+(``tree_group.TreeGroup``), are what RL-DT's ``TreeModel.add`` costs.
 """
 
 from __future__ import annotations
@@ -97,7 +98,26 @@ def bench_stream(repeats: int = 3) -> float:
            statistics.median(seconds) * 1e6, "us", "<= 240 us per experience")
     adds = [replay_stream(stream, predict=False)[0] / n for _ in range(repeats)]
     report("C4.5 add alone, the same stream (4 trees)", statistics.median(adds) * 1e6, "us")
+    grouped = [replay_group(stream) for _ in range(repeats)]
+    for tree, alone in zip(grouped[-1][1], trees):
+        assert tree.to_text() == alone.to_text(), "the trees added to together differ"
+    report("the same adds in one call for the 4 trees (TreeGroup, as TreeModel.add)",
+           statistics.median(elapsed for elapsed, _ in grouped) / n * 1e6, "us")
     return statistics.median(seconds)
+
+
+def replay_group(stream: dict) -> tuple[float, list]:
+    """CPU seconds to feed the stream to RL-DT's trees together (``tree_group.TreeGroup``), and the trees."""
+    from rldt_course.tree_group import TreeGroup
+
+    inputs, changes = stream["inputs"].tolist(), stream["changes"].tolist()
+    rewards, terminated = stream["rewards"].tolist(), stream["terminated"].tolist()
+    trees = [C45Tree() for _ in range(len(changes[0]) + 2)]
+    group = TreeGroup(trees)
+    start = time.process_time()
+    for x, change, reward, end in zip(inputs, changes, rewards, terminated):
+        group.add(x, (*change, reward, end))
+    return time.process_time() - start, trees
 
 
 def main() -> None:

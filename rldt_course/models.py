@@ -188,7 +188,9 @@ class TreeModel:
 
     Notes
     -----
-    ``to_arrays`` keeps the model of every state-action and, after experiences were added,
+    ``add`` gives the experience to every tree; when they are all our ``C45Tree`` it does so in one
+    compiled call for all of them (``tree_group.TreeGroup``: the same trees and flags as adding tree
+    by tree).  ``to_arrays`` keeps the model of every state-action and, after experiences were added,
     re-predicts all state-actions with the trees that changed but rebuilds eq. 3 only for the
     state-actions whose predictions changed (usually a handful of the thousands), and makes
     only those rows of the continuing transitions again (``_updated_csr``).  Each rebuilt row is

@@ -27,6 +27,9 @@ changes which tree is grown.
   when replaced subtrees fill most of the arrays, or a new outcome needs a column, the arrays are
   laid out again from themselves (``CompiledTree.rebuilt``), not from the Python nodes.
 * **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).
+* **Views**: the arrays of ``TreeStatistics`` and ``CompiledTree`` that ``add_experience`` works on
+  are ``_Viewed`` attributes, so that ``rldt_course.tree_group`` may keep compiled views of them
+  (RL-DT's trees updated in one call) and learn when one was replaced.
 
 The compiled functions (numba, cached on disk after the first run) compute with integers or in
 the same order of operations as the numpy code they replaced, so results are bit-identical.
@@ -968,7 +971,9 @@ class CompiledTree:
         order = _preorder(self.children, self.is_leaf, self.root)
         n = len(order)
         new = CompiledTree(outcomes, self.node_types)
-        new._reserve(2 * n, 0)  # room for the subtrees spliced in next (not one array growth per splice)
+        # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 3n + 64 nodes), so
+        # that the splices do not grow the arrays on the way.
+        new._reserve(4 * n + 64, 0)
         number = np.full(self.n_nodes, -1, dtype=np.int64)
         number[order] = np.arange(n)
         is_leaf = self.is_leaf[order]
@@ -983,9 +988,9 @@ class CompiledTree:
         new.renumbered[self.leaf_number[leaves]] = np.arange(len(leaves))
         new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
         columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
-        new.leaf_probabilities = np.zeros((2 * len(leaves), len(outcomes)))
+        new.leaf_probabilities = np.zeros((4 * len(leaves) + 32, len(outcomes)))
         new.leaf_probabilities[:len(leaves), columns] = self.leaf_probabilities[self.leaf_number[leaves]]
-        new.leaf_counts = np.zeros((2 * len(leaves), len(outcomes)), dtype=np.int64)
+        new.leaf_counts = np.zeros((4 * len(leaves) + 32, len(outcomes)), dtype=np.int64)
         new.leaf_counts[:len(leaves), columns] = self.leaf_counts[self.leaf_number[leaves]]
         new.reserve_experiences(len(self.leaf_of))  # the same room for experiences to come
         new.n_experiences = self.n_experiences
@@ -1122,7 +1127,7 @@ class CompiledTree:
     @property
     def mostly_unreachable(self) -> bool:
         """Whether replaced subtrees take most of the arrays (then flattening the tree again pays)."""
-        return self.n_unreachable > 64 + 2 * (self.n_nodes - self.n_unreachable)
+        return self.n_unreachable > 256 + 4 * (self.n_nodes - self.n_unreachable)
 
     # ---------------------------------------------------------------- routing
     def leaf_distribution(self, number: int) -> dict[Hashable, float]:
