@@ -400,10 +400,10 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
         value = x[feature[node]]
         node = children[2 * node + (1 if (value >= low[node]) != (value > high[node]) else 0)]
         depth += 1
+    # One array for the whole walk (rows: node, went true, size, slot, n * gain, certain); add_along_path
+    # takes its rows as the arrays it fills (one allocation, not one per row: this runs at every add).
     walk = np.empty((6, depth), dtype=np.int64)
-    went_true = np.empty(depth, dtype=np.bool_)
-    slots = np.empty(depth, dtype=np.int64)
-    sizes = np.empty(depth, dtype=np.int64)
+    went_true, sizes, slots, gains, certain = walk[1], walk[2], walk[3], walk[4], walk[5]
     thresholds = np.empty(depth, dtype=np.float64)
     node = root
     for d in range(depth):
@@ -416,17 +416,10 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
         sizes[d] = node_size[node]
         thresholds[d] = max(float(TIE_TOLERANCE), min_gain * sizes[d] * FIXED_POINT_SCALE)
         node = children[2 * node + (1 if passes else 0)]
-    gains = np.empty(depth, dtype=np.int64)
-    certain = np.empty(depth, dtype=np.bool_)
     add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
                    thresholds, gains, certain)
     n_uncertain = 0
     for d in range(depth):
-        walk[1, d] = went_true[d]
-        walk[2, d] = sizes[d]
-        walk[3, d] = slots[d]
-        walk[4, d] = gains[d]
-        walk[5, d] = certain[d]
         n_uncertain += not certain[d]
     if n_uncertain == 0:  # most adds: every test on the path proved
         return walk, node, np.empty((0, 5), dtype=np.int64)

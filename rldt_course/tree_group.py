@@ -304,11 +304,18 @@ class TreeGroup:
         for tree in self.trees:
             if type(tree) is not C45Tree:
                 raise TypeError(f"a TreeGroup holds C45Tree objects, got {type(tree).__name__}: add to it tree by tree")
+        self._statistics = [tree._statistics for tree in self.trees]  # (a tree keeps its statistics for good)
         self._results = np.zeros((len(self.trees), 5), dtype=np.int64)
         self._rows = np.zeros(0, dtype=np.int64)
         self._members: list[tuple] = []  # per tree, the two views in the group view
         self._group: GroupView | None = None
         self._checked_at = -1  # _Viewed.assignments when the group's views were last found current
+
+    def __getstate__(self) -> dict:
+        # The compiled views reach the arrays of these very trees: a copy makes its own from its own trees.
+        state = self.__dict__.copy()
+        state.update(_members=[], _group=None, _checked_at=-1)
+        return state
 
     @classmethod
     def of(cls, trees: Sequence[Any]) -> TreeGroup | None:
@@ -343,21 +350,20 @@ class TreeGroup:
             else:
                 as_floats.append(math.nan)
         results = self._results
+        statistics_of = self._statistics
         _add_to_group(group, tuple(values), tuple(as_floats), tuple([compiled.root for compiled in compiled_trees]),
-                      tuple([tree._statistics.n_experiences for tree in trees]), self._rows, results)
+                      tuple([statistics.n_experiences for statistics in statistics_of]), self._rows, results)
         flags = []
-        for tree, compiled, y, (found, node, parent, went_true, leaf) in zip(trees, compiled_trees, outcomes,
-                                                                               results.tolist()):
+        for t, (found, node, parent, went_true, leaf) in enumerate(results.tolist()):
             if found == NOT_ORDINARY:
-                flags.append(tree.add(x, y))
+                flags.append(trees[t].add(x, outcomes[t]))
                 continue
             # What TreeStatistics.store and C45Tree.add do besides the compiled call.
-            statistics = tree._statistics
-            n_experiences = statistics.n_experiences + 1
-            statistics.n_experiences = n_experiences
-            compiled.n_experiences = n_experiences
-            compiled.forget_objects()
-            flags.append(False if found == LEAF_SAME else tree._updated(found, node, parent, went_true != 0, leaf))
+            statistics, compiled = statistics_of[t], compiled_trees[t]
+            statistics.n_experiences = compiled.n_experiences = statistics.n_experiences + 1
+            if compiled.node_types is not None:  # (compiled.forget_objects(), inline)
+                compiled._objects = None
+            flags.append(False if found == LEAF_SAME else trees[t]._updated(found, node, parent, went_true != 0, leaf))
         return flags
 
     def _current_view(self) -> GroupView | None:

@@ -207,3 +207,16 @@ def test_a_replaced_array_drops_the_view():
     group.add((1, 1), [1])
     assert compiled._view is not None and compiled._view is not view
     _views_hold_the_arrays(group.trees[0])
+
+
+def test_a_model_copies_and_pickles_and_its_copy_learns_on_its_own():
+    model = TreeModel(StateSpace((3, 4)), 2)
+    for i in range(60):
+        model.add((i % 3, i % 4), i % 2, float(i % 5), ((i + 1) % 3, i % 4), False)
+    before = model.reward_tree_.to_text()
+    for twin in (copy.deepcopy(model), pickle.loads(pickle.dumps(model))):
+        for i in range(30):
+            twin.add((i % 3, 3), 1, 7.0, (i % 3, 0), True)
+        assert model.reward_tree_.n_experiences_ == 60 and model.reward_tree_.to_text() == before
+        assert twin.reward_tree_.n_experiences_ == 90 and twin._tree_group.trees[-2] is twin.reward_tree_
+        assert twin.termination_tree_.outcomes_ == [False, True]
