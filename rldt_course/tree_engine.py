@@ -964,9 +964,9 @@ class CompiledTree:
         order = _preorder(self.children, self.is_leaf, self.root)
         n = len(order)
         new = CompiledTree(outcomes, self.node_types)
-        # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 3n + 64 nodes), so
-        # that the splices do not grow the arrays on the way.
-        new._reserve(4 * n + 64, 0)
+        # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 5n + 256 nodes, if
+        # the live ones stay about n), so that the splices do not grow the arrays on the way.
+        new._reserve(5 * n + 256, 0)
         number = np.full(self.n_nodes, -1, dtype=np.int64)
         number[order] = np.arange(n)
         is_leaf = self.is_leaf[order]
@@ -981,9 +981,9 @@ class CompiledTree:
         new.renumbered[self.leaf_number[leaves]] = np.arange(len(leaves))
         new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
         columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
-        new.leaf_probabilities = np.zeros((4 * len(leaves) + 32, len(outcomes)))
+        new.leaf_probabilities = np.zeros((5 * len(leaves) + 128, len(outcomes)))
         new.leaf_probabilities[:len(leaves), columns] = self.leaf_probabilities[self.leaf_number[leaves]]
-        new.leaf_counts = np.zeros((4 * len(leaves) + 32, len(outcomes)), dtype=np.int64)
+        new.leaf_counts = np.zeros((5 * len(leaves) + 128, len(outcomes)), dtype=np.int64)
         new.leaf_counts[:len(leaves), columns] = self.leaf_counts[self.leaf_number[leaves]]
         new.reserve_experiences(len(self.leaf_of))  # the same room for experiences to come
         new.n_experiences = self.n_experiences

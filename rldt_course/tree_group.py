@@ -161,8 +161,8 @@ def _array(dtype: Any, ndim: int) -> types.Array:
 
 
 # What each field of a view is, as the engine makes the arrays (C-contiguous, writable): every tree's views
-# must have these types to sit in one group.  An array made otherwise gives a view of another type, and that
-# tree adds on its own.
+# must have these types to sit in one group.  An array made otherwise gives a view of another type, and then
+# the trees add one by one (``C45Tree.add``).
 _STATISTICS_VIEW = StatisticsViewType(list(zip(_STATISTICS_FIELDS, (
     _array(types.float64, 2), _array(types.int64, 2), _array(types.int64, 1), _array(types.int32, 3),
     _array(types.int64, 3), _array(types.int64, 1), _array(types.int64, 1), _array(types.int64, 1),

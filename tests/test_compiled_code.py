@@ -17,6 +17,7 @@ PACKAGE_DIR = Path(jit.__file__).resolve().parent
 CHILD = textwrap.dedent("""
     import gymnasium as gym, numba
     import rldt_course, rldt_course.planning as planning, rldt_course.models as models, rldt_course.tree_engine as engine
+    import rldt_course.tree_group as group
     from rldt_course.agents import RLDT
     from rldt_course.experiments import run_episode
     assert rldt_course.__file__.startswith(LINK_DIR), rldt_course.__file__
@@ -25,7 +26,7 @@ CHILD = textwrap.dedent("""
     for episode in range(2):
         run_episode(env, agent, seed=episode)
     hits = misses = 0
-    for module in (planning, models, engine):
+    for module in (planning, models, engine, group):
         for value in vars(module).values():
             if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
                 hits += sum(value.stats.cache_hits.values())
