@@ -220,3 +220,20 @@ def test_a_model_copies_and_pickles_and_its_copy_learns_on_its_own():
         assert model.reward_tree_.n_experiences_ == 60 and model.reward_tree_.to_text() == before
         assert twin.reward_tree_.n_experiences_ == 90 and twin._tree_group.trees[-2] is twin.reward_tree_
         assert twin.termination_tree_.outcomes_ == [False, True]
+
+
+def test_trees_of_a_group_may_differ_in_min_gain_and_in_what_they_saw():
+    rng = np.random.default_rng(7)
+    grouped = [C45Tree(min_gain=0.0), C45Tree(min_gain=0.05)]
+    alone = [C45Tree(min_gain=0.0), C45Tree(min_gain=0.05)]
+    group = TreeGroup(grouped)
+    for i in range(400):
+        x = (int(rng.integers(0, 3)), int(rng.integers(0, 6)))
+        outcomes = [int(x[0] == 1 or rng.random() < 0.1), float(x[1] > 2)]
+        if i % 37 == 5:  # a tree added to on its own: the trees hold different experiences from then on
+            assert grouped[0].add(x, outcomes[0]) == alone[0].add(x, outcomes[0])
+            continue
+        assert group.add(x, outcomes) == [tree.add(x, y) for tree, y in zip(alone, outcomes)]
+    assert grouped[0].n_experiences_ != grouped[1].n_experiences_
+    for a, b in zip(grouped, alone):
+        _same_tree(a, b)
