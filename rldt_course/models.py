@@ -24,6 +24,7 @@ import scipy.sparse as sparse
 
 from rldt_course.jit import njit
 from rldt_course.spaces import StateSpace
+from rldt_course.tree_group import TreeGroup
 from rldt_course.trees import C45Tree
 
 
@@ -187,6 +188,9 @@ class TreeModel:
 
     Notes
     -----
+    ``add`` gives the experience to every tree; when they are all our ``C45Tree`` it does so in one
+    compiled call for all of them (``tree_group.TreeGroup``: the same trees and flags as adding tree
+    by tree).
     ``to_arrays`` keeps the model of every state-action and, after experiences were added, asks
     the trees that changed which state-actions' predictions changed (a ``C45Tree`` keeps the
     leaf of every state-action and knows which leaves changed: ``kept_routing``; another tree's
@@ -233,6 +237,8 @@ class TreeModel:
         self._n_entries = np.zeros(n_rows, dtype=np.int64)
         self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
         self._feature_keys = [f"feature{i}" for i in range(state_space.n_features)]
+        self._tree_keys = [*self._feature_keys, "reward", "terminal"]  # what a change of each tree makes stale
+        self._tree_group: TreeGroup | None = None  # the trees, when they are our C45Trees (made at the first add)
         # What eq. 3 takes from the feature trees (_eq3_arguments), while their outcomes and arrays stand.
         self._eq3_inputs: tuple | None = None
         self._pending = np.empty(n_rows, dtype=np.int64)  # scratch of _eq3_store: the rows it leaves
@@ -248,18 +254,25 @@ class TreeModel:
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
         x = (int(action), *state)
+        n_features = len(self.feature_trees_)
+        if self.relative_effects:
+            targets = [int(next_state[i]) - int(state[i]) for i in range(n_features)]
+        else:
+            targets = [int(next_state[i]) for i in range(n_features)]
+        trees = (*self.feature_trees_, self.reward_tree_, self.termination_tree_)
+        outcomes = (*targets, float(reward), bool(terminated))
+        # Our C4.5 trees take the experience together, in one compiled call (tree_group); others one by one.
+        if self._tree_group is None or self._tree_group.trees != trees:
+            self._tree_group = TreeGroup.of(trees)
+        if self._tree_group is not None:
+            flags = self._tree_group.add(x, outcomes)
+        else:
+            flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
         changed = False
-        for i, tree in enumerate(self.feature_trees_):
-            target = int(next_state[i]) - int(state[i]) if self.relative_effects else int(next_state[i])
-            if tree.add(x, target):
+        for key, flag in zip(self._tree_keys, flags):
+            if flag:
                 changed = True
-                self._stale.add(self._feature_keys[i])
-        if self.reward_tree_.add(x, float(reward)):
-            changed = True
-            self._stale.add("reward")
-        if self.termination_tree_.add(x, bool(terminated)):
-            changed = True
-            self._stale.add("terminal")
+                self._stale.add(key)
         self.n_experiences_ += 1
         return changed
 
