@@ -191,33 +191,33 @@ class ResumedValueIteration:
         self._transitions = None  # the continuing transitions last solved (None: nothing solved yet)
         self._rewards_given = None  # the rewards array last solved
         self._gamma = None
-        self._q = np.zeros(n_rows)  # Q after the last solve, row s * A + a
+        # (The compiled sweeps take these arrays at each call, which costs ~100 ns an array: those of one
+        # length and type are rows of one array.)
+        self._kept = np.zeros((2, n_rows))  # [0] Q after the last solve, row s * A + a; [1] the rewards it solved
         self._values = np.zeros(n_states)  # the V(s') its last sweep read
-        self._rewards = np.zeros(n_rows)  # the rewards and the fixed mask last solved
-        self._fixed = np.zeros(n_rows, dtype=np.bool_)
+        self._fixed = np.zeros(n_rows, dtype=np.bool_)  # the fixed mask last solved
         self._fixed_value = np.zeros(1)  # the fixed rows' value last solved
         # counters: [0] 1 while the above describe a finished solve, [1] how many states are pending (their
         # V differs from what the last sweep read, in _pending), [2] extra index entries, [3] 1 when the
         # live rows must be listed again, [4] how many there are, [5] how many rows are fixed, [6] the last stamp.
         self._counters = np.zeros(7, dtype=np.int64)
-        self._pending = np.empty(n_states, dtype=np.int64)
+        # Lists of states: [0] the pending states, [1] the head of each state's added predecessors (-1: none),
+        # [2] a sweep's states whose value moved (scratch), [3] stamps: which states a list holds already
+        # (those whose stamp is the list's, counters[6]).
+        self._state_lists = np.zeros((4, n_states), dtype=np.int64)
+        self._state_lists[1] = -1
+        # Lists of rows: [0] the live rows (with successors, not fixed), [1] the rows a sweep recomputes
+        # (scratch), [2] stamps as for the states, [3] the state of each row (a lookup: cheaper than dividing).
+        self._row_lists = np.zeros((4, n_rows), dtype=np.int64)
+        self._row_lists[3] = np.arange(n_rows, dtype=np.int64) // n_actions
         # The predecessors of each state t (rows with P(t | row) > 0, perhaps more: rows that no
         # longer lead there are harmless, they recompute to the value they have): the rows of
         # _predecessors[_first[t] .. _first[t + 1] - 1] as built, then those added since in a list
-        # per state (_head[t], _link, _extra_rows), until the index is built again.
+        # per state (its head in _state_lists[1], then _additions: [0] the next entry, [1] the row),
+        # until the index is built again.
         self._first = np.zeros(n_states + 1, dtype=np.int64)
         self._predecessors = np.zeros(0, dtype=np.int64)
-        self._head = np.full(n_states, -1, dtype=np.int64)
-        self._link = np.empty(max(64, n_rows // 4), dtype=np.int64)
-        self._extra_rows = np.empty_like(self._link)
-        self._live_rows = np.empty(n_rows, dtype=np.int64)  # rows with successors, not fixed
-        # Scratch space of the sweeps.
-        self._rows = np.empty(n_rows, dtype=np.int64)
-        self._moved = np.empty(n_states, dtype=np.int64)
-        # Which rows (states) a list holds already: those whose stamp is the list's (counters[6]).
-        self._row_stamps = np.zeros(n_rows, dtype=np.int64)
-        self._state_stamps = np.zeros(n_states, dtype=np.int64)
-        self._state_of_row = np.arange(n_rows, dtype=np.int64) // n_actions  # (a lookup: cheaper than dividing)
+        self._additions = np.empty((2, max(64, n_rows // 4)), dtype=np.int64)
 
     def solve(self, transitions: sparse.csr_matrix, rewards: np.ndarray, *, gamma: float = GAMMA,
               tolerance: float = 1e-6, max_iterations: int = 100_000, initial_q: np.ndarray | None = None,
@@ -237,18 +237,17 @@ class ResumedValueIteration:
         if transitions.shape != (n_rows, self.n_states) or rewards.shape != (self.n_states, self.n_actions):
             raise ValueError(f"the planner solves models of {self.n_states} states and {self.n_actions} actions: "
                              f"got transitions {transitions.shape} and rewards {rewards.shape}")
-        # The model's promise (changed_from given): the rewards last solved, given again, are unchanged.
-        same_rewards = changed_from is not None and rewards is self._rewards_given
-        if changed_from is None or self._transitions is None:
-            changed = None
+        if changed_from is None or self._transitions is None or self._gamma != gamma:
+            how, changed = _AFRESH, _NO_ROWS
         elif transitions is self._transitions:
-            changed = _NO_ROWS
+            how, changed = _RESUME, _NO_ROWS
         elif changed_from is self._transitions:
-            changed = np.asarray(changed_rows, dtype=np.int64)
+            how, changed = _RESUME, np.asarray(changed_rows, dtype=np.int64)
         else:
-            changed = None
-        if self._gamma != gamma:
-            changed = None
+            how, changed = _AFRESH, _NO_ROWS
+        # The model's promise (changed_from given): the rewards last solved, given again, are unchanged.
+        if how == _RESUME and rewards is self._rewards_given:
+            how = _RESUME_SAME_REWARDS
         if initial_q is None:
             initial = np.zeros(n_rows)
         else:
@@ -257,21 +256,20 @@ class ResumedValueIteration:
         indices = transitions.indices
         if len(indices) > len(self._predecessors):  # room to index the predecessors afresh (the index kept)
             self._predecessors = np.concatenate([self._predecessors, np.empty(2 * len(indices), dtype=np.int64)])
+        q = np.empty((self.n_states, self.n_actions))
         self._transitions = self._rewards_given = None  # until the sweeps are done
         sweeps = _resumed_sweeps(
             transitions.indptr, indices, transitions.data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
-            fixed, float(optimistic_value), self.n_actions, float(gamma), float(tolerance), int(max_iterations),
-            initial, changed if changed is not None else _NO_ROWS, changed is None, same_rewards,
-            self._q, self._values, self._rewards, self._fixed, self._fixed_value,
-            self._counters, self._pending, self._first, self._predecessors, self._head, self._link, self._extra_rows,
-            self._live_rows, self._rows, self._row_stamps, self._moved, self._state_stamps, self._state_of_row)
+            fixed, float(optimistic_value), float(gamma), float(tolerance), int(max_iterations), initial, changed, how,
+            q, self._kept, self._values, self._fixed, self._fixed_value, self._counters, self._state_lists,
+            self._row_lists, self._first, self._predecessors, self._additions)
         if sweeps < 0:
             raise ValueError(f"changed_rows must be rows of the model, 0 .. {n_rows - 1}: got {changed_rows}")
         if sweeps > max_iterations:
             raise _not_converged(tolerance, max_iterations)
         self._transitions, self._rewards_given, self._gamma = transitions, rewards, gamma
         self.sweeps_ = sweeps
-        return self._q.reshape(self.n_states, self.n_actions).copy()
+        return q
 
 
 @njit
@@ -675,15 +673,17 @@ def _backup_rows(indptr, indices, data, rewards, gamma, values, q, new_q, fixed,
 
 _NO_ROWS = np.zeros(0, dtype=np.int64)
 _NO_FIXED = np.zeros(0, dtype=np.bool_)
+# How ResumedValueIteration's sweeps start: afresh (every row changed), resumed with the rows that changed, and
+# resumed with the rows that changed and the rewards last solved.
+_AFRESH, _RESUME, _RESUME_SAME_REWARDS = range(3)
 # ResumedValueIteration's counters.
 _SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED, _STAMP = range(7)
 
 
 @njit
-def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_actions, gamma, tolerance, max_iterations,
-                    initial_q, changed, all_changed, same_rewards, q, values, kept_rewards, kept_fixed,
-                    kept_fixed_value, counters, pending, first, predecessors, head, link, extra_rows, live_rows, rows,
-                    row_stamps, moved, state_stamps, state_of_row):  # pragma: no cover  (compiled)
+def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, tolerance, max_iterations, initial_q,
+                    changed, how, q_out, kept, values, kept_fixed, kept_fixed_value, counters, state_lists, row_lists,
+                    first, predecessors, additions):  # pragma: no cover  (compiled)
     """Eq. 1 swept until no Q moves by ``tolerance``, resumed from the last solve: ``ResumedValueIteration.solve``.
 
     Every backup of a sweep reads ``values``, the previous sweep's V(s') (kept apart from Q, so Q
@@ -691,10 +691,16 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
     ``rows`` (those that changed or lead to a state whose value moved), or the live rows (those
     with successors that are not fixed: where many values moved).  The rows it leaves out would
     get bit for bit the Q they have.  Returns the number of sweeps, ``max_iterations + 1`` if it
-    did not converge.
+    did not converge; Q, once converged, is also copied to ``q_out`` (S, A).
     """
+    q, kept_rewards = kept[0], kept[1]
+    pending, head, moved, state_stamps = state_lists[0], state_lists[1], state_lists[2], state_lists[3]
+    live_rows, rows, row_stamps, state_of_row = row_lists[0], row_lists[1], row_lists[2], row_lists[3]
+    link, extra_rows = additions[0], additions[1]
+    all_changed, same_rewards = how == _AFRESH, how == _RESUME_SAME_REWARDS
     n_rows = q.shape[0]
     n_states = values.shape[0]
+    n_actions = n_rows // n_states
     any_fixed = fixed.shape[0] > 0
     for i in range(changed.shape[0]):
         if not 0 <= changed[i] < n_rows:
@@ -816,6 +822,7 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, n_action
             pending[:n_moved] = moved[:n_moved]
             counters[_N_PENDING] = n_moved
             counters[_SOLVED] = 1
+            q_out.reshape(n_rows)[:] = q
             return sweep
         if 4 * n_moved > n_states:
             # Many values moved: sweeping every live row is cheaper than finding the rows that depend on them.
@@ -918,8 +925,10 @@ def _build_predecessor_index(indptr, indices, first, predecessors, head):  # pra
 
 def reachable_states(transitions: sparse.csr_matrix, state: int, n_actions: int) -> np.ndarray:
     """The states a (S * A, S) model can reach from ``state`` (including it), ascending: breadth-first search."""
-    seen = np.zeros(transitions.shape[1], dtype=np.bool_)
-    _breadth_first(transitions.indptr, transitions.indices, int(state), int(n_actions), seen, _NO_REWARDS, 0.0)
+    n_states = transitions.shape[1]
+    seen = np.zeros(n_states, dtype=np.bool_)
+    _breadth_first(transitions.indptr, transitions.indices, int(state), np.zeros((0, int(n_actions))), 0.0, seen,
+                   np.empty(n_states, dtype=np.int64), 0)
     return np.flatnonzero(seen)
 
 
@@ -929,42 +938,76 @@ def reaches_reward(transitions: sparse.csr_matrix, rewards: np.ndarray, state: i
 
     ``rewards[reachable_states(...)].max() >= threshold`` (a NaN reward counts, as it makes that
     max NaN), by the same search stopped at the first such reward.  ``seen`` (bool, S zeros) is
-    filled with the states visited: on False, every reachable state.
+    filled with the states visited: on False, every reachable state.  (``RewardSearch`` asks the
+    same question with its scratch space kept.)
     """
     rewards = np.ascontiguousarray(rewards, dtype=np.float64)
-    return bool(_breadth_first(transitions.indptr, transitions.indices, int(state), rewards.shape[1], seen,
-                               rewards.reshape(-1), float(threshold)))
+    return _breadth_first(transitions.indptr, transitions.indices, int(state), rewards, float(threshold), seen,
+                          np.empty(len(seen), dtype=np.int64), 0) < 0
 
 
-_NO_REWARDS = np.zeros(0)
+class RewardSearch:
+    """``reaches_reward`` asked at every step (RL-DT's CHECK-POLICY), with its scratch space kept between searches.
+
+    After a search that found no such reward, ``reached()`` lists every state reachable from the
+    start, ascending, as ``reachable_states`` does.
+
+    Parameters
+    ----------
+    n_states : int
+        The number of states of the models searched.
+    """
+
+    def __init__(self, n_states: int):
+        self._seen = np.zeros(n_states, dtype=np.bool_)  # all False between searches
+        self._visited = np.empty(n_states, dtype=np.int64)  # the states the last search visited, in order
+        self._n_visited = 0
+
+    def reaches(self, transitions: sparse.csr_matrix, rewards: np.ndarray, state: int, threshold: float) -> bool:
+        """``reaches_reward(transitions, rewards, state, threshold, ...)``; ``rewards`` float64 (S, A), C-ordered."""
+        found = _breadth_first(transitions.indptr, transitions.indices, state, rewards, threshold, self._seen,
+                               self._visited, 1)
+        self._n_visited = -found if found < 0 else found
+        return found < 0
+
+    def reached(self) -> np.ndarray:
+        """The states the last search visited, ascending (after a False answer: every state reachable)."""
+        return np.sort(self._visited[:self._n_visited])
 
 
 @njit
-def _breadth_first(indptr, indices, state, n_actions, seen, rewards, threshold):  # pragma: no cover
-    """Mark in ``seen`` the states reachable from ``state``.  With ``rewards`` (flat (S * A), else
-    empty) stop, returning True, at the first reachable state-action whose reward is not below
-    ``threshold``; False once every reachable state is marked."""
+def _breadth_first(indptr, indices, state, rewards, threshold, seen, visited, forget):  # pragma: no cover
+    """Visit the states reachable from ``state`` breadth first, marking them in ``seen`` and listing them in
+    ``visited``; with ``rewards`` (S, A) (else (0, A)) stop at the first reachable state-action whose reward is
+    not below ``threshold``.  Returns the number of states visited, negated if it stopped at such a reward.
+    With ``forget`` 1 ``seen`` is left as it was given (all False), for the next search."""
+    n_actions = rewards.shape[1]
     look = rewards.shape[0] > 0
     seen[state] = True
-    frontier = np.empty(seen.shape[0], dtype=np.int64)
-    frontier[0] = state
+    visited[0] = state
     end = 1
     start = 0
-    while start < end:
-        s = frontier[start]
+    found = False
+    while start < end and not found:
+        s = visited[start]
         start += 1
         if look:
             for a in range(n_actions):
-                if not rewards[s * n_actions + a] < threshold:
-                    return True
+                if not rewards[s, a] < threshold:
+                    found = True
+            if found:
+                break
         # The rows s * A .. s * A + A - 1 of P hold the successors of s.
         for j in range(indptr[s * n_actions], indptr[(s + 1) * n_actions]):
             t = indices[j]
             if not seen[t]:
                 seen[t] = True
-                frontier[end] = t
+                visited[end] = t
                 end += 1
-    return False
+    if forget:
+        for i in range(end):
+            seen[visited[i]] = False
+    return -end if found else end
 
 
 def greedy_policy(q: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ from gymnasium import spaces
 from rldt_course.agents.action_selection import greedy_action
 from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
-from rldt_course.planning import GAMMA, ResumedValueIteration, reachable_states, reaches_reward
+from rldt_course.planning import GAMMA, ResumedValueIteration, RewardSearch, reachable_states
 from rldt_course.spaces import (
     LastStateIndex, StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
 )
@@ -169,7 +169,8 @@ class RLDT:
         self._model_changed = True  # CH: plan before the first action
         self._bonus: np.ndarray | None = None  # which state-actions got the exploration bonus
         self._reaches_answers: dict[int, bool] = {}  # _reaches_reward per start state, for one model
-        self._reaches_in: tuple | None = None  # the (transitions, rewards) those answers are for
+        self._reaches_in: tuple | None = None  # the (transitions, rewards, rewards as searched) of those answers
+        self._search = RewardSearch(n_states)  # CHECK-POLICY's search, its scratch space kept
         self._largest, self._largest_of = 0.0, None  # _largest_reward's max |R| and the rewards it is of
 
     # --- Algorithm 1 -----------------------------------------------------------------------------
@@ -288,23 +289,25 @@ class RLDT:
         """Whether the model predicts a reward of at least ``threshold`` reachable from ``state``.
 
         ``rewards[reachable_states(state)].max() >= threshold``, CHECK-POLICY's test, answered by a
-        search that stops at the first such reward (``planning.reaches_reward``) and remembered per state while
+        search that stops at the first such reward (``planning.RewardSearch``) and remembered per state while
         the model stays the same.  A subclass's own ``reachable_states`` is asked instead.
         """
         arrays = self.model_arrays()
         if type(self).reachable_states is not RLDT.reachable_states:
             return not bool(arrays.rewards[self.reachable_states(state)].max() < threshold)
         transitions, rewards = arrays.transitions, arrays.rewards
-        if self._reaches_in is None or self._reaches_in[0] is not transitions or self._reaches_in[1] is not rewards:
-            self._reaches_answers, self._reaches_in = {}, (transitions, rewards)
+        searched = self._reaches_in
+        if searched is None or searched[0] is not transitions or searched[1] is not rewards:
+            # (The search reads float64 in C order: our models' rewards are, a student's are made so once.)
+            searched = self._reaches_in = (transitions, rewards, np.ascontiguousarray(rewards, dtype=np.float64))
+            self._reaches_answers = {}
         answer = self._reaches_answers.get(state)
         if answer is None:
-            seen = np.zeros(transitions.shape[1], dtype=np.bool_)
-            answer = reaches_reward(transitions, rewards, state, threshold, seen)
+            answer = self._search.reaches(transitions, searched[2], state, threshold)
             if not answer:  # the search saw every reachable state: keep them for the exploration bonus
                 if transitions is not self._reachable_in:
                     self._reachable, self._reachable_in = {}, transitions
-                self._reachable[state] = np.flatnonzero(seen)
+                self._reachable[state] = self._search.reached()
             self._reaches_answers[state] = answer
         return answer
 
