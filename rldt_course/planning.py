@@ -191,6 +191,9 @@ class ResumedValueIteration:
         self._transitions = None  # the continuing transitions last solved (None: nothing solved yet)
         self._rewards_given = None  # the rewards array last solved
         self._gamma = None
+        self._shapes = (n_rows, self.n_states), (self.n_states, self.n_actions)  # of the transitions and rewards
+        self._returned = None  # the Q the last solve returned, and its rows in the sweeps' order (a view)
+        self._returned_rows = None
         # (The compiled sweeps take these arrays at each call, which costs ~100 ns an array: those of one
         # length and type are rows of one array.)
         self._kept = np.zeros((2, n_rows))  # [0] Q after the last solve, row s * A + a; [1] the rewards it solved
@@ -234,7 +237,7 @@ class ResumedValueIteration:
         A warm start other than the last solve's Q starts afresh.  Returns a new array.
         """
         n_rows = self.n_states * self.n_actions
-        if transitions.shape != (n_rows, self.n_states) or rewards.shape != (self.n_states, self.n_actions):
+        if transitions.shape != self._shapes[0] or rewards.shape != self._shapes[1]:
             raise ValueError(f"the planner solves models of {self.n_states} states and {self.n_actions} actions: "
                              f"got transitions {transitions.shape} and rewards {rewards.shape}")
         if changed_from is None or self._transitions is None or self._gamma != gamma:
@@ -250,6 +253,8 @@ class ResumedValueIteration:
             how = _RESUME_SAME_REWARDS
         if initial_q is None:
             initial = np.zeros(n_rows)
+        elif initial_q is self._returned:  # (RL-DT's warm start; still compared bit for bit, in case it was changed)
+            initial = self._returned_rows
         else:
             initial = np.ascontiguousarray(initial_q, dtype=np.float64).reshape(-1)
         fixed = _NO_FIXED if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
@@ -269,6 +274,7 @@ class ResumedValueIteration:
             raise _not_converged(tolerance, max_iterations)
         self._transitions, self._rewards_given, self._gamma = transitions, rewards, gamma
         self.sweeps_ = sweeps
+        self._returned, self._returned_rows = q, q.reshape(-1)
         return q
 
 

@@ -445,6 +445,48 @@ def test_resumed_value_iteration_starts_afresh_when_it_cannot_resume():
         planner.solve(changed, rewards[:-1], tolerance=1e-8)
 
 
+def test_resumed_value_iteration_given_back_its_own_q_changed_in_place_starts_afresh():
+    """The planner reads the Q it returned, given back as the warm start, without a copy: its owner may have
+    changed it in place since, and then the solve is that of full sweeps from the changed values."""
+    from rldt_course.planning import ResumedValueIteration
+
+    matrix, rewards, fixed, initial = masked_problem(3)
+    n_states, n_actions = rewards.shape
+    no_mask = np.zeros_like(fixed)
+    planner = ResumedValueIteration(n_states, n_actions)
+    q = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=initial, changed_from=None)
+    kept = q.copy()
+    again = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=q, changed_rows=[], changed_from=matrix)
+    assert again is not q and np.array_equal(q, kept)  # a new array; the one given back is left as it was
+    for row in (0, 1):  # changed in place, then given back: full sweeps from what it holds now
+        again[row, row] += 1.0
+        expected, sweeps = reference_sweeps(matrix, rewards, 0.99, 1e-8, again, no_mask, 0.0)
+        solved = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=again, changed_rows=[], changed_from=matrix)
+        np.testing.assert_array_equal(solved.reshape(-1), expected)
+        assert planner.sweeps_ == sweeps
+        again = solved
+
+
+def test_reward_search_keeps_no_trace_between_searches_and_answers_as_reaches_reward():
+    """CHECK-POLICY's search with its scratch space kept: each answer and, after a False one, the states
+    reached are those of a fresh search (reaches_reward, reachable_states), in any order of questions."""
+    from rldt_course.planning import RewardSearch, reachable_states, reaches_reward
+
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        n_states, n_actions = int(rng.integers(2, 15)), int(rng.integers(1, 4))
+        matrix = sparse.csr_matrix((rng.random((n_states * n_actions, n_states)) < 0.12) * 1.0)
+        rewards = rng.normal(size=(n_states, n_actions))
+        search = RewardSearch(n_states)
+        for _ in range(3 * n_states):
+            state, threshold = int(rng.integers(n_states)), float(rng.normal(scale=1.5))
+            expected = reaches_reward(matrix, rewards, state, threshold, np.zeros(n_states, dtype=bool))
+            assert search.reaches(matrix, rewards, state, threshold) == expected
+            if not expected:
+                np.testing.assert_array_equal(search.reached(), reachable_states(matrix, state, n_actions))
+            assert not search._seen.any()  # nothing left marked for the next search
+
+
 def test_resumed_value_iteration_keeps_its_index_of_predecessors_through_many_changes():
     """The rows a change adds to the index of predecessors fill its list of additions, which is then
     indexed afresh (more entries than the model had at first: room made for them); exact throughout."""
