@@ -194,6 +194,7 @@ class ResumedValueIteration:
         self._shapes = (n_rows, self.n_states), (self.n_states, self.n_actions)  # of the transitions and rewards
         self._returned = None  # the Q the last solve returned, and its rows in the sweeps' order (a view)
         self._returned_rows = None
+        self._rewards_rows = None  # the rewards last solved in the sweeps' order, if that is a view of them
         # (The compiled sweeps take these arrays at each call, which costs ~100 ns an array: those of one
         # length and type are rows of one array.)
         self._kept = np.zeros((2, n_rows))  # [0] Q after the last solve, row s * A + a; [1] the rewards it solved
@@ -261,10 +262,14 @@ class ResumedValueIteration:
         indices = transitions.indices
         if len(indices) > len(self._predecessors):  # room to index the predecessors afresh (the index kept)
             self._predecessors = np.concatenate([self._predecessors, np.empty(2 * len(indices), dtype=np.int64)])
+        if rewards is self._rewards_given and self._rewards_rows is not None:  # (a view: it shows any change made)
+            rewards_rows = self._rewards_rows
+        else:
+            rewards_rows = np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1)
         q = np.empty((self.n_states, self.n_actions))
         self._transitions = self._rewards_given = None  # until the sweeps are done
         sweeps = _resumed_sweeps(
-            transitions.indptr, indices, transitions.data, np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1),
+            transitions.indptr, indices, transitions.data, rewards_rows,
             fixed, float(optimistic_value), float(gamma), float(tolerance), int(max_iterations), initial, changed, how,
             q, self._kept, self._values, self._fixed, self._fixed_value, self._counters, self._state_lists,
             self._row_lists, self._first, self._predecessors, self._additions)
@@ -275,6 +280,8 @@ class ResumedValueIteration:
         self._transitions, self._rewards_given, self._gamma = transitions, rewards, gamma
         self.sweeps_ = sweeps
         self._returned, self._returned_rows = q, q.reshape(-1)
+        if rewards_rows is not self._rewards_rows:  # kept if it reads the rewards' memory (not a converted copy)
+            self._rewards_rows = rewards_rows if np.may_share_memory(rewards_rows, rewards) else None
         return q
 
 

@@ -467,6 +467,25 @@ def test_resumed_value_iteration_given_back_its_own_q_changed_in_place_starts_af
         again = solved
 
 
+def test_resumed_value_iteration_reads_rewards_changed_in_place_given_again():
+    """Rewards given again by a caller that keeps no account of changes (no changed_from) may have been changed
+    in place: float64 ones are read through a view the planner keeps, others converted afresh; exact both ways."""
+    from rldt_course.planning import ResumedValueIteration
+
+    matrix, rewards, fixed, initial = masked_problem(4)
+    n_states, n_actions = rewards.shape
+    no_mask = np.zeros_like(fixed)
+    for given in (rewards.copy(), rewards.astype(np.float32)):
+        planner = ResumedValueIteration(n_states, n_actions)
+        q = planner.solve(matrix, given, tolerance=1e-8, initial_q=initial)
+        for row in range(3):
+            given[row, row % n_actions] += 2.0  # the same array, changed
+            expected, sweeps = reference_sweeps(matrix, given.astype(np.float64), 0.99, 1e-8, q, no_mask, 0.0)
+            q = planner.solve(matrix, given, tolerance=1e-8, initial_q=q)
+            np.testing.assert_array_equal(q.reshape(-1), expected)
+            assert planner.sweeps_ == sweeps
+
+
 def test_reward_search_keeps_no_trace_between_searches_and_answers_as_reaches_reward():
     """CHECK-POLICY's search with its scratch space kept: each answer and, after a False one, the states
     reached are those of a fresh search (reaches_reward, reachable_states), in any order of questions."""
