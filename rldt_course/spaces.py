@@ -160,7 +160,7 @@ class LastStateIndex:
         self.state_space = state_space
         self._observation = None
         self._index = -1
-        self._features = None  # the remembered observation's features
+        self._features = None  # the remembered observation's features, once asked for
         self._shape = (len(state_space.nvec),)  # what an observation array of the space looks like
         self._start = tuple(state_space.start) if any(state_space.start) else None  # None: counted from 0
 
@@ -168,21 +168,20 @@ class LastStateIndex:
         # (Made writeable since, an array that owns its data may have been changed: index it again.)
         if observation is self._observation and not observation.flags.writeable:
             return self._index
-        return self._read(observation)[1]
+        index = self.state_space.state_index(observation)
+        if type(observation) is np.ndarray and observation.base is None and not observation.flags.writeable:
+            self._observation, self._index, self._features = observation, index, None
+        return index
 
     def features(self, observation) -> tuple[tuple[int, ...], int]:
         """``(state_space.features(observation), its index)``, remembered as the index is (RL-DT's trees take features)."""
         if observation is self._observation and not observation.flags.writeable:
+            if self._features is None:
+                self._features = self.state_space.features(observation)
             return self._features, self._index
-        return self._read(observation)
-
-    def _read(self, observation) -> tuple[tuple[int, ...], int]:
-        """The features and the index of an observation not remembered; remembers it if it is read-only and its own.
-
-        What the environments return (an integer array of the right length inside the space) is
-        read in one pass of plain Python, the features and the index together; anything else goes
-        through ``state_space.features`` and ``index``, with their errors.
-        """
+        # Not remembered: what the environments return (an integer array of the right length inside the space)
+        # is read in one pass of plain Python, the features and the index together; anything else goes through
+        # state_space.features and index, with their errors.
         space = self.state_space
         found = None
         if type(observation) is np.ndarray and observation.dtype.kind in "iu" and observation.shape == self._shape:

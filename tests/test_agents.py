@@ -152,6 +152,38 @@ def test_state_index_is_index_of_features_with_the_same_errors():
             assert got == expected and type(got) is int
 
 
+def test_the_remembered_features_and_index_are_those_of_the_space_with_the_same_errors():
+    # RL-DT reads a new observation's features and index in one pass (LastStateIndex.features): they must be
+    # StateSpace.features and index of it, Python ints, with the same error where those raise.
+    from rldt_course.spaces import LastStateIndex, StateSpace
+
+    rng = np.random.default_rng(1)
+    for space in (StateSpace.from_gym(gym.spaces.MultiDiscrete([81, 10])),
+                  StateSpace.from_gym(gym.spaces.MultiDiscrete([4, 3, 5], start=[2, -1, 0])),
+                  StateSpace.from_gym(gym.spaces.Discrete(6, start=3)), StateSpace((7, 2))):
+        remembered = LastStateIndex(space)
+        low = np.asarray(space.start or (0,) * space.n_features)
+        for _ in range(300):
+            kind = rng.integers(5)
+            values = low + rng.integers(-2, np.asarray(space.nvec) + 2)
+            observation = (values.astype(np.uint8) if kind == 0 and values.min() >= 0 else
+                           values.astype(np.float64) if kind == 1 else
+                           int(values[0]) if kind == 2 and space.single else values)
+            if kind == 3 and isinstance(observation, np.ndarray):
+                observation.flags.writeable = False  # remembered, as the environments' observations are
+            try:
+                features = space.features(observation)
+                expected = (features, space.index(features))
+            except ValueError as error:
+                with pytest.raises(ValueError, match=re.escape(str(error))):
+                    remembered.features(observation)
+                continue
+            for _ in range(2):  # read, then remembered (if it is read-only)
+                got = remembered.features(observation)
+                assert got == expected and all(type(v) is int for v in got[0]) and type(got[1]) is int
+                assert remembered(observation) == expected[1]
+
+
 def test_an_observation_is_indexed_again_unless_it_is_the_same_read_only_array():
     """R-MAX, Q-LEARNING and RL-DT remember the index of the last read-only observation; anything that can
     change in place is indexed afresh."""
@@ -303,6 +335,28 @@ def test_check_policy_early_stopping_search_answers_as_the_whole_search(seed):
                 np.testing.assert_array_equal(agent.reachable_states(state), reachable)
             answers.add(expected)
     assert answers == {True, False}
+
+
+def test_check_policy_reads_a_models_rewards_of_any_layout_and_forgets_them_with_the_model():
+    """A model's rewards that are not float64 in C order (a student's model) are searched as numpy compares them,
+    and a new model (new arrays) is searched afresh, its answers and reachable states not mixed with the old."""
+    from rldt_course.planning import reachable_states
+
+    rng = np.random.default_rng(3)
+    n_states, n_actions = 12, 3
+    agent = RLDT(gym.spaces.Discrete(n_states), gym.spaces.Discrete(n_actions), rmax=20.0)
+    threshold = agent.explore_threshold * agent.rmax  # 8.0: 7.9 is below it, also in float32
+    for layout in ("float32", "fortran", "float64", "float32"):
+        arrays = _random_model(rng, n_states, n_actions, 0.15)
+        arrays.rewards = (arrays.rewards.astype(np.float32) if layout == "float32" else
+                          np.asfortranarray(arrays.rewards) if layout == "fortran" else arrays.rewards)
+        agent.model_arrays = lambda arrays=arrays: arrays
+        for state in range(n_states):
+            reachable = reachable_states(arrays.transitions, state, n_actions)
+            expected = not bool(arrays.rewards[reachable].max() < threshold)
+            assert agent.check_policy(state) == (not expected)
+            if not expected:
+                np.testing.assert_array_equal(agent.reachable_states(state), reachable)
 
 
 def test_check_policy_asks_a_subclass_for_its_reachable_states():
