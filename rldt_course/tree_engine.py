@@ -30,6 +30,9 @@ changes which tree is grown.
   when replaced subtrees fill most of the arrays, or a new outcome needs a column, the arrays are
   laid out again from themselves (``CompiledTree.rebuilt``), not from the Python nodes.
 * **Checks** of inputs and outcomes at the public boundary (``plain_input``, ``as_input_matrix``, ...).
+* **Views**: the arrays of ``TreeStatistics`` and ``CompiledTree`` that ``add_experience`` works on
+  are ``_Viewed`` attributes, so that ``rldt_course.tree_group`` may keep compiled views of them
+  (RL-DT's trees updated in one call) and learn when one was replaced.
 
 The compiled functions (numba, cached on disk after the first run) compute with integers or in
 the same order of operations as the numpy code they replaced, so results are bit-identical.
@@ -400,10 +403,10 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
         value = x[feature[node]]
         node = children[2 * node + (1 if (value >= low[node]) != (value > high[node]) else 0)]
         depth += 1
+    # One array for the whole walk (rows: node, went true, size, slot, n * gain, certain); add_along_path
+    # takes its rows as the arrays it fills (one allocation, not one per row: this runs at every add).
     walk = np.empty((6, depth), dtype=np.int64)
-    went_true = np.empty(depth, dtype=np.bool_)
-    slots = np.empty(depth, dtype=np.int64)
-    sizes = np.empty(depth, dtype=np.int64)
+    went_true, sizes, slots, gains, certain = walk[1], walk[2], walk[3], walk[4], walk[5]
     thresholds = np.empty(depth, dtype=np.float64)
     node = root
     for d in range(depth):
@@ -416,17 +419,10 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
         sizes[d] = node_size[node]
         thresholds[d] = max(float(TIE_TOLERANCE), min_gain * sizes[d] * FIXED_POINT_SCALE)
         node = children[2 * node + (1 if passes else 0)]
-    gains = np.empty(depth, dtype=np.int64)
-    certain = np.empty(depth, dtype=np.bool_)
     add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
                    thresholds, gains, certain)
     n_uncertain = 0
     for d in range(depth):
-        walk[1, d] = went_true[d]
-        walk[2, d] = sizes[d]
-        walk[3, d] = slots[d]
-        walk[4, d] = gains[d]
-        walk[5, d] = certain[d]
         n_uncertain += not certain[d]
     if n_uncertain == 0:  # most adds: every test on the path proved
         return walk, node, np.empty((0, 5), dtype=np.int64)
@@ -976,8 +972,57 @@ class GrownSubtree(NamedTuple):
 
 
 # --------------------------------------------------------------------------------------------
+# Arrays a compiled view holds
+# --------------------------------------------------------------------------------------------
+class _Viewed:
+    """An array attribute that a compiled view of its owner holds (``rldt_course.tree_group``).
+
+    The view shares the arrays' memory, so writes in place reach it; an array *replaced* (grown,
+    laid out again) would not, so assigning the attribute drops the owner's view (``_view``), to
+    be made again when next needed.  Reading is a plain attribute read: with no ``__get__``,
+    Python returns the instance's own value.
+    """
+
+    # How many times any viewed attribute of any object was assigned: while it stays the same, every view
+    # made before is current (a new CompiledTree or TreeStatistics assigns its arrays too).
+    assignments = 0
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __set__(self, instance: Any, value: Any) -> None:
+        attributes = instance.__dict__
+        attributes[self.name] = value
+        attributes["_view"] = None
+        _Viewed.assignments += 1
+
+
+def _viewed(*names: str):
+    """Class decorator: these attributes are ``_Viewed``, and the view is left out of pickles and copies."""
+
+    def decorate(cls: type) -> type:
+        for name in names:
+            descriptor = _Viewed()
+            descriptor.__set_name__(cls, name)
+            setattr(cls, name, descriptor)
+
+        def __getstate__(self) -> dict:
+            state = self.__dict__.copy()
+            state["_view"] = None  # compiled code's objects are made again, not copied
+            return state
+
+        cls.__getstate__ = __getstate__
+        return cls
+
+    return decorate
+
+
+# --------------------------------------------------------------------------------------------
 # Routing many inputs at once
 # --------------------------------------------------------------------------------------------
+# The arrays ``add_experience`` reads and writes (``tree_group`` keeps a compiled view of them).
+@_viewed("feature", "low", "high", "children", "is_leaf", "leaf_number", "slot", "size", "value", "numeric", "gain",
+         "first", "one_input", "leaf_of", "leaf_probabilities", "leaf_counts", "table_column")
 class CompiledTree:
     """The tree flattened into arrays: what ``C45Tree`` keeps of its nodes, and how it routes many inputs at once.
 
@@ -995,6 +1040,7 @@ class CompiledTree:
     """
 
     def __init__(self, outcomes: list[Hashable], node_types: tuple[type, type] | None = None) -> None:
+        self._view: Any = None  # a compiled view of the arrays (tree_group), dropped when one is replaced
         self.outcomes = np.array(outcomes)
         self.outcome_list = list(outcomes)  # the outcomes themselves (numpy may have converted them above)
         self.column = {outcome: k for k, outcome in enumerate(outcomes)}  # outcome -> its column
@@ -1107,7 +1153,9 @@ class CompiledTree:
         order = _preorder(self.children, self.is_leaf, self.root)
         n = len(order)
         new = CompiledTree(outcomes, self.node_types)
-        new._reserve(2 * n, 0)  # room for the subtrees spliced in next (not one array growth per splice)
+        # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 5n + 256 nodes, if
+        # the live ones stay about n), so that the splices do not grow the arrays on the way.
+        new._reserve(5 * n + 256, 0)
         number = np.full(self.n_nodes, -1, dtype=np.int64)
         number[order] = np.arange(n)
         is_leaf = self.is_leaf[order]
@@ -1122,11 +1170,12 @@ class CompiledTree:
         new.renumbered[self.leaf_number[leaves]] = np.arange(len(leaves))
         new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
         columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
-        new.leaf_probabilities = np.zeros((2 * len(leaves), len(outcomes)))
+        new.leaf_probabilities = np.zeros((5 * len(leaves) + 128, len(outcomes)))
         new.leaf_probabilities[:len(leaves), columns] = self.leaf_probabilities[self.leaf_number[leaves]]
-        new.leaf_counts = np.zeros((2 * len(leaves), len(outcomes)), dtype=np.int64)
+        new.leaf_counts = np.zeros((5 * len(leaves) + 128, len(outcomes)), dtype=np.int64)
         new.leaf_counts[:len(leaves), columns] = self.leaf_counts[self.leaf_number[leaves]]
-        new.reserve_experiences(self.n_experiences)
+        new.reserve_experiences(len(self.leaf_of))  # the same room for experiences to come
+        new.n_experiences = self.n_experiences
         holding = self.leaf_of[:self.n_experiences]
         new.leaf_of[:self.n_experiences] = np.where(holding >= 0, number[holding], -1)
         if self._objects is not None:
@@ -1260,7 +1309,7 @@ class CompiledTree:
     @property
     def mostly_unreachable(self) -> bool:
         """Whether replaced subtrees take most of the arrays (then flattening the tree again pays)."""
-        return self.n_unreachable > 64 + 2 * (self.n_nodes - self.n_unreachable)
+        return self.n_unreachable > 256 + 4 * (self.n_nodes - self.n_unreachable)
 
     # ---------------------------------------------------------------- routing
     def leaf_distribution(self, number: int) -> dict[Hashable, float]:
@@ -1438,6 +1487,10 @@ class Choice(NamedTuple):
     false_counts: np.ndarray
 
 
+# The arrays (and what they are made from: the layout, the outcomes, min_gain) that ``add_experience``
+# reads and writes (``tree_group`` keeps a compiled view of them).
+@_viewed("inputs", "rows", "outcome_column", "tables", "branch_counts", "margins", "xlogx", "_layout", "outcomes",
+         "min_gain")
 class TreeStatistics:
     """The experiences of one C4.5 tree and the count tables of its split nodes.
 
@@ -1460,6 +1513,7 @@ class TreeStatistics:
     """
 
     def __init__(self, min_gain: float) -> None:
+        self._view: Any = None  # a compiled view of the arrays (tree_group), dropped when one is replaced
         self.min_gain = min_gain
         self.n_experiences = 0
         self.n_features: int | None = None
