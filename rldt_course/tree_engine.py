@@ -1715,7 +1715,7 @@ class TreeStatistics:
         """
         layout = self._layout if self._layout is not None else self.layout()
         while True:
-            (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_slot, leaves) = _regrow_in_place(
+            (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_in_place(
                 compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                 compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
                 compiled.gain, compiled.first, compiled.one_input, compiled.leaf_probabilities,
@@ -1726,12 +1726,14 @@ class TreeStatistics:
                 layout.row_value, self.xlogx, float(self.min_gain))
             if status != NEEDS_ROOM:
                 break
-            # Rarely (the arrays double): make room, and grow again.
-            compiled._reserve(compiled.n_nodes + n_new, compiled.n_leaves + n_new_leaves)
-            self.reserve_tables(self.next_slot + next_slot)
+            n_fresh = next_or_fresh  # slots needed past next_slot
+            # Rarely: make room (node and leaf arrays both, with as much again to spare, so that the one
+            # not short now does not stop the next regrowth) and grow again.
+            compiled._reserve(2 * (compiled.n_nodes + n_new), 2 * (compiled.n_leaves + n_new_leaves))
+            self.reserve_tables(self.next_slot + n_fresh)
         if status == STAYS_A_LEAF:
             return None
-        self.n_free, self.next_slot = n_free, next_slot
+        self.n_free, self.next_slot = n_free, next_or_fresh
         compiled.n_unreachable += n_dead
         compiled.n_nodes += n_new
         compiled.n_leaves += n_new_leaves
