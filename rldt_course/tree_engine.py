@@ -535,7 +535,7 @@ def _members_under(children, is_leaf, leaf_of, n_experiences, top):  # pragma: n
 
 
 @njit
-def _old_subtree(children, is_leaf, leaf_of, n_experiences, top, added):  # pragma: no cover
+def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added):  # pragma: no cover
     """The subtree under node ``top`` that a regrowth replaces, as ``_grow_kernel`` reads it to keep its parts.
 
     Returns its experiences (ascending, as ``_members_under``) and its nodes numbered in pre-order
@@ -545,11 +545,11 @@ def _old_subtree(children, is_leaf, leaf_of, n_experiences, top, added):  # prag
     ``tainted``: the nodes on the path of experience ``added`` (-1: none), which the add that
     stored it counted but did not finish updating, so they may differ from their growth.
     """
-    local_of = np.full(is_leaf.shape[0], -1, dtype=np.int64)
-    old_node = np.empty(is_leaf.shape[0], dtype=np.int64)
-    old_parent = np.empty(is_leaf.shape[0], dtype=np.int64)
-    stack = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
-    parents = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
+    local_of = np.full(n_nodes, -1, dtype=np.int64)  # (the arrays have room for more nodes than there are)
+    old_node = np.empty(n_nodes, dtype=np.int64)
+    old_parent = np.empty(n_nodes, dtype=np.int64)
+    stack = np.empty(n_nodes + 1, dtype=np.int64)
+    parents = np.empty(n_nodes + 1, dtype=np.int64)
     stack[0], parents[0] = top, -1
     depth, n_old = 1, 0
     while depth > 0:
@@ -852,7 +852,7 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
     besides what they hold (nodes, leaves, slots past ``next_slot``).
     """
     members, local_of, old_node, old_parent, old_size, old_end, tainted = _old_subtree(
-        children, is_leaf, leaf_of, n_experiences, top, added)
+        children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     if added >= 0 and tainted[0]:
         _confirm_path(tainted, local_of[leaf_of[added]], old_node, old_parent, old_size, node_slot, node_gain,
                       leaf_number, leaf_counts, leaf_one_input, tables, margins, rows[added], min_gain)
@@ -872,7 +872,8 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
     if (n_nodes + n_new > feature.shape[0] or n_leaves + n_new_leaves > leaf_counts.shape[0]
             or next_slot + n_fresh > tables.shape[0]):
         return NEEDS_ROOM, top, 0, n_new, n_new_leaves, n_free, n_fresh, no_leaves
-    leaves, n_dead, dead_slots = _replaced_parts(children, is_leaf, leaf_number, node_slot, top, reused)
+    leaves, n_dead, dead_slots = _replaced_parts(is_leaf, leaf_number, node_slot, local_of, old_node, old_parent,
+                                                 reused)
     slots = np.empty(n_splits, dtype=np.int64)
     for s in range(n_splits):
         if n_free > 0:
@@ -1400,34 +1401,29 @@ def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slo
 
 
 @njit
-def _replaced_parts(children, is_leaf, leaf_number, node_slot, top, reused):  # pragma: no cover
-    """The leaf numbers under node ``top``, how many of its subtree's nodes are not kept (under no node of
-    ``reused``, see ``GrownSubtree``) and the slots of those splits."""
-    kept = np.zeros(is_leaf.shape[0], dtype=np.bool_)
+def _replaced_parts(is_leaf, leaf_number, node_slot, local_of, old_node, old_parent, reused):  # pragma: no cover
+    """The leaf numbers of the old subtree (``_old_subtree``), how many of its nodes are not kept (under no node
+    of ``reused``, see ``GrownSubtree``) and the slots of those splits."""
+    n_old = old_node.shape[0]
+    kept = np.zeros(n_old, dtype=np.bool_)
     for i in range(reused.shape[0]):
         if reused[i] >= 0:
-            kept[reused[i]] = True
-    stack = np.empty(is_leaf.shape[0] + 1, dtype=np.int64)
-    under_kept = np.empty(is_leaf.shape[0] + 1, dtype=np.bool_)
-    leaves = np.empty(is_leaf.shape[0], dtype=np.int64)
-    slots = np.empty(is_leaf.shape[0], dtype=np.int64)
-    stack[0], under_kept[0] = top, kept[top]
-    depth, n_leaves, n_dead, n_slots = 1, 0, 0, 0
-    while depth > 0:
-        depth -= 1
-        node, is_kept = stack[depth], under_kept[depth]
-        n_dead += not is_kept
+            kept[local_of[reused[i]]] = True
+    leaves = np.empty(n_old, dtype=np.int64)
+    slots = np.empty(n_old, dtype=np.int64)
+    n_leaves, n_dead, n_slots = 0, 0, 0
+    for j in range(n_old):  # pre-order: a parent before its children
+        node = old_node[j]
         if is_leaf[node]:
             leaves[n_leaves] = leaf_number[node]
             n_leaves += 1
-        else:
-            if not is_kept:
+        if old_parent[j] >= 0 and kept[old_parent[j]]:
+            kept[j] = True
+        if not kept[j]:
+            n_dead += 1
+            if not is_leaf[node]:
                 slots[n_slots] = node_slot[node]
                 n_slots += 1
-            false, true = children[2 * node], children[2 * node + 1]
-            stack[depth], under_kept[depth] = false, is_kept or kept[false]
-            stack[depth + 1], under_kept[depth + 1] = true, is_kept or kept[true]
-            depth += 2
     return leaves[:n_leaves].copy(), n_dead, slots[:n_slots].copy()
 
 
