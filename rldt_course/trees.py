@@ -461,7 +461,7 @@ class C45Tree:
         its place (under ``parent``, -1: the root); a leaf that grows into a leaf stays as it is."""
         compiled, statistics = self._compiled, self._statistics
         # The parts of the old subtree whose experiences did not change are kept as they are (the same
-        # experiences grow the same subtree), but on the path of the experience just added.
+        # experiences grow the same subtree); on the path of the experience just added, only what the add proved.
         splice = statistics.regrow(compiled, node, parent, went_true, added=statistics.n_experiences - 1)
         if splice is None:
             return
