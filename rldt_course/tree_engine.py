@@ -901,6 +901,21 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
 
 
 @njit
+def _regrow_viewed(statistics, tree, free, row_feature, row_value, n_nodes, n_leaves, n_experiences, top, parent,
+                   went_true, added, n_free, next_slot, n_rows, n_outcomes):  # pragma: no cover
+    """``_regrow_in_place`` with the arrays read from the compiled views of the statistics and the flattened tree
+    (``tree_group.statistics_view``, ``tree_group.tree_view``): one argument each instead of some thirty, each of
+    which a compiled call unpacks on its own (``TreeStatistics.regrow`` calls this while the views are current)."""
+    return _regrow_in_place(tree.feature, tree.low, tree.high, tree.children, tree.is_leaf, tree.leaf_number,
+                            tree.slot, tree.size, tree.value, tree.numeric, tree.gain, tree.first, tree.one_input,
+                            tree.leaf_probabilities, tree.leaf_counts, tree.leaf_of, tree.table_column, n_nodes,
+                            n_leaves, n_experiences, top, parent, went_true, added, statistics.tables,
+                            statistics.branch_counts, statistics.margins, free, n_free, next_slot, statistics.rows,
+                            statistics.outcome_column, statistics.inputs, n_rows, n_outcomes, statistics.order,
+                            statistics.block, row_feature, row_value, statistics.xlogx, statistics.min_gain)
+
+
+@njit
 def _confirm_path(tainted, leaf, old_node, old_parent, old_size, node_slot, node_gain, leaf_number, leaf_counts,
                   leaf_one_input, tables, margins, added_rows, min_gain):  # pragma: no cover
     """Clear ``tainted`` (see ``_old_subtree``) from the bottom of the added experience's path (old subtree
@@ -1711,15 +1726,23 @@ class TreeStatistics:
         """
         layout = self._layout if self._layout is not None else self.layout()
         while True:
-            (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_in_place(
-                compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
-                compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
-                compiled.gain, compiled.first, compiled.one_input, compiled.leaf_probabilities,
-                compiled.leaf_counts, compiled.leaf_of, compiled.table_column, compiled.n_nodes, compiled.n_leaves,
-                compiled.n_experiences, top, parent, went_true, added, self.tables, self.branch_counts,
-                self.margins, self._free, self.n_free, self.next_slot, self.rows, self.outcome_column, self.inputs,
-                len(self.row_feature), len(self.outcome_list), layout.order, layout.block, layout.row_feature,
-                layout.row_value, self.xlogx, float(self.min_gain))
+            view, compiled_view = self._view, compiled._view
+            if view is not None and compiled_view is not None and compiled.table_column is not None:
+                # The views are current (replacing an array drops them): the arrays in two arguments.
+                (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_viewed(
+                    view, compiled_view, self._free, layout.row_feature, layout.row_value, compiled.n_nodes,
+                    compiled.n_leaves, compiled.n_experiences, top, parent, went_true, added, self.n_free,
+                    self.next_slot, len(self.row_feature), len(self.outcome_list))
+            else:
+                (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_in_place(
+                    compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                    compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
+                    compiled.gain, compiled.first, compiled.one_input, compiled.leaf_probabilities,
+                    compiled.leaf_counts, compiled.leaf_of, compiled.table_column, compiled.n_nodes,
+                    compiled.n_leaves, compiled.n_experiences, top, parent, went_true, added, self.tables,
+                    self.branch_counts, self.margins, self._free, self.n_free, self.next_slot, self.rows,
+                    self.outcome_column, self.inputs, len(self.row_feature), len(self.outcome_list), layout.order,
+                    layout.block, layout.row_feature, layout.row_value, self.xlogx, float(self.min_gain))
             if status != NEEDS_ROOM:
                 break
             n_fresh = next_or_fresh  # slots needed past next_slot

@@ -237,3 +237,39 @@ def test_trees_of_a_group_may_differ_in_min_gain_and_in_what_they_saw():
     assert grouped[0].n_experiences_ != grouped[1].n_experiences_
     for a, b in zip(grouped, alone):
         _same_tree(a, b)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_a_regrowth_through_the_views_is_the_regrowth_without_them(seed, monkeypatch):
+    """While a group's views are current, a regrowth hands the arrays over in them (``_regrow_viewed``); the trees
+    are at every step the trees that regrow with the arrays one by one (trees alone keep no views)."""
+    from rldt_course import tree_engine
+
+    calls = {"viewed": 0, "one by one": 0}
+    viewed, one_by_one = tree_engine._regrow_viewed, tree_engine._regrow_in_place
+
+    def counted_viewed(*args):
+        calls["viewed"] += 1
+        return viewed(*args)
+
+    def counted_one_by_one(*args):
+        calls["one by one"] += 1
+        return one_by_one(*args)
+
+    monkeypatch.setattr(tree_engine, "_regrow_viewed", counted_viewed)
+    monkeypatch.setattr(tree_engine, "_regrow_in_place", counted_one_by_one)
+    rng = np.random.default_rng(seed)
+    grouped = [C45Tree() for _ in range(3)]
+    alone = [C45Tree() for _ in range(3)]
+    group = TreeGroup(grouped)
+    for i in range(500):
+        width = 2 + i // 60  # new values now and then: layouts rebuilt, views made again
+        x = (int(rng.integers(0, 3)), int(rng.integers(0, width)), int(rng.integers(0, 4)))
+        change = int(rng.integers(-1, 2)) if rng.random() < 0.25 else int(x[0] - 1)
+        outcomes = [change, float(x[1] == 0) - float(rng.random() < 0.1), bool(x[2] == 3 and x[0] == 0)]
+        assert group.add(x, outcomes) == [tree.add(x, y) for tree, y in zip(alone, outcomes)], i
+        for a, b in zip(grouped, alone):
+            _same_tree(a, b)
+    assert calls["viewed"] > 50 and calls["one by one"] > 50  # (the trees alone regrew one by one)
+    for tree in group.trees:
+        _views_hold_the_arrays(tree)
