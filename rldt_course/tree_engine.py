@@ -1170,8 +1170,9 @@ class CompiledTree:
         n = len(order)
         new = CompiledTree(outcomes, self.node_types)
         # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 5n + 256 nodes, if
-        # the live ones stay about n), so that the splices do not grow the arrays on the way.
-        new._reserve(5 * n + 256, 0)
+        # the live ones stay about n), and for the splice that crosses that line and the live nodes' growth on the
+        # way, so that the splices do not grow the arrays (a regrowth that finds them short is computed twice).
+        new._reserve(7 * n + 512, 0)
         number = np.full(self.n_nodes, -1, dtype=np.int64)
         number[order] = np.arange(n)
         is_leaf = self.is_leaf[order]
@@ -1186,9 +1187,9 @@ class CompiledTree:
         new.renumbered[self.leaf_number[leaves]] = np.arange(len(leaves))
         new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
         columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
-        new.leaf_probabilities = np.zeros((5 * len(leaves) + 128, len(outcomes)))
+        new.leaf_probabilities = np.zeros((7 * len(leaves) + 256, len(outcomes)))
         new.leaf_probabilities[:len(leaves), columns] = self.leaf_probabilities[self.leaf_number[leaves]]
-        new.leaf_counts = np.zeros((5 * len(leaves) + 128, len(outcomes)), dtype=np.int64)
+        new.leaf_counts = np.zeros((7 * len(leaves) + 256, len(outcomes)), dtype=np.int64)
         new.leaf_counts[:len(leaves), columns] = self.leaf_counts[self.leaf_number[leaves]]
         new.reserve_experiences(len(self.leaf_of))  # the same room for experiences to come
         new.n_experiences = self.n_experiences
@@ -1749,7 +1750,7 @@ class TreeStatistics:
             # Rarely: make room (node and leaf arrays both, with as much again to spare, so that the one
             # not short now does not stop the next regrowth) and grow again.
             compiled._reserve(2 * (compiled.n_nodes + n_new), 2 * (compiled.n_leaves + n_new_leaves))
-            self.reserve_tables(self.next_slot + n_fresh)
+            self.reserve_tables(2 * (self.next_slot + n_fresh))
         if status == STAYS_A_LEAF:
             return None
         self.n_free, self.next_slot = n_free, next_or_fresh

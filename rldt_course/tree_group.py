@@ -340,30 +340,36 @@ class TreeGroup:
             return [tree.add(x, y) for tree, y in zip(trees, outcomes)]
         if len(self._rows) != len(values):
             self._rows = np.zeros(len(values), dtype=np.int64)
-        as_floats = []
-        for y in outcomes:  # (_as_float, inline: this runs for every tree at every step)
-            kind = type(y)
+        statistics_of = self._statistics
+        # The compiled call's arguments in one pass over the trees (this runs for every tree at every step).
+        as_floats, roots, indexes = [], [], []
+        for y, compiled, statistics in zip(outcomes, compiled_trees, statistics_of):
+            kind = type(y)  # (_as_float, inline)
             if kind is float:
                 as_floats.append(y)
             elif (kind is int or kind is bool) and -_EXACT <= y <= _EXACT:
                 as_floats.append(float(y))
             else:
                 as_floats.append(math.nan)
+            roots.append(compiled.root)
+            indexes.append(statistics.n_experiences)
         results = self._results
-        statistics_of = self._statistics
-        _add_to_group(group, tuple(values), tuple(as_floats), tuple([compiled.root for compiled in compiled_trees]),
-                      tuple([statistics.n_experiences for statistics in statistics_of]), self._rows, results)
+        _add_to_group(group, tuple(values), tuple(as_floats), tuple(roots), tuple(indexes), self._rows, results)
         flags = []
-        for t, (found, node, parent, went_true, leaf) in enumerate(results.tolist()):
-            if found == NOT_ORDINARY:
-                flags.append(trees[t].add(x, outcomes[t]))
-                continue
-            # What TreeStatistics.store and C45Tree.add do besides the compiled call.
-            statistics, compiled = statistics_of[t], compiled_trees[t]
-            statistics.n_experiences = compiled.n_experiences = statistics.n_experiences + 1
-            if compiled.node_types is not None:  # (compiled.forget_objects(), inline)
-                compiled._objects = None
-            flags.append(False if found == LEAF_SAME else trees[t]._updated(found, node, parent, went_true != 0, leaf))
+        for tree, statistics, compiled, (found, node, parent, went_true, leaf), y in zip(
+                trees, statistics_of, compiled_trees, results.tolist(), outcomes):
+            if found == LEAF_SAME:  # (the most common: a pure leaf saw its outcome again)
+                statistics.n_experiences = compiled.n_experiences = statistics.n_experiences + 1
+                if compiled.node_types is not None:  # (compiled.forget_objects(), inline)
+                    compiled._objects = None
+                flags.append(False)
+            elif found == NOT_ORDINARY:
+                flags.append(tree.add(x, y))
+            else:  # what TreeStatistics.store and C45Tree.add do besides the compiled call
+                statistics.n_experiences = compiled.n_experiences = statistics.n_experiences + 1
+                if compiled.node_types is not None:
+                    compiled._objects = None
+                flags.append(tree._updated(found, node, parent, went_true != 0, leaf))
         return flags
 
     def _current_view(self) -> GroupView | None:
