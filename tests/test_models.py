@@ -417,3 +417,39 @@ def test_to_arrays_at_every_step_is_a_build_from_scratch(seed):
             np.testing.assert_array_equal(full.transitions.data, previous.transitions.data)
         previous, previous_fresh = arrays, fresh
     assert kept_rows > 100  # mostly rows made again, not the whole model
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_to_arrays_new_next_states_in_one_compiled_call_is_a_build_from_scratch(seed):
+    """The usual change (eq. 3 of a few rows, no new termination) whose rows keep their next states and
+    the one where some row's next states change (the general CSR update, in the same compiled call)
+    both give the arrays a build from scratch gives; the matrices handed out before are never modified."""
+    import copy
+
+    space, n_actions = StateSpace((6, 5)), 3
+    rng = np.random.default_rng(seed)
+    model = TreeModel(space, n_actions)
+    handed_out = []  # (matrix, copies of its arrays)
+    kinds = set()
+    previous = None
+    for _ in range(300):
+        model.add(*_noisy_experience(rng))
+        arrays = model.to_arrays()
+        if previous is not None and arrays is not previous and arrays.terminals is previous.terminals:
+            new, old = arrays.transitions, previous.transitions
+            kinds.add("same next states" if new.indices is old.indices else "other next states")
+        handed_out.append((arrays.transitions, [a.copy() for a in (arrays.transitions.indptr,
+                                                                   arrays.transitions.indices,
+                                                                   arrays.transitions.data)]))
+        previous = arrays
+    fresh = TreeModel(space, n_actions)
+    fresh.feature_trees_ = copy.deepcopy(model.feature_trees_)
+    fresh.reward_tree_ = copy.deepcopy(model.reward_tree_)
+    fresh.termination_tree_ = copy.deepcopy(model.termination_tree_)
+    full = fresh.to_arrays()
+    for name in ("indptr", "indices", "data"):
+        np.testing.assert_array_equal(getattr(previous.transitions, name), getattr(full.transitions, name))
+    for matrix, copies in handed_out:
+        for array, kept in zip((matrix.indptr, matrix.indices, matrix.data), copies):
+            np.testing.assert_array_equal(array, kept)
+    assert kinds == {"same next states", "other next states"}  # both ways were taken
