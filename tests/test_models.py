@@ -453,3 +453,38 @@ def test_to_arrays_new_next_states_in_one_compiled_call_is_a_build_from_scratch(
         for array, kept in zip((matrix.indptr, matrix.indices, matrix.data), copies):
             np.testing.assert_array_equal(array, kept)
     assert kinds == {"same next states", "other next states"}  # both ways were taken
+
+
+def test_to_arrays_of_a_student_tree_takes_the_general_path():
+    """A tree that is not our C45Tree is compared, not asked for its routing: the arrays equal our trees'."""
+    from rldt_course.trees import C45Tree
+
+    class StudentTree:  # our tree's predictions through the methods a student's tree has, nothing more
+        def __init__(self):
+            self._tree = C45Tree()
+
+        @property
+        def n_experiences_(self):
+            return self._tree.n_experiences_
+
+        def add(self, x, y):
+            return self._tree.add(x, y)
+
+        def predict_many(self, X):
+            return self._tree.predict_many(X)
+
+        def predict_mean_many(self, X):
+            return self._tree.predict_mean_many(X)
+
+    space, n_actions = StateSpace((6, 5)), 3
+    rng = np.random.default_rng(3)
+    ours, theirs = TreeModel(space, n_actions), TreeModel(space, n_actions, tree_factory=StudentTree)
+    for _ in range(150):
+        experience = _noisy_experience(rng)
+        ours.add(*experience)
+        theirs.add(*experience)
+        mine, student = ours.to_arrays(), theirs.to_arrays()
+        for name in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(mine.transitions, name), getattr(student.transitions, name))
+        np.testing.assert_array_equal(mine.rewards, student.rewards)
+        np.testing.assert_array_equal(mine.terminals, student.terminals)
