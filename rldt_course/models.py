@@ -389,15 +389,17 @@ class TreeModel:
         (``_eq3_and_csr``) unless rows are pending (too wide for the compiled pass or the padded rows)."""
         changes, offsets, absolute, probabilities = self._eq3_arguments()
         indptr, indices, data = self._csr
-        n_pending, indptr, indices, data = _eq3_and_csr(
+        new_data = np.empty(len(data))
+        n_pending, in_place = _eq3_and_csr(
             rows, self._next_features, absolute, changes, offsets, probabilities, self._nvec, self._strides,
             self._columns, self._probabilities, self._n_entries, self._pending, self._pending_counts, indptr,
-            indices, data, terminals, np.empty(len(data)))
+            indices, data, terminals, new_data)
         if n_pending:
             self._store_pending(rows, n_pending)
+        if not in_place:  # rows pending, or rows with other next states: the general update
             return self._continuing_transitions(terminals, rows)
-        self._csr = (indptr, indices, data)
-        return _csr_matrix(data, indices, indptr, (len(self._columns), self._n_states))
+        self._csr = (indptr, indices, new_data)
+        return _csr_matrix(new_data, indices, indptr, (len(self._columns), self._n_states))
 
     def _eq3_arguments(self) -> tuple:
         """What eq. 3 takes from the feature trees: (outcomes one after the other, where each tree's begin,
@@ -637,20 +639,18 @@ def _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, 
 def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
                  out_probabilities, out_n_entries, pending, pending_counts, indptr, indices, data, terminals,
                  new_data):  # pragma: no cover
-    """``_eq3_store``, then the continuing transitions' CSR arrays with the same rows made again:
-    (rows pending, indptr, indices, data).
+    """``_eq3_store``, then the continuing transitions' data with the same rows made again, in ``new_data``,
+    where that keeps the layout: (rows pending, whether ``new_data`` is the new data).
 
-    The usual change keeps every row's next states: ``indptr`` and ``indices`` stay (scipy's
-    matrix takes them as they are) and the data is written into ``new_data`` (arrays made here
-    cost more to hand back than to fill).  Where a row's next states changed, ``_updated_csr``
-    makes the arrays, in the same call (no second trip through Python).  With rows pending
-    nothing is made: the CSR arrays given are handed back, for the caller to store the pending
-    rows and call ``_updated_csr`` itself.
+    The usual change keeps every row's next states (``indptr`` and ``indices`` stay; scipy's
+    matrix takes them as they are), and arrays made here cost more to hand back than to fill.
+    With rows pending, or a row whose next states changed, ``new_data`` is not filled (False):
+    ``_updated_csr`` makes the arrays.
     """
     n_pending = _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
                            out_probabilities, out_n_entries, pending, pending_counts)
     if n_pending:
-        return n_pending, indptr, indices, data
+        return n_pending, False
     for t in range(rows.shape[0]):  # the same next states in every row made again?
         row = rows[t]
         scale = 1.0 - terminals[row]
@@ -658,12 +658,10 @@ def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec
         for j in range(out_n_entries[row]):
             if out_probabilities[row, j] * scale != 0.0:
                 if at == end or indices[at] != out_columns[row, j]:
-                    return (0, *_updated_csr(indptr, indices, data, rows, out_columns, out_probabilities,
-                                             out_n_entries, terminals))
+                    return 0, False
                 at += 1
         if at != end:
-            return (0, *_updated_csr(indptr, indices, data, rows, out_columns, out_probabilities, out_n_entries,
-                                     terminals))
+            return 0, False
     new_data[:] = data
     for t in range(rows.shape[0]):  # as _updated_csr writes them
         row = rows[t]
@@ -674,7 +672,7 @@ def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec
             if value != 0.0:
                 new_data[at] = value
                 at += 1
-    return 0, indptr, indices, new_data
+    return 0, True
 
 
 @njit
