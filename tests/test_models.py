@@ -420,10 +420,11 @@ def test_to_arrays_at_every_step_is_a_build_from_scratch(seed):
 
 
 @pytest.mark.parametrize("seed", range(2))
-def test_to_arrays_new_next_states_in_one_compiled_call_is_a_build_from_scratch(seed):
-    """The usual change (eq. 3 of a few rows, no new termination) whose rows keep their next states and
-    the one where some row's next states change (the general CSR update, in the same compiled call)
-    both give the arrays a build from scratch gives; the matrices handed out before are never modified."""
+def test_to_arrays_with_kept_or_new_next_states_is_a_build_from_scratch(seed):
+    """The usual change (eq. 3 of a few rows, no new termination) whose rows keep their next states (the
+    data written in place of a copy, ``_eq3_and_csr``) and the one where some row's next states change
+    (the general CSR update, ``_updated_csr``) both give the arrays a build from scratch gives; the
+    matrices handed out before are never modified."""
     import copy
 
     space, n_actions = StateSpace((6, 5)), 3
