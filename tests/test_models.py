@@ -417,3 +417,75 @@ def test_to_arrays_at_every_step_is_a_build_from_scratch(seed):
             np.testing.assert_array_equal(full.transitions.data, previous.transitions.data)
         previous, previous_fresh = arrays, fresh
     assert kept_rows > 100  # mostly rows made again, not the whole model
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_to_arrays_with_kept_or_new_next_states_is_a_build_from_scratch(seed):
+    """The usual change (eq. 3 of a few rows, no new termination) whose rows keep their next states (the
+    data written in place of a copy, ``_eq3_and_csr``) and the one where some row's next states change
+    (the general CSR update, ``_updated_csr``) both give the arrays a build from scratch gives; the
+    matrices handed out before are never modified."""
+    import copy
+
+    space, n_actions = StateSpace((6, 5)), 3
+    rng = np.random.default_rng(seed)
+    model = TreeModel(space, n_actions)
+    handed_out = []  # (matrix, copies of its arrays)
+    kinds = set()
+    previous = None
+    for _ in range(300):
+        model.add(*_noisy_experience(rng))
+        arrays = model.to_arrays()
+        if previous is not None and arrays is not previous and arrays.terminals is previous.terminals:
+            new, old = arrays.transitions, previous.transitions
+            kinds.add("same next states" if new.indices is old.indices else "other next states")
+        handed_out.append((arrays.transitions, [a.copy() for a in (arrays.transitions.indptr,
+                                                                   arrays.transitions.indices,
+                                                                   arrays.transitions.data)]))
+        previous = arrays
+    fresh = TreeModel(space, n_actions)
+    fresh.feature_trees_ = copy.deepcopy(model.feature_trees_)
+    fresh.reward_tree_ = copy.deepcopy(model.reward_tree_)
+    fresh.termination_tree_ = copy.deepcopy(model.termination_tree_)
+    full = fresh.to_arrays()
+    for name in ("indptr", "indices", "data"):
+        np.testing.assert_array_equal(getattr(previous.transitions, name), getattr(full.transitions, name))
+    for matrix, copies in handed_out:
+        for array, kept in zip((matrix.indptr, matrix.indices, matrix.data), copies):
+            np.testing.assert_array_equal(array, kept)
+    assert kinds == {"same next states", "other next states"}  # both ways were taken
+
+
+def test_to_arrays_of_a_student_tree_takes_the_general_path():
+    """A tree that is not our C45Tree is compared, not asked for its routing: the arrays equal our trees'."""
+    from rldt_course.trees import C45Tree
+
+    class StudentTree:  # our tree's predictions through the methods a student's tree has, nothing more
+        def __init__(self):
+            self._tree = C45Tree()
+
+        @property
+        def n_experiences_(self):
+            return self._tree.n_experiences_
+
+        def add(self, x, y):
+            return self._tree.add(x, y)
+
+        def predict_many(self, X):
+            return self._tree.predict_many(X)
+
+        def predict_mean_many(self, X):
+            return self._tree.predict_mean_many(X)
+
+    space, n_actions = StateSpace((6, 5)), 3
+    rng = np.random.default_rng(3)
+    ours, theirs = TreeModel(space, n_actions), TreeModel(space, n_actions, tree_factory=StudentTree)
+    for _ in range(150):
+        experience = _noisy_experience(rng)
+        ours.add(*experience)
+        theirs.add(*experience)
+        mine, student = ours.to_arrays(), theirs.to_arrays()
+        for name in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(mine.transitions, name), getattr(student.transitions, name))
+        np.testing.assert_array_equal(mine.rewards, student.rewards)
+        np.testing.assert_array_equal(mine.terminals, student.terminals)
