@@ -374,13 +374,22 @@ def _noisy_experience(rng: np.random.Generator):
     return state, action, reward, (x1, x2), terminated
 
 
+def _built_afresh(model: TreeModel) -> TreeModel:
+    """A model on deep copies of ``model``'s trees that has never been asked for its arrays (builds them from scratch)."""
+    import copy
+
+    fresh = TreeModel(model.state_space, model.n_actions)
+    fresh.feature_trees_ = copy.deepcopy(model.feature_trees_)
+    fresh.reward_tree_ = copy.deepcopy(model.reward_tree_)
+    fresh.termination_tree_ = copy.deepcopy(model.termination_tree_)
+    return fresh
+
+
 @pytest.mark.parametrize("seed", range(2))
 def test_to_arrays_at_every_step_is_a_build_from_scratch(seed):
     """After every experience the kept model equals one built afresh on copies of its trees, bit for bit;
     ``changed_rows`` are exactly the rows whose eq. 3 or termination changed (every row after a new
     outcome), and what did not change is the same array as before."""
-    import copy
-
     space, n_actions = StateSpace((6, 5)), 3
     rng = np.random.default_rng(seed)
     model = TreeModel(space, n_actions)
@@ -389,10 +398,7 @@ def test_to_arrays_at_every_step_is_a_build_from_scratch(seed):
     for _ in range(300):
         model.add(*_noisy_experience(rng))
         arrays = model.to_arrays()
-        fresh = TreeModel(space, n_actions)
-        fresh.feature_trees_ = copy.deepcopy(model.feature_trees_)
-        fresh.reward_tree_ = copy.deepcopy(model.reward_tree_)
-        fresh.termination_tree_ = copy.deepcopy(model.termination_tree_)
+        fresh = _built_afresh(model)
         full = fresh.to_arrays()
         for name in ("indptr", "indices", "data"):
             np.testing.assert_array_equal(getattr(arrays.transitions, name), getattr(full.transitions, name))
@@ -425,8 +431,6 @@ def test_to_arrays_with_kept_or_new_next_states_is_a_build_from_scratch(seed):
     data written in place of a copy, ``_eq3_and_csr``) and the one where some row's next states change
     (the general CSR update, ``_updated_csr``) both give the arrays a build from scratch gives; the
     matrices handed out before are never modified."""
-    import copy
-
     space, n_actions = StateSpace((6, 5)), 3
     rng = np.random.default_rng(seed)
     model = TreeModel(space, n_actions)
@@ -443,11 +447,7 @@ def test_to_arrays_with_kept_or_new_next_states_is_a_build_from_scratch(seed):
                                                                    arrays.transitions.indices,
                                                                    arrays.transitions.data)]))
         previous = arrays
-    fresh = TreeModel(space, n_actions)
-    fresh.feature_trees_ = copy.deepcopy(model.feature_trees_)
-    fresh.reward_tree_ = copy.deepcopy(model.reward_tree_)
-    fresh.termination_tree_ = copy.deepcopy(model.termination_tree_)
-    full = fresh.to_arrays()
+    full = _built_afresh(model).to_arrays()
     for name in ("indptr", "indices", "data"):
         np.testing.assert_array_equal(getattr(previous.transitions, name), getattr(full.transitions, name))
     for matrix, copies in handed_out:
