@@ -53,12 +53,16 @@ _EXACT = 2**53  # integers up to this are exactly floats: compared as floats, th
 # --------------------------------------------------------------------------------------------
 # The compiled views
 # --------------------------------------------------------------------------------------------
-@structref.register
-class StatisticsViewType(types.StructRef):
-    """numba's type of a ``StatisticsView``."""
+class _ViewType(types.StructRef):
+    """A view's numba type: its fields typed as the values they hold, not as literals."""
 
     def preprocess_fields(self, fields):
         return tuple((name, types.unliteral(kind)) for name, kind in fields)
+
+
+@structref.register
+class StatisticsViewType(_ViewType):
+    """numba's type of a ``StatisticsView``."""
 
 
 class StatisticsView(structref.StructRefProxy):
@@ -76,11 +80,8 @@ structref.define_boxing(StatisticsViewType, StatisticsView)
 
 
 @structref.register
-class TreeViewType(types.StructRef):
+class TreeViewType(_ViewType):
     """numba's type of a ``TreeView``."""
-
-    def preprocess_fields(self, fields):
-        return tuple((name, types.unliteral(kind)) for name, kind in fields)
 
 
 class TreeView(structref.StructRefProxy):
@@ -96,11 +97,8 @@ structref.define_boxing(TreeViewType, TreeView)
 
 
 @structref.register
-class GroupViewType(types.StructRef):
+class GroupViewType(_ViewType):
     """numba's type of a ``GroupView``."""
-
-    def preprocess_fields(self, fields):
-        return tuple((name, types.unliteral(kind)) for name, kind in fields)
 
 
 class GroupView(structref.StructRefProxy):

@@ -125,23 +125,33 @@ def test_a_sometimes_terminal_action_is_valued_exactly(agent_class):
     assert agent.q_[0, 1] == pytest.approx(0.0, abs=1e-9)
 
 
+def _shifted_and_plain_spaces():
+    """State spaces with and without shifted starts, one feature or several."""
+    from rldt_course.spaces import StateSpace
+
+    return [StateSpace.from_gym(gym.spaces.MultiDiscrete([81, 10])),
+            StateSpace.from_gym(gym.spaces.MultiDiscrete([4, 3, 5], start=[2, -1, 0])),
+            StateSpace.from_gym(gym.spaces.Discrete(6, start=3)), StateSpace((7, 2))]
+
+
+def _random_observations(space, rng, n_kinds: int, n: int = 300):
+    """(kind, observation) pairs inside and just outside ``space``: uint8 or float arrays, a plain int for a
+    one-feature space, or an int array (kinds 0, 1, 2, then the rest)."""
+    low = np.asarray(space.start or (0,) * space.n_features)
+    for _ in range(n):
+        kind = rng.integers(n_kinds)
+        values = low + rng.integers(-2, np.asarray(space.nvec) + 2)
+        yield kind, (values.astype(np.uint8) if kind == 0 and values.min() >= 0 else
+                     values.astype(np.float64) if kind == 1 else
+                     int(values[0]) if kind == 2 and space.single else values)
+
+
 def test_state_index_is_index_of_features_with_the_same_errors():
     # The agents' one-pass state_index must give index(features(o)) for every observation, and the
     # same error where that raises (outside the space, wrong length, floats, a shifted start).
-    from rldt_course.spaces import StateSpace
-
     rng = np.random.default_rng(0)
-    spaces_ = [StateSpace.from_gym(gym.spaces.MultiDiscrete([81, 10])),
-               StateSpace.from_gym(gym.spaces.MultiDiscrete([4, 3, 5], start=[2, -1, 0])),
-               StateSpace.from_gym(gym.spaces.Discrete(6, start=3)), StateSpace((7, 2))]
-    for space in spaces_:
-        low = np.asarray(space.start or (0,) * space.n_features)
-        for _ in range(300):
-            kind = rng.integers(4)
-            values = low + rng.integers(-2, np.asarray(space.nvec) + 2)
-            observation = (values.astype(np.uint8) if kind == 0 and values.min() >= 0 else
-                           values.astype(np.float64) if kind == 1 else
-                           int(values[0]) if kind == 2 and space.single else values)
+    for space in _shifted_and_plain_spaces():
+        for _, observation in _random_observations(space, rng, n_kinds=4):
             try:
                 expected = space.index(space.features(observation))
             except ValueError as error:
@@ -155,20 +165,12 @@ def test_state_index_is_index_of_features_with_the_same_errors():
 def test_the_remembered_features_and_index_are_those_of_the_space_with_the_same_errors():
     # RL-DT reads a new observation's features and index in one pass (LastStateIndex.features): they must be
     # StateSpace.features and index of it, Python ints, with the same error where those raise.
-    from rldt_course.spaces import LastStateIndex, StateSpace
+    from rldt_course.spaces import LastStateIndex
 
     rng = np.random.default_rng(1)
-    for space in (StateSpace.from_gym(gym.spaces.MultiDiscrete([81, 10])),
-                  StateSpace.from_gym(gym.spaces.MultiDiscrete([4, 3, 5], start=[2, -1, 0])),
-                  StateSpace.from_gym(gym.spaces.Discrete(6, start=3)), StateSpace((7, 2))):
+    for space in _shifted_and_plain_spaces():
         remembered = LastStateIndex(space)
-        low = np.asarray(space.start or (0,) * space.n_features)
-        for _ in range(300):
-            kind = rng.integers(5)
-            values = low + rng.integers(-2, np.asarray(space.nvec) + 2)
-            observation = (values.astype(np.uint8) if kind == 0 and values.min() >= 0 else
-                           values.astype(np.float64) if kind == 1 else
-                           int(values[0]) if kind == 2 and space.single else values)
+        for kind, observation in _random_observations(space, rng, n_kinds=5):
             if kind == 3 and isinstance(observation, np.ndarray):
                 observation.flags.writeable = False  # remembered, as the environments' observations are
             try:
