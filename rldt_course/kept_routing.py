@@ -64,6 +64,11 @@ class KeptRouting:
         self.counts = np.zeros(1, dtype=np.int64)
         self.moving = np.empty((2, n_rows), dtype=np.int64)  # scratch: the rows of one splice
         self.sort_flags = np.zeros(n_rows, dtype=np.bool_)  # scratch of sorting rows (all False between uses)
+        # Scratch for the usual single changed leaf and single splice, handed to the compiled code instead of
+        # arrays made for them at every update (numpy's small arrays cost more than filling these).
+        self.one_leaf = np.zeros(1, dtype=np.int64)
+        self.one_end = np.zeros(1, dtype=np.int64)
+        self.one_top = np.zeros(1, dtype=np.int64)
 
     def _room_for_leaves(self, n_leaves: int) -> None:
         """Room in ``head`` for ``n_leaves`` leaves (new leaves hold no rows yet)."""
@@ -81,7 +86,11 @@ class KeptRouting:
         the rows routed again by ``reroute`` take their leaf's distribution now.
         """
         compiled = self.compiled
-        changed = np.array(tuple(changed_leaves), dtype=np.int64) if changed_leaves else _NO_NUMBERS
+        if len(changed_leaves) == 1:  # (most updates)
+            changed = self.one_leaf
+            changed[0] = next(iter(changed_leaves))
+        else:
+            changed = np.array(tuple(changed_leaves), dtype=np.int64) if changed_leaves else _NO_NUMBERS
         if not splices:  # (most updates: fewer arrays to hand to the compiled code)
             return _refresh(compiled.leaf_probabilities, self.leaves, self.probabilities, self.head, self.link,
                             self.touched, self.marked, self.counts, self.sort_flags, changed)
@@ -90,7 +99,7 @@ class KeptRouting:
         return _update(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                        compiled.leaf_number, compiled.leaf_probabilities, self.X, self.leaves, self.probabilities,
                        self.head, self.link, self.touched, self.marked, self.counts, self.moving, self.sort_flags,
-                       *_spliced(splices), changed)
+                       *self._spliced(splices), changed)
 
     def reroute(self, splices: list[tuple[np.ndarray, int]]) -> None:
         """``update``'s routing of the rows in the splices' dead leaves alone, on the tree as it is; their
@@ -102,7 +111,7 @@ class KeptRouting:
             self._room_for_leaves(compiled.n_leaves)
         _move_rows(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                    compiled.leaf_number, self.X, self.leaves, self.head, self.link, self.touched, self.marked,
-                   self.counts, self.moving, self.sort_flags, *_spliced(splices))
+                   self.counts, self.moving, self.sort_flags, *self._spliced(splices))
 
     def renumber(self, compiled: Any) -> None:
         """Go on in ``compiled``, the tree laid out again (``CompiledTree.rebuilt``): the same leaves under new
@@ -117,14 +126,19 @@ class KeptRouting:
         self.head = head
         self.compiled = compiled
 
+    def _spliced(self, splices: list[tuple[np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The splices' dead leaves one after the other, where each splice's end, and the new subtrees' roots."""
+        if len(splices) == 1:  # the usual case, in the scratch arrays (read by the compiled call right after)
+            dead, top = splices[0]
+            self.one_end[0], self.one_top[0] = len(dead), top
+            return dead, self.one_end, self.one_top
+        return _spliced(splices)
+
 
 def _spliced(splices: list[tuple[np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The splices' dead leaves one after the other, where each splice's end, and the new subtrees' roots."""
+    """``KeptRouting._spliced`` for any number of splices, in new arrays."""
     if not splices:
         return _NO_NUMBERS, _NO_NUMBERS, _NO_NUMBERS
-    if len(splices) == 1:  # the usual case, without numpy's concatenation
-        dead, top = splices[0]
-        return dead, np.array([len(dead)], dtype=np.int64), np.array([top], dtype=np.int64)
     dead = np.concatenate([dead_leaves for dead_leaves, _ in splices])
     ends = np.cumsum([len(dead_leaves) for dead_leaves, _ in splices], dtype=np.int64)
     tops = np.array([top for _, top in splices], dtype=np.int64)

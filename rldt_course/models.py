@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass
+from itertools import compress
 
 import numpy as np
 import scipy.sparse as sparse
@@ -268,13 +269,11 @@ class TreeModel:
             flags = self._tree_group.add(x, outcomes)
         else:
             flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
-        changed = False
-        for key, flag in zip(self._tree_keys, flags):
-            if flag:
-                changed = True
-                self._stale.add(key)
         self.n_experiences_ += 1
-        return changed
+        if not any(flags):
+            return False
+        self._stale.update(compress(self._tree_keys, flags))  # what the trees that changed make stale
+        return True
 
     def predict(self, state, action: int) -> tuple[dict[tuple[int, ...], float], float, float]:
         """The model at one state-action: ({s': P(s' | s, a)} (eq. 3, continuing or not), R(s, a), P(end | s, a))."""
