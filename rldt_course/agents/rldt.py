@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
+from rldt_course.jit import njit
 from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
 from rldt_course.planning import GAMMA, ResumedValueIteration, RewardSearch, reachable_states
@@ -314,7 +315,11 @@ class RLDT:
     def _largest_reward(self, rewards: np.ndarray, optimistic: np.ndarray | None, optimism: float) -> float:
         """max |R(s, a)| of the planned model (``optimism`` where ``optimistic``), remembered while the rewards stay the same."""
         if self._largest_of is not rewards:
-            self._largest, self._largest_of = float(np.abs(rewards).max(initial=0.0)), rewards
+            if rewards.dtype == np.float64:  # (our models': one compiled pass, no array of |R| made)
+                largest = _largest_magnitude(rewards.reshape(-1))
+            else:
+                largest = float(np.abs(rewards).max(initial=0.0))
+            self._largest, self._largest_of = largest, rewards
         if optimistic is None or not optimistic.any():
             return self._largest
         if abs(optimism) >= self._largest:  # the bonus is the largest, whichever rewards it replaced
@@ -333,3 +338,13 @@ class RLDT:
         """Q(s, .) for one observation, as last computed."""
         return self.q_[self.state_space.state_index(observation)].copy()
 
+
+@njit
+def _largest_magnitude(values):  # pragma: no cover
+    """``numpy.abs(values).max(initial=0.0)`` for float64 ``values`` (NaN if one is NaN, as numpy's)."""
+    largest = 0.0
+    for value in values:
+        if value != value:
+            return value
+        largest = max(largest, abs(value))
+    return largest
