@@ -175,16 +175,16 @@ class LastStateIndex:
 
     def features(self, observation) -> tuple[tuple[int, ...], int]:
         """``(state_space.features(observation), its index)``, remembered as the index is (RL-DT's trees take features)."""
-        if observation is self._observation and not observation.flags.writeable:
-            if self._features is None:
-                self._features = self.state_space.features(observation)
+        if observation is self._observation and self._features is not None and not observation.flags.writeable:
             return self._features, self._index
-        # Not remembered: what the environments return (an integer array of the right length inside the space)
-        # is read in one pass of plain Python, the features and the index together; anything else goes through
-        # state_space.features and index, with their errors.
+        # Not remembered (or remembered by ``__call__``, without its features: an episode's first state): what the
+        # environments return (an integer array of the right length inside the space) is read in one pass of plain
+        # Python, the features and the index together; anything else goes through state_space.features and index,
+        # with their errors.
         space = self.state_space
         found = None
-        if type(observation) is np.ndarray and observation.dtype.kind in "iu" and observation.shape == self._shape:
+        is_array = type(observation) is np.ndarray
+        if is_array and observation.dtype.kind in "iu" and observation.shape == self._shape:
             values = observation.tolist()
             if self._start is not None:
                 values = [value - start for value, start in zip(values, self._start)]
@@ -198,7 +198,7 @@ class LastStateIndex:
         if found is None:
             features = space.features(observation)
             found = features, space.index(features)
-        if type(observation) is np.ndarray and observation.base is None and not observation.flags.writeable:
+        if is_array and observation.base is None and not observation.flags.writeable:
             self._observation, (self._features, self._index) = observation, found
         return found
 
