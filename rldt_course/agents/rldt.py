@@ -315,7 +315,7 @@ class RLDT:
     def _largest_reward(self, rewards: np.ndarray, optimistic: np.ndarray | None, optimism: float) -> float:
         """max |R(s, a)| of the planned model (``optimism`` where ``optimistic``), remembered while the rewards stay the same."""
         if self._largest_of is not rewards:
-            if rewards.dtype == np.float64:  # (our models': one compiled pass, no array of |R| made)
+            if type(rewards) is np.ndarray and rewards.dtype == np.float64:  # (our models': one compiled pass)
                 largest = _largest_magnitude(rewards.reshape(-1))
             else:
                 largest = float(np.abs(rewards).max(initial=0.0))
