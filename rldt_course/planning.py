@@ -627,9 +627,13 @@ def _backup_rows_in_place(indptr, indices, data, rewards, gamma, values, q, rows
     return change
 
 
-@njit
+@njit(inline="always")
 def _best_action_value(q, state, n_actions):  # pragma: no cover  (compiled)
-    """max over a of Q(state, a), eq. 1's max, with the first action winning ties as in numpy's max."""
+    """max over a of Q(state, a), eq. 1's max, with the first action winning ties as in numpy's max.
+
+    Inlined where it is called (numba's ``inline="always"``): left to LLVM, the sweeps of
+    ``_resumed_sweeps`` called it as a function, passing Q's array on the stack, for each state
+    whose value they check."""
     best = q[state * n_actions]
     for a in range(1, n_actions):
         if q[state * n_actions + a] > best:
