@@ -839,7 +839,11 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
             pending[:n_moved] = moved[:n_moved]
             counters[_N_PENDING] = n_moved
             counters[_SOLVED] = 1
-            q_out.reshape(n_rows)[:] = q
+            # (Copied in a loop: numba compiles the slice assignment ``[:] = q`` to a copy that checks every
+            # index for broadcasting, several times slower.)
+            q_rows = q_out.reshape(n_rows)
+            for row in range(n_rows):
+                q_rows[row] = q[row]
             return sweep
         if 4 * n_moved > n_states:
             # Many values moved: sweeping every live row is cheaper than finding the rows that depend on them.
