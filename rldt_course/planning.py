@@ -695,6 +695,8 @@ _NO_FIXED = np.zeros(0, dtype=np.bool_)
 _AFRESH, _RESUME, _RESUME_SAME_REWARDS = range(3)
 # ResumedValueIteration's counters.
 _SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED, _STAMP = range(7)
+# The rows compared at a time when looking for the few rewards that changed.
+_BLOCK = 64
 
 
 @njit
@@ -775,11 +777,20 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
             counters[_LIVE_STALE] = 1
         # ... their rewards, bit for bit (unless they are the rewards last solved) ...
         if not same_rewards:
+            # A few rows in thousands differ: each block of rows is compared without a branch (the loop
+            # runs vectorized), and row by row only where it differs.
             new_rewards, old_rewards = rewards.view(np.int64), kept_rewards.view(np.int64)
-            for row in range(n_rows):
-                if new_rewards[row] != old_rewards[row]:
-                    kept_rewards[row] = rewards[row]
-                    n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
+            for start in range(0, n_rows, _BLOCK):
+                end = min(start + _BLOCK, n_rows)
+                differ = 0
+                for row in range(start, end):
+                    differ |= new_rewards[row] ^ old_rewards[row]
+                if differ == 0:
+                    continue
+                for row in range(start, end):
+                    if new_rewards[row] != old_rewards[row]:
+                        kept_rewards[row] = rewards[row]
+                        n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
         # ... and whether they are fixed, at which value (none were, none are: nothing to compare).
         kept_value = kept_fixed_value[0]  # (bit for bit: a zero's sign too)
         value_changed = fixed_value != kept_value or math.copysign(1.0, fixed_value) != math.copysign(1.0, kept_value)
