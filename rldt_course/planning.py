@@ -874,8 +874,9 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
         stamp = counters[_STAMP]
         for i in range(n_moved):
             s = moved[i]
-            for k in range(first[s], first[s + 1]):
-                row = predecessors[k]
+            # (Positions taken as unsigned, as in _backup: no test for a negative index at each read.)
+            for k in range(np.uint64(first[s]), np.uint64(first[s + 1])):
+                row = np.uint64(predecessors[k])
                 if row_stamps[row] != stamp:
                     row_stamps[row] = stamp
                     rows[n_dirty] = row
