@@ -627,9 +627,13 @@ def _backup_rows_in_place(indptr, indices, data, rewards, gamma, values, q, rows
     return change
 
 
-@njit
+@njit(inline="always")
 def _best_action_value(q, state, n_actions):  # pragma: no cover  (compiled)
-    """max over a of Q(state, a), eq. 1's max, with the first action winning ties as in numpy's max."""
+    """max over a of Q(state, a), eq. 1's max, with the first action winning ties as in numpy's max.
+
+    Inlined where it is called (numba's ``inline="always"``): left to LLVM, the sweeps of
+    ``_resumed_sweeps`` called it as a function, passing Q's array on the stack, for each state
+    whose value they check."""
     best = q[state * n_actions]
     for a in range(1, n_actions):
         if q[state * n_actions + a] > best:
@@ -691,6 +695,8 @@ _NO_FIXED = np.zeros(0, dtype=np.bool_)
 _AFRESH, _RESUME, _RESUME_SAME_REWARDS = range(3)
 # ResumedValueIteration's counters.
 _SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED, _STAMP = range(7)
+# The rows compared at a time when looking for the few rewards that changed.
+_BLOCK = 64
 
 
 @njit
@@ -771,11 +777,20 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
             counters[_LIVE_STALE] = 1
         # ... their rewards, bit for bit (unless they are the rewards last solved) ...
         if not same_rewards:
+            # A few rows in thousands differ: each block of rows is compared without a branch (the loop
+            # runs vectorized), and row by row only where it differs.
             new_rewards, old_rewards = rewards.view(np.int64), kept_rewards.view(np.int64)
-            for row in range(n_rows):
-                if new_rewards[row] != old_rewards[row]:
-                    kept_rewards[row] = rewards[row]
-                    n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
+            for start in range(0, n_rows, _BLOCK):
+                end = min(start + _BLOCK, n_rows)
+                differ = 0
+                for row in range(start, end):
+                    differ |= new_rewards[row] ^ old_rewards[row]
+                if differ == 0:
+                    continue
+                for row in range(start, end):
+                    if new_rewards[row] != old_rewards[row]:
+                        kept_rewards[row] = rewards[row]
+                        n_dirty = _mark(row, rows, row_stamps, stamp, n_dirty)
         # ... and whether they are fixed, at which value (none were, none are: nothing to compare).
         kept_value = kept_fixed_value[0]  # (bit for bit: a zero's sign too)
         value_changed = fixed_value != kept_value or math.copysign(1.0, fixed_value) != math.copysign(1.0, kept_value)
@@ -835,7 +850,11 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
             pending[:n_moved] = moved[:n_moved]
             counters[_N_PENDING] = n_moved
             counters[_SOLVED] = 1
-            q_out.reshape(n_rows)[:] = q
+            # (Copied in a loop: numba compiles the slice assignment ``[:] = q`` to a copy that checks every
+            # index for broadcasting, several times slower.)
+            q_rows = q_out.reshape(n_rows)
+            for row in range(n_rows):
+                q_rows[row] = q[row]
             return sweep
         if 4 * n_moved > n_states:
             # Many values moved: sweeping every live row is cheaper than finding the rows that depend on them.
@@ -855,8 +874,9 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
         stamp = counters[_STAMP]
         for i in range(n_moved):
             s = moved[i]
-            for k in range(first[s], first[s + 1]):
-                row = predecessors[k]
+            # (Positions taken as unsigned, as in _backup: no test for a negative index at each read.)
+            for k in range(np.uint64(first[s]), np.uint64(first[s + 1])):
+                row = np.uint64(predecessors[k])
                 if row_stamps[row] != stamp:
                     row_stamps[row] = stamp
                     rows[n_dirty] = row
