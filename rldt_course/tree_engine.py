@@ -304,16 +304,17 @@ def _search_nodes(tables, slots, n_outcomes, sizes, order, block, xlogx, min_gai
     thresholds = np.empty(n, dtype=np.float64)
     for p in range(n):
         thresholds[p] = max(float(TIE_TOLERANCE), min_gain * sizes[p] * FIXED_POINT_SCALE)
-    found = np.zeros(n, dtype=np.bool_)
-    position = np.zeros(n, dtype=np.int64)
-    numeric = np.zeros(n, dtype=np.bool_)
-    gain = np.zeros(n, dtype=np.int64)
-    margin = np.zeros(n, dtype=np.int64)
-    true_counts = np.zeros((n, n_outcomes), dtype=np.int64)
-    totals = np.zeros((n, n_outcomes), dtype=np.int64)
+    # The kernel writes every entry of its outputs and scratch: one allocation per kind of array, each row of
+    # it one output (this runs at every add that searches a node).
+    flags = np.empty((2, n), dtype=np.bool_)
+    found, numeric = flags[0], flags[1]
+    chosen = np.empty((3, n), dtype=np.int64)
+    position, gain, margin = chosen[0], chosen[1], chosen[2]
+    counts = np.empty((2, n, n_outcomes), dtype=np.int64)
+    scratch = np.empty(2 * order.shape[0] + n_outcomes, dtype=np.int64)
     _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds, found, position, numeric,
-                        gain, margin, true_counts, totals, np.empty(2 * order.shape[0], dtype=np.int64),
-                        np.empty(n_outcomes, dtype=np.int64))
+                        gain, margin, counts[0], counts[1], scratch[:2 * order.shape[0]],
+                        scratch[2 * order.shape[0]:])
     packed = np.empty((n, 5), dtype=np.int64)
     for p in range(n):
         packed[p, 0] = found[p]
@@ -329,12 +330,13 @@ def _search_nodes(tables, slots, n_outcomes, sizes, order, block, xlogx, min_gai
 # --------------------------------------------------------------------------------------------
 @njit
 def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
-                   thresholds, gains, certain):  # pragma: no cover
+                   min_gain, gains, certain):  # pragma: no cover
     """Count one experience (table rows ``rows``, outcome ``column``) at each split of its path.
 
     For each node on the path: add it to the node's count table and to the branch it went to,
     compute the exact n * gain of the node's test (``gains``) and whether the test provably
-    still wins (``certain``), lowering the stored margin by the bound:
+    still wins (``certain``: it still gains more than ``min_gain`` and the bound keeps it ahead),
+    lowering the stored margin by the bound:
 
     For any candidate test c, n * gain(c) = H_parent - S(c), where S(c) is the sum of h(counts)
     over c's two branches.  The lead of the chosen test b over c is S(c) - S(b).  One more
@@ -378,7 +380,8 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
         gains[d] = parent - children
         margin = margins[slot] - cost - ROUNDING
         margins[slot] = margin
-        certain[d] = (not new_value) and margin > TIE_TOLERANCE and gains[d] > thresholds[d]
+        threshold = max(float(TIE_TOLERANCE), min_gain * sizes[d] * FIXED_POINT_SCALE)
+        certain[d] = (not new_value) and margin > TIE_TOLERANCE and gains[d] > threshold
 
 
 
@@ -407,7 +410,6 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
     # takes its rows as the arrays it fills (one allocation, not one per row: this runs at every add).
     walk = np.empty((6, depth), dtype=np.int64)
     went_true, sizes, slots, gains, certain = walk[1], walk[2], walk[3], walk[4], walk[5]
-    thresholds = np.empty(depth, dtype=np.float64)
     node = root
     for d in range(depth):
         value = x[feature[node]]
@@ -417,17 +419,16 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
         node_size[node] += 1
         slots[d] = node_slot[node]
         sizes[d] = node_size[node]
-        thresholds[d] = max(float(TIE_TOLERANCE), min_gain * sizes[d] * FIXED_POINT_SCALE)
         node = children[2 * node + (1 if passes else 0)]
     add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
-                   thresholds, gains, certain)
+                   min_gain, gains, certain)
     n_uncertain = 0
     for d in range(depth):
         n_uncertain += not certain[d]
-    if n_uncertain == 0:  # most adds: every test on the path proved
-        return walk, node, np.empty((0, 5), dtype=np.int64)
-    to_search = np.empty(n_uncertain, dtype=np.int64)
-    sizes_searched = np.empty(n_uncertain, dtype=np.int64)
+    if n_uncertain == 0:  # most adds: every test on the path proved, nothing searched (no rows: a view, not
+        return walk, node, walk[:0]  # an allocation)
+    searched = np.empty((2, n_uncertain), dtype=np.int64)  # (rows: slot, size; one allocation)
+    to_search, sizes_searched = searched[0], searched[1]
     p = 0
     for d in range(depth):
         if not certain[d]:

@@ -214,9 +214,8 @@ def tree_view(compiled: CompiledTree) -> TreeView | None:
 # The compiled call
 # --------------------------------------------------------------------------------------------
 @njit
-def _row_of_value(view, f, value):  # pragma: no cover
+def _row_of_value(block, order, value_of_row, f, value):  # pragma: no cover
     """The table row of input ``f`` = ``value`` (-1: a value the tree has not seen), by bisection of the layout."""
-    block, order, value_of_row = view.block, view.order, view.value_of_row
     if f + 1 >= block.shape[0]:
         return -1
     low, high = block[f], block[f + 1]
@@ -238,51 +237,61 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
     ``rows`` is scratch for one input's table rows.  Per tree, ``results[t]`` is
     ``add_experience``'s (what was found, node, parent, true branch, leaf number), or ``NOT_ORDINARY``
     first when the tree was left untouched.  Each tree is checked fully before it is written to.
+    Returns whether every tree found ``LEAF_SAME`` (the most common step: nothing else to do).
     """
     d = rows.shape[0]
+    every_statistics, every_tree = group.statistics, group.trees
+    n_same = 0
     for t in range(results.shape[0]):
-        statistics = group.statistics[t]
-        tree = group.trees[t]
         results[t, 0] = NOT_ORDINARY
+        # Each field read once (every read of a view's field counts a reference to its array, and this
+        # runs for every tree at every step).
+        statistics = every_statistics[t]
+        tree = every_tree[t]
         index = indexes[t]
-        n_outcomes = statistics.outcome_values.shape[0]
+        inputs, xlogx, outcome_values = statistics.inputs, statistics.xlogx, statistics.outcome_values
+        leaf_of, table_column = tree.leaf_of, tree.table_column
+        n_outcomes = outcome_values.shape[0]
         # Room in the buffers, and no column missing in the flattened tree (store and add would make them).
-        if (statistics.inputs.shape[1] != d or index >= statistics.inputs.shape[0]
-                or index + 1 >= statistics.xlogx.shape[0] or index >= tree.leaf_of.shape[0]
-                or tree.n_columns != n_outcomes or tree.table_column.shape[0] != n_outcomes):
+        if (inputs.shape[1] != d or index >= inputs.shape[0] or index + 1 >= xlogx.shape[0]
+                or index >= leaf_of.shape[0] or tree.n_columns != n_outcomes or table_column.shape[0] != n_outcomes):
             continue
         column = -1
         for k in range(n_outcomes):
-            if statistics.outcome_values[k] == outcomes[t]:
+            if outcome_values[k] == outcomes[t]:
                 column = k
                 break
         if column < 0:  # a new outcome (or one to check the careful way)
             continue
+        order, block, value_of_row = statistics.order, statistics.block, statistics.value_of_row
         seen = True
         for f in range(d):
-            rows[f] = _row_of_value(statistics, f, x[f])
+            rows[f] = _row_of_value(block, order, value_of_row, f, x[f])
             if rows[f] < 0:  # a new input value
                 seen = False
                 break
         if not seen:
             continue
         # TreeStatistics.store's writes, then C45Tree.add's compiled bookkeeping.
+        input_rows, outcome_column = statistics.rows, statistics.outcome_column
         for f in range(d):
-            statistics.inputs[index, f] = x[f]
-            statistics.rows[index, f] = rows[f]
-        statistics.outcome_column[index] = column
+            inputs[index, f] = x[f]
+            input_rows[index, f] = rows[f]
+        outcome_column[index] = column
         found, node, parent, went_true, leaf = add_experience(
             tree.feature, tree.low, tree.high, tree.children, tree.is_leaf, tree.leaf_number, tree.slot, tree.size,
             tree.value, tree.numeric, tree.gain, tree.first, tree.one_input, tree.leaf_counts,
-            tree.leaf_probabilities, tree.leaf_of, tree.table_column, roots[t], statistics.inputs, index,
-            statistics.tables, statistics.branch_counts, statistics.margins, statistics.rows,
-            statistics.outcome_column, n_outcomes, statistics.xlogx, statistics.min_gain, statistics.order,
-            statistics.block, statistics.feature_of_row, statistics.value_of_row)
+            tree.leaf_probabilities, leaf_of, table_column, roots[t], inputs, index,
+            statistics.tables, statistics.branch_counts, statistics.margins, input_rows,
+            outcome_column, n_outcomes, xlogx, statistics.min_gain, order,
+            block, statistics.feature_of_row, value_of_row)
         results[t, 0] = found
         results[t, 1] = node
         results[t, 2] = parent
         results[t, 3] = went_true
         results[t, 4] = leaf
+        n_same += found == LEAF_SAME
+    return n_same == results.shape[0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -329,7 +338,8 @@ class TreeGroup:
         trees = self.trees
         if len(outcomes) != len(trees):
             raise ValueError(f"got {len(outcomes)} outcomes for {len(trees)} trees: give one outcome per tree")
-        values = plain_input(x, trees[0]._statistics.n_features)
+        statistics_of = self._statistics
+        values = plain_input(x, statistics_of[0].n_features)
         compiled_trees = [tree._compiled for tree in trees]
         group = None
         if values is not None and None not in compiled_trees:  # else checked the careful way, or a first add
@@ -338,21 +348,28 @@ class TreeGroup:
             return [tree.add(x, y) for tree, y in zip(trees, outcomes)]
         if len(self._rows) != len(values):
             self._rows = np.zeros(len(values), dtype=np.int64)
-        statistics_of = self._statistics
-        # The compiled call's arguments in one pass over the trees (this runs for every tree at every step).
-        as_floats, roots, indexes = [], [], []
-        for y, compiled, statistics in zip(outcomes, compiled_trees, statistics_of):
-            kind = type(y)  # (_as_float, inline)
+        # The compiled call's arguments (this runs for every tree at every step): each outcome as a float
+        # (_as_float, inline), each tree's root and the index its experience gets.
+        as_floats = []
+        for y in outcomes:
+            kind = type(y)
             if kind is float:
                 as_floats.append(y)
             elif (kind is int or kind is bool) and -_EXACT <= y <= _EXACT:
                 as_floats.append(float(y))
             else:
                 as_floats.append(math.nan)
-            roots.append(compiled.root)
-            indexes.append(statistics.n_experiences)
+        roots = tuple([compiled.root for compiled in compiled_trees])
+        indexes = [statistics.n_experiences for statistics in statistics_of]
         results = self._results
-        _add_to_group(group, tuple(values), tuple(as_floats), tuple(roots), tuple(indexes), self._rows, results)
+        if _add_to_group(group, tuple(values), tuple(as_floats), roots, tuple(indexes), self._rows, results):
+            # Every tree's experience reached a pure leaf of its outcome (the most common step): what
+            # TreeStatistics.store and C45Tree.add do besides the compiled call, and no prediction changed.
+            for statistics, compiled, index in zip(statistics_of, compiled_trees, indexes):
+                statistics.n_experiences = compiled.n_experiences = index + 1
+                if compiled.node_types is not None:  # (compiled.forget_objects(), inline)
+                    compiled._objects = None
+            return [False] * len(trees)
         flags = []
         for tree, statistics, compiled, (found, node, parent, went_true, leaf), y in zip(
                 trees, statistics_of, compiled_trees, results.tolist(), outcomes):
