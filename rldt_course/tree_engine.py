@@ -385,26 +385,61 @@ def add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows
 
 
 
-@njit
-def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, inputs, index, tables,
-                   branch_counts, margins, input_rows, outcome_column, n_outcomes, xlogx, min_gain, order,
-                   block):  # pragma: no cover
-    """Walk experience ``index`` down the flattened tree, count it at every split on the way, and
-    search again the splits whose test is not proved to win.
+class _TreeArrays(NamedTuple):
+    """The arrays of a ``CompiledTree`` an add reads and writes, by the names of its compiled view's fields."""
 
-    Returns one array of rows, per split node of the path: its node number, the branch taken
-    (1: true), its size, its slot, the n * gain of its test and whether the test provably still
-    wins (``add_along_path``); then the leaf reached; then the search (``_search_nodes``, layout
-    ``order``, ``block``) of the unproved splits, in path order.
-    """
-    x = inputs[index]
-    rows = input_rows[index]
-    column = outcome_column[index]
+    feature: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    children: np.ndarray
+    is_leaf: np.ndarray
+    leaf_number: np.ndarray
+    slot: np.ndarray
+    size: np.ndarray
+    value: np.ndarray
+    numeric: np.ndarray
+    gain: np.ndarray
+    first: np.ndarray
+    one_input: np.ndarray
+    leaf_counts: np.ndarray
+    leaf_probabilities: np.ndarray
+    leaf_of: np.ndarray
+    table_column: np.ndarray
+
+
+class _StatisticsArrays(NamedTuple):
+    """The arrays (and layout, ``min_gain``) of a ``TreeStatistics`` an add reads and writes, by the names of
+    its compiled view's fields."""
+
+    inputs: np.ndarray
+    rows: np.ndarray
+    outcome_column: np.ndarray
+    tables: np.ndarray
+    branch_counts: np.ndarray
+    margins: np.ndarray
+    xlogx: np.ndarray
+    order: np.ndarray
+    block: np.ndarray
+    feature_of_row: np.ndarray
+    value_of_row: np.ndarray
+    min_gain: float
+
+
+# The add itself is written once, on two objects holding the arrays (``tree``, ``statistics``): the compiled
+# views ``tree_group`` keeps, or the tuples ``walk_and_count`` and ``add_experience`` make of their arguments
+# (``_arrays``).
+# Each array is read where it is used: an array handed on from call to call is counted (a reference taken
+# and dropped) at every call it passes through, and this runs for every tree at every step.
+@njit
+def walk_and_count_viewed(tree, statistics, root, index, n_outcomes):  # pragma: no cover
+    """``walk_and_count`` on the arrays of ``tree`` and ``statistics`` (see ``add_experience_viewed``)."""
+    inputs = statistics.inputs
+    column = statistics.outcome_column[index]
     depth = 0
     node = root
-    while not is_leaf[node]:
-        value = x[feature[node]]
-        node = children[2 * node + (1 if (value >= low[node]) != (value > high[node]) else 0)]
+    while not tree.is_leaf[node]:
+        value = inputs[index, tree.feature[node]]
+        node = tree.children[2 * node + (1 if (value >= tree.low[node]) != (value > tree.high[node]) else 0)]
         depth += 1
     # One array for the whole walk (rows: node, went true, size, slot, n * gain, certain); add_along_path
     # takes its rows as the arrays it fills (one allocation, not one per row: this runs at every add).
@@ -412,16 +447,16 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
     went_true, sizes, slots, gains, certain = walk[1], walk[2], walk[3], walk[4], walk[5]
     node = root
     for d in range(depth):
-        value = x[feature[node]]
-        passes = (value >= low[node]) != (value > high[node])
+        value = inputs[index, tree.feature[node]]
+        passes = (value >= tree.low[node]) != (value > tree.high[node])
         walk[0, d] = node
         went_true[d] = passes
-        node_size[node] += 1
-        slots[d] = node_slot[node]
-        sizes[d] = node_size[node]
-        node = children[2 * node + (1 if passes else 0)]
-    add_along_path(tables, branch_counts, margins, slots, sizes, went_true, rows, column, n_outcomes, xlogx,
-                   min_gain, gains, certain)
+        tree.size[node] += 1
+        slots[d] = tree.slot[node]
+        sizes[d] = tree.size[node]
+        node = tree.children[2 * node + (1 if passes else 0)]
+    add_along_path(statistics.tables, statistics.branch_counts, statistics.margins, slots, sizes, went_true,
+                   statistics.rows[index], column, n_outcomes, statistics.xlogx, statistics.min_gain, gains, certain)
     n_uncertain = 0
     for d in range(depth):
         n_uncertain += not certain[d]
@@ -435,13 +470,102 @@ def walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, 
             to_search[p] = slots[d]
             sizes_searched[p] = sizes[d]
             p += 1
-    return walk, node, _search_nodes(tables, to_search, n_outcomes, sizes_searched, order, block, xlogx, min_gain)
+    return walk, node, _search_nodes(statistics.tables, to_search, n_outcomes, sizes_searched, statistics.order,
+                                     statistics.block, statistics.xlogx, statistics.min_gain)
+
+
+@njit
+def _arrays(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value, node_numeric,
+             node_gain, leaf_first, leaf_one_input, leaf_counts, leaf_probabilities, leaf_of, table_column, inputs,
+             tables, branch_counts, margins, input_rows, outcome_column, xlogx, min_gain, order, block,
+             feature_of_row, value_of_row):  # pragma: no cover
+    """The arrays as the two tuples ``walk_and_count_viewed`` and ``add_experience_viewed`` read."""
+    return (_TreeArrays(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
+                        node_numeric, node_gain, leaf_first, leaf_one_input, leaf_counts, leaf_probabilities, leaf_of,
+                        table_column),
+            _StatisticsArrays(inputs, input_rows, outcome_column, tables, branch_counts, margins, xlogx, order, block,
+                              feature_of_row, value_of_row, min_gain))
+
+
+@njit
+def walk_and_count(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
+                   node_numeric, node_gain, leaf_first, leaf_one_input, leaf_counts, leaf_probabilities, leaf_of,
+                   table_column, root, inputs, index, tables, branch_counts, margins, input_rows, outcome_column,
+                   n_outcomes, xlogx, min_gain, order, block, feature_of_row, value_of_row):  # pragma: no cover
+    """Walk experience ``index`` down the flattened tree, count it at every split on the way, and
+    search again the splits whose test is not proved to win (the arguments of ``add_experience``).
+
+    Returns one array of rows, per split node of the path: its node number, the branch taken
+    (1: true), its size, its slot, the n * gain of its test and whether the test provably still
+    wins (``add_along_path``); then the leaf reached; then the search (``_search_nodes``, layout
+    ``order``, ``block``) of the unproved splits, in path order (no rows when every split is proved).
+    """
+    tree, statistics = _arrays(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
+                               node_numeric, node_gain, leaf_first, leaf_one_input, leaf_counts, leaf_probabilities,
+                               leaf_of, table_column, inputs, tables, branch_counts, margins, input_rows,
+                               outcome_column, xlogx, min_gain, order, block, feature_of_row, value_of_row)
+    return walk_and_count_viewed(tree, statistics, root, index, n_outcomes)
+
 
 # What ``add_experience`` found (its first return value).
 LEAF_SAME = 0  # the leaf saw its one outcome again: no prediction changed
 LEAF_ONE_INPUT = 1  # the leaf's distribution changed; its experiences share one input, so it cannot split
 LEAF_CHANGED = 2  # the leaf's distribution changed and it may now split: grow it again
 REGROW = 3  # the best test of a split on the path changed: regrow its subtree
+
+
+@njit
+def add_experience_viewed(tree, statistics, root, index, n_outcomes):  # pragma: no cover
+    """``add_experience`` on the arrays of ``tree`` and ``statistics``: the compiled views of a flattened tree
+    and its statistics (``tree_group``), or the tuples ``add_experience`` makes of its arguments."""
+    walk, leaf, searched = walk_and_count_viewed(tree, statistics, root, index, n_outcomes)
+    depth = walk.shape[1]
+    for d in range(depth):
+        tree.gain[walk[0, d]] = walk[4, d]
+    # The leaf (if a split above it is regrown, the leaf goes with its subtree: its counts do not matter).
+    tree.leaf_of[index] = leaf
+    number = tree.leaf_number[leaf]
+    inputs = statistics.inputs
+    if tree.one_input[leaf]:
+        other = tree.first[leaf]
+        for f in range(inputs.shape[1]):
+            if inputs[index, f] != inputs[other, f]:
+                tree.one_input[leaf] = False
+                break
+    counts = tree.leaf_counts[number]
+    counts[tree.table_column[statistics.outcome_column[index]]] += 1
+    n_seen, total = 0, 0
+    for k in range(counts.shape[0]):
+        if counts[k] > 0:
+            n_seen += 1
+            total += counts[k]
+    if n_seen == 1:
+        status = LEAF_SAME
+    else:
+        row = tree.leaf_probabilities[number]
+        for k in range(counts.shape[0]):
+            row[k] = counts[k] / total
+        status = LEAF_ONE_INPUT if tree.one_input[leaf] else LEAF_CHANGED
+    # The splits searched again, in path order: the first whose best test is not its own is regrown.
+    p = 0
+    for d in range(depth):
+        if walk[5, d]:
+            continue
+        node = walk[0, d]
+        row_of_value = searched[p, 1]
+        if (searched[p, 0] != 0 and statistics.feature_of_row[row_of_value] == tree.feature[node]
+                and statistics.value_of_row[row_of_value] == tree.value[node]
+                and (searched[p, 2] != 0) == tree.numeric[node]):
+            tree.gain[node] = searched[p, 3]
+            statistics.margins[tree.slot[node]] = searched[p, 4]
+            p += 1
+            continue
+        if d == 0:
+            return REGROW, node, -1, False, number
+        return REGROW, node, walk[0, d - 1], walk[1, d - 1] != 0, number
+    if depth == 0:
+        return status, leaf, -1, False, number
+    return status, leaf, walk[0, depth - 1], walk[1, depth - 1] != 0, number
 
 
 @njit
@@ -459,54 +583,11 @@ def add_experience(feature, low, high, children, is_leaf, leaf_number, node_slot
     test changed, else the leaf), its parent (-1: the root), whether it is its parent's true
     branch, the leaf's number).
     """
-    walk, leaf, searched = walk_and_count(feature, low, high, children, is_leaf, node_slot, node_size, root, inputs,
-                                          index, tables, branch_counts, margins, input_rows, outcome_column,
-                                          n_outcomes, xlogx, min_gain, order, block)
-    depth = walk.shape[1]
-    for d in range(depth):
-        node_gain[walk[0, d]] = walk[4, d]
-    # The leaf (if a split above it is regrown, the leaf goes with its subtree: its counts do not matter).
-    leaf_of[index] = leaf
-    number = leaf_number[leaf]
-    if leaf_one_input[leaf]:
-        other = leaf_first[leaf]
-        for f in range(inputs.shape[1]):
-            if inputs[index, f] != inputs[other, f]:
-                leaf_one_input[leaf] = False
-                break
-    counts = leaf_counts[number]
-    counts[table_column[outcome_column[index]]] += 1
-    n_seen, total = 0, 0
-    for k in range(counts.shape[0]):
-        if counts[k] > 0:
-            n_seen += 1
-            total += counts[k]
-    if n_seen == 1:
-        status = LEAF_SAME
-    else:
-        row = leaf_probabilities[number]
-        for k in range(counts.shape[0]):
-            row[k] = counts[k] / total
-        status = LEAF_ONE_INPUT if leaf_one_input[leaf] else LEAF_CHANGED
-    # The splits searched again, in path order: the first whose best test is not its own is regrown.
-    p = 0
-    for d in range(depth):
-        if walk[5, d]:
-            continue
-        node = walk[0, d]
-        row_of_value = searched[p, 1]
-        if (searched[p, 0] != 0 and feature_of_row[row_of_value] == feature[node]
-                and value_of_row[row_of_value] == node_value[node] and (searched[p, 2] != 0) == node_numeric[node]):
-            node_gain[node] = searched[p, 3]
-            margins[node_slot[node]] = searched[p, 4]
-            p += 1
-            continue
-        if d == 0:
-            return REGROW, node, -1, False, number
-        return REGROW, node, walk[0, d - 1], walk[1, d - 1] != 0, number
-    if depth == 0:
-        return status, leaf, -1, False, number
-    return status, leaf, walk[0, depth - 1], walk[1, depth - 1] != 0, number
+    tree, statistics = _arrays(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
+                               node_numeric, node_gain, leaf_first, leaf_one_input, leaf_counts, leaf_probabilities,
+                               leaf_of, table_column, inputs, tables, branch_counts, margins, input_rows,
+                               outcome_column, xlogx, min_gain, order, block, feature_of_row, value_of_row)
+    return add_experience_viewed(tree, statistics, root, index, n_outcomes)
 
 
 @njit
@@ -1789,9 +1870,12 @@ class TreeStatistics:
         ``choices``), see ``walk_and_count``."""
         layout = self._layout if self._layout is not None else self.layout()
         return walk_and_count(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
-                              compiled.slot, compiled.size, compiled.root, self.inputs, index, self.tables,
-                              self.branch_counts, self.margins, self.rows, self.outcome_column,
-                              len(self.outcome_list), self.xlogx, float(self.min_gain), layout.order, layout.block)
+                              compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
+                              compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
+                              compiled.leaf_probabilities, compiled.leaf_of, compiled.table_column, compiled.root,
+                              self.inputs, index, self.tables, self.branch_counts, self.margins, self.rows,
+                              self.outcome_column, len(self.outcome_list), self.xlogx, float(self.min_gain),
+                              layout.order, layout.block, layout.feature_of_row, layout.value_of_row)
 
     def add_experience(self, compiled: CompiledTree, index: int) -> tuple[int, int, int, bool, int]:
         """``add_experience`` of stored experience ``index`` on ``compiled``, the tree's flattened arrays (which

@@ -39,7 +39,7 @@ from numba.typed import List
 from numba.experimental import structref
 
 from rldt_course.jit import njit
-from rldt_course.tree_engine import (LEAF_SAME, CompiledTree, TreeStatistics, _Viewed, add_experience,
+from rldt_course.tree_engine import (LEAF_SAME, CompiledTree, TreeStatistics, _Viewed, add_experience_viewed,
                                      plain_input)
 from rldt_course.trees import C45Tree
 
@@ -278,13 +278,7 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
             inputs[index, f] = x[f]
             input_rows[index, f] = rows[f]
         outcome_column[index] = column
-        found, node, parent, went_true, leaf = add_experience(
-            tree.feature, tree.low, tree.high, tree.children, tree.is_leaf, tree.leaf_number, tree.slot, tree.size,
-            tree.value, tree.numeric, tree.gain, tree.first, tree.one_input, tree.leaf_counts,
-            tree.leaf_probabilities, leaf_of, table_column, roots[t], inputs, index,
-            statistics.tables, statistics.branch_counts, statistics.margins, input_rows,
-            outcome_column, n_outcomes, xlogx, statistics.min_gain, order,
-            block, statistics.feature_of_row, value_of_row)
+        found, node, parent, went_true, leaf = add_experience_viewed(tree, statistics, roots[t], index, n_outcomes)
         results[t, 0] = found
         results[t, 1] = node
         results[t, 2] = parent
