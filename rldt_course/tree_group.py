@@ -16,7 +16,8 @@ tree, looking up its values, and handing some thirty arrays to the compiled
 * The call does, for each tree, what ``TreeStatistics.store`` and ``C45Tree.add`` do for an
   *ordinary* experience: one whose input values and outcome the tree has seen before and for
   which its buffers have room.  It writes the experience to the buffers and runs
-  ``add_experience``; the tree's growth (``C45Tree._regrow``) and the rest of ``add`` then
+  ``add_experience`` on the two views themselves (``tree_engine.add_experience_viewed``, which
+  reads each array where it uses it); the tree's growth (``C45Tree._regrow``) and the rest of ``add`` then
   follow in Python, as ``add`` itself does them (``C45Tree._updated``).
 * For anything else (a new input value or outcome, a full buffer, the first experience, an
   input or outcome ``add`` would check the careful way) the call leaves that tree untouched and
@@ -244,8 +245,7 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
     n_same = 0
     for t in range(results.shape[0]):
         results[t, 0] = NOT_ORDINARY
-        # Each field read once (every read of a view's field counts a reference to its array, and this
-        # runs for every tree at every step).
+        # The fields the checks and the writes below use, read once per tree (this runs for every tree at every step).
         statistics = every_statistics[t]
         tree = every_tree[t]
         index = indexes[t]
