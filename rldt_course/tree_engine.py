@@ -1168,40 +1168,31 @@ class CompiledTree:
         """
         order = _preorder(self.children, self.is_leaf, self.root)
         n = len(order)
+        n_leaves = int(np.count_nonzero(self.is_leaf[order]))
         new = CompiledTree(outcomes, self.node_types)
         # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 5n + 256 nodes, if
         # the live ones stay about n), and for the splice that crosses that line and the live nodes' growth on the
         # way, so that the splices do not grow the arrays (a regrowth that finds them short is computed twice).
         new._reserve(7 * n + 512, 0)
-        number = np.full(self.n_nodes, -1, dtype=np.int64)
-        number[order] = np.arange(n)
-        is_leaf = self.is_leaf[order]
-        for name in ("feature", "low", "high", "slot", "value", "numeric", "gain", "first", "one_input"):
-            getattr(new, name)[:n] = getattr(self, name)[order]
-        new.children[:2 * n] = number[self.children[(2 * order[:, None] + np.arange(2)).ravel()]]
-        new.is_leaf[:n] = is_leaf
-        leaves = order[is_leaf]
-        new.leaf_number[:n] = -1
-        new.leaf_number[:n][is_leaf] = np.arange(len(leaves))
+        new.leaf_probabilities = np.zeros((7 * n_leaves + 256, len(outcomes)))
+        new.leaf_counts = np.zeros((7 * n_leaves + 256, len(outcomes)), dtype=np.int64)
         new.renumbered = np.full(self.n_leaves, -1, dtype=np.int64)  # leaf number here -> there (-1: dead)
-        new.renumbered[self.leaf_number[leaves]] = np.arange(len(leaves))
-        new.size[:n] = np.where(is_leaf, 0, self.size[order])  # as build: a leaf's size is not kept
-        columns = [new.column[outcome] for outcome in self.column]  # old column k -> its new column
-        new.leaf_probabilities = np.zeros((7 * len(leaves) + 256, len(outcomes)))
-        new.leaf_probabilities[:len(leaves), columns] = self.leaf_probabilities[self.leaf_number[leaves]]
-        new.leaf_counts = np.zeros((7 * len(leaves) + 256, len(outcomes)), dtype=np.int64)
-        new.leaf_counts[:len(leaves), columns] = self.leaf_counts[self.leaf_number[leaves]]
         new.reserve_experiences(len(self.leaf_of))  # the same room for experiences to come
         new.n_experiences = self.n_experiences
-        holding = self.leaf_of[:self.n_experiences]
-        new.leaf_of[:self.n_experiences] = np.where(holding >= 0, number[holding], -1)
+        columns = np.array([new.column[outcome] for outcome in self.column], dtype=np.int64)  # old column -> new
+        _laid_out_kernel(order, self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
+                         self.slot, self.size, self.value, self.numeric, self.gain, self.first, self.one_input,
+                         self.leaf_probabilities, self.leaf_counts, self.leaf_of, self.n_experiences, columns,
+                         new.feature, new.low, new.high, new.children, new.is_leaf, new.leaf_number, new.slot,
+                         new.size, new.value, new.numeric, new.gain, new.first, new.one_input,
+                         new.leaf_probabilities, new.leaf_counts, new.leaf_of, new.renumbered)
         if self._objects is not None:
             new._objects = [self._objects[i] for i in order.tolist()]
             for i, node in enumerate(new._objects):
                 node._node = i
         else:
             new._objects = None
-        new.n_nodes, new.n_leaves = n, len(leaves)
+        new.n_nodes, new.n_leaves = n, n_leaves
         return new
 
     def reserve_experiences(self, n_experiences: int) -> None:
@@ -1441,6 +1432,50 @@ def _replaced_parts(is_leaf, leaf_number, node_slot, local_of, old_node, old_par
                 slots[n_slots] = node_slot[node]
                 n_slots += 1
     return leaves[:n_leaves].copy(), n_dead, slots[:n_slots].copy()
+
+
+@njit
+def _laid_out_kernel(order, feature, low, high, children, is_leaf, leaf_number, slot, size, value, numeric, gain,
+                     first, one_input, leaf_probabilities, leaf_counts, leaf_of, n_experiences, columns, new_feature,
+                     new_low, new_high, new_children, new_is_leaf, new_leaf_number, new_slot, new_size, new_value,
+                     new_numeric, new_gain, new_first, new_one_input, new_leaf_probabilities, new_leaf_counts,
+                     new_leaf_of, renumbered):  # pragma: no cover
+    """``CompiledTree.rebuilt``'s copy: node ``order[i]`` becomes node i (its children renumbered), the leaves are
+    numbered in that order (old number -> new in ``renumbered``) with their counts and distributions in the new
+    ``columns``, and ``leaf_of`` follows.  A leaf's size is 0, as ``build`` leaves it.  (One pass, instead of
+    some twenty numpy operations that each make a temporary array.)"""
+    number = np.full(is_leaf.shape[0], -1, dtype=np.int64)  # old node -> new (-1: a replaced subtree's)
+    for i in range(order.shape[0]):
+        number[order[i]] = i
+    n_leaves = 0
+    for i in range(order.shape[0]):
+        node = order[i]
+        new_feature[i] = feature[node]
+        new_low[i] = low[node]
+        new_high[i] = high[node]
+        new_slot[i] = slot[node]
+        new_value[i] = value[node]
+        new_numeric[i] = numeric[node]
+        new_gain[i] = gain[node]
+        new_first[i] = first[node]
+        new_one_input[i] = one_input[node]
+        new_children[2 * i] = number[children[2 * node]]
+        new_children[2 * i + 1] = number[children[2 * node + 1]]
+        new_is_leaf[i] = is_leaf[node]
+        if is_leaf[node]:
+            old = leaf_number[node]
+            new_leaf_number[i] = n_leaves
+            new_size[i] = 0
+            renumbered[old] = n_leaves
+            for k in range(columns.shape[0]):
+                new_leaf_probabilities[n_leaves, columns[k]] = leaf_probabilities[old, k]
+                new_leaf_counts[n_leaves, columns[k]] = leaf_counts[old, k]
+            n_leaves += 1
+        else:
+            new_leaf_number[i] = -1
+            new_size[i] = size[node]
+    for e in range(n_experiences):
+        new_leaf_of[e] = number[leaf_of[e]] if leaf_of[e] >= 0 else -1
 
 
 @njit
