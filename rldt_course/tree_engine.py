@@ -608,8 +608,11 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     n_kept = 0  # old nodes kept, with the subtrees under them
     perm = members.copy()
     scratch = np.empty(n, dtype=np.int64)
-    # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes).
-    capacity = min(2 * n + 1, 64)
+    # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes): the
+    # new subtree is mostly about as large as the old one, so room for that and some more, else the arrays
+    # would double (all of them, copied) several times in the larger regrowths.
+    n_old = old_node.shape[0]
+    capacity = min(2 * n + 1, max(64, n_old + n_old // 4 + 8))
     start = np.empty(capacity, dtype=np.int64)
     end = np.empty(capacity, dtype=np.int64)
     true_child = np.full(capacity, -1, dtype=np.int64)
@@ -619,7 +622,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     one_input = np.zeros(capacity, dtype=np.bool_)
     counts = np.zeros((capacity, n_outcomes), dtype=np.int64)
     reused = np.full(capacity, -1, dtype=np.int64)
-    split_capacity = 16
+    split_capacity = max(16, capacity // 2)
     tables = np.empty((split_capacity, n_rows, n_outcomes), dtype=np.int32)  # each is written before it is read
     feature = np.empty(split_capacity, dtype=np.int64)
     numeric = np.empty(split_capacity, dtype=np.bool_)
