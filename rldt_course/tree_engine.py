@@ -1901,35 +1901,33 @@ class TreeStatistics:
         """``outcome -> count`` from counts per table column, in sorted outcome order, zeros left out."""
         return {outcome: per_column[k] for k, outcome in self.sorted_columns() if per_column[k]}
 
+    def _path_arguments(self, compiled: CompiledTree, index: int) -> tuple:
+        """The arguments of the compiled ``walk_and_count`` and ``add_experience`` (the same for both) for experience
+        ``index`` on the flattened tree ``compiled``."""
+        layout = self._layout if self._layout is not None else self.layout()
+        return (compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
+                compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
+                compiled.leaf_probabilities, compiled.leaf_of, compiled.table_column, compiled.root,
+                self.inputs, index, self.tables, self.branch_counts, self.margins, self.rows,
+                self.outcome_column, len(self.outcome_list), self.xlogx, float(self.min_gain),
+                layout.order, layout.block, layout.feature_of_row, layout.value_of_row)
+
     def walk_and_count(self, compiled: CompiledTree, index: int) -> tuple[np.ndarray, int, np.ndarray]:
         """Walk experience ``index`` down the flattened tree ``compiled``, counting it at every split on
         the way and searching the unproved ones again: (rows node, went_true, size, slot, n * gain,
         certain per split of the path; the leaf node; the packed search of the unproved splits, see
         ``choices``), see ``walk_and_count``."""
-        layout = self._layout if self._layout is not None else self.layout()
-        return walk_and_count(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
-                              compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
-                              compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
-                              compiled.leaf_probabilities, compiled.leaf_of, compiled.table_column, compiled.root,
-                              self.inputs, index, self.tables, self.branch_counts, self.margins, self.rows,
-                              self.outcome_column, len(self.outcome_list), self.xlogx, float(self.min_gain),
-                              layout.order, layout.block, layout.feature_of_row, layout.value_of_row)
+        return walk_and_count(*self._path_arguments(compiled, index))
 
     def add_experience(self, compiled: CompiledTree, index: int) -> tuple[int, int, int, bool, int]:
         """``add_experience`` of stored experience ``index`` on ``compiled``, the tree's flattened arrays (which
         must have a column for every outcome): (what was found, node to grow again, its parent, whether it is
         the parent's true branch, the leaf's number)."""
-        layout = self._layout if self._layout is not None else self.layout()
         if index >= len(compiled.leaf_of):
             compiled.reserve_experiences(index + 1)
         compiled.n_experiences = index + 1
-        return add_experience(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
-                              compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
-                              compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
-                              compiled.leaf_probabilities, compiled.leaf_of, compiled.table_column, compiled.root,
-                              self.inputs, index, self.tables, self.branch_counts, self.margins, self.rows,
-                              self.outcome_column, len(self.outcome_list), self.xlogx, float(self.min_gain),
-                              layout.order, layout.block, layout.feature_of_row, layout.value_of_row)
+        return add_experience(*self._path_arguments(compiled, index))
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
         """Count tables (len(groups), rows, outcomes) of groups of experiences, by bincount."""
