@@ -18,9 +18,10 @@ $(STAMP): environment.txt pyproject.toml
 reproduce: $(STAMP)
 	$(BIN)/python -m rldt_course reproduce --quick --out results
 
-## The test suite graders and CI run (reference package and solutions).
+## The test suite graders and CI run (reference package and solutions), on two workers (pytest-xdist):
+## the tests are independent, and the CI machine has two cores.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2
 
 ## Grade the student's copy in exercises/.
 test-exercises: $(STAMP)
