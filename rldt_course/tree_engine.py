@@ -431,8 +431,8 @@ class _StatisticsArrays(NamedTuple):
 # Each array is read where it is used: an array handed on from call to call is counted (a reference taken
 # and dropped) at every call it passes through, and this runs for every tree at every step.
 @njit
-def walk_and_count_viewed(tree, statistics, root, index, n_outcomes):  # pragma: no cover
-    """``walk_and_count`` on the arrays of ``tree`` and ``statistics`` (see ``add_experience_viewed``)."""
+def _walk_and_count_path(tree, statistics, root, index, n_outcomes):  # pragma: no cover
+    """The walk and the counting of ``walk_and_count_viewed``, without its search: (the walk's rows, the leaf)."""
     inputs = statistics.inputs
     column = statistics.outcome_column[index]
     depth = 0
@@ -457,6 +457,15 @@ def walk_and_count_viewed(tree, statistics, root, index, n_outcomes):  # pragma:
         node = tree.children[2 * node + (1 if passes else 0)]
     add_along_path(statistics.tables, statistics.branch_counts, statistics.margins, slots, sizes, went_true,
                    statistics.rows[index], column, n_outcomes, statistics.xlogx, statistics.min_gain, gains, certain)
+    return walk, node
+
+
+@njit
+def walk_and_count_viewed(tree, statistics, root, index, n_outcomes):  # pragma: no cover
+    """``walk_and_count`` on the arrays of ``tree`` and ``statistics`` (see ``add_experience_viewed``)."""
+    walk, node = _walk_and_count_path(tree, statistics, root, index, n_outcomes)
+    depth = walk.shape[1]
+    slots, sizes, certain = walk[3], walk[2], walk[5]
     n_uncertain = 0
     for d in range(depth):
         n_uncertain += not certain[d]
@@ -518,7 +527,7 @@ REGROW = 3  # the best test of a split on the path changed: regrow its subtree
 def add_experience_viewed(tree, statistics, root, index, n_outcomes):  # pragma: no cover
     """``add_experience`` on the arrays of ``tree`` and ``statistics``: the compiled views of a flattened tree
     and its statistics (``tree_group``), or the tuples ``add_experience`` makes of its arguments."""
-    walk, leaf, searched = walk_and_count_viewed(tree, statistics, root, index, n_outcomes)
+    walk, leaf = _walk_and_count_path(tree, statistics, root, index, n_outcomes)
     depth = walk.shape[1]
     for d in range(depth):
         tree.gain[walk[0, d]] = walk[4, d]
@@ -546,26 +555,53 @@ def add_experience_viewed(tree, statistics, root, index, n_outcomes):  # pragma:
         for k in range(counts.shape[0]):
             row[k] = counts[k] / total
         status = LEAF_ONE_INPUT if tree.one_input[leaf] else LEAF_CHANGED
-    # The splits searched again, in path order: the first whose best test is not its own is regrown.
-    p = 0
+    # The splits not proved to keep their test are searched again: the first whose best test is not its own
+    # is regrown.
     for d in range(depth):
-        if walk[5, d]:
-            continue
-        node = walk[0, d]
-        row_of_value = searched[p, 1]
-        if (searched[p, 0] != 0 and statistics.feature_of_row[row_of_value] == tree.feature[node]
-                and statistics.value_of_row[row_of_value] == tree.value[node]
-                and (searched[p, 2] != 0) == tree.numeric[node]):
-            tree.gain[node] = searched[p, 3]
-            statistics.margins[tree.slot[node]] = searched[p, 4]
-            p += 1
-            continue
-        if d == 0:
-            return REGROW, node, -1, False, number
-        return REGROW, node, walk[0, d - 1], walk[1, d - 1] != 0, number
+        if not walk[5, d]:
+            changed = _first_changed_split(tree, statistics, walk, d, n_outcomes)
+            if changed == 0:
+                return REGROW, walk[0, 0], -1, False, number
+            if changed > 0:
+                return REGROW, walk[0, changed], walk[0, changed - 1], walk[1, changed - 1] != 0, number
+            break
     if depth == 0:
         return status, leaf, -1, False, number
     return status, leaf, walk[0, depth - 1], walk[1, depth - 1] != 0, number
+
+
+@njit
+def _first_changed_split(tree, statistics, walk, first, n_outcomes):  # pragma: no cover
+    """Search the splits of the walk not proved to keep their test (``walk_and_count_viewed``'s rows), in path order
+    from position ``first`` (the first of them): the position of the first whose best test is not its own (-1:
+    none).  The splits searched before it keep their test and take the search's gain and margin; those after it
+    are not searched (its subtree is regrown: what they would find is not used)."""
+    order = statistics.order
+    n_rows = order.shape[0]
+    # One node per search (the kernel's outputs for a batch of one), made once per add that searches.
+    ints = np.empty((5, 1), dtype=np.int64)
+    slot, size, position, gain, margin = ints[0], ints[1], ints[2], ints[3], ints[4]
+    flags = np.empty((2, 1), dtype=np.bool_)
+    found, numeric = flags[0], flags[1]
+    threshold = np.empty(1, dtype=np.float64)
+    counts = np.empty((2, 1, n_outcomes), dtype=np.int64)
+    scratch = np.empty(2 * n_rows + n_outcomes, dtype=np.int64)
+    for d in range(first, walk.shape[1]):
+        if walk[5, d]:
+            continue
+        node = walk[0, d]
+        slot[0], size[0] = walk[3, d], walk[2, d]
+        threshold[0] = max(float(TIE_TOLERANCE), statistics.min_gain * size[0] * FIXED_POINT_SCALE)
+        _best_splits_kernel(statistics.tables, slot, n_outcomes, size, order, statistics.block, statistics.xlogx,
+                            threshold, found, position, numeric, gain, margin, counts[0], counts[1],
+                            scratch[:2 * n_rows], scratch[2 * n_rows:])
+        row_of_value = order[position[0]]
+        if not (found[0] and statistics.feature_of_row[row_of_value] == tree.feature[node]
+                and statistics.value_of_row[row_of_value] == tree.value[node] and numeric[0] == tree.numeric[node]):
+            return d
+        tree.gain[node] = gain[0]
+        statistics.margins[tree.slot[node]] = margin[0]
+    return -1
 
 
 @njit
@@ -903,7 +939,8 @@ def _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, tru
         if s < 0:
             continue
         slot = slots[s]
-        tables[slot] = 0  # a reused slot still holds its previous node's table
+        # A reused slot still holds its previous node's table, but only where this one is written: tables only
+        # ever gain rows and columns, so past the ones in use every slot is zero (as reserve_tables made it).
         tables[slot, :n_rows, :n_outcomes] = grown_tables[s]
         for k in range(n_outcomes):
             branch_counts[slot, 0, k] = true_counts[s, k]

@@ -243,6 +243,9 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
     d = rows.shape[0]
     every_statistics, every_tree = group.statistics, group.trees
     n_same = 0
+    # The trees of a group mostly number their table rows alike (they see the same inputs in the same order), so
+    # the rows one tree found are checked first in the next: a row holding this input and value is the one.
+    rows_known = False
     for t in range(results.shape[0]):
         results[t, 0] = NOT_ORDINARY
         # The fields the checks and the writes below use, read once per tree (this runs for every tree at every step).
@@ -263,15 +266,23 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
                 break
         if column < 0:  # a new outcome (or one to check the careful way)
             continue
-        order, block, value_of_row = statistics.order, statistics.block, statistics.value_of_row
-        seen = True
-        for f in range(d):
-            rows[f] = _row_of_value(block, order, value_of_row, f, x[f])
-            if rows[f] < 0:  # a new input value
-                seen = False
-                break
-        if not seen:
-            continue
+        value_of_row, feature_of_row = statistics.value_of_row, statistics.feature_of_row
+        if rows_known:
+            for f in range(d):
+                row = rows[f]
+                if row >= value_of_row.shape[0] or feature_of_row[row] != f or value_of_row[row] != x[f]:
+                    rows_known = False
+                    break
+        if not rows_known:
+            order, block = statistics.order, statistics.block
+            rows_known = True
+            for f in range(d):
+                rows[f] = _row_of_value(block, order, value_of_row, f, x[f])
+                if rows[f] < 0:  # a new input value
+                    rows_known = False
+                    break
+            if not rows_known:
+                continue
         # TreeStatistics.store's writes, then C45Tree.add's compiled bookkeeping.
         input_rows, outcome_column = statistics.rows, statistics.outcome_column
         for f in range(d):
