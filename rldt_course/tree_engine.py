@@ -657,13 +657,17 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     """The subtree under node ``top`` that a regrowth replaces, as ``_grow_kernel`` reads it to keep its parts.
 
     Returns its experiences (ascending, as ``_members_under``) and its nodes numbered in pre-order
-    from 0 (``top``): ``local_of`` (node number -> that number, -1 outside), ``old_node`` (the
+    from 0 (``top``): ``local_of`` (node number -> that number, for its nodes only), ``old_node`` (the
     inverse), ``old_parent``, ``old_size`` (experiences under each), ``old_end`` (one past the
     last node of each one's subtree: node j is under node i when ``i <= j < old_end[i]``), and
     ``tainted``: the nodes on the path of experience ``added`` (-1: none), which the add that
     stored it counted but did not finish updating, so they may differ from their growth.
     """
-    local_of = np.full(n_nodes, -1, dtype=np.int64)  # (the arrays have room for more nodes than there are)
+    # (The arrays have room for more nodes than there are.)  Which nodes are in the subtree is a byte per node,
+    # which the scan of every experience below reads: a small array stays in the cache.  Only the subtree's
+    # entries of local_of are written, and only they are read (here, by _grow_kernel and by _replaced_parts).
+    inside = np.zeros(n_nodes, dtype=np.bool_)
+    local_of = np.empty(n_nodes, dtype=np.int64)
     old_node = np.empty(n_nodes, dtype=np.int64)
     old_parent = np.empty(n_nodes, dtype=np.int64)
     stack = np.empty(n_nodes + 1, dtype=np.int64)
@@ -673,6 +677,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     while depth > 0:
         depth -= 1
         node = stack[depth]
+        inside[node] = True
         local_of[node] = n_old
         old_node[n_old] = node
         old_parent[n_old] = parents[depth]
@@ -686,7 +691,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     n = 0
     for i in range(n_experiences):
         leaf = leaf_of[i]
-        if leaf >= 0 and local_of[leaf] >= 0:
+        if leaf >= 0 and inside[leaf]:
             members[n] = i
             n += 1
             old_size[local_of[leaf]] += 1
@@ -697,7 +702,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
         old_size[old_parent[j]] += old_size[j]
         old_end[old_parent[j]] = max(old_end[old_parent[j]], old_end[j])
     tainted = np.zeros(n_old, dtype=np.bool_)
-    if added >= 0 and leaf_of[added] >= 0 and local_of[leaf_of[added]] >= 0:
+    if added >= 0 and leaf_of[added] >= 0 and inside[leaf_of[added]]:
         j = local_of[leaf_of[added]]
         while j >= 0:
             tainted[j] = True
@@ -712,7 +717,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
 @njit
 def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value,
                  xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, kept_tables,
-                 kept_slot):  # pragma: no cover
+                 kept_slot, free, n_free, next_slot):  # pragma: no cover
     """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``GrownSubtree``).
 
     When it replaces an old subtree (``_old_subtree``; ``old_node`` empty: none), a node whose
@@ -720,6 +725,11 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     of the same experiences is the same subtree (the tree is a function of its experiences), which
     is there already, with its count tables (``kept_tables[kept_slot[node]]``).  Such a node is
     not grown again; ``reused`` names it.
+
+    A regrowth (``kept_tables``: the statistics' tables) counts the splits' tables in the slots they will
+    have, the free ones (``free[:n_free]``, the last first) and then those from ``next_slot`` on (see
+    ``_regrow_in_place``), instead of copying them there afterwards; only the splits past the last slot (then
+    the arrays must make room and the regrowth is done again) have theirs in the returned ``tables``.
     """
     n = members.shape[0]
     reusing = old_node.shape[0] > 0
@@ -741,7 +751,11 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     counts = np.zeros((capacity, n_outcomes), dtype=np.int64)
     reused = np.full(capacity, -1, dtype=np.int64)
     split_capacity = max(16, capacity // 2)
-    tables = np.empty((split_capacity, n_rows, n_outcomes), dtype=np.int32)  # each is written before it is read
+    n_slotted = 0  # the splits that count their table in its slot (none in a growth from scratch)
+    if kept_tables.shape[1] >= n_rows and kept_tables.shape[2] >= n_outcomes and kept_tables.shape[1] > 0:
+        n_slotted = n_free + max(0, kept_tables.shape[0] - next_slot)
+    # The tables of the splits with no slot: each is written before it is read.
+    tables = np.empty((split_capacity if n_slotted == 0 else 1, n_rows, n_outcomes), dtype=np.int32)
     feature = np.empty(split_capacity, dtype=np.int64)
     numeric = np.empty(split_capacity, dtype=np.bool_)
     value = np.empty(split_capacity, dtype=np.float64)
@@ -817,14 +831,16 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             continue
         if n_splits == split_capacity:  # room for one more count table
             split_capacity *= 2
-            tables = _grown_rows(tables, split_capacity)
             feature = _grown_rows(feature, split_capacity)
             numeric = _grown_rows(numeric, split_capacity)
             value = _grown_rows(value, split_capacity)
             gain = _grown_rows(gain, split_capacity)
             margin = _grown_rows(margin, split_capacity)
             true_counts = _grown_rows(true_counts, split_capacity)
-        table = tables[n_splits]
+        if n_splits - n_slotted == tables.shape[0]:  # room for one more count table with no slot
+            tables = _grown_rows(tables, 2 * tables.shape[0])
+        store, at = _table_place(n_splits, kept_tables, free, n_free, next_slot, n_slotted, tables)
+        table = store[at]
         # Its count table: its parent's less its sibling's, when the sibling was split (so counted)
         # and that is less work than counting its experiences (the same integers either way).
         # (A kept sibling split has its table in its slot.)  Or, less work still, the table of the old
@@ -844,22 +860,29 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
                 for k in range(n_outcomes):
                     table[r, k] = kept_table[r, k]
         elif (sibling_split >= 0 or kept_sibling >= 0) and counting_costs_more:
-            parent_table = tables[split_of[parent_node]]
-            sibling_table = tables[sibling_split] if sibling_split >= 0 else kept_tables[kept_sibling]
+            parent_store, parent_at = _table_place(split_of[parent_node], kept_tables, free, n_free, next_slot,
+                                                   n_slotted, tables)
+            parent_table = parent_store[parent_at]
+            if sibling_split >= 0:
+                sibling_store, sibling_at = _table_place(sibling_split, kept_tables, free, n_free, next_slot,
+                                                         n_slotted, tables)
+                sibling_table = sibling_store[sibling_at]
+            else:
+                sibling_table = kept_tables[kept_sibling]
             for r in range(n_rows):
                 for k in range(n_outcomes):
                     table[r, k] = parent_table[r, k] - sibling_table[r, k]
         else:
-            table[:, :] = 0
+            table[:n_rows, :n_outcomes] = 0
             for i in range(lo, hi):
                 member = perm[i]
                 column = outcome_column[member]
                 for f in range(d):
                     table[rows[member, f], column] += 1
-        slot[0] = n_splits
+        slot[0] = at
         size[0] = size_here
         threshold[0] = max(float(TIE_TOLERANCE), min_gain * size_here * FIXED_POINT_SCALE)
-        _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
+        _best_splits_kernel(store, slot, n_outcomes, size, order, block, xlogx, threshold, found, position,
                             is_numeric, chosen_gain, chosen_margin, yes, totals, gains_scratch, cumulative_scratch)
         for k in range(n_outcomes):
             counts[node, k] = totals[0, k]
@@ -917,8 +940,20 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         stack[top + 1] = small
         top += 2
     return (perm, start[:n_nodes], end[:n_nodes], true_child[:n_nodes], false_child[:n_nodes], split_of[:n_nodes],
-            one_input[:n_nodes], counts[:n_nodes], tables[:n_splits], feature[:n_splits], numeric[:n_splits],
+            one_input[:n_nodes], counts[:n_nodes], tables[:max(0, n_splits - n_slotted)], feature[:n_splits],
+            numeric[:n_splits],
             value[:n_splits], gain[:n_splits], margin[:n_splits], true_counts[:n_splits], reused[:n_nodes], n_kept)
+
+
+@njit
+def _table_place(s, slot_tables, free, n_free, next_slot, n_slotted, own_tables):  # pragma: no cover
+    """Where ``_grow_kernel`` counts the table of its split ``s``: (array, index), the slot it will have in
+    ``slot_tables`` (the first ``n_slotted`` splits), else a row of the growth's own ``own_tables``."""
+    if s >= n_slotted:
+        return own_tables, s - n_slotted
+    if s < n_free:
+        return slot_tables, free[n_free - 1 - s]
+    return slot_tables, next_slot + (s - n_free)
 
 
 @njit
@@ -934,14 +969,22 @@ def _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, tru
                         margin):  # pragma: no cover
     """Copy the count tables, branch counts and margins of a grown subtree's splits into their slots."""
     n_rows, n_outcomes = grown_tables.shape[1], grown_tables.shape[2]
+    for s in range(slots.shape[0]):
+        # A reused slot still holds its previous node's table, but only where this one is written: tables only
+        # ever gain rows and columns, so past the ones in use every slot is zero (as reserve_tables made it).
+        tables[slots[s], :n_rows, :n_outcomes] = grown_tables[s]
+    _store_branch_counts(branch_counts, margins, slots, true_counts, counts, split_of, margin)
+
+
+@njit
+def _store_branch_counts(branch_counts, margins, slots, true_counts, counts, split_of, margin):  # pragma: no cover
+    """The branch counts and margins of a grown subtree's splits, in their slots."""
+    n_outcomes = true_counts.shape[1]
     for i in range(split_of.shape[0]):
         s = split_of[i]
         if s < 0:
             continue
         slot = slots[s]
-        # A reused slot still holds its previous node's table, but only where this one is written: tables only
-        # ever gain rows and columns, so past the ones in use every slot is zero (as reserve_tables made it).
-        tables[slot, :n_rows, :n_outcomes] = grown_tables[s]
         for k in range(n_outcomes):
             branch_counts[slot, 0, k] = true_counts[s, k]
             branch_counts[slot, 1, k] = counts[i, k] - true_counts[s, k]
@@ -981,7 +1024,8 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
     (perm, start, end, true_child, false_child, split_of, one_input, counts, grown_tables, split_feature,
      split_numeric, split_value, split_gain, split_margin, true_counts, reused, n_kept) = _grow_kernel(
         members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value, xlogx,
-        min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, tables, node_slot)
+        min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, tables, node_slot, free, n_free,
+        next_slot)
     no_leaves = np.empty(0, dtype=np.int64)
     if is_leaf[top] and split_of[0] < 0:
         return STAYS_A_LEAF, top, 0, 0, 0, n_free, next_slot, no_leaves
@@ -1004,8 +1048,8 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
         else:
             slots[s] = next_slot
             next_slot += 1
-    _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, true_counts, counts, split_of,
-                        split_margin)
+    # (The growth counted the splits' tables in these very slots.)
+    _store_branch_counts(branch_counts, margins, slots, true_counts, counts, split_of, split_margin)
     for i in range(dead_slots.shape[0]):  # (free has room for every slot)
         free[n_free] = dead_slots[i]
         n_free += 1
@@ -1866,7 +1910,7 @@ class TreeStatistics:
             np.ascontiguousarray(indices, dtype=np.int64), self.rows, self.outcome_column, self.inputs,
             len(self.row_feature), len(self.outcome_list), layout.order, layout.block, layout.row_feature,
             layout.row_value, self.xlogx, float(self.min_gain), none, none, none, none, none, none, _NO_OLD_FLAGS,
-            _NO_OLD_TABLES, none))
+            _NO_OLD_TABLES, none, none, 0, 0))
 
     def regrow(self, compiled: CompiledTree, top: int, parent: int, went_true: bool,
                added: int) -> tuple[np.ndarray, int] | None:
