@@ -239,6 +239,28 @@ def test_trees_of_a_group_may_differ_in_min_gain_and_in_what_they_saw():
         _same_tree(a, b)
 
 
+def test_trees_of_a_group_that_number_their_rows_differently_find_their_own_rows():
+    # The compiled call checks the table rows the tree before found first (trees that saw the same inputs number
+    # them alike); a tree that saw other values first numbers them otherwise and must find its own.
+    rng = np.random.default_rng(11)
+    grouped, alone = [C45Tree() for _ in range(3)], [C45Tree() for _ in range(3)]
+    for trees in (grouped, alone):
+        trees[1].add((7, 9), 1)  # values the others never see: tree 1's rows are numbered from 2 on
+    group = TreeGroup(grouped)
+    compiled = 0
+    for _ in range(300):
+        x = (int(rng.integers(0, 3)), int(rng.integers(0, 4)))
+        outcomes = [int(x[0] == 1), int(x[1] > 1 or rng.random() < 0.2), float(x[0] == x[1])]
+        group._results[:, 0] = tree_group.NOT_ORDINARY
+        assert group.add(x, outcomes) == [tree.add(x, y) for tree, y in zip(alone, outcomes)]
+        compiled += (group._results[:, 0] != tree_group.NOT_ORDINARY).all()
+    assert compiled > 250  # (the first adds of each value are C45Tree.add's)
+    rows = [tree._statistics.value_row for tree in grouped]
+    assert rows[0] == rows[2] and rows[1][0][0] != rows[0][0][0]
+    for a, b in zip(grouped, alone):
+        _same_tree(a, b)
+
+
 @pytest.mark.parametrize("seed", range(2))
 def test_a_regrowth_through_the_views_is_the_regrowth_without_them(seed, monkeypatch):
     """While a group's views are current, a regrowth hands the arrays over in them (``_regrow_viewed``); the trees
