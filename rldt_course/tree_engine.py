@@ -611,10 +611,11 @@ def add_experience(feature, low, high, children, is_leaf, leaf_number, node_slot
                    n_outcomes, xlogx, min_gain, order, block, feature_of_row, value_of_row):  # pragma: no cover
     """``C45Tree.add``'s bookkeeping for experience ``index`` on the flattened tree, in one call.
 
-    ``walk_and_count`` counts it at every split of its path (writing each split's n * gain) and
-    searches the splits not proved to keep their test; a searched split whose best test is its own
-    takes the search's gain and margin.  The leaf reached gets the experience (``leaf_of``), its
-    outcome count and, when it is not pure, its distribution ``count / total``.  Returns (what was
+    It counts it at every split of its path, as ``walk_and_count`` does (writing each split's n * gain),
+    and searches the splits not proved to keep their test, in path order down to the first whose test
+    changed (``_first_changed_split``); a searched split whose best test is its own takes the search's gain
+    and margin.  The leaf reached gets the experience (``leaf_of``), its outcome count and, when it is not
+    pure, its distribution ``count / total``.  Returns (what was
     found: ``LEAF_SAME`` ... ``REGROW``, the node to grow again (the first split on the path whose
     test changed, else the leaf), its parent (-1: the root), whether it is its parent's true
     branch, the leaf's number).
