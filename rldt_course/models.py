@@ -254,21 +254,27 @@ class TreeModel:
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """Add one experience (feature tuples); True if any tree's predictions changed (the paper's CH)."""
-        x = (int(action), *state)
-        n_features = len(self.feature_trees_)
-        if self.relative_effects:
-            targets = [int(next_state[i]) - int(state[i]) for i in range(n_features)]
-        else:
-            targets = [int(next_state[i]) for i in range(n_features)]
+        action, reward, terminated = int(action), float(reward), bool(terminated)
         trees = (*self.feature_trees_, self.reward_tree_, self.termination_tree_)
-        outcomes = (*targets, float(reward), bool(terminated))
         # Our C4.5 trees take the experience together, in one compiled call (tree_group); others one by one.
         if self._tree_group is None or self._tree_group.trees != trees:
             self._tree_group = TreeGroup.of(trees)
-        if self._tree_group is not None:
-            flags = self._tree_group.add(x, outcomes)
-        else:
-            flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
+        flags = None
+        if self._tree_group is not None:  # the common experience (states of Python ints): made in the call
+            flags = self._tree_group.add_transition(action, state, next_state, reward, terminated,
+                                                    self.relative_effects)
+        if flags is None:  # x = <a, s_1..s_n> and the trees' outcomes made here
+            x = (action, *state)
+            n_features = len(self.feature_trees_)
+            if self.relative_effects:
+                targets = [int(next_state[i]) - int(state[i]) for i in range(n_features)]
+            else:
+                targets = [int(next_state[i]) for i in range(n_features)]
+            outcomes = (*targets, reward, terminated)
+            if self._tree_group is not None:
+                flags = self._tree_group.add(x, outcomes)
+            else:
+                flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
         self.n_experiences_ += 1
         if not any(flags):
             return False

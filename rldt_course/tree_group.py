@@ -24,6 +24,10 @@ tree, looking up its values, and handing some thirty arrays to the compiled
   the tree gets ``C45Tree.add`` itself.  The trees are independent, so each tree ends up exactly
   as ``C45Tree.add`` would leave it, whichever way it went.
 
+``TreeGroup.add_transition`` is ``add`` for ``TreeModel.add``'s experience as the agents give it (a
+state-action and the next state as Python ints): the call makes the input and the outcomes itself,
+and is called without numba's dispatcher, so that a step costs one compiled call and little Python.
+
 A group is made only of ``C45Tree`` objects (exactly that class): a student's own tree, or a
 subclass, gets its own ``add``.
 """
@@ -288,6 +292,42 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
     return n_same == results.shape[0]
 
 
+@njit
+def _add_transition(group, action, state, next_state, reward, terminated, relative, roots, indexes,
+                    results):  # pragma: no cover
+    """``_add_to_group`` of RL-DT's experience, its input and outcomes made here: x = <action, state>, and the
+    outcome of feature tree i the change next_state[i] - state[i] (``relative``) or next_state[i], then the
+    reward and the termination flag, each as the float ``_as_float`` makes of it (NaN: a change too large to be
+    exactly a float).  The values are integers of at most 2**53 in magnitude (``TreeGroup.add_transition``)."""
+    n = len(state)
+    x = np.empty(n + 1)
+    outcomes = np.empty(n + 2)
+    x[0] = action
+    for i in range(n):
+        x[i + 1] = state[i]
+        outcome = next_state[i] - state[i] if relative else next_state[i]
+        outcomes[i] = outcome if -_EXACT <= outcome <= _EXACT else np.nan
+    outcomes[n] = reward
+    outcomes[n + 1] = 1.0 if terminated else 0.0
+    return _add_to_group(group, x, outcomes, roots, indexes, np.empty(n + 1, dtype=np.int64), results)
+
+
+def _entry_point(dispatcher: Any, arguments: tuple) -> Any:
+    """The compiled code that ``dispatcher`` runs for arguments of exactly these types, to be called directly.
+
+    Calling a numba dispatcher types every argument and looks the types up among its compiled versions: some
+    2 us for ``_add_transition``'s, as much as the rest of the Python of a step.  The code found once can be
+    called directly by a caller that always passes arguments of these very types (``add_transition`` does: the
+    same group view and results array, Python ints and floats, tuples of the same lengths).  Returns the
+    dispatcher itself when it has no version of exactly these types, or compiles nothing (NUMBA_DISABLE_JIT).
+    """
+    overloads = getattr(dispatcher, "overloads", None)
+    if overloads is None:
+        return dispatcher
+    compiled = overloads.get(tuple(dispatcher.typeof_pyval(argument) for argument in arguments))
+    return dispatcher if compiled is None else compiled.entry_point
+
+
 # --------------------------------------------------------------------------------------------
 # The group
 # --------------------------------------------------------------------------------------------
@@ -311,11 +351,13 @@ class TreeGroup:
         self._members: list[tuple] = []  # per tree, the two views in the group view
         self._group: GroupView | None = None
         self._checked_at = -1  # _Viewed.assignments when the group's views were last found current
+        self._compiled: list[CompiledTree] = []  # each tree's flattened tree, as the group view holds it
+        self._transition_call: Any = None  # the compiled code add_transition calls (_entry_point)
 
     def __getstate__(self) -> dict:
         # The compiled views reach the arrays of these very trees: a copy makes its own from its own trees.
         state = self.__dict__.copy()
-        state.update(_members=[], _group=None, _checked_at=-1)
+        state.update(_members=[], _group=None, _checked_at=-1, _compiled=[], _transition_call=None)
         return state
 
     @classmethod
@@ -332,18 +374,11 @@ class TreeGroup:
         trees = self.trees
         if len(outcomes) != len(trees):
             raise ValueError(f"got {len(outcomes)} outcomes for {len(trees)} trees: give one outcome per tree")
-        statistics_of = self._statistics
-        values = plain_input(x, statistics_of[0].n_features)
-        compiled_trees = [tree._compiled for tree in trees]
-        group = None
-        if values is not None and None not in compiled_trees:  # else checked the careful way, or a first add
-            group = self._group if _Viewed.assignments == self._checked_at else self._current_view()
-        if group is None:
-            return [tree.add(x, y) for tree, y in zip(trees, outcomes)]
-        if len(self._rows) != len(values):
-            self._rows = np.zeros(len(values), dtype=np.int64)
-        # The compiled call's arguments (this runs for every tree at every step): each outcome as a float
-        # (_as_float, inline), each tree's root and the index its experience gets.
+        values = plain_input(x, self._statistics[0].n_features)
+        if values is None or not self._views_current():
+            return [tree.add(x, y) for tree, y in zip(trees, outcomes)]  # checked the careful way, or a first add
+        # The compiled call's arguments: each outcome as a float (_as_float, inline), each tree's root and the
+        # index its experience gets.
         as_floats = []
         for y in outcomes:
             kind = type(y)
@@ -353,40 +388,98 @@ class TreeGroup:
                 as_floats.append(float(y))
             else:
                 as_floats.append(math.nan)
-        roots = tuple([compiled.root for compiled in compiled_trees])
-        indexes = [statistics.n_experiences for statistics in statistics_of]
-        results = self._results
-        if _add_to_group(group, tuple(values), tuple(as_floats), roots, tuple(indexes), self._rows, results):
-            # Every tree's experience reached a pure leaf of its outcome (the most common step): what
-            # TreeStatistics.store and C45Tree.add do besides the compiled call, and no prediction changed.
-            for statistics, compiled, index in zip(statistics_of, compiled_trees, indexes):
-                statistics.n_experiences = compiled.n_experiences = index + 1
-                if compiled.node_types is not None:  # (compiled.forget_objects(), inline)
-                    compiled._objects = None
-            return [False] * len(trees)
-        flags = []
-        for tree, statistics, compiled, (found, node, parent, went_true, leaf), y in zip(
-                trees, statistics_of, compiled_trees, results.tolist(), outcomes):
-            if found == LEAF_SAME:  # (the most common: a pure leaf saw its outcome again)
-                statistics.n_experiences = compiled.n_experiences = statistics.n_experiences + 1
-                if compiled.node_types is not None:  # (compiled.forget_objects(), inline)
-                    compiled._objects = None
-                flags.append(False)
-            elif found == NOT_ORDINARY:
-                flags.append(tree.add(x, y))
-            else:  # what TreeStatistics.store and C45Tree.add do besides the compiled call
-                statistics.n_experiences = compiled.n_experiences = statistics.n_experiences + 1
-                if compiled.node_types is not None:
-                    compiled._objects = None
-                flags.append(tree._updated(found, node, parent, went_true != 0, leaf))
+        indexes = tuple([statistics.n_experiences for statistics in self._statistics])
+        roots = tuple([compiled.root for compiled in self._compiled])
+        every_same = _add_to_group(self._group, tuple(values), tuple(as_floats), roots, indexes, self._rows,
+                                   self._results)
+        flags = self._added(every_same, indexes)
+        if None in flags:
+            self._add_one_by_one(flags, x, outcomes)
         return flags
+
+    def add_transition(self, action: int, state: tuple[int, ...], next_state: tuple[int, ...], reward: float,
+                       terminated: bool, relative: bool) -> list[bool] | None:
+        """``TreeModel.add``'s experience: ``add((action, *state), (*changes, reward, terminated))``, the change of
+        feature i being ``next_state[i] - state[i]`` (``relative``) or ``next_state[i]``, with the same trees and
+        flags.  None, with nothing added, unless the action and the states' values are Python ints and the reward
+        a Python float (as the agents give them) that fit the trees: the caller then adds it the general way.
+
+        The common step (every step of the agents but a group's first) costs one compiled call
+        (``_add_transition``, which makes the input and the outcomes) and little Python around it.
+        """
+        if not self._views_current():
+            return None
+        n = len(self._rows) - 1  # the state features
+        if (type(action) is not int or type(reward) is not float or type(state) is not tuple
+                or type(next_state) is not tuple or len(state) != n or len(next_state) != n
+                or len(self.trees) != n + 2 or not -_EXACT <= action <= _EXACT):
+            return None
+        # (Python ints only: the compiled call would take a float or one too large without a word, as an int.)
+        for value in (*state, *next_state):
+            if type(value) is not int or not -_EXACT <= value <= _EXACT:
+                return None
+        indexes = tuple([statistics.n_experiences for statistics in self._statistics])
+        roots = tuple([compiled.root for compiled in self._compiled])
+        arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), roots,
+                     indexes, self._results)
+        if self._transition_call is None:  # the first: through the dispatcher, which finds (or compiles) the code
+            every_same = _add_transition(*arguments)
+            self._transition_call = _entry_point(_add_transition, arguments)
+        else:  # with arguments of the very same types (see _entry_point)
+            every_same = self._transition_call(*arguments)
+        flags = self._added(every_same, indexes)
+        if None in flags:  # a tree left to C45Tree.add: it takes the experience as TreeModel.add makes it
+            changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
+            self._add_one_by_one(flags, (action, *state), (*changes, reward, bool(terminated)))
+        return flags
+
+    def _added(self, every_same: bool, indexes: tuple[int, ...]) -> list[bool | None]:
+        """What ``TreeStatistics.store`` and ``C45Tree.add`` do besides the compiled call (which returned
+        ``every_same``, with tree t's experience at ``indexes[t]``): the flags, None for a tree it left untouched."""
+        if every_same:
+            # Every tree's experience reached a pure leaf of its outcome (the most common step): no prediction changed.
+            for statistics, compiled, index in zip(self._statistics, self._compiled, indexes):
+                statistics.n_experiences = compiled.n_experiences = index + 1
+                compiled._objects = None  # (compiled.forget_objects(): a C45Tree's flattened tree makes nodes)
+            return [False] * len(indexes)
+        flags: list[bool | None] = []
+        for tree, statistics, compiled, index, (found, node, parent, went_true, leaf) in zip(
+                self.trees, self._statistics, self._compiled, indexes, self._results.tolist()):
+            if found == NOT_ORDINARY:
+                flags.append(None)
+                continue
+            statistics.n_experiences = compiled.n_experiences = index + 1
+            compiled._objects = None
+            # (LEAF_SAME, the most common: a pure leaf saw its outcome again, no prediction changed.)
+            flags.append(found != LEAF_SAME and tree._updated(found, node, parent, went_true != 0, leaf))
+        return flags
+
+    def _add_one_by_one(self, flags: list, x: Sequence[float], outcomes: Sequence[Hashable]) -> None:
+        """``C45Tree.add`` for the trees whose flag is None (the trees are independent: in any order)."""
+        for t, flag in enumerate(flags):
+            if flag is None:
+                flags[t] = self.trees[t].add(x, outcomes[t])
+
+    def _views_current(self) -> bool:
+        """Whether the group's compiled view holds every tree's current arrays, made again where needed (False: a
+        tree has no flattened tree yet, or its arrays are not as the engine makes them).
+
+        They stay current while no viewed array was replaced anywhere since they were checked; a new flattened
+        tree assigns its arrays too, so ``_compiled`` still holds each tree's flattened tree then.
+        """
+        return _Viewed.assignments == self._checked_at or self._current_view() is not None
 
     def _current_view(self) -> GroupView | None:
         """The group's compiled view, with tree t's views made again where its arrays (or its flattened tree) were
-        replaced since (None: a tree's arrays are not as the engine makes them)."""
+        replaced since, and each tree's flattened tree (``_compiled``) as the views hold them (None: a tree has no
+        flattened tree yet, or its arrays are not as the engine makes them)."""
         members = self._members
+        every_compiled = []
         for t, tree in enumerate(self.trees):
             statistics, compiled = tree._statistics, tree._compiled
+            if compiled is None or compiled.node_types is None:  # (a first add; C45Tree.add's forget_objects)
+                return None
+            every_compiled.append(compiled)
             statistics_view_, tree_view_ = statistics._view, compiled._view
             if t < len(members) and members[t][0] is statistics_view_ and members[t][1] is tree_view_ \
                     and statistics_view_ is not None and tree_view_ is not None:
@@ -402,5 +495,9 @@ class TreeGroup:
                 members[t] = (statistics_view_, tree_view_)
             else:
                 members.append((statistics_view_, tree_view_))
+        self._compiled = every_compiled
+        n_features = self._statistics[0].n_features
+        if len(self._rows) != n_features:
+            self._rows = np.zeros(n_features, dtype=np.int64)
         self._checked_at = _Viewed.assignments
         return self._group

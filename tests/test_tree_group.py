@@ -133,13 +133,13 @@ class _CountingTree(C45Tree):
         return super().add(x, y)
 
 
-@pytest.mark.parametrize("factory", [_CountingTree, None])
-def test_tree_model_gives_the_same_model_with_and_without_the_group(factory):
+@pytest.mark.parametrize("factory, relative", [(_CountingTree, True), (None, True), (None, False)])
+def test_tree_model_gives_the_same_model_with_and_without_the_group(factory, relative):
     stream = load()
     space = StateSpace((int(stream["inputs"][:, 1].max()) + 1, int(stream["inputs"][:, 2].max()) + 1))
     n_actions = int(stream["inputs"][:, 0].max()) + 1
-    model = TreeModel(space, n_actions, tree_factory=factory)
-    reference = TreeModel(space, n_actions)
+    model = TreeModel(space, n_actions, tree_factory=factory, relative_effects=relative)
+    reference = TreeModel(space, n_actions, relative_effects=relative)
     reference._tree_group = None
     _CountingTree.adds = 0
     for i in range(1500):
@@ -148,7 +148,8 @@ def test_tree_model_gives_the_same_model_with_and_without_the_group(factory):
         reward, end = float(stream["rewards"][i]), bool(stream["terminated"][i])
         trees = (*reference.feature_trees_, reference.reward_tree_, reference.termination_tree_)
         x = (action, *state)
-        expected = [tree.add(x, y) for tree, y in zip(trees, [*(n - s for n, s in zip(next_state, state)), reward, end])]
+        changes = [n - s for n, s in zip(next_state, state)] if relative else next_state
+        expected = [tree.add(x, y) for tree, y in zip(trees, [*changes, reward, end])]
         assert model.add(tuple(state), action, reward, tuple(next_state), end) == any(expected)
     assert (model._tree_group is None) == (factory is not None)
     assert _CountingTree.adds == (1500 * 4 if factory is not None else 0)
@@ -160,6 +161,58 @@ def test_tree_model_gives_the_same_model_with_and_without_the_group(factory):
     model.reward_tree_ = C45Tree()
     model.add((0, 0), 0, 1.0, (0, 0), False)
     assert model.reward_tree_.n_experiences_ == 1
+
+
+def _transitions(seed: int, n: int):
+    """RL-DT's experiences (action, state, reward, next state, end) whose values and rewards keep arriving."""
+    rng = np.random.default_rng(seed)
+    for i in range(n):
+        width = 2 + i // 60  # new values late in the stream: views and layouts made again
+        action, state = int(rng.integers(0, 3)), (int(rng.integers(0, width)), int(rng.integers(0, 4)))
+        change = int(rng.integers(-1, 2)) if rng.random() < 0.25 else action - 1
+        next_state = (state[0] + change, state[1])
+        reward = float(state[0] == 0) - float(rng.random() < 0.1) + float(i // 150)  # new rewards now and then
+        yield action, state, reward, next_state, bool(state[1] == 3 and action == 0)
+
+
+@pytest.mark.parametrize("relative", [True, False])
+@pytest.mark.parametrize("seed", range(2))
+def test_add_transition_gives_the_trees_and_flags_add_gives(seed, relative):
+    """The compiled call that makes the input and outcomes itself (``add_transition``) against ``add`` with them
+    made in Python, and against the trees alone, at every step."""
+    transitioned, added, alone = ([C45Tree() for _ in range(4)] for _ in range(3))
+    group, reference = TreeGroup(transitioned), TreeGroup(added)
+    made = 0
+    for action, state, reward, next_state, end in _transitions(seed, 600):
+        changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
+        x, outcomes = (action, *state), (*changes, reward, end)
+        flags = group.add_transition(action, state, next_state, reward, end, relative)
+        if flags is None:  # (only before each tree has its first experience)
+            flags = group.add(x, outcomes)
+        else:
+            made += 1
+        assert flags == reference.add(x, outcomes) == [tree.add(x, y) for tree, y in zip(alone, outcomes)]
+        for a, b, c in zip(transitioned, added, alone):
+            _same_tree(a, b)
+            _same_tree(a, c)
+    assert made == 599 and group._transition_call is not None
+
+
+def test_add_transition_leaves_what_is_not_python_ints_to_the_caller():
+    group, alone = TreeGroup([C45Tree() for _ in range(4)]), [C45Tree() for _ in range(4)]
+    assert group.add_transition(0, (1, 2), (1, 3), 0.0, False, True) is None  # no tree has a first experience
+    group.add((0, 1, 2), [0, 1, 0.0, False])
+    for tree, y in zip(alone, [0, 1, 0.0, False]):
+        tree.add((0, 1, 2), y)
+    n = group.trees[0].n_experiences_
+    for action, state, next_state, reward in [
+            (0.0, (1, 2), (1, 3), 0.0), (0, (1.0, 2), (1, 3), 0.0), (0, (1, 2), (1, np.int64(3)), 0.0),
+            (0, [1, 2], (1, 3), 0.0), (0, (1, 2), (1, 3), 1), (0, (1, 2, 3), (1, 3, 3), 0.0), (0, (1,), (1,), 0.0),
+            (0, (2**60, 2), (1, 3), 0.0), (True, (1, 2), (1, 3), 0.0)]:
+        assert group.add_transition(action, state, next_state, reward, False, True) is None
+    assert all(tree.n_experiences_ == n for tree in group.trees)  # nothing added
+    expected = [tree.add((0, 1, 2), y) for tree, y in zip(alone, [1, 1, 0.5, False])]
+    assert group.add_transition(0, (1, 2), (2, 3), 0.5, False, True) == expected == [True, False, True, False]
 
 
 def test_a_tree_with_views_copies_and_pickles():
