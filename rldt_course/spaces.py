@@ -154,7 +154,10 @@ class LastStateIndex:
         The space the observations are indexed in.
     """
 
-    __slots__ = ("state_space", "_observation", "_index", "_features", "_shape", "_start")
+    __slots__ = ("state_space", "_observation", "_index", "_features", "_shape", "_start", "_read")
+
+    # At most this many observations' values are remembered by ``features`` (then it starts again).
+    MAX_REMEMBERED = 1 << 16
 
     def __init__(self, state_space: StateSpace):
         self.state_space = state_space
@@ -163,6 +166,7 @@ class LastStateIndex:
         self._features = None  # the remembered observation's features, once asked for
         self._shape = (len(state_space.nvec),)  # what an observation array of the space looks like
         self._start = tuple(state_space.start) if any(state_space.start) else None  # None: counted from 0
+        self._read: dict[tuple[int, ...], tuple[tuple[int, ...], int]] = {}  # values -> (features, index)
 
     def __call__(self, observation) -> int:
         # (Made writeable since, an array that owns its data may have been changed: index it again.)
@@ -174,32 +178,42 @@ class LastStateIndex:
         return index
 
     def features(self, observation) -> tuple[tuple[int, ...], int]:
-        """``(state_space.features(observation), its index)``, remembered as the index is (RL-DT's trees take features)."""
+        """``(state_space.features(observation), its index)``, remembered as the index is (RL-DT's trees take features).
+
+        An integer array of the space's shape (what the environments return) is also looked up by its
+        values, which give its features and index whichever array holds them: every step reads a new
+        observation, of a state usually seen before.
+        """
         if observation is self._observation and self._features is not None and not observation.flags.writeable:
             return self._features, self._index
-        # Not remembered (or remembered by ``__call__``, without its features: an episode's first state): what the
-        # environments return (an integer array of the right length inside the space) is read in one pass of plain
-        # Python, the features and the index together; anything else goes through state_space.features and index,
-        # with their errors.
-        space = self.state_space
+        # Not remembered (or remembered by ``__call__``, without its features: an episode's first state).
         found = None
         is_array = type(observation) is np.ndarray
         if is_array and observation.dtype.kind in "iu" and observation.shape == self._shape:
-            values = observation.tolist()
-            if self._start is not None:
-                values = [value - start for value, start in zip(values, self._start)]
-            index = 0
-            for value, n in zip(values, space.nvec):
-                if not 0 <= value < n:
-                    break
-                index = index * n + value
-            else:
-                found = tuple(values), index
-        if found is None:
+            values = tuple(observation.tolist())
+            found = self._read.get(values)
+            if found is None:
+                found = self._read_values(values)
+        if found is None:  # anything else goes through state_space.features and index, with their errors
+            space = self.state_space
             features = space.features(observation)
             found = features, space.index(features)
         if is_array and observation.base is None and not observation.flags.writeable:
             self._observation, (self._features, self._index) = observation, found
+        return found
+
+    def _read_values(self, values: tuple[int, ...]) -> tuple[tuple[int, ...], int] | None:
+        """The features and the index of an observation's values, in one pass of plain Python (None: outside the
+        space), remembered."""
+        features = values if self._start is None else tuple(value - start for value, start in zip(values, self._start))
+        index = 0
+        for value, n in zip(features, self.state_space.nvec):
+            if not 0 <= value < n:
+                return None
+            index = index * n + value
+        if len(self._read) >= self.MAX_REMEMBERED:
+            self._read.clear()
+        found = self._read[values] = features, index
         return found
 
 

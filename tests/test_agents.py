@@ -228,6 +228,28 @@ def test_an_observation_is_indexed_again_unless_it_is_the_same_read_only_array()
         index.features(np.array([0, 5]))
 
 
+def test_features_are_remembered_by_the_values_whatever_array_holds_them(monkeypatch):
+    """RL-DT's features of an observation are looked up by its values (LastStateIndex.features): an array
+    changed in place, or another array with the same values, gets the features of the values it holds now."""
+    from rldt_course.spaces import LastStateIndex, StateSpace
+
+    space = StateSpace((4, 5), start=(1, 0))
+    index = LastStateIndex(space)
+    monkeypatch.setattr(LastStateIndex, "MAX_REMEMBERED", 3)
+    held = np.array([2, 3])
+    for values in [(2, 3), (4, 4), (2, 3), (1, 0), (3, 1), (2, 3)]:
+        held[:] = values
+        twin = np.array(values, dtype=np.int32)
+        twin.flags.writeable = False
+        features = space.features(held)
+        expected = (features, space.index(features))
+        assert index.features(held) == index.features(twin) == expected and index(twin) == expected[1]
+        assert len(index._read) <= 3
+    for _ in range(2):  # outside the space: the space's error, every time
+        with pytest.raises(ValueError, match="outside the state space"):
+            index.features(np.array([5, 0]))
+
+
 @pytest.mark.parametrize("agent_class", [RMax, QLearning, RLDT])
 def test_agents_given_writeable_observations_changed_in_place_learn_the_same(agent_class):
     """An env that writes its observations into two buffers in turn gets the same agent as one that

@@ -210,7 +210,7 @@ class RLDT:
         next_features, _ = self._state_index.features(next_observation)
         action = check_action(action, self.n_actions)
         self.visits_[state, action] += 1  # line 7
-        if self.update_model(state_features, action, float(reward), next_features, bool(terminated)):
+        if self.update_model(state_features, action, reward, next_features, bool(terminated)):  # (reward: a float)
             self._model_changed = True
 
     def update_model(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
