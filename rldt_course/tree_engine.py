@@ -1850,10 +1850,10 @@ class TreeStatistics:
             view, compiled_view = self._view, compiled._view
             if view is not None and compiled_view is not None and compiled.table_column is not None:
                 # The views are current (replacing an array drops them): the arrays in two arguments.
-                (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_viewed(
+                (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_through_views((
                     view, compiled_view, self._free, layout.row_feature, layout.row_value, compiled.n_nodes,
-                    compiled.n_leaves, compiled.n_experiences, top, parent, went_true, added, self.n_free,
-                    self.next_slot, len(self.row_feature), len(self.outcome_list))
+                    compiled.n_leaves, compiled.n_experiences, top, parent, bool(went_true), added, self.n_free,
+                    self.next_slot, len(self.row_feature), len(self.outcome_list)))
             else:
                 (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_in_place(
                     compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
@@ -2108,3 +2108,39 @@ def _check_matrix(array: np.ndarray, n_features: int | None, what: str) -> np.nd
     if not np.isfinite(array).all():
         raise ValueError(f"{what} contains NaN or infinity: give finite numbers")
     return array
+
+
+# --------------------------------------------------------------------------------------------
+# Calling compiled code without numba's dispatcher
+# --------------------------------------------------------------------------------------------
+def entry_point(dispatcher: Any, arguments: tuple) -> Any:
+    """The compiled code that ``dispatcher`` runs for arguments of exactly these types, to be called directly.
+
+    Calling a numba dispatcher types every argument and looks the types up among its compiled versions: a
+    couple of microseconds for a call taking compiled views (``tree_group``), as much as the Python around
+    it.  The code found once can be called directly by a caller that always passes arguments of these very
+    types (the same kinds of views and arrays, Python ints, floats and bools, tuples of the same lengths): it
+    converts each argument to its type without checking it.  Returns the dispatcher itself when it has no
+    version of exactly these types, or compiles nothing (NUMBA_DISABLE_JIT).
+    """
+    overloads = getattr(dispatcher, "overloads", None)
+    if overloads is None:
+        return dispatcher
+    compiled = overloads.get(tuple(dispatcher.typeof_pyval(argument) for argument in arguments))
+    return dispatcher if compiled is None else compiled.entry_point
+
+
+# ``_regrow_viewed`` as ``TreeStatistics.regrow`` found it, and its compiled code for regrow's arguments (whose
+# types never change: the two kinds of views, three arrays the engine makes, ints and a bool).
+_viewed_regrowth: tuple[Any, Any] = (None, None)
+
+
+def _regrow_through_views(arguments: tuple) -> tuple:
+    """``_regrow_viewed(*arguments)``, called directly after its first call (``entry_point``)."""
+    global _viewed_regrowth
+    function, code = _viewed_regrowth
+    if function is _regrow_viewed:
+        return code(*arguments)
+    result = _regrow_viewed(*arguments)
+    _viewed_regrowth = (_regrow_viewed, entry_point(_regrow_viewed, arguments))
+    return result

@@ -45,7 +45,7 @@ from numba.experimental import structref
 
 from rldt_course.jit import njit
 from rldt_course.tree_engine import (LEAF_SAME, CompiledTree, TreeStatistics, _Viewed, add_experience_viewed,
-                                     plain_input)
+                                     entry_point, plain_input)
 from rldt_course.trees import C45Tree
 
 __all__ = ["TreeGroup"]
@@ -298,7 +298,12 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
     """``_add_to_group`` of RL-DT's experience, its input and outcomes made here: x = <action, state>, and the
     outcome of feature tree i the change next_state[i] - state[i] (``relative``) or next_state[i], then the
     reward and the termination flag, each as the float ``_as_float`` makes of it (NaN: a change too large to be
-    exactly a float).  The values are integers of at most 2**53 in magnitude (``TreeGroup.add_transition``)."""
+    exactly a float).  The values are integers of at most 2**53 in magnitude (``TreeGroup.add_transition``).
+
+    Returns which trees found more than ``LEAF_SAME``, bit t for tree t (0: every tree found it, the most
+    common step), or -1 when a tree was left untouched (``NOT_ORDINARY``) or there are too many trees for the
+    bits: then ``results`` tells, tree by tree.
+    """
     n = len(state)
     x = np.empty(n + 1)
     outcomes = np.empty(n + 2)
@@ -309,23 +314,17 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
         outcomes[i] = outcome if -_EXACT <= outcome <= _EXACT else np.nan
     outcomes[n] = reward
     outcomes[n + 1] = 1.0 if terminated else 0.0
-    return _add_to_group(group, x, outcomes, roots, indexes, np.empty(n + 1, dtype=np.int64), results)
-
-
-def _entry_point(dispatcher: Any, arguments: tuple) -> Any:
-    """The compiled code that ``dispatcher`` runs for arguments of exactly these types, to be called directly.
-
-    Calling a numba dispatcher types every argument and looks the types up among its compiled versions: some
-    2 us for ``_add_transition``'s, as much as the rest of the Python of a step.  The code found once can be
-    called directly by a caller that always passes arguments of these very types (``add_transition`` does: the
-    same group view and results array, Python ints and floats, tuples of the same lengths).  Returns the
-    dispatcher itself when it has no version of exactly these types, or compiles nothing (NUMBA_DISABLE_JIT).
-    """
-    overloads = getattr(dispatcher, "overloads", None)
-    if overloads is None:
-        return dispatcher
-    compiled = overloads.get(tuple(dispatcher.typeof_pyval(argument) for argument in arguments))
-    return dispatcher if compiled is None else compiled.entry_point
+    if _add_to_group(group, x, outcomes, roots, indexes, np.empty(n + 1, dtype=np.int64), results):
+        return 0
+    if results.shape[0] > 62:
+        return -1
+    changed = 0
+    for t in range(results.shape[0]):
+        if results[t, 0] == NOT_ORDINARY:
+            return -1
+        if results[t, 0] != LEAF_SAME:
+            changed |= 1 << t
+    return changed
 
 
 # --------------------------------------------------------------------------------------------
@@ -352,7 +351,7 @@ class TreeGroup:
         self._group: GroupView | None = None
         self._checked_at = -1  # _Viewed.assignments when the group's views were last found current
         self._compiled: list[CompiledTree] = []  # each tree's flattened tree, as the group view holds it
-        self._transition_call: Any = None  # the compiled code add_transition calls (_entry_point)
+        self._transition_call: Any = None  # the compiled code add_transition calls (tree_engine.entry_point)
 
     def __getstate__(self) -> dict:
         # The compiled views reach the arrays of these very trees: a copy makes its own from its own trees.
@@ -423,14 +422,27 @@ class TreeGroup:
         arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), roots,
                      indexes, self._results)
         if self._transition_call is None:  # the first: through the dispatcher, which finds (or compiles) the code
-            every_same = _add_transition(*arguments)
-            self._transition_call = _entry_point(_add_transition, arguments)
-        else:  # with arguments of the very same types (see _entry_point)
-            every_same = self._transition_call(*arguments)
-        flags = self._added(every_same, indexes)
-        if None in flags:  # a tree left to C45Tree.add: it takes the experience as TreeModel.add makes it
-            changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
-            self._add_one_by_one(flags, (action, *state), (*changes, reward, bool(terminated)))
+            changed = _add_transition(*arguments)
+            self._transition_call = entry_point(_add_transition, arguments)
+        else:  # with arguments of the very same types (see tree_engine.entry_point)
+            changed = self._transition_call(*arguments)
+        if changed < 0:  # the results tree by tree
+            flags = self._added(False, indexes)
+            if None in flags:  # a tree left to C45Tree.add: it takes the experience as TreeModel.add makes it
+                changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
+                self._add_one_by_one(flags, (action, *state), (*changes, reward, bool(terminated)))
+            return flags
+        # What TreeStatistics.store and C45Tree.add do besides the compiled call, for every tree (each tree's own:
+        # they are independent), then the growth where a tree found more than a pure leaf seeing its outcome again.
+        for statistics, compiled, index in zip(self._statistics, self._compiled, indexes):
+            statistics.n_experiences = compiled.n_experiences = index + 1
+            compiled._objects = None  # (compiled.forget_objects(): a C45Tree's flattened tree makes nodes)
+        flags = [False] * len(indexes)
+        if changed:
+            for t, tree in enumerate(self.trees):
+                if changed >> t & 1:
+                    found, node, parent, went_true, leaf = self._results[t].tolist()
+                    flags[t] = tree._updated(found, node, parent, went_true != 0, leaf)
         return flags
 
     def _added(self, every_same: bool, indexes: tuple[int, ...]) -> list[bool | None]:
