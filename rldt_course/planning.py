@@ -822,14 +822,22 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
     # writes to arrays passed to it costs ~100 ns a call, more than the backup itself.)
     for sweep in range(1, max_iterations + 1):
         change = 0.0
-        for i in range(n_dirty):
-            row = rows[i]
-            if any_fixed and fixed[row]:
-                new = fixed_value
-            else:
+        # (The test for fixed rows only where there are any; positions taken as unsigned, as in _backup.)
+        if any_fixed:
+            for i in range(n_dirty):
+                row = np.uint64(rows[i])
+                if fixed[row]:
+                    new = fixed_value
+                else:
+                    new = _backup(indptr, indices, data, rewards, gamma, values, row)
+                change = max(change, abs(new - q[row]))
+                q[row] = new
+        else:
+            for i in range(n_dirty):
+                row = np.uint64(rows[i])
                 new = _backup(indptr, indices, data, rewards, gamma, values, row)
-            change = max(change, abs(new - q[row]))
-            q[row] = new
+                change = max(change, abs(new - q[row]))
+                q[row] = new
         done = change < tolerance
         # The states of the rows recomputed whose value moved: the next sweep reads their new values.  After
         # the last sweep they are pending instead (the next solve's first sweep reads them).
@@ -837,7 +845,7 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
         counters[_STAMP] += 1
         stamp = counters[_STAMP]
         for i in range(n_dirty):
-            s = state_of_row[rows[i]]
+            s = np.uint64(state_of_row[np.uint64(rows[i])])
             if state_stamps[s] != stamp:
                 state_stamps[s] = stamp
                 best = _best_action_value(q, s, n_actions)
