@@ -80,7 +80,9 @@ def xlogx_table(size: int, previous: np.ndarray | None = None) -> np.ndarray:
     return table if previous is None else np.concatenate([previous, table])
 
 
-_shared_xlogx = xlogx_table(2)
+# Room for the first 4,096 experiences of a node from the start: a tree whose table grows gets new arrays, and
+# its compiled views are made again (``tree_group``), so a table that starts small is regrown a dozen times.
+_shared_xlogx = xlogx_table(1 << 12)
 
 
 def shared_xlogx_table(size: int) -> np.ndarray:
@@ -1747,7 +1749,7 @@ class TreeStatistics:
         self._free = np.zeros(0, dtype=np.int64)
         self.n_free = 0
         self.next_slot = 0
-        self.xlogx = xlogx_table(2)
+        self.xlogx = shared_xlogx_table(2)
         self._layout: CandidateLayout | None = None
         self._sorted_columns: list[tuple[int, Hashable]] | None = None
 
