@@ -48,7 +48,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from rldt_course.jit import njit
+from rldt_course.jit import entry_point, njit
 
 # Entropies are sums of c * log2(c) over counts c.  We keep those terms as integers in units of
 # 2**-32 (rounded once, per count, in `xlogx_table`), so every sum is exact and does not depend on
@@ -2195,25 +2195,8 @@ def _check_matrix(array: np.ndarray, n_features: int | None, what: str) -> np.nd
 
 
 # --------------------------------------------------------------------------------------------
-# Calling compiled code without numba's dispatcher
+# Regrowth without numba's dispatcher (``jit.entry_point``)
 # --------------------------------------------------------------------------------------------
-def entry_point(dispatcher: Any, arguments: tuple) -> Any:
-    """The compiled code that ``dispatcher`` runs for arguments of exactly these types, to be called directly.
-
-    Calling a numba dispatcher types every argument and looks the types up among its compiled versions: a
-    couple of microseconds for a call taking compiled views (``tree_group``), as much as the Python around
-    it.  The code found once can be called directly by a caller that always passes arguments of these very
-    types (the same kinds of views and arrays, Python ints, floats and bools, tuples of the same lengths): it
-    converts each argument to its type without checking it.  Returns the dispatcher itself when it has no
-    version of exactly these types, or compiles nothing (NUMBA_DISABLE_JIT).
-    """
-    overloads = getattr(dispatcher, "overloads", None)
-    if overloads is None:
-        return dispatcher
-    compiled = overloads.get(tuple(dispatcher.typeof_pyval(argument) for argument in arguments))
-    return dispatcher if compiled is None else compiled.entry_point
-
-
 # ``_regrow_viewed`` as ``TreeStatistics.regrow`` found it, and its compiled code for regrow's arguments (whose
 # types never change: the two kinds of views, three arrays the engine makes, ints and a bool).
 _viewed_regrowth: tuple[Any, Any] = (None, None)

@@ -43,9 +43,9 @@ from numba import types
 from numba.typed import List
 from numba.experimental import structref
 
-from rldt_course.jit import njit
+from rldt_course.jit import entry_point, njit
 from rldt_course.tree_engine import (LEAF_SAME, CompiledTree, TreeStatistics, _Viewed, add_experience_viewed,
-                                     entry_point, plain_input)
+                                     plain_input)
 from rldt_course.trees import C45Tree
 
 __all__ = ["TreeGroup"]
@@ -362,7 +362,7 @@ class TreeGroup:
         self._group: GroupView | None = None
         self._checked_at = -1  # _Viewed.assignments when the group's views were last found current
         self._compiled: list[CompiledTree] = []  # each tree's flattened tree, as the group view holds it
-        self._transition_call: Any = None  # the compiled code add_transition calls (tree_engine.entry_point)
+        self._transition_call: Any = None  # the compiled code add_transition calls (jit.entry_point)
 
     def __getstate__(self) -> dict:
         # The compiled views reach the arrays of these very trees: a copy makes its own from its own trees.
@@ -435,7 +435,7 @@ class TreeGroup:
         if self._transition_call is None:  # the first: through the dispatcher, which finds (or compiles) the code
             changed = _add_transition(*arguments)
             self._transition_call = entry_point(_add_transition, arguments)
-        else:  # with arguments of the very same types (see tree_engine.entry_point)
+        else:  # with arguments of the very same types (see jit.entry_point)
             changed = self._transition_call(*arguments)
         if changed < 0:  # the results tree by tree
             flags = self._added(False, indexes)
@@ -443,11 +443,9 @@ class TreeGroup:
                 changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
                 self._add_one_by_one(flags, (action, *state), (*changes, reward, bool(terminated)))
             return flags
-        # What TreeStatistics.store and C45Tree.add do besides the compiled call, for every tree (each tree's own:
-        # they are independent), then the growth where a tree found more than a pure leaf seeing its outcome again.
-        for statistics, compiled, index in zip(self._statistics, self._compiled, indexes):
-            statistics.n_experiences = compiled.n_experiences = index + 1
-            compiled._objects = None  # (compiled.forget_objects(): a C45Tree's flattened tree makes nodes)
+        # Every tree's experience counted (each tree's own: they are independent), then the growth where a tree
+        # found more than a pure leaf seeing its outcome again.
+        self._count_added(indexes)
         flags = [False] * len(indexes)
         if changed:
             for t, tree in enumerate(self.trees):
@@ -461,9 +459,7 @@ class TreeGroup:
         ``every_same``, with tree t's experience at ``indexes[t]``): the flags, None for a tree it left untouched."""
         if every_same:
             # Every tree's experience reached a pure leaf of its outcome (the most common step): no prediction changed.
-            for statistics, compiled, index in zip(self._statistics, self._compiled, indexes):
-                statistics.n_experiences = compiled.n_experiences = index + 1
-                compiled._objects = None  # (compiled.forget_objects(): a C45Tree's flattened tree makes nodes)
+            self._count_added(indexes)
             return [False] * len(indexes)
         flags: list[bool | None] = []
         for tree, statistics, compiled, index, (found, node, parent, went_true, leaf) in zip(
@@ -476,6 +472,14 @@ class TreeGroup:
             # (LEAF_SAME, the most common: a pure leaf saw its outcome again, no prediction changed.)
             flags.append(found != LEAF_SAME and tree._updated(found, node, parent, went_true != 0, leaf))
         return flags
+
+    def _count_added(self, indexes: tuple[int, ...]) -> None:
+        """What ``TreeStatistics.store`` and ``C45Tree.add`` do besides the compiled call, for every tree: its
+        experience (at ``indexes[t]``) counted, and the flattened tree's node objects forgotten
+        (``compiled.forget_objects()``: a ``C45Tree``'s flattened tree makes nodes)."""
+        for statistics, compiled, index in zip(self._statistics, self._compiled, indexes):
+            statistics.n_experiences = compiled.n_experiences = index + 1
+            compiled._objects = None
 
     def _add_one_by_one(self, flags: list, x: Sequence[float], outcomes: Sequence[Hashable]) -> None:
         """``C45Tree.add`` for the trees whose flag is None (the trees are independent: in any order)."""
