@@ -667,9 +667,10 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     stored it counted but did not finish updating, so they may differ from their growth.
     """
     # (The arrays have room for more nodes than there are.)  Which nodes are in the subtree is a byte per node,
-    # which the scan of every experience below reads: a small array stays in the cache.  Only the subtree's
-    # entries of local_of are written, and only they are read (here, by _grow_kernel and by _replaced_parts).
-    inside = np.zeros(n_nodes, dtype=np.bool_)
+    # which the scan of every experience below reads: a small array stays in the cache.  It is shifted by one
+    # (``inside[leaf + 1]``), so that an experience in no leaf (-1) reads the first entry, which is 0.  Only the
+    # subtree's entries of local_of are written, and only they are read (here, by _grow_kernel and _replaced_parts).
+    inside = np.zeros(n_nodes + 1, dtype=np.uint8)
     local_of = np.empty(n_nodes, dtype=np.int64)
     old_node = np.empty(n_nodes, dtype=np.int64)
     old_parent = np.empty(n_nodes, dtype=np.int64)
@@ -680,7 +681,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     while depth > 0:
         depth -= 1
         node = stack[depth]
-        inside[node] = True
+        inside[node + 1] = 1
         local_of[node] = n_old
         old_node[n_old] = node
         old_parent[n_old] = parents[depth]
@@ -689,15 +690,17 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
             stack[depth + 1], parents[depth + 1] = children[2 * node + 1], n_old
             depth += 2
         n_old += 1
-    old_size = np.zeros(n_old, dtype=np.int64)
+    # The scan of every experience (the regrowth's one pass over all of them) without a branch: each is written
+    # as the next member and kept when it is one.  A test per experience would be mispredicted at most members,
+    # which are scattered among the others in arrival order.
     members = np.empty(n_experiences, dtype=np.int64)
     n = 0
     for i in range(n_experiences):
-        leaf = leaf_of[i]
-        if leaf >= 0 and inside[leaf]:
-            members[n] = i
-            n += 1
-            old_size[local_of[leaf]] += 1
+        members[n] = i
+        n += inside[leaf_of[i] + 1]
+    old_size = np.zeros(n_old, dtype=np.int64)
+    for m in range(n):
+        old_size[local_of[leaf_of[members[m]]]] += 1
     old_end = np.empty(n_old, dtype=np.int64)
     for j in range(n_old):
         old_end[j] = j + 1
@@ -705,7 +708,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
         old_size[old_parent[j]] += old_size[j]
         old_end[old_parent[j]] = max(old_end[old_parent[j]], old_end[j])
     tainted = np.zeros(n_old, dtype=np.bool_)
-    if added >= 0 and leaf_of[added] >= 0 and inside[leaf_of[added]]:
+    if added >= 0 and inside[leaf_of[added] + 1]:
         j = local_of[leaf_of[added]]
         while j >= 0:
             tainted[j] = True
@@ -847,15 +850,23 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         # Its count table: its parent's less its sibling's, when the sibling was split (so counted)
         # and that is less work than counting its experiences (the same integers either way).
         # (A kept sibling split has its table in its slot.)  Or, less work still, the table of the old
-        # split with the same experiences (the add counted the new experience in it too).
+        # split with the same experiences (the add counted the new experience in it too).  Or, when the
+        # sibling is the smaller branch, grown already but not split (a leaf), its parent's less its
+        # sibling's experiences: counting those is less work than counting its own.
         parent_node = parent_of[node]
         sibling_split = -1
         kept_sibling = -1
+        sibling_size = size_here  # (no sibling: counting its own experiences is the least work)
+        sibling = -1
         if parent_node >= 0:
             sibling = true_child[parent_node] if false_child[parent_node] == node else false_child[parent_node]
             sibling_split = split_of[sibling]
             if reused[sibling] >= 0 and kept_slot[reused[sibling]] >= 0:
                 kept_sibling = kept_slot[reused[sibling]]
+            # The smaller branch is grown first (the true one when they are as large): is the sibling done?
+            if end[sibling] - start[sibling] < size_here or (end[sibling] - start[sibling] == size_here
+                                                              and node == false_child[parent_node]):
+                sibling_size = end[sibling] - start[sibling]
         counting_costs_more = size_here * d > n_rows * n_outcomes
         if same_as >= 0 and kept_slot[old_node[same_as]] >= 0 and counting_costs_more:
             kept_table = kept_tables[kept_slot[old_node[same_as]]]
@@ -875,6 +886,18 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             for r in range(n_rows):
                 for k in range(n_outcomes):
                     table[r, k] = parent_table[r, k] - sibling_table[r, k]
+        elif n_rows * n_outcomes + sibling_size * d < size_here * d:
+            parent_store, parent_at = _table_place(split_of[parent_node], kept_tables, free, n_free, next_slot,
+                                                   n_slotted, tables)
+            parent_table = parent_store[parent_at]
+            for r in range(n_rows):
+                for k in range(n_outcomes):
+                    table[r, k] = parent_table[r, k]
+            for i in range(start[sibling], end[sibling]):
+                member = perm[i]
+                column = outcome_column[member]
+                for f in range(d):
+                    table[rows[member, f], column] -= 1
         else:
             table[:n_rows, :n_outcomes] = 0
             for i in range(lo, hi):
