@@ -925,17 +925,27 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         gain[s], margin[s] = chosen_gain[0], chosen_margin[0]
         for k in range(n_outcomes):
             true_counts[s, k] = yes[0, k]
+        # Without a branch per experience (which side it goes to is as good as random, so a branch would be
+        # mispredicted about every other time): each is written to both sides and kept on the one it goes to.
+        # (perm is overwritten only at positions already read.)
         n_true = 0
         n_false = 0
-        for i in range(lo, hi):
-            member = perm[i]
-            x = inputs[member, f]
-            if (x > v) if is_numeric[0] else (x == v):
+        if is_numeric[0]:
+            for i in range(lo, hi):
+                member = perm[i]
+                goes = inputs[member, f] > v
                 perm[lo + n_true] = member
-                n_true += 1
-            else:
                 scratch[n_false] = member
-                n_false += 1
+                n_true += goes
+                n_false += not goes
+        else:
+            for i in range(lo, hi):
+                member = perm[i]
+                goes = inputs[member, f] == v
+                perm[lo + n_true] = member
+                scratch[n_false] = member
+                n_true += goes
+                n_false += not goes
         for i in range(n_false):
             perm[lo + n_true + i] = scratch[i]
         if n_nodes + 2 > capacity:
