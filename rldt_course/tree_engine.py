@@ -742,6 +742,12 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     n_kept = 0  # old nodes kept, with the subtrees under them
     perm = members.copy()
     scratch = np.empty(n, dtype=np.int64)
+    # The tests are read from the experiences' table rows (a row is one input's one value), which the counting
+    # reads anyway, not from their inputs: the experiences of a subtree are scattered among all of them, and
+    # one array of them read again and again stays in the cache where two would not.
+    value_of_row = np.empty(order.shape[0], dtype=np.float64)
+    for p in range(order.shape[0]):
+        value_of_row[order[p]] = row_value[p]
     # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes): the
     # new subtree is mostly about as large as the old one, so room for that and some more, else the arrays
     # would double (all of them, copied) several times in the larger regrowths.
@@ -825,7 +831,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         same = True
         for i in range(lo + 1, hi):
             for f in range(d):
-                if inputs[perm[i], f] != inputs[perm[lo], f]:
+                if rows[perm[i], f] != rows[perm[lo], f]:
                     same = False
                     break
             if not same:
@@ -933,15 +939,16 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         if is_numeric[0]:
             for i in range(lo, hi):
                 member = perm[i]
-                goes = inputs[member, f] > v
+                goes = value_of_row[rows[member, f]] > v
                 perm[lo + n_true] = member
                 scratch[n_false] = member
                 n_true += goes
                 n_false += not goes
         else:
+            tested = order[position[0]]  # the row of x = v
             for i in range(lo, hi):
                 member = perm[i]
-                goes = inputs[member, f] == v
+                goes = rows[member, f] == tested
                 perm[lo + n_true] = member
                 scratch[n_false] = member
                 n_true += goes
