@@ -63,6 +63,29 @@ def test_compiled_growth_is_the_python_growth(seed):
             assert statistics.margins[x._slot] == statistics.margins[y._slot]
 
 
+def test_a_branch_beside_a_smaller_leaf_takes_its_table_from_its_parent():
+    """The compiled growth counts the table of a split whose smaller sibling is a leaf as its parent's table less
+    the leaf's experiences (when that is less work than counting its own): the tables are the ones the Python
+    growth counts.  The stream has such splits (checked on the Python tree), so that way is taken."""
+    X, Y = random_experiences(3, 700)
+    tree = C45Tree()
+    tree._statistics.store_many(X, Y)
+    statistics = tree._statistics
+    everything = np.arange(len(Y))
+    compiled, reference = tree._grow(everything), tree._grow_in_python(everything)
+    assert compiled == reference
+    n_cells = len(statistics.row_feature) * len(statistics.outcome_list)
+    n_taken = 0
+    for x, y in pairs_of_nodes(compiled, reference):
+        if isinstance(x, Split):
+            np.testing.assert_array_equal(statistics.tables[x._slot], statistics.tables[y._slot])
+            for branch, sibling in ((x.true_branch, x.false_branch), (x.false_branch, x.true_branch)):
+                small, large = len(sibling._indices), len(branch._indices)
+                n_taken += (isinstance(branch, Split) and isinstance(sibling, Leaf) and small < large
+                            and n_cells + 3 * small < 3 * large)
+    assert n_taken > 0
+
+
 def python_leaf(tree: C45Tree, x) -> Leaf:
     node = tree.root_
     while isinstance(node, Split):
