@@ -667,9 +667,10 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     stored it counted but did not finish updating, so they may differ from their growth.
     """
     # (The arrays have room for more nodes than there are.)  Which nodes are in the subtree is a byte per node,
-    # which the scan of every experience below reads: a small array stays in the cache.  Only the subtree's
-    # entries of local_of are written, and only they are read (here, by _grow_kernel and by _replaced_parts).
-    inside = np.zeros(n_nodes, dtype=np.bool_)
+    # which the scan of every experience below reads: a small array stays in the cache.  It is shifted by one
+    # (``inside[leaf + 1]``), so that an experience in no leaf (-1) reads the first entry, which is 0.  Only the
+    # subtree's entries of local_of are written, and only they are read (here, by _grow_kernel and _replaced_parts).
+    inside = np.zeros(n_nodes + 1, dtype=np.uint8)
     local_of = np.empty(n_nodes, dtype=np.int64)
     old_node = np.empty(n_nodes, dtype=np.int64)
     old_parent = np.empty(n_nodes, dtype=np.int64)
@@ -680,7 +681,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
     while depth > 0:
         depth -= 1
         node = stack[depth]
-        inside[node] = True
+        inside[node + 1] = 1
         local_of[node] = n_old
         old_node[n_old] = node
         old_parent[n_old] = parents[depth]
@@ -689,15 +690,17 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
             stack[depth + 1], parents[depth + 1] = children[2 * node + 1], n_old
             depth += 2
         n_old += 1
-    old_size = np.zeros(n_old, dtype=np.int64)
+    # The scan of every experience (the regrowth's one pass over all of them) without a branch: each is written
+    # as the next member and kept when it is one.  A test per experience would be mispredicted at most members,
+    # which are scattered among the others in arrival order.
     members = np.empty(n_experiences, dtype=np.int64)
     n = 0
     for i in range(n_experiences):
-        leaf = leaf_of[i]
-        if leaf >= 0 and inside[leaf]:
-            members[n] = i
-            n += 1
-            old_size[local_of[leaf]] += 1
+        members[n] = i
+        n += inside[leaf_of[i] + 1]
+    old_size = np.zeros(n_old, dtype=np.int64)
+    for m in range(n):
+        old_size[local_of[leaf_of[members[m]]]] += 1
     old_end = np.empty(n_old, dtype=np.int64)
     for j in range(n_old):
         old_end[j] = j + 1
@@ -705,7 +708,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
         old_size[old_parent[j]] += old_size[j]
         old_end[old_parent[j]] = max(old_end[old_parent[j]], old_end[j])
     tainted = np.zeros(n_old, dtype=np.bool_)
-    if added >= 0 and leaf_of[added] >= 0 and inside[leaf_of[added]]:
+    if added >= 0 and inside[leaf_of[added] + 1]:
         j = local_of[leaf_of[added]]
         while j >= 0:
             tainted[j] = True
@@ -739,6 +742,12 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     n_kept = 0  # old nodes kept, with the subtrees under them
     perm = members.copy()
     scratch = np.empty(n, dtype=np.int64)
+    # The tests are read from the experiences' table rows (a row is one input's one value), which the counting
+    # reads anyway, not from their inputs: the experiences of a subtree are scattered among all of them, and
+    # one array of them read again and again stays in the cache where two would not.
+    value_of_row = np.empty(order.shape[0], dtype=np.float64)
+    for p in range(order.shape[0]):
+        value_of_row[order[p]] = row_value[p]
     # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes): the
     # new subtree is mostly about as large as the old one, so room for that and some more, else the arrays
     # would double (all of them, copied) several times in the larger regrowths.
@@ -822,7 +831,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         same = True
         for i in range(lo + 1, hi):
             for f in range(d):
-                if inputs[perm[i], f] != inputs[perm[lo], f]:
+                if rows[perm[i], f] != rows[perm[lo], f]:
                     same = False
                     break
             if not same:
@@ -847,15 +856,23 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         # Its count table: its parent's less its sibling's, when the sibling was split (so counted)
         # and that is less work than counting its experiences (the same integers either way).
         # (A kept sibling split has its table in its slot.)  Or, less work still, the table of the old
-        # split with the same experiences (the add counted the new experience in it too).
+        # split with the same experiences (the add counted the new experience in it too).  Or, when the
+        # sibling is the smaller branch, grown already but not split (a leaf), its parent's less its
+        # sibling's experiences: counting those is less work than counting its own.
         parent_node = parent_of[node]
         sibling_split = -1
         kept_sibling = -1
+        sibling_size = size_here  # (no sibling: counting its own experiences is the least work)
+        sibling = -1
         if parent_node >= 0:
             sibling = true_child[parent_node] if false_child[parent_node] == node else false_child[parent_node]
             sibling_split = split_of[sibling]
             if reused[sibling] >= 0 and kept_slot[reused[sibling]] >= 0:
                 kept_sibling = kept_slot[reused[sibling]]
+            # The smaller branch is grown first (the true one when they are as large): is the sibling done?
+            if end[sibling] - start[sibling] < size_here or (end[sibling] - start[sibling] == size_here
+                                                              and node == false_child[parent_node]):
+                sibling_size = end[sibling] - start[sibling]
         counting_costs_more = size_here * d > n_rows * n_outcomes
         if same_as >= 0 and kept_slot[old_node[same_as]] >= 0 and counting_costs_more:
             kept_table = kept_tables[kept_slot[old_node[same_as]]]
@@ -875,6 +892,18 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
             for r in range(n_rows):
                 for k in range(n_outcomes):
                     table[r, k] = parent_table[r, k] - sibling_table[r, k]
+        elif n_rows * n_outcomes + sibling_size * d < size_here * d:
+            parent_store, parent_at = _table_place(split_of[parent_node], kept_tables, free, n_free, next_slot,
+                                                   n_slotted, tables)
+            parent_table = parent_store[parent_at]
+            for r in range(n_rows):
+                for k in range(n_outcomes):
+                    table[r, k] = parent_table[r, k]
+            for i in range(start[sibling], end[sibling]):
+                member = perm[i]
+                column = outcome_column[member]
+                for f in range(d):
+                    table[rows[member, f], column] -= 1
         else:
             table[:n_rows, :n_outcomes] = 0
             for i in range(lo, hi):
@@ -902,17 +931,28 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
         gain[s], margin[s] = chosen_gain[0], chosen_margin[0]
         for k in range(n_outcomes):
             true_counts[s, k] = yes[0, k]
+        # Without a branch per experience (which side it goes to is as good as random, so a branch would be
+        # mispredicted about every other time): each is written to both sides and kept on the one it goes to.
+        # (perm is overwritten only at positions already read.)
         n_true = 0
         n_false = 0
-        for i in range(lo, hi):
-            member = perm[i]
-            x = inputs[member, f]
-            if (x > v) if is_numeric[0] else (x == v):
+        if is_numeric[0]:
+            for i in range(lo, hi):
+                member = perm[i]
+                goes = value_of_row[rows[member, f]] > v
                 perm[lo + n_true] = member
-                n_true += 1
-            else:
                 scratch[n_false] = member
-                n_false += 1
+                n_true += goes
+                n_false += not goes
+        else:
+            tested = order[position[0]]  # the row of x = v
+            for i in range(lo, hi):
+                member = perm[i]
+                goes = rows[member, f] == tested
+                perm[lo + n_true] = member
+                scratch[n_false] = member
+                n_true += goes
+                n_false += not goes
         for i in range(n_false):
             perm[lo + n_true + i] = scratch[i]
         if n_nodes + 2 > capacity:
