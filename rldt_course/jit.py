@@ -5,18 +5,69 @@ kernel, a grading run) loads the machine code instead of compiling it again.  Th
 the user's cache directory (``~/.cache/rldt-course/numba``, or ``NUMBA_CACHE_DIR`` when set), not
 next to the sources: the course checkout is never written to, which the autograder's sandbox
 enforces.
+
+Inside it, the cache is kept in a folder per version of the compiled sources
+(``src-<fingerprint>``, see ``sources_fingerprint``).  numba checks only the file a function is
+defined in: a kernel of ``tree_group`` compiled with ``tree_engine``'s kernels inside it would be
+loaded as it was after ``tree_engine.py`` changed (an instructor's edit, a ``git pull``), and
+run the old code, or crash on arrays of a new shape.  A new fingerprint starts an empty folder
+instead; folders not written to for ``STALE_AFTER_DAYS`` days are removed.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
+import shutil
+import time
+from pathlib import Path
 from typing import Any
 
 import numba
 
-if not numba.config.CACHE_DIR:  # the user did not choose a place (NUMBA_CACHE_DIR)
-    numba.config.CACHE_DIR = os.path.join(os.path.expanduser("~"), ".cache", "rldt-course", "numba")
+PACKAGE_DIR = Path(__file__).resolve().parent
+FINGERPRINT_PREFIX = "src-"
+STALE_AFTER_DAYS = 14
+
+
+def sources_fingerprint(package_dir: Path = PACKAGE_DIR) -> str:
+    """A digest of the sources numba compiles: this module and every module of the package that uses it.
+
+    Their contents, not their dates (a copy or a link of the same sources has the same fingerprint, which
+    ``grading.compiled_code`` relies on when it hands a grading child a copy of the cache).  Other modules
+    (the notebooks' helpers, the envs, the grader) do not enter it: editing them keeps the compiled code.
+    """
+    digest = hashlib.sha256()
+    for path in sorted(Path(package_dir).rglob("*.py")):
+        text = path.read_bytes()
+        if path.name == "jit.py" and path.parent == Path(package_dir) or b"rldt_course.jit" in text:
+            digest.update(path.relative_to(package_dir).as_posix().encode() + b"\0" + text + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def _remove_stale_folders(base: Path, keep: Path) -> None:
+    """Remove the fingerprint folders under ``base`` other than ``keep`` not written to for STALE_AFTER_DAYS."""
+    cutoff = time.time() - STALE_AFTER_DAYS * 86400
+    try:
+        for folder in base.glob(FINGERPRINT_PREFIX + "*"):
+            if folder != keep and folder.is_dir() and folder.stat().st_mtime < cutoff:
+                shutil.rmtree(folder, ignore_errors=True)
+    except OSError:  # (a cache that cannot be tidied is still a cache)
+        pass
+
+
+def _cache_folder() -> str:
+    """``NUMBA_CACHE_DIR`` (else ``~/.cache/rldt-course/numba``) / ``src-<fingerprint of the sources>``."""
+    base = Path(numba.config.CACHE_DIR or os.path.join(os.path.expanduser("~"), ".cache", "rldt-course", "numba"))
+    folder = base / (FINGERPRINT_PREFIX + sources_fingerprint())
+    if not folder.is_dir():  # a first use of these sources: the time to tidy the others
+        _remove_stale_folders(base, folder)
+    return str(folder)
+
+
+# Set before any kernel is defined: numba reads it when a function with cache=True is decorated.
+numba.config.CACHE_DIR = _cache_folder()
 
 njit = functools.partial(numba.njit, cache=True, nogil=True)
 

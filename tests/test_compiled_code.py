@@ -1,9 +1,11 @@
 """The grading child starts from a private copy of the grader's compiled kernels (grading/compiled_code.py)."""
 
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numba
@@ -83,3 +85,47 @@ def test_the_child_gets_a_copy_never_the_graders_cache(tmp_path):
     for path in copied:
         path.write_bytes(b"tampered")  # what student code could do to its copy
     assert {p: p.read_bytes() for p in before} == before
+
+
+# --- The cache folder follows the compiled sources (jit.sources_fingerprint) ----------------------------------
+
+
+def _copy_of_the_sources(tmp_path):
+    copy = tmp_path / "rldt_course"
+    shutil.copytree(PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return copy
+
+
+def test_the_cache_folder_is_named_after_the_compiled_sources():
+    assert Path(numba.config.CACHE_DIR).name == jit.FINGERPRINT_PREFIX + jit.sources_fingerprint()
+
+
+def test_a_change_to_a_module_a_kernel_calls_changes_the_fingerprint(tmp_path):
+    # numba itself would keep tree_group's cached kernels, which hold tree_engine's code, after tree_engine.py changed.
+    copy = _copy_of_the_sources(tmp_path)
+    before = jit.sources_fingerprint(copy)
+    assert before == jit.sources_fingerprint(PACKAGE_DIR)  # a copy of the same sources: the same folder
+    engine = copy / "tree_engine.py"
+    engine.write_text(engine.read_text().replace("TIE_TOLERANCE = 256", "TIE_TOLERANCE = 512"))
+    assert jit.sources_fingerprint(copy) != before
+
+
+def test_a_change_to_a_module_without_kernels_keeps_the_fingerprint(tmp_path):
+    copy = _copy_of_the_sources(tmp_path)
+    before = jit.sources_fingerprint(copy)
+    table = copy / "envs" / "kick_table.py"
+    table.write_text(table.read_text() + "\n# an edit that compiles nothing\n")
+    assert jit.sources_fingerprint(copy) == before
+
+
+def test_folders_of_old_sources_are_removed_once_stale(tmp_path):
+    old, recent, current, other = (tmp_path / name for name in ("src-old", "src-recent", "src-current", "keep-me"))
+    for folder in (old, recent, current, other):
+        folder.mkdir()
+        (folder / "index.nbi").write_bytes(b"")
+    long_ago = time.time() - (jit.STALE_AFTER_DAYS + 1) * 86400
+    for folder in (old, current, other):
+        os.utime(folder, (long_ago, long_ago))
+    jit._remove_stale_folders(tmp_path, current)
+    assert not old.exists()
+    assert recent.exists() and current.exists() and other.exists()

@@ -76,8 +76,9 @@ def seed_child_cache(work: Path, child_package_dir: Path, uid_gid: tuple[int, in
 
     cache = work / "numba-cache"
     cache.mkdir(exist_ok=True)
+    # (numba's folder is jit's fingerprint folder; the child's sources are ours, so it takes the same one.)
     source = Path(numba.config.CACHE_DIR) / _cache_subfolder(Path(jit.__file__).parent)
-    target = cache / _cache_subfolder(child_package_dir)
+    target = cache / Path(numba.config.CACHE_DIR).name / _cache_subfolder(child_package_dir)
     if source.is_dir():
         shutil.copytree(source, target, dirs_exist_ok=True)
     if uid_gid is not None:
