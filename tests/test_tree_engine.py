@@ -408,3 +408,30 @@ def test_regrowths_keep_nodes_on_the_added_experiences_path_too(monkeypatch):
     """Over a few streams, some regrowths keep the leaf the added experience reached (confirmed: it cannot split,
     and the tests above it are still the best), and the trees stay exact."""
     assert sum(checked_regrowths(seed, monkeypatch)["kept on the path"] for seed in range(700, 704)) > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_split_the_bound_calls_certain_keeps_the_test_a_full_search_finds(seed):
+    """The bound of ``add_along_path`` against the search: on a random stream, before each add, a copy of the tree
+    walks the new experience down; every split it calls certain must be one whose full search (``search_nodes``)
+    finds its own test again."""
+    X, Y = random_experiences(300 + seed, 400)
+    tree = C45Tree()
+    n_certain = 0
+    for i, (x, y) in enumerate(zip(X.tolist(), list(Y))):
+        if i >= 20:
+            twin = copy.deepcopy(tree)
+            statistics = twin._statistics
+            compiled = twin._compile()
+            index = statistics.store(x, y)
+            compiled.reserve_experiences(index + 1)
+            walk, _, _ = statistics.walk_and_count(compiled, index)
+            numbers, _, sizes, slots, _, certain = (np.asarray(row) for row in walk)
+            proved = certain.astype(bool)
+            found = statistics.search_nodes(slots[proved].tolist(), sizes[proved].tolist())
+            for number, choice in zip(numbers[proved].tolist(), found):
+                node = compiled.objects[number]
+                assert choice is not None and choice[:3] == (node.feature, node.kind, node.value), f"add {i}"
+            n_certain += int(proved.sum())
+        tree.add(x, y)
+    assert n_certain > 100  # the bound proved many splits
