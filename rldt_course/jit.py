@@ -46,11 +46,13 @@ def sources_fingerprint(package_dir: Path = PACKAGE_DIR) -> str:
     return digest.hexdigest()[:16]
 
 
-def _remove_stale_folders(base: Path, keep: Path) -> None:
-    """Remove the fingerprint folders under ``base`` other than ``keep`` not written to for STALE_AFTER_DAYS."""
+def _remove_stale_folders(base: Path, keep: Path, everything: bool = False) -> None:
+    """Remove the fingerprint folders under ``base`` other than ``keep`` not written to for STALE_AFTER_DAYS
+    (``everything``: every folder so old, as in the course's own cache folder, where numba's folders of versions
+    before the fingerprints are too; a folder the user chose may hold other projects' caches)."""
     cutoff = time.time() - STALE_AFTER_DAYS * 86400
     try:
-        for folder in base.glob(FINGERPRINT_PREFIX + "*"):
+        for folder in base.glob("*" if everything else FINGERPRINT_PREFIX + "*"):
             if folder != keep and folder.is_dir() and folder.stat().st_mtime < cutoff:
                 shutil.rmtree(folder, ignore_errors=True)
     except OSError:  # (a cache that cannot be tidied is still a cache)
@@ -59,10 +61,11 @@ def _remove_stale_folders(base: Path, keep: Path) -> None:
 
 def _cache_folder() -> str:
     """``NUMBA_CACHE_DIR`` (else ``~/.cache/rldt-course/numba``) / ``src-<fingerprint of the sources>``."""
-    base = Path(numba.config.CACHE_DIR or os.path.join(os.path.expanduser("~"), ".cache", "rldt-course", "numba"))
+    chosen = numba.config.CACHE_DIR  # (NUMBA_CACHE_DIR)
+    base = Path(chosen or os.path.join(os.path.expanduser("~"), ".cache", "rldt-course", "numba"))
     folder = base / (FINGERPRINT_PREFIX + sources_fingerprint())
     if not folder.is_dir():  # a first use of these sources: the time to tidy the others
-        _remove_stale_folders(base, folder)
+        _remove_stale_folders(base, folder, everything=not chosen)
     return str(folder)
 
 

@@ -126,6 +126,9 @@ def test_folders_of_old_sources_are_removed_once_stale(tmp_path):
     long_ago = time.time() - (jit.STALE_AFTER_DAYS + 1) * 86400
     for folder in (old, current, other):
         os.utime(folder, (long_ago, long_ago))
-    jit._remove_stale_folders(tmp_path, current)
+    jit._remove_stale_folders(tmp_path, current)  # a folder the user chose: only the fingerprint folders
     assert not old.exists()
     assert recent.exists() and current.exists() and other.exists()
+    jit._remove_stale_folders(tmp_path, current, everything=True)  # the course's own: numba's old folders too
+    assert not other.exists()
+    assert recent.exists() and current.exists()
