@@ -41,7 +41,7 @@ def sources_fingerprint(package_dir: Path = PACKAGE_DIR) -> str:
     digest = hashlib.sha256()
     for path in sorted(Path(package_dir).rglob("*.py")):
         text = path.read_bytes()
-        if path.name == "jit.py" and path.parent == Path(package_dir) or b"rldt_course.jit" in text:
+        if path.name == "jit.py" and path.parent == Path(package_dir) or b"from rldt_course.jit import" in text:
             digest.update(path.relative_to(package_dir).as_posix().encode() + b"\0" + text + b"\0")
     return digest.hexdigest()[:16]
 
@@ -62,8 +62,11 @@ def _remove_stale_folders(base: Path, keep: Path, everything: bool = False) -> N
 def _cache_folder() -> str:
     """``NUMBA_CACHE_DIR`` (else ``~/.cache/rldt-course/numba``) / ``src-<fingerprint of the sources>``."""
     chosen = numba.config.CACHE_DIR  # (NUMBA_CACHE_DIR)
+    name = FINGERPRINT_PREFIX + sources_fingerprint()
+    if chosen and Path(chosen).name == name:  # (this module imported again: the folder is set already)
+        return chosen
     base = Path(chosen or os.path.join(os.path.expanduser("~"), ".cache", "rldt-course", "numba"))
-    folder = base / (FINGERPRINT_PREFIX + sources_fingerprint())
+    folder = base / name
     if not folder.is_dir():  # a first use of these sources: the time to tidy the others
         _remove_stale_folders(base, folder, everything=not chosen)
     return str(folder)

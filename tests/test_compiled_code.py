@@ -100,6 +100,11 @@ def test_the_cache_folder_is_named_after_the_compiled_sources():
     assert Path(numba.config.CACHE_DIR).name == jit.FINGERPRINT_PREFIX + jit.sources_fingerprint()
 
 
+def test_importing_jit_again_keeps_the_folder():
+    folder = numba.config.CACHE_DIR
+    assert jit._cache_folder() == folder
+
+
 def test_a_change_to_a_module_a_kernel_calls_changes_the_fingerprint(tmp_path):
     # numba itself would keep tree_group's cached kernels, which hold tree_engine's code, after tree_engine.py changed.
     copy = _copy_of_the_sources(tmp_path)
@@ -113,8 +118,8 @@ def test_a_change_to_a_module_a_kernel_calls_changes_the_fingerprint(tmp_path):
 def test_a_change_to_a_module_without_kernels_keeps_the_fingerprint(tmp_path):
     copy = _copy_of_the_sources(tmp_path)
     before = jit.sources_fingerprint(copy)
-    table = copy / "envs" / "kick_table.py"
-    table.write_text(table.read_text() + "\n# an edit that compiles nothing\n")
+    for module in (copy / "envs" / "kick_table.py", copy / "grading" / "compiled_code.py"):  # (the latter names jit)
+        module.write_text(module.read_text() + "\n# an edit that compiles nothing\n")
     assert jit.sources_fingerprint(copy) == before
 
 
