@@ -722,7 +722,7 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
 # --------------------------------------------------------------------------------------------
 @njit
 def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value,
-                 xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, kept_tables,
+                 value_of_row, xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, kept_tables,
                  kept_slot, free, n_free, next_slot):  # pragma: no cover
     """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``GrownSubtree``).
 
@@ -742,12 +742,10 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     n_kept = 0  # old nodes kept, with the subtrees under them
     perm = members.copy()
     scratch = np.empty(n, dtype=np.int64)
-    # The tests are read from the experiences' table rows (a row is one input's one value), which the counting
-    # reads anyway, not from their inputs: the experiences of a subtree are scattered among all of them, and
-    # one array of them read again and again stays in the cache where two would not.
-    value_of_row = np.empty(order.shape[0], dtype=np.float64)
-    for p in range(order.shape[0]):
-        value_of_row[order[p]] = row_value[p]
+    # The tests are read from the experiences' table rows (a row is one input's one value, ``value_of_row`` of
+    # the CandidateLayout), which the counting reads anyway, not from their inputs: the experiences of a subtree
+    # are scattered among all of them, and one array of them read again and again stays in the cache where two
+    # would not.
     # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes): the
     # new subtree is mostly about as large as the old one, so room for that and some more, else the arrays
     # would double (all of them, copied) several times in the larger regrowths.
@@ -1045,7 +1043,8 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
                      node_numeric, node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts, leaf_of,
                      table_column, n_nodes, n_leaves, n_experiences, top, parent, went_true, added, tables,
                      branch_counts, margins, free, n_free, next_slot, rows, outcome_column, inputs, n_rows,
-                     n_outcomes, order, block, row_feature, row_value, xlogx, min_gain):  # pragma: no cover
+                     n_outcomes, order, block, row_feature, row_value, value_of_row, xlogx,
+                     min_gain):  # pragma: no cover
     """``TreeStatistics.regrow`` in one call: grow the subtree of node ``top`` of the flattened tree again
     from its experiences, keeping the old subtree's nodes whose experiences are unchanged (``_grow_kernel``;
     ``added``: see ``_old_subtree``), and put it in place of the old one.
@@ -1066,8 +1065,8 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
                       leaf_number, leaf_counts, leaf_one_input, tables, margins, rows[added], min_gain)
     (perm, start, end, true_child, false_child, split_of, one_input, counts, grown_tables, split_feature,
      split_numeric, split_value, split_gain, split_margin, true_counts, reused, n_kept) = _grow_kernel(
-        members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value, xlogx,
-        min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, tables, node_slot, free, n_free,
+        members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value, value_of_row,
+        xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, tables, node_slot, free, n_free,
         next_slot)
     no_leaves = np.empty(0, dtype=np.int64)
     if is_leaf[top] and split_of[0] < 0:
@@ -1121,7 +1120,8 @@ def _regrow_viewed(statistics, tree, free, row_feature, row_value, n_nodes, n_le
                             n_leaves, n_experiences, top, parent, went_true, added, statistics.tables,
                             statistics.branch_counts, statistics.margins, free, n_free, next_slot, statistics.rows,
                             statistics.outcome_column, statistics.inputs, n_rows, n_outcomes, statistics.order,
-                            statistics.block, row_feature, row_value, statistics.xlogx, statistics.min_gain)
+                            statistics.block, row_feature, row_value, statistics.value_of_row, statistics.xlogx,
+                            statistics.min_gain)
 
 
 @njit
@@ -1952,7 +1952,7 @@ class TreeStatistics:
         return GrownSubtree(*_grow_kernel(
             np.ascontiguousarray(indices, dtype=np.int64), self.rows, self.outcome_column, self.inputs,
             len(self.row_feature), len(self.outcome_list), layout.order, layout.block, layout.row_feature,
-            layout.row_value, self.xlogx, float(self.min_gain), none, none, none, none, none, none, _NO_OLD_FLAGS,
+            layout.row_value, layout.value_of_row, self.xlogx, float(self.min_gain), none, none, none, none, none, none, _NO_OLD_FLAGS,
             _NO_OLD_TABLES, none, none, 0, 0))
 
     def regrow(self, compiled: CompiledTree, top: int, parent: int, went_true: bool,
@@ -1987,7 +1987,8 @@ class TreeStatistics:
                     compiled.n_leaves, compiled.n_experiences, top, parent, went_true, added, self.tables,
                     self.branch_counts, self.margins, self._free, self.n_free, self.next_slot, self.rows,
                     self.outcome_column, self.inputs, len(self.row_feature), len(self.outcome_list), layout.order,
-                    layout.block, layout.row_feature, layout.row_value, self.xlogx, float(self.min_gain))
+                    layout.block, layout.row_feature, layout.row_value, layout.value_of_row, self.xlogx,
+                    float(self.min_gain))
             if status != NEEDS_ROOM:
                 break
             n_fresh = next_or_fresh  # slots needed past next_slot
