@@ -25,6 +25,7 @@ import scipy.sparse as sparse
 
 from rldt_course.jit import njit
 from rldt_course.spaces import StateSpace
+from rldt_course.tree_engine import mean_of_row, mean_outcomes
 from rldt_course.tree_group import TreeGroup
 from rldt_course.trees import C45Tree
 
@@ -517,25 +518,48 @@ class TreeModel:
         ``old`` itself (and rows None) where no row differs: the same array means the same predictions.
         """
         if tree.n_experiences_ == 0:
-            means, changed = np.zeros(len(self._all_inputs)), None
+            means = np.zeros(len(self._all_inputs))
         elif isinstance(tree, C45Tree):
             outcomes, probabilities, changed = tree._predict_all(self._all_inputs)
             if outcomes.dtype.kind not in "biuf":  # not all numbers: the tree's own error says so
                 tree._require_numeric_outcomes()
-            if old is not None and changed is not None and not changed.size:
-                return old, None  # no distribution changed
-            # As predict_mean_many computes it, for every row: BLAS's sums of products depend on a row's
-            # place in the matrix, so the changed rows alone would not give the same bits.
-            means = probabilities @ outcomes.astype(float)
+            values = outcomes.astype(np.float64)
+            if old is not None and changed is not None:
+                # A row's mean follows from its distribution alone (tree_engine.mean_outcomes, as
+                # predict_mean_many computes it): only the rows whose distribution changed can differ.
+                if not changed.size:
+                    return old, None
+                rows, row_means = _changed_means(probabilities, values, changed, old)
+                if not rows.size:
+                    return old, None
+                means = old.copy()
+                means[rows] = row_means
+                return means, rows
+            means = mean_outcomes(probabilities, values)
         else:
-            means, changed = np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64), None
+            means = np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
         if old is None:
             return means, None
-        # A row's mean follows from its distribution (at its place): where the tree says none changed, it stands.
-        rows = np.flatnonzero(old != means) if changed is None else changed[old[changed] != means[changed]]
+        rows = np.flatnonzero(old != means)
         if not rows.size:
             return old, None
         return means, rows
+
+
+@njit
+def _changed_means(probabilities, values, rows, old):  # pragma: no cover
+    """Of ``rows``, those whose mean outcome (``tree_engine.mean_outcomes``) differs from ``old``, and their means."""
+    differ = np.empty(rows.shape[0], dtype=np.int64)
+    means = np.empty(rows.shape[0])
+    n = 0
+    for i in range(rows.shape[0]):
+        row = rows[i]
+        total = mean_of_row(probabilities, row, values)
+        if total != old[row]:
+            differ[n] = row
+            means[n] = total
+            n += 1
+    return differ[:n], means[:n]
 
 
 # Rows of eq. 3 with at most this many (change_1, ..., change_n) combinations are built compiled.  Up

@@ -1548,6 +1548,29 @@ class CompiledTree:
 
 
 @njit
+def mean_outcomes(probabilities, values):  # pragma: no cover
+    """The mean outcome of each row of ``probabilities`` (n, k), ``values`` (k,) float64: sum_j p_j * v_j.
+
+    Summed in column order, from 0.0, row by row, so that a row's mean depends on its distribution
+    alone: the same on every machine (a BLAS product's sums depend on its kernel and on a row's place
+    in the matrix), and the mean of a few rows is the mean they have in the whole matrix.
+    """
+    means = np.empty(probabilities.shape[0])
+    for row in range(probabilities.shape[0]):
+        means[row] = mean_of_row(probabilities, row, values)
+    return means
+
+
+@njit
+def mean_of_row(probabilities, row, values):  # pragma: no cover
+    """``mean_outcomes`` of one row."""
+    total = 0.0
+    for j in range(values.shape[0]):
+        total += probabilities[row, j] * values[j]
+    return total
+
+
+@njit
 def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slot, size, node_value, node_numeric,
                          node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts, leaf_of, first,
                          first_leaf, members, split_of, true_child, false_child, start, end, counts, one_input,

@@ -77,6 +77,7 @@ from rldt_course.tree_engine import (
     TreeStatistics,
     as_input_matrix,
     as_input_vector,
+    mean_outcomes,
     plain_input,
 )
 
@@ -543,7 +544,7 @@ class C45Tree:
         """Average outcome of the matching leaf for each row of ``X``, shape (n,)."""
         self._require_numeric_outcomes()
         outcomes, probabilities = self.predict_many(X)
-        return probabilities @ outcomes.astype(float)
+        return mean_outcomes(np.ascontiguousarray(probabilities, dtype=np.float64), outcomes.astype(np.float64))
 
     # ---------------------------------------------------------------- size of the tree
     @property

@@ -1,6 +1,11 @@
 """The three agents: the shared interface, RL-DT's modes, seeding, bad input, and any discrete env."""
 
+import os
+import platform
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -408,3 +413,37 @@ def test_planning_tolerance_uses_the_largest_reward_of_the_planned_model():
         expected = float(np.abs(planned).max(initial=0.0))
         assert agent._largest_reward(rewards, optimistic, optimism) == expected
         assert agent._largest_reward(rewards, optimistic, optimism) == expected  # remembered for these rewards
+
+
+BLAS_CHILD = """
+import hashlib
+import gymnasium as gym
+from rldt_course.agents import RLDT
+from rldt_course.experiments import make_agent, run_episode, trial_seeds
+
+env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+env_seed, agent_seed = trial_seeds(0, 0)  # experiment 2's trial 0, as run_trial seeds it
+agent = make_agent(RLDT, env, agent_seed)
+for episode in range(1500):
+    run_episode(env, agent, seed=env_seed if episode == 0 else None)
+print(hashlib.sha256(agent.model_arrays().rewards.tobytes() + agent.q_.tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="OpenBLAS's x86-64 kernels")
+def test_rldt_gives_the_same_numbers_whichever_blas_kernel_runs():
+    """The same seed gives the same model and Q on any machine: the model's mean rewards are summed in a fixed
+    order, not by BLAS, whose kernels (with or without fused multiply-adds) round differently.  An SSE3 kernel
+    (OPENBLAS_CORETYPE=Prescott) against this machine's own: on an AVX2 machine experiment 2's trial 0 differed."""
+    package_parent = str(Path(rldt_course.__file__).resolve().parent.parent)
+    digests = set()
+    for core in (None, "Prescott"):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+        env["PYTHONPATH"] = package_parent + os.pathsep + env.get("PYTHONPATH", "")
+        if core:
+            env["OPENBLAS_CORETYPE"] = core
+        done = subprocess.run([sys.executable, "-c", BLAS_CHILD], env=env, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        digests.add(done.stdout.split()[-1])
+    assert len(digests) == 1, "RL-DT's rewards or Q differ with the BLAS kernel"

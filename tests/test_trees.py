@@ -317,6 +317,25 @@ def test_predict_many_agrees_with_predict_row_by_row(stochastic_tree):
     assert empty.shape == (0, len(empty_outcomes))
 
 
+def test_predict_mean_many_sums_each_row_in_outcome_order_whatever_its_place():
+    """Each row's mean is sum_j p_j * v_j in outcome order from 0.0, bit for bit, and does not depend on the
+    other rows asked with it: RL-DT's model computes the means of the rows that changed alone."""
+    rng = np.random.default_rng(11)
+    outcomes = [-1.0, 0.1, 1 / 3, 20.0, -7.25]
+    X = rng.integers(0, 6, size=(300, 3))
+    tree = C45Tree.from_data(X, [outcomes[k] for k in rng.integers(0, len(outcomes), size=len(X))])
+    rows = rng.integers(0, 6, size=(97, 3)).astype(float)
+    values, probabilities = tree.predict_many(rows)
+    means = tree.predict_mean_many(rows)
+    for p, mean in zip(probabilities.tolist(), means.tolist()):
+        total = 0.0
+        for q, v in zip(p, values.tolist()):
+            total += q * v
+        assert mean == total  # (exactly)
+    some = rng.permutation(len(rows))[:13]
+    assert tree.predict_mean_many(rows[some]).tolist() == means[some].tolist()
+
+
 def test_bool_outcomes_mean_is_the_probability_of_true():
     tree = C45Tree.from_data([(0,), (0,), (0,), (1,)], [True, False, False, True])
     assert tree.predict_mean((0,)) == pytest.approx(1 / 3)
