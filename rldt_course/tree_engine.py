@@ -721,9 +721,9 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
 # Growing a subtree, compiled
 # --------------------------------------------------------------------------------------------
 @njit
-def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value,
-                 value_of_row, xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, kept_tables,
-                 kept_slot, free, n_free, next_slot):  # pragma: no cover
+def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block, row_feature, row_value,
+                 value_of_row, xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted,
+                 kept_tables, kept_slot, free, n_free, next_slot):  # pragma: no cover
     """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``GrownSubtree``).
 
     When it replaces an old subtree (``_old_subtree``; ``old_node`` empty: none), a node whose
@@ -785,7 +785,7 @@ def _grow_kernel(members, rows, outcome_column, inputs, n_rows, n_outcomes, orde
     totals = np.zeros((1, n_outcomes), dtype=np.int64)
     gains_scratch = np.empty(2 * order.shape[0], dtype=np.int64)
     cumulative_scratch = np.empty(n_outcomes, dtype=np.int64)
-    d = inputs.shape[1]
+    d = rows.shape[1]
 
     n_nodes = 1
     n_splits = 0
@@ -1042,9 +1042,8 @@ NEEDS_ROOM = 2  # the arrays are too small for the new subtree: nothing changed,
 def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_slot, node_size, node_value,
                      node_numeric, node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts, leaf_of,
                      table_column, n_nodes, n_leaves, n_experiences, top, parent, went_true, added, tables,
-                     branch_counts, margins, free, n_free, next_slot, rows, outcome_column, inputs, n_rows,
-                     n_outcomes, order, block, row_feature, row_value, value_of_row, xlogx,
-                     min_gain):  # pragma: no cover
+                     branch_counts, margins, free, n_free, next_slot, rows, outcome_column, n_rows, n_outcomes,
+                     order, block, row_feature, row_value, value_of_row, xlogx, min_gain):  # pragma: no cover
     """``TreeStatistics.regrow`` in one call: grow the subtree of node ``top`` of the flattened tree again
     from its experiences, keeping the old subtree's nodes whose experiences are unchanged (``_grow_kernel``;
     ``added``: see ``_old_subtree``), and put it in place of the old one.
@@ -1065,8 +1064,8 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
                       leaf_number, leaf_counts, leaf_one_input, tables, margins, rows[added], min_gain)
     (perm, start, end, true_child, false_child, split_of, one_input, counts, grown_tables, split_feature,
      split_numeric, split_value, split_gain, split_margin, true_counts, reused, n_kept) = _grow_kernel(
-        members, rows, outcome_column, inputs, n_rows, n_outcomes, order, block, row_feature, row_value, value_of_row,
-        xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, tables, node_slot, free, n_free,
+        members, rows, outcome_column, n_rows, n_outcomes, order, block, row_feature, row_value, value_of_row, xlogx,
+        min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, tables, node_slot, free, n_free,
         next_slot)
     no_leaves = np.empty(0, dtype=np.int64)
     if is_leaf[top] and split_of[0] < 0:
@@ -1119,7 +1118,7 @@ def _regrow_viewed(statistics, tree, free, row_feature, row_value, n_nodes, n_le
                             tree.leaf_probabilities, tree.leaf_counts, tree.leaf_of, tree.table_column, n_nodes,
                             n_leaves, n_experiences, top, parent, went_true, added, statistics.tables,
                             statistics.branch_counts, statistics.margins, free, n_free, next_slot, statistics.rows,
-                            statistics.outcome_column, statistics.inputs, n_rows, n_outcomes, statistics.order,
+                            statistics.outcome_column, n_rows, n_outcomes, statistics.order,
                             statistics.block, row_feature, row_value, statistics.value_of_row, statistics.xlogx,
                             statistics.min_gain)
 
@@ -1973,9 +1972,9 @@ class TreeStatistics:
         layout = self.layout()
         none = _NO_OLD_NODES
         return GrownSubtree(*_grow_kernel(
-            np.ascontiguousarray(indices, dtype=np.int64), self.rows, self.outcome_column, self.inputs,
-            len(self.row_feature), len(self.outcome_list), layout.order, layout.block, layout.row_feature,
-            layout.row_value, layout.value_of_row, self.xlogx, float(self.min_gain), none, none, none, none, none, none, _NO_OLD_FLAGS,
+            np.ascontiguousarray(indices, dtype=np.int64), self.rows, self.outcome_column, len(self.row_feature),
+            len(self.outcome_list), layout.order, layout.block, layout.row_feature, layout.row_value,
+            layout.value_of_row, self.xlogx, float(self.min_gain), none, none, none, none, none, none, _NO_OLD_FLAGS,
             _NO_OLD_TABLES, none, none, 0, 0))
 
     def regrow(self, compiled: CompiledTree, top: int, parent: int, went_true: bool,
@@ -2009,7 +2008,7 @@ class TreeStatistics:
                     compiled.leaf_counts, compiled.leaf_of, compiled.table_column, compiled.n_nodes,
                     compiled.n_leaves, compiled.n_experiences, top, parent, went_true, added, self.tables,
                     self.branch_counts, self.margins, self._free, self.n_free, self.next_slot, self.rows,
-                    self.outcome_column, self.inputs, len(self.row_feature), len(self.outcome_list), layout.order,
+                    self.outcome_column, len(self.row_feature), len(self.outcome_list), layout.order,
                     layout.block, layout.row_feature, layout.row_value, layout.value_of_row, self.xlogx,
                     float(self.min_gain))
             if status != NEEDS_ROOM:
