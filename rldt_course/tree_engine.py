@@ -1246,7 +1246,7 @@ def _viewed(*names: str):
 # --------------------------------------------------------------------------------------------
 # The arrays ``add_experience`` reads and writes (``tree_group`` keeps a compiled view of them).
 @_viewed("feature", "low", "high", "children", "is_leaf", "leaf_number", "slot", "size", "value", "numeric", "gain",
-         "first", "one_input", "leaf_of", "leaf_probabilities", "leaf_counts", "table_column")
+         "first", "one_input", "leaf_of", "leaf_probabilities", "leaf_counts", "table_column", "counters")
 class CompiledTree:
     """The tree flattened into arrays: what ``C45Tree`` keeps of its nodes, and how it routes many inputs at once.
 
@@ -1272,8 +1272,10 @@ class CompiledTree:
         self.n_nodes = 0
         self.n_leaves = 0
         self.n_unreachable = 0  # nodes of replaced subtrees, still in the arrays
-        self.n_experiences = 0  # experiences in ``leaf_of``
-        self.root = 0
+        # [0] the experiences in ``leaf_of``, [1] the root's node number (``n_experiences``, ``root``): in an
+        # array, which the compiled group add (tree_group) counts in as it adds, through the tree's view.
+        self.counters = np.zeros(2, dtype=np.int64)
+        self._objects_at = 0  # n_experiences when ``_objects`` was made
         self.feature = np.zeros(0, dtype=np.int64)  # per node (0 for leaves)
         self.low = np.zeros(0)
         self.high = np.zeros(0)
@@ -1293,6 +1295,24 @@ class CompiledTree:
         self.table_column: np.ndarray | None = None  # TreeStatistics' outcome column -> column here
         self.renumbered: np.ndarray | None = None  # made by ``rebuilt``: old leaf number -> leaf number here
         self._objects: list[Any] | None = []  # node number -> the Split or Leaf (None: made when asked for)
+
+    @property
+    def n_experiences(self) -> int:
+        """How many experiences ``leaf_of`` holds."""
+        return int(self.counters[0])
+
+    @n_experiences.setter
+    def n_experiences(self, value: int) -> None:
+        self.counters[0] = value
+
+    @property
+    def root(self) -> int:
+        """The root's node number."""
+        return int(self.counters[1])
+
+    @root.setter
+    def root(self, value: int) -> None:
+        self.counters[1] = value
 
     @classmethod
     def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
@@ -1318,10 +1338,19 @@ class CompiledTree:
     # ---------------------------------------------------------------- the nodes as objects
     @property
     def objects(self) -> list[Any]:
-        """Node number -> its ``Split`` or ``Leaf`` (None for the nodes of replaced subtrees)."""
-        if self._objects is None:
+        """Node number -> its ``Split`` or ``Leaf`` (None for the nodes of replaced subtrees).
+
+        Made again once an experience was added since (the nodes show counts), however it was added.
+        """
+        if not self._objects_current():
             self._objects = self._make_objects()
+            self._objects_at = int(self.counters[0])
         return self._objects
+
+    def _objects_current(self) -> bool:
+        """Whether ``_objects`` shows the tree as it is: made, and no experience added since (a tree flattened from
+        nodes keeps the nodes it was given)."""
+        return self._objects is not None and (self.node_types is None or self._objects_at == self.counters[0])
 
     def forget_objects(self) -> None:
         """The arrays changed: the node objects made before are a picture of the tree as it was."""
@@ -1394,8 +1423,9 @@ class CompiledTree:
                          new.feature, new.low, new.high, new.children, new.is_leaf, new.leaf_number, new.slot,
                          new.size, new.value, new.numeric, new.gain, new.first, new.one_input,
                          new.leaf_probabilities, new.leaf_counts, new.leaf_of, new.renumbered)
-        if self._objects is not None:
+        if self._objects_current():
             new._objects = [self._objects[i] for i in order.tolist()]
+            new._objects_at = self._objects_at
             for i, node in enumerate(new._objects):
                 node._node = i
         else:
@@ -1768,7 +1798,7 @@ class Choice(NamedTuple):
 # The arrays (and what they are made from: the layout, the outcomes, min_gain) that ``add_experience``
 # reads and writes (``tree_group`` keeps a compiled view of them).
 @_viewed("inputs", "rows", "outcome_column", "tables", "branch_counts", "margins", "xlogx", "_layout", "outcomes",
-         "min_gain")
+         "min_gain", "count")
 class TreeStatistics:
     """The experiences of one C4.5 tree and the count tables of its split nodes.
 
@@ -1793,7 +1823,9 @@ class TreeStatistics:
     def __init__(self, min_gain: float) -> None:
         self._view: Any = None  # a compiled view of the arrays (tree_group), dropped when one is replaced
         self.min_gain = min_gain
-        self.n_experiences = 0
+        # How many experiences the buffers hold (``n_experiences``): in an array, which the compiled group add
+        # (tree_group) counts in as it stores, through the statistics' view.
+        self.count = np.zeros(1, dtype=np.int64)
         self.n_features: int | None = None
         self.outcomes: list[Hashable] = []  # sorted
         self.inputs = np.zeros((0, 0))  # (capacity, d) the x vectors
@@ -1816,6 +1848,15 @@ class TreeStatistics:
         self._sorted_columns: list[tuple[int, Hashable]] | None = None
 
     # ---------------------------------------------------------------- storing experiences
+    @property
+    def n_experiences(self) -> int:
+        """How many experiences the buffers hold."""
+        return int(self.count[0])
+
+    @n_experiences.setter
+    def n_experiences(self, value: int) -> None:
+        self.count[0] = value
+
     def store(self, x: Any, y: Hashable) -> int:
         """Check and append one experience; return its index."""
         values = plain_input(x, self.n_features)

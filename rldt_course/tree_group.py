@@ -79,7 +79,7 @@ class StatisticsView(structref.StructRefProxy):
 
 
 _STATISTICS_FIELDS = ("inputs", "rows", "outcome_column", "tables", "branch_counts", "margins", "xlogx", "order",
-                      "block", "feature_of_row", "value_of_row", "outcome_values", "min_gain")
+                      "block", "feature_of_row", "value_of_row", "outcome_values", "min_gain", "count")
 structref.define_constructor(StatisticsView, StatisticsViewType, list(_STATISTICS_FIELDS))
 structref.define_boxing(StatisticsViewType, StatisticsView)
 
@@ -96,7 +96,7 @@ class TreeView(structref.StructRefProxy):
 
 _TREE_FIELDS = ("feature", "low", "high", "children", "is_leaf", "leaf_number", "slot", "size", "value", "numeric",
                 "gain", "first", "one_input", "leaf_counts", "leaf_probabilities", "leaf_of", "table_column",
-                "n_columns")
+                "n_columns", "counters")
 structref.define_constructor(TreeView, TreeViewType, list(_TREE_FIELDS))
 structref.define_boxing(TreeViewType, TreeView)
 
@@ -116,16 +116,17 @@ structref.define_boxing(GroupViewType, GroupView)
 
 @njit
 def _statistics_view(inputs, rows, outcome_column, tables, branch_counts, margins, xlogx, order, block,
-                     feature_of_row, value_of_row, outcome_values, min_gain):  # pragma: no cover
+                     feature_of_row, value_of_row, outcome_values, min_gain, count):  # pragma: no cover
     return StatisticsView(inputs, rows, outcome_column, tables, branch_counts, margins, xlogx, order, block,
-                          feature_of_row, value_of_row, outcome_values, min_gain)
+                          feature_of_row, value_of_row, outcome_values, min_gain, count)
 
 
 @njit
 def _tree_view(feature, low, high, children, is_leaf, leaf_number, slot, size, value, numeric, gain, first,
-               one_input, leaf_counts, leaf_probabilities, leaf_of, table_column, n_columns):  # pragma: no cover
+               one_input, leaf_counts, leaf_probabilities, leaf_of, table_column, n_columns,
+               counters):  # pragma: no cover
     return TreeView(feature, low, high, children, is_leaf, leaf_number, slot, size, value, numeric, gain, first,
-                    one_input, leaf_counts, leaf_probabilities, leaf_of, table_column, n_columns)
+                    one_input, leaf_counts, leaf_probabilities, leaf_of, table_column, n_columns, counters)
 
 
 @njit
@@ -170,13 +171,13 @@ _STATISTICS_VIEW = StatisticsViewType(list(zip(_STATISTICS_FIELDS, (
     _array(types.float64, 2), _array(types.int64, 2), _array(types.int64, 1), _array(types.int32, 3),
     _array(types.int64, 3), _array(types.int64, 1), _array(types.int64, 1), _array(types.int64, 1),
     _array(types.int64, 1), _array(types.int64, 1), _array(types.float64, 1), _array(types.float64, 1),
-    types.float64))))
+    types.float64, _array(types.int64, 1)))))
 _TREE_VIEW = TreeViewType(list(zip(_TREE_FIELDS, (
     _array(types.int64, 1), _array(types.float64, 1), _array(types.float64, 1), _array(types.int64, 1),
     _array(types.boolean, 1), _array(types.int64, 1), _array(types.int64, 1), _array(types.int64, 1),
     _array(types.float64, 1), _array(types.boolean, 1), _array(types.int64, 1), _array(types.int64, 1),
     _array(types.boolean, 1), _array(types.int64, 2), _array(types.float64, 2), _array(types.int64, 1),
-    _array(types.int64, 1), types.int64))))
+    _array(types.int64, 1), types.int64, _array(types.int64, 1)))))
 
 
 def statistics_view(statistics: TreeStatistics) -> StatisticsView | None:
@@ -189,7 +190,7 @@ def statistics_view(statistics: TreeStatistics) -> StatisticsView | None:
         view = _statistics_view(statistics.inputs, statistics.rows, statistics.outcome_column, statistics.tables,
                                 statistics.branch_counts, statistics.margins, statistics.xlogx, layout.order,
                                 layout.block, layout.feature_of_row, layout.value_of_row, outcome_values,
-                                float(statistics.min_gain))
+                                float(statistics.min_gain), statistics.count)
         if view._type != _STATISTICS_VIEW:
             return None
         statistics._view = view
@@ -208,7 +209,7 @@ def tree_view(compiled: CompiledTree) -> TreeView | None:
         view = _tree_view(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                           compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
                           compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
-                          compiled.leaf_probabilities, compiled.leaf_of, table_column, n_columns)
+                          compiled.leaf_probabilities, compiled.leaf_of, table_column, n_columns, compiled.counters)
         if view._type != _TREE_VIEW:
             return None
         compiled._view = view
@@ -236,11 +237,12 @@ def _row_of_value(block, order, value_of_row, f, value):  # pragma: no cover
 
 
 @njit
-def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma: no cover
+def _add_to_group(group, x, outcomes, rows, results):  # pragma: no cover
     """Add ``x`` with ``outcomes[t]`` to tree t of the group, each tree for which the experience is ordinary.
 
-    ``rows`` is scratch for one input's table rows.  Per tree, ``results[t]`` is
-    ``add_experience``'s (what was found, node, parent, true branch, leaf number), or ``NOT_ORDINARY``
+    Tree t's experience gets the index its statistics' count gives, and is counted there and in its flattened
+    tree (both ``n_experiences``) once added.  ``rows`` is scratch for one input's table rows.  Per tree,
+    ``results[t]`` is ``add_experience``'s (what was found, node, parent, true branch, leaf number), or ``NOT_ORDINARY``
     first when the tree was left untouched.  Each tree is checked fully before it is written to.
     Returns whether every tree found ``LEAF_SAME`` (the most common step: nothing else to do).
     """
@@ -255,7 +257,7 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
         # The fields the checks and the writes below use, read once per tree (this runs for every tree at every step).
         statistics = every_statistics[t]
         tree = every_tree[t]
-        index = indexes[t]
+        index = statistics.count[0]
         inputs, xlogx, outcome_values = statistics.inputs, statistics.xlogx, statistics.outcome_values
         leaf_of, table_column = tree.leaf_of, tree.table_column
         n_outcomes = outcome_values.shape[0]
@@ -293,7 +295,11 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
             inputs[index, f] = x[f]
             input_rows[index, f] = rows[f]
         outcome_column[index] = column
-        found, node, parent, went_true, leaf = add_experience_viewed(tree, statistics, roots[t], index, n_outcomes)
+        found, node, parent, went_true, leaf = add_experience_viewed(tree, statistics, tree.counters[1], index,
+                                                                     n_outcomes)
+        # The experience counted, in the tree's statistics and its flattened tree (their n_experiences).
+        statistics.count[0] = index + 1
+        tree.counters[0] = index + 1
         results[t, 0] = found
         results[t, 1] = node
         results[t, 2] = parent
@@ -304,8 +310,7 @@ def _add_to_group(group, x, outcomes, roots, indexes, rows, results):  # pragma:
 
 
 @njit
-def _add_transition(group, action, state, next_state, reward, terminated, relative, roots, indexes,
-                    results):  # pragma: no cover
+def _add_transition(group, action, state, next_state, reward, terminated, relative, results):  # pragma: no cover
     """``_add_to_group`` of RL-DT's experience, its input and outcomes made here: x = <action, state>, and the
     outcome of feature tree i the change next_state[i] - state[i] (``relative``) or next_state[i], then the
     reward and the termination flag, each as the float ``_as_float`` makes of it (NaN: a change too large to be
@@ -325,7 +330,7 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
         outcomes[i] = outcome if -_EXACT <= outcome <= _EXACT else np.nan
     outcomes[n] = reward
     outcomes[n + 1] = 1.0 if terminated else 0.0
-    if _add_to_group(group, x, outcomes, roots, indexes, np.empty(n + 1, dtype=np.int64), results):
+    if _add_to_group(group, x, outcomes, np.empty(n + 1, dtype=np.int64), results):
         return 0
     if results.shape[0] > 62:
         return -1
@@ -387,8 +392,7 @@ class TreeGroup:
         values = plain_input(x, self._statistics[0].n_features)
         if values is None or not self._views_current():
             return [tree.add(x, y) for tree, y in zip(trees, outcomes)]  # checked the careful way, or a first add
-        # The compiled call's arguments: each outcome as a float (_as_float, inline), each tree's root and the
-        # index its experience gets.
+        # The compiled call's arguments: each outcome as a float (_as_float, inline).
         as_floats = []
         for y in outcomes:
             kind = type(y)
@@ -398,11 +402,8 @@ class TreeGroup:
                 as_floats.append(float(y))
             else:
                 as_floats.append(math.nan)
-        indexes = tuple([statistics.n_experiences for statistics in self._statistics])
-        roots = tuple([compiled.root for compiled in self._compiled])
-        every_same = _add_to_group(self._group, tuple(values), tuple(as_floats), roots, indexes, self._rows,
-                                   self._results)
-        flags = self._added(every_same, indexes)
+        every_same = _add_to_group(self._group, tuple(values), tuple(as_floats), self._rows, self._results)
+        flags = self._added(every_same)
         if None in flags:
             self._add_one_by_one(flags, x, outcomes)
         return flags
@@ -428,25 +429,21 @@ class TreeGroup:
         for value in (*state, *next_state):
             if type(value) is not int or not -_EXACT <= value <= _EXACT:
                 return None
-        indexes = tuple([statistics.n_experiences for statistics in self._statistics])
-        roots = tuple([compiled.root for compiled in self._compiled])
-        arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), roots,
-                     indexes, self._results)
+        arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), self._results)
         if self._transition_call is None:  # the first: through the dispatcher, which finds (or compiles) the code
             changed = _add_transition(*arguments)
             self._transition_call = entry_point(_add_transition, arguments)
         else:  # with arguments of the very same types (see jit.entry_point)
             changed = self._transition_call(*arguments)
         if changed < 0:  # the results tree by tree
-            flags = self._added(False, indexes)
+            flags = self._added(False)
             if None in flags:  # a tree left to C45Tree.add: it takes the experience as TreeModel.add makes it
                 changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
                 self._add_one_by_one(flags, (action, *state), (*changes, reward, bool(terminated)))
             return flags
-        # Every tree's experience counted (each tree's own: they are independent), then the growth where a tree
-        # found more than a pure leaf seeing its outcome again.
-        self._count_added(indexes)
-        flags = [False] * len(indexes)
+        # Every tree's experience counted (by the call), then the growth where a tree found more than a pure leaf
+        # seeing its outcome again.
+        flags = [False] * len(self.trees)
         if changed:
             for t, tree in enumerate(self.trees):
                 if changed >> t & 1:
@@ -454,32 +451,20 @@ class TreeGroup:
                     flags[t] = tree._updated(found, node, parent, went_true != 0, leaf)
         return flags
 
-    def _added(self, every_same: bool, indexes: tuple[int, ...]) -> list[bool | None]:
-        """What ``TreeStatistics.store`` and ``C45Tree.add`` do besides the compiled call (which returned
-        ``every_same``, with tree t's experience at ``indexes[t]``): the flags, None for a tree it left untouched."""
+    def _added(self, every_same: bool) -> list[bool | None]:
+        """What ``C45Tree.add`` does besides the compiled call (which returned ``every_same`` and counted each
+        experience it added): the flags, None for a tree it left untouched."""
         if every_same:
             # Every tree's experience reached a pure leaf of its outcome (the most common step): no prediction changed.
-            self._count_added(indexes)
-            return [False] * len(indexes)
+            return [False] * len(self.trees)
         flags: list[bool | None] = []
-        for tree, statistics, compiled, index, (found, node, parent, went_true, leaf) in zip(
-                self.trees, self._statistics, self._compiled, indexes, self._results.tolist()):
+        for tree, (found, node, parent, went_true, leaf) in zip(self.trees, self._results.tolist()):
             if found == NOT_ORDINARY:
                 flags.append(None)
                 continue
-            statistics.n_experiences = compiled.n_experiences = index + 1
-            compiled._objects = None
             # (LEAF_SAME, the most common: a pure leaf saw its outcome again, no prediction changed.)
             flags.append(found != LEAF_SAME and tree._updated(found, node, parent, went_true != 0, leaf))
         return flags
-
-    def _count_added(self, indexes: tuple[int, ...]) -> None:
-        """What ``TreeStatistics.store`` and ``C45Tree.add`` do besides the compiled call, for every tree: its
-        experience (at ``indexes[t]``) counted, and the flattened tree's node objects forgotten
-        (``compiled.forget_objects()``: a ``C45Tree``'s flattened tree makes nodes)."""
-        for statistics, compiled, index in zip(self._statistics, self._compiled, indexes):
-            statistics.n_experiences = compiled.n_experiences = index + 1
-            compiled._objects = None
 
     def _add_one_by_one(self, flags: list, x: Sequence[float], outcomes: Sequence[Hashable]) -> None:
         """``C45Tree.add`` for the trees whose flag is None (the trees are independent: in any order)."""

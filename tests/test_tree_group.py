@@ -198,6 +198,27 @@ def test_add_transition_gives_the_trees_and_flags_add_gives(seed, relative):
     assert made == 599 and group._transition_call is not None
 
 
+def test_nodes_read_before_a_group_add_show_the_tree_as_it_was_and_read_again_the_tree_as_it_is():
+    """The compiled call counts each experience in the trees' own arrays (no Python runs per tree): the nodes a
+    reader made before it still show the old counts, and the tree makes new ones when read again."""
+    group, alone = TreeGroup([C45Tree() for _ in range(4)]), [C45Tree() for _ in range(4)]
+    for action, state, reward, next_state, end in _transitions(3, 80):
+        before = [tree.root_ for tree in group.trees if tree.root_ is not None]  # (none before the first add)
+        counts = [node.n_experiences for node in before]
+        changes = [b - a for a, b in zip(state, next_state)]
+        outcomes = (*changes, reward, end)
+        flags = group.add_transition(action, state, next_state, reward, end, True)
+        if flags is None:
+            group.add((action, *state), outcomes)
+        for tree, y in zip(alone, outcomes):
+            tree.add((action, *state), y)
+        assert [node.n_experiences for node in before] == counts
+        for grouped, single in zip(group.trees, alone):
+            assert grouped.root_.n_experiences == single.root_.n_experiences == grouped.n_experiences_
+            assert grouped._statistics.n_experiences == grouped._compiled.n_experiences == grouped.n_experiences_
+            assert grouped.to_text() == single.to_text()
+
+
 def test_add_transition_leaves_what_is_not_python_ints_to_the_caller():
     group, alone = TreeGroup([C45Tree() for _ in range(4)]), [C45Tree() for _ in range(4)]
     assert group.add_transition(0, (1, 2), (1, 3), 0.0, False, True) is None  # no tree has a first experience
