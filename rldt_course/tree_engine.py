@@ -1221,6 +1221,19 @@ class _Viewed:
         _Viewed.assignments += 1
 
 
+def _counted(array: str, index: int, doc: str) -> property:
+    """An int attribute kept as element ``index`` of the owner's int64 array ``array``, where compiled code reads and
+    writes it through the owner's view (``tree_group``'s group add counts the experiences it adds there)."""
+
+    def get(self: Any) -> int:
+        return int(self.__dict__[array][index])
+
+    def put(self: Any, value: int) -> None:
+        self.__dict__[array][index] = value
+
+    return property(get, put, doc=doc)
+
+
 def _viewed(*names: str):
     """Class decorator: these attributes are ``_Viewed``, and the view is left out of pickles and copies."""
 
@@ -1296,23 +1309,8 @@ class CompiledTree:
         self.renumbered: np.ndarray | None = None  # made by ``rebuilt``: old leaf number -> leaf number here
         self._objects: list[Any] | None = []  # node number -> the Split or Leaf (None: made when asked for)
 
-    @property
-    def n_experiences(self) -> int:
-        """How many experiences ``leaf_of`` holds."""
-        return int(self.counters[0])
-
-    @n_experiences.setter
-    def n_experiences(self, value: int) -> None:
-        self.counters[0] = value
-
-    @property
-    def root(self) -> int:
-        """The root's node number."""
-        return int(self.counters[1])
-
-    @root.setter
-    def root(self, value: int) -> None:
-        self.counters[1] = value
+    n_experiences = _counted("counters", 0, "How many experiences ``leaf_of`` holds.")
+    root = _counted("counters", 1, "The root's node number.")
 
     @classmethod
     def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
@@ -1847,16 +1845,9 @@ class TreeStatistics:
         self._layout: CandidateLayout | None = None
         self._sorted_columns: list[tuple[int, Hashable]] | None = None
 
+    n_experiences = _counted("count", 0, "How many experiences the buffers hold.")
+
     # ---------------------------------------------------------------- storing experiences
-    @property
-    def n_experiences(self) -> int:
-        """How many experiences the buffers hold."""
-        return int(self.count[0])
-
-    @n_experiences.setter
-    def n_experiences(self, value: int) -> None:
-        self.count[0] = value
-
     def store(self, x: Any, y: Hashable) -> int:
         """Check and append one experience; return its index."""
         values = plain_input(x, self.n_features)
