@@ -41,7 +41,7 @@ the same order of operations as the numpy code they replaced, so results are bit
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from numbers import Real
 from typing import Any, NamedTuple
@@ -115,11 +115,11 @@ class CandidateLayout:
 
     @classmethod
     def build(cls, row_feature: list[int], row_value: list[float]) -> CandidateLayout:
-        order = np.array(sorted(range(len(row_feature)), key=lambda r: (row_feature[r], row_value[r])), dtype=np.int64)
-        feature_of_row = np.asarray(row_feature, dtype=np.int64)
-        value_of_row = np.asarray(row_value, dtype=np.float64)
+        feature_of_row = np.array(row_feature, dtype=np.int64)
+        value_of_row = np.array(row_value, dtype=np.float64)
+        order = np.lexsort((value_of_row, feature_of_row)).astype(np.int64)  # by input, then value (all distinct)
         features = feature_of_row[order]
-        n_features = int(features.max()) + 1
+        n_features = int(features[-1]) + 1 if len(features) else 0
         block = np.searchsorted(features, np.arange(n_features + 1), side="left").astype(np.int64)
         return cls(order, features, value_of_row[order], block, feature_of_row, value_of_row)
 
@@ -1876,25 +1876,10 @@ class TreeStatistics:
     def _append_one(self, values: list[float], y: Hashable) -> int:
         """``append`` for one checked experience, without numpy's per-call overhead (the hot path)."""
         index = self.n_experiences
-        if index == len(self.inputs):
-            capacity = 2 * len(self.inputs)
-            self.inputs = _grown(self.inputs, capacity)
-            self.rows = _grown(self.rows, capacity)
-            self.outcome_column = _grown(self.outcome_column, capacity)
+        self._room_for(index)
         self.inputs[index] = values
-        rows = []
-        grew = False  # a new input value or outcome: the count tables may need room
-        for f, value in enumerate(values):
-            value_row = self.value_row[f]
-            row = value_row.get(value)
-            if row is None:
-                row = value_row[value] = len(self.row_feature)
-                self.row_feature.append(f)
-                self.row_value.append(value)
-                self._layout = None
-                grew = True
-            rows.append(row)
-        self.rows[index] = rows
+        grew = self._add_rows(values)  # a new input value or outcome: the count tables may need room
+        self.rows[index] = [self.value_row[f][value] for f, value in enumerate(values)]
         column = self.outcome_index.get(y)
         if column is None:
             column = self.outcome_index[y] = len(self.outcome_list)
@@ -1909,6 +1894,42 @@ class TreeStatistics:
         if grew:
             self.reserve_tables(self.next_slot)
         return index
+
+    def _room_for(self, index: int) -> None:
+        """Room in the buffers for experience ``index`` (doubling them)."""
+        if index == len(self.inputs):
+            capacity = 2 * len(self.inputs)
+            self.inputs = _grown(self.inputs, capacity)
+            self.rows = _grown(self.rows, capacity)
+            self.outcome_column = _grown(self.outcome_column, capacity)
+
+    def _add_rows(self, values: list[float]) -> bool:
+        """A row for each of the input values not seen before (the layout to be made again); whether there was one."""
+        grew = False
+        for f, value in enumerate(values):
+            value_row = self.value_row[f]
+            if value not in value_row:
+                value_row[value] = len(self.row_feature)
+                self.row_feature.append(f)
+                self.row_value.append(value)
+                self._layout = None
+                grew = True
+        return grew
+
+    def make_room(self, compiled: CompiledTree, values: list[float]) -> None:
+        """What ``store`` and ``add_experience`` do for the next experience, input ``values`` (checked), before it
+        is written: a row for each new input value, room in the buffers, the x log x table and ``compiled.leaf_of``.
+        ``tree_group``'s compiled add, which leaves a tree untouched for want of them, can then add it as
+        ``C45Tree.add`` would (the experience is ordinary, unless its outcome is new to the tree)."""
+        index = self.n_experiences
+        self._room_for(index)
+        if self._add_rows(values):
+            self.reserve_tables(self.next_slot)
+        if index + 1 >= len(self.xlogx):
+            self.xlogx = shared_xlogx_table(index + 2)
+        if index >= len(compiled.leaf_of):
+            compiled.reserve_experiences(index + 1)
+            compiled.n_experiences = index
 
     def append(self, X: np.ndarray, Y: list[Hashable]) -> int:
         """Append checked experiences to the buffers; return the index of the first."""
@@ -1993,10 +2014,18 @@ class TreeStatistics:
         """A fixed-point n * gain as a gain in bits."""
         return gain / (n * FIXED_POINT_SCALE)
 
-    def layout(self) -> CandidateLayout:
-        """The distinct input values in the split search's order (rebuilt after a new value arrived)."""
+    def layout(self, others: Sequence[TreeStatistics] = ()) -> CandidateLayout:
+        """The distinct input values in the split search's order (rebuilt after a new value arrived), or the layout of
+        the first of ``others`` that holds the same rows (the trees of a group see the same inputs; a layout is
+        only read, never written)."""
         if self._layout is None:
-            self._layout = CandidateLayout.build(self.row_feature, self.row_value)
+            for other in others:
+                if other._layout is not None and other.row_feature == self.row_feature \
+                        and other.row_value == self.row_value:
+                    self._layout = other._layout
+                    break
+            else:
+                self._layout = CandidateLayout.build(self.row_feature, self.row_value)
         return self._layout
 
     def grow(self, indices: np.ndarray) -> GrownSubtree:

@@ -52,6 +52,8 @@ __all__ = ["TreeGroup"]
 
 # An experience the compiled call left to ``C45Tree.add`` (the first value of a tree's result row).
 NOT_ORDINARY = -1
+_EVERY_TREE = np.zeros(0, dtype=np.bool_)  # _add_to_group's ``only`` for every tree of the group
+_NUMBERS = (int, float, bool)
 _EXACT = 2**53  # integers up to this are exactly floats: compared as floats, they compare as Python compares them
 
 
@@ -237,8 +239,9 @@ def _row_of_value(block, order, value_of_row, f, value):  # pragma: no cover
 
 
 @njit
-def _add_to_group(group, x, outcomes, rows, results):  # pragma: no cover
-    """Add ``x`` with ``outcomes[t]`` to tree t of the group, each tree for which the experience is ordinary.
+def _add_to_group(group, x, outcomes, rows, results, only):  # pragma: no cover
+    """Add ``x`` with ``outcomes[t]`` to tree t of the group, each tree for which the experience is ordinary
+    (``only``, bool per tree: only the trees it marks, their rows of ``results`` alone written; empty: every tree).
 
     Tree t's experience gets the index its statistics' count gives, and is counted there and in its flattened
     tree (both ``n_experiences``) once added.  ``rows`` is scratch for one input's table rows.  Per tree,
@@ -253,6 +256,8 @@ def _add_to_group(group, x, outcomes, rows, results):  # pragma: no cover
     # the rows one tree found are checked first in the next: a row holding this input and value is the one.
     rows_known = False
     for t in range(results.shape[0]):
+        if only.shape[0] and not only[t]:
+            continue
         results[t, 0] = NOT_ORDINARY
         # The fields the checks and the writes below use, read once per tree (this runs for every tree at every step).
         statistics = every_statistics[t]
@@ -330,7 +335,7 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
         outcomes[i] = outcome if -_EXACT <= outcome <= _EXACT else np.nan
     outcomes[n] = reward
     outcomes[n + 1] = 1.0 if terminated else 0.0
-    if _add_to_group(group, x, outcomes, np.empty(n + 1, dtype=np.int64), results):
+    if _add_to_group(group, x, outcomes, np.empty(n + 1, dtype=np.int64), results, _EVERY_TREE):
         return 0
     if results.shape[0] > 62:
         return -1
@@ -402,10 +407,11 @@ class TreeGroup:
                 as_floats.append(float(y))
             else:
                 as_floats.append(math.nan)
-        every_same = _add_to_group(self._group, tuple(values), tuple(as_floats), self._rows, self._results)
+        every_same = _add_to_group(self._group, tuple(values), tuple(as_floats), self._rows, self._results,
+                                   _EVERY_TREE)
         flags = self._added(every_same)
         if None in flags:
-            self._add_one_by_one(flags, x, outcomes)
+            self._add_left(flags, values, as_floats, x, outcomes)
         return flags
 
     def add_transition(self, action: int, state: tuple[int, ...], next_state: tuple[int, ...], reward: float,
@@ -437,9 +443,11 @@ class TreeGroup:
             changed = self._transition_call(*arguments)
         if changed < 0:  # the results tree by tree
             flags = self._added(False)
-            if None in flags:  # a tree left to C45Tree.add: it takes the experience as TreeModel.add makes it
+            if None in flags:  # a tree left untouched: the experience as TreeModel.add makes it, and as the call did
+                x = (action, *state)
                 changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
-                self._add_one_by_one(flags, (action, *state), (*changes, reward, bool(terminated)))
+                outcomes = (*changes, reward, bool(terminated))
+                self._add_left(flags, [float(v) for v in x], [_as_float(y) for y in outcomes], x, outcomes)
             return flags
         # Every tree's experience counted (by the call), then the growth where a tree found more than a pure leaf
         # seeing its outcome again.
@@ -465,6 +473,31 @@ class TreeGroup:
             # (LEAF_SAME, the most common: a pure leaf saw its outcome again, no prediction changed.)
             flags.append(found != LEAF_SAME and tree._updated(found, node, parent, went_true != 0, leaf))
         return flags
+
+    def _add_left(self, flags: list, values: list[float], as_floats: list[float], x: Sequence[float],
+                  outcomes: Sequence[Hashable]) -> None:
+        """The trees the compiled call left untouched (flag None), for an input value new to them or full buffers
+        (most of the time): made room for (``TreeStatistics.make_room``, what ``C45Tree.add`` does first) and added by
+        the call again, ``values`` with ``as_floats`` (``x`` and ``outcomes`` as it takes them); what it leaves
+        still (an outcome new to a tree) goes to ``C45Tree.add``.  Each tree ends as ``C45Tree.add`` leaves it."""
+        # (An outcome new to the tree, or one it would refuse, goes to C45Tree.add untouched: it checks first.)
+        left = [t for t, flag in enumerate(flags)
+                if flag is None and type(outcomes[t]) in _NUMBERS and outcomes[t] in self._statistics[t].outcome_index]
+        made_room = []  # (trees that got the same new rows share a layout: the views below read it)
+        for t in left:
+            tree = self.trees[t]
+            tree._statistics.make_room(tree._compiled, values)
+            tree._statistics.layout(made_room)
+            made_room.append(tree._statistics)
+        if left and self._views_current():  # (made again for the arrays replaced)
+            only = np.zeros(len(self.trees), dtype=np.bool_)
+            only[left] = True
+            _add_to_group(self._group, tuple(values), tuple(as_floats), self._rows, self._results, only)
+            for t in left:
+                found, node, parent, went_true, leaf = self._results[t].tolist()
+                if found != NOT_ORDINARY:
+                    flags[t] = found != LEAF_SAME and self.trees[t]._updated(found, node, parent, went_true != 0, leaf)
+        self._add_one_by_one(flags, x, outcomes)
 
     def _add_one_by_one(self, flags: list, x: Sequence[float], outcomes: Sequence[Hashable]) -> None:
         """``C45Tree.add`` for the trees whose flag is None (the trees are independent: in any order)."""

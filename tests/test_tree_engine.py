@@ -435,3 +435,19 @@ def test_a_split_the_bound_calls_certain_keeps_the_test_a_full_search_finds(seed
             n_certain += int(proved.sum())
         tree.add(x, y)
     assert n_certain > 100  # the bound proved many splits
+
+
+def test_candidate_layout_sorts_the_rows_by_input_then_value():
+    """The split search's order of the distinct (input, value) rows, whatever order they arrived in."""
+    from rldt_course.tree_engine import CandidateLayout
+
+    rng = np.random.default_rng(2)
+    pairs = sorted({(int(f), float(v)) for f, v in zip(rng.integers(0, 4, 60), rng.integers(-5, 20, 60) / 2)})
+    arrival = [pairs[i] for i in rng.permutation(len(pairs))]
+    row_feature, row_value = [f for f, _ in arrival], [v for _, v in arrival]
+    layout = CandidateLayout.build(row_feature, row_value)
+    assert [arrival[row] for row in layout.order.tolist()] == pairs
+    assert layout.row_feature.tolist() == [f for f, _ in pairs] and layout.row_value.tolist() == [v for _, v in pairs]
+    assert layout.block.tolist() == [sum(f < g for f, _ in pairs) for g in range(5)]
+    assert layout.feature_of_row.tolist() == row_feature and layout.value_of_row.tolist() == row_value
+    assert all(a.dtype == np.int64 for a in (layout.order, layout.row_feature, layout.block, layout.feature_of_row))

@@ -36,24 +36,30 @@ def _same_tree(grouped: C45Tree, alone: C45Tree) -> None:
 def _replay(stream, n_trees: int, make=C45Tree):
     """Feed the same experiences to a group and to trees alone; every step's flags must agree.
 
-    Returns the group, and how many tree adds the compiled call did and left to ``C45Tree.add``.
+    Returns the group, how many tree adds the compiled call did and left to ``C45Tree.add``, and how many of
+    the call's adds it made room for first (``TreeStatistics.make_room``: a new input value, full buffers).
     """
     grouped = [make() for _ in range(n_trees)]
     alone = [make() for _ in range(n_trees)]
     group = TreeGroup(grouped)
-    done = left = 0
+    counted = {"left": 0, "room": 0}
+
+    def counting(method, key):
+        def call(*args):
+            counted[key] += 1
+            return method(*args)
+        return call
+
+    for tree in grouped:  # (the instances' own methods: the group calls them, the class stays C45Tree)
+        tree.add = counting(tree.add, "left")
+        tree._statistics.make_room = counting(tree._statistics.make_room, "room")
     for x, outcomes in stream:
-        group._results[:, 0] = -2  # (not a value the compiled call writes: it ran, or not)
         flags = group.add(x, outcomes)
         assert flags == [tree.add(x, y) for tree, y in zip(alone, outcomes)], (x, outcomes)
-        if group._results[0, 0] == -2:
-            left += n_trees
-        else:
-            left_here = int((group._results[:, 0] == tree_group.NOT_ORDINARY).sum())
-            done, left = done + n_trees - left_here, left + left_here
     for a, b in zip(grouped, alone):
         _same_tree(a, b)
-    return group, done, left
+    left = counted["left"]
+    return group, n_trees * len(stream) - left, left, counted["room"]
 
 
 def test_group_on_experiment_2s_stream_gives_the_trees_c45tree_add_gives():
@@ -64,8 +70,8 @@ def test_group_on_experiment_2s_stream_gives_the_trees_c45tree_add_gives():
     terminated = stream["terminated"][:n].tolist()
     experiences = [(x, [int(c) for c in row[:-1]] + [float(row[-1]), bool(end)])
                    for x, row, end in zip(inputs, outcomes, terminated)]
-    _, done, left = _replay(experiences, len(experiences[0][1]))
-    assert done > 0.9 * (done + left)  # (most adds are ordinary)
+    _, done, left, room = _replay(experiences, len(experiences[0][1]))
+    assert done > 0.95 * (done + left) and room > 0  # (most adds are ordinary; new values get room and stay so)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -80,8 +86,9 @@ def test_group_falls_back_for_new_values_and_outcomes_and_full_buffers(seed):
         change = int(rng.integers(-2, 3)) if noisy else int(x[0] - 1)
         reward = float(rng.integers(-3, 3 + i // 100))  # new rewards late in the stream
         experiences.append((x, [change, reward, bool(x[1] == 0 and x[0] == 2)]))
-    group, done, left = _replay(experiences, 3)
-    assert done > 0 and left > 50  # both ways, many times
+    group, done, left, room = _replay(experiences, 3)
+    # Both ways, many times: the call made room for new values and bigger buffers, C45Tree.add took new outcomes.
+    assert done > 0 and room > 50 and left > 10
     # The views followed the trees' arrays through every replacement.
     for tree in group.trees:
         _views_hold_the_arrays(tree)
@@ -94,7 +101,7 @@ def test_group_takes_inputs_and_outcomes_it_does_not_know_to_c45tree_add():
                    ((0, 2), ["left", -1.0]),  # a string outcome
                    ((0, 2), [2**60, -1.0]),  # an integer no float holds exactly
                    ((0, 1), [True, -1.0]), ((0, 2), [1, 0.0]), ((1, 1), [0.0, -0.0]), ((1, 1), [1, 5])]
-    _, done, left = _replay(experiences, 2)
+    _, done, left, _ = _replay(experiences, 2)
     assert done > 0 and left > 0
 
 
@@ -331,6 +338,31 @@ def test_trees_of_a_group_that_number_their_rows_differently_find_their_own_rows
     assert compiled > 250  # (the first adds of each value are C45Tree.add's)
     rows = [tree._statistics.value_row for tree in grouped]
     assert rows[0] == rows[2] and rows[1][0][0] != rows[0][0][0]
+    for a, b in zip(grouped, alone):
+        _same_tree(a, b)
+
+
+def test_trees_that_got_the_same_new_rows_share_one_layout_and_the_others_make_their_own():
+    """A new input value reaches every tree of a group: the call makes room for it in each (new rows) and the trees
+    whose rows are alike take one layout, as the tree before them made it; a tree numbering its rows otherwise lays
+    out its own.  Each is the layout its rows give."""
+    from rldt_course.tree_engine import CandidateLayout
+
+    grouped, alone = [C45Tree() for _ in range(3)], [C45Tree() for _ in range(3)]
+    for trees in (grouped, alone):
+        trees[1].add((7, 9), 1)  # tree 1 numbers its rows otherwise
+    group = TreeGroup(grouped)
+    rng = np.random.default_rng(5)
+    for i in range(200):
+        x = (int(rng.integers(0, 2 + i // 40)), int(rng.integers(0, 3)))  # new values now and then
+        outcomes = [int(x[0] == 1), int(x[1] > 1), float(x[0] == x[1])]
+        assert group.add(x, outcomes) == [tree.add(x, y) for tree, y in zip(alone, outcomes)]
+    statistics = [tree._statistics for tree in grouped]
+    assert statistics[0]._layout is statistics[2]._layout and statistics[1]._layout is not statistics[0]._layout
+    for one in statistics:
+        fresh = CandidateLayout.build(one.row_feature, one.row_value)
+        for name in ("order", "row_feature", "row_value", "block", "feature_of_row", "value_of_row"):
+            np.testing.assert_array_equal(getattr(one._layout, name), getattr(fresh, name))
     for a, b in zip(grouped, alone):
         _same_tree(a, b)
 
