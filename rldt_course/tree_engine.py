@@ -1433,11 +1433,15 @@ class CompiledTree:
 
     def reserve_experiences(self, n_experiences: int) -> None:
         """Room in ``leaf_of`` for ``n_experiences`` experiences (which is how many there are)."""
+        self.room_for_experiences(n_experiences)
+        self.n_experiences = n_experiences
+
+    def room_for_experiences(self, n_experiences: int) -> None:
+        """Room in ``leaf_of`` for ``n_experiences`` experiences."""
         if n_experiences > len(self.leaf_of):
             grown = np.full(max(n_experiences, 2 * len(self.leaf_of), 16), -1, dtype=np.int64)
             grown[:len(self.leaf_of)] = self.leaf_of
             self.leaf_of = grown
-        self.n_experiences = n_experiences
 
     def _append(self, root: Any) -> int:
         """Append the nodes of the subtree ``root`` (pre-order, true branch first); its root's number.
@@ -1878,8 +1882,8 @@ class TreeStatistics:
         index = self.n_experiences
         self._room_for(index)
         self.inputs[index] = values
-        grew = self._add_rows(values)  # a new input value or outcome: the count tables may need room
-        self.rows[index] = [self.value_row[f][value] for f, value in enumerate(values)]
+        rows, grew = self._rows_of(values)  # a new input value or outcome: the count tables may need room
+        self.rows[index] = rows
         column = self.outcome_index.get(y)
         if column is None:
             column = self.outcome_index[y] = len(self.outcome_list)
@@ -1903,18 +1907,22 @@ class TreeStatistics:
             self.rows = _grown(self.rows, capacity)
             self.outcome_column = _grown(self.outcome_column, capacity)
 
-    def _add_rows(self, values: list[float]) -> bool:
-        """A row for each of the input values not seen before (the layout to be made again); whether there was one."""
+    def _rows_of(self, values: list[float]) -> tuple[list[int], bool]:
+        """The table row of each input value, a new row for a value not seen before (the layout to be made again);
+        whether there was one."""
+        rows = []
         grew = False
         for f, value in enumerate(values):
             value_row = self.value_row[f]
-            if value not in value_row:
-                value_row[value] = len(self.row_feature)
+            row = value_row.get(value)
+            if row is None:
+                row = value_row[value] = len(self.row_feature)
                 self.row_feature.append(f)
                 self.row_value.append(value)
                 self._layout = None
                 grew = True
-        return grew
+            rows.append(row)
+        return rows, grew
 
     def make_room(self, compiled: CompiledTree, values: list[float]) -> None:
         """What ``store`` and ``add_experience`` do for the next experience, input ``values`` (checked), before it
@@ -1923,13 +1931,11 @@ class TreeStatistics:
         ``C45Tree.add`` would (the experience is ordinary, unless its outcome is new to the tree)."""
         index = self.n_experiences
         self._room_for(index)
-        if self._add_rows(values):
+        if self._rows_of(values)[1]:
             self.reserve_tables(self.next_slot)
         if index + 1 >= len(self.xlogx):
             self.xlogx = shared_xlogx_table(index + 2)
-        if index >= len(compiled.leaf_of):
-            compiled.reserve_experiences(index + 1)
-            compiled.n_experiences = index
+        compiled.room_for_experiences(index + 1)
 
     def append(self, X: np.ndarray, Y: list[Hashable]) -> int:
         """Append checked experiences to the buffers; return the index of the first."""

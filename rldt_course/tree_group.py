@@ -15,14 +15,17 @@ tree, looking up its values, and handing some thirty arrays to the compiled
   argument instead of thirty per tree.
 * The call does, for each tree, what ``TreeStatistics.store`` and ``C45Tree.add`` do for an
   *ordinary* experience: one whose input values and outcome the tree has seen before and for
-  which its buffers have room.  It writes the experience to the buffers and runs
+  which its buffers have room.  It writes the experience to the buffers, runs
   ``add_experience`` on the two views themselves (``tree_engine.add_experience_viewed``, which
-  reads each array where it uses it); the tree's growth (``C45Tree._regrow``) and the rest of ``add`` then
-  follow in Python, as ``add`` itself does them (``C45Tree._updated``).
-* For anything else (a new input value or outcome, a full buffer, the first experience, an
-  input or outcome ``add`` would check the careful way) the call leaves that tree untouched and
-  the tree gets ``C45Tree.add`` itself.  The trees are independent, so each tree ends up exactly
-  as ``C45Tree.add`` would leave it, whichever way it went.
+  reads each array where it uses it) and counts the experience in the tree's own arrays; the tree's
+  growth (``C45Tree._regrow``) and the rest of ``add`` then follow in Python, as ``add`` itself does
+  them (``C45Tree._updated``).
+* A tree the experience is not ordinary for is left untouched.  For an input value new to it or a
+  full buffer, the group makes room as ``C45Tree.add`` would first (``TreeStatistics.make_room``:
+  new rows, bigger buffers; trees given the same rows share one layout) and the call adds it
+  again.  Anything else (a new outcome, the first experience, an input or outcome ``add`` would
+  check the careful way) gets ``C45Tree.add`` itself.  The trees are independent, so each tree
+  ends up exactly as ``C45Tree.add`` would leave it, whichever way it went.
 
 ``TreeGroup.add_transition`` is ``add`` for ``TreeModel.add``'s experience as the agents give it (a
 state-action and the next state as Python ints): the call makes the input and the outcomes itself,
