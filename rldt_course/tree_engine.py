@@ -1879,7 +1879,8 @@ class TreeStatistics:
 
     def _append_one(self, values: list[float], y: Hashable) -> int:
         """``append`` for one checked experience, without numpy's per-call overhead (the hot path)."""
-        index = self.n_experiences
+        count = self.count  # (n_experiences, read and written here without its property: every add comes here)
+        index = int(count[0])
         self._room_for(index)
         self.inputs[index] = values
         rows, grew = self._rows_of(values)  # a new input value or outcome: the count tables may need room
@@ -1892,7 +1893,7 @@ class TreeStatistics:
             self._sorted_columns = None
             grew = True
         self.outcome_column[index] = column
-        self.n_experiences = index + 1
+        count[0] = index + 1
         if index + 1 >= len(self.xlogx):
             self.xlogx = shared_xlogx_table(index + 2)
         if grew:
@@ -2122,7 +2123,7 @@ class TreeStatistics:
         return (compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                 compiled.leaf_number, compiled.slot, compiled.size, compiled.value, compiled.numeric,
                 compiled.gain, compiled.first, compiled.one_input, compiled.leaf_counts,
-                compiled.leaf_probabilities, compiled.leaf_of, compiled.table_column, compiled.root,
+                compiled.leaf_probabilities, compiled.leaf_of, compiled.table_column, int(compiled.counters[1]),
                 self.inputs, index, self.tables, self.branch_counts, self.margins, self.rows,
                 self.outcome_column, len(self.outcome_list), self.xlogx, float(self.min_gain),
                 layout.order, layout.block, layout.feature_of_row, layout.value_of_row)
@@ -2140,7 +2141,7 @@ class TreeStatistics:
         the parent's true branch, the leaf's number)."""
         if index >= len(compiled.leaf_of):
             compiled.reserve_experiences(index + 1)
-        compiled.n_experiences = index + 1
+        compiled.counters[0] = index + 1  # (n_experiences, without its property: every add comes here)
         return add_experience(*self._path_arguments(compiled, index))
 
     def count_tables(self, groups: list[np.ndarray]) -> np.ndarray:
