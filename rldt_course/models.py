@@ -523,19 +523,18 @@ class TreeModel:
             outcomes, probabilities, changed = tree._predict_all(self._all_inputs)
             if outcomes.dtype.kind not in "biuf":  # not all numbers: the tree's own error says so
                 tree._require_numeric_outcomes()
-            values = outcomes.astype(np.float64)
             if old is not None and changed is not None:
                 # A row's mean follows from its distribution alone (tree_engine.mean_outcomes, as
                 # predict_mean_many computes it): only the rows whose distribution changed can differ.
                 if not changed.size:
                     return old, None
-                rows, row_means = _changed_means(probabilities, values, changed, old)
+                rows, row_means = _changed_means(probabilities, outcomes.astype(np.float64), changed, old)
                 if not rows.size:
                     return old, None
                 means = old.copy()
                 means[rows] = row_means
                 return means, rows
-            means = mean_outcomes(probabilities, values)
+            means = mean_outcomes(probabilities, outcomes.astype(np.float64))
         else:
             means = np.asarray(tree.predict_mean_many(self._all_inputs), dtype=np.float64)
         if old is None:

@@ -1894,19 +1894,19 @@ class TreeStatistics:
             grew = True
         self.outcome_column[index] = column
         count[0] = index + 1
-        if index + 1 >= len(self.xlogx):
-            self.xlogx = shared_xlogx_table(index + 2)
         if grew:
             self.reserve_tables(self.next_slot)
         return index
 
     def _room_for(self, index: int) -> None:
-        """Room in the buffers for experience ``index`` (doubling them)."""
+        """Room in the buffers for experience ``index`` (doubling them), and x log x up to its count."""
         if index == len(self.inputs):
             capacity = 2 * len(self.inputs)
             self.inputs = _grown(self.inputs, capacity)
             self.rows = _grown(self.rows, capacity)
             self.outcome_column = _grown(self.outcome_column, capacity)
+        if index + 1 >= len(self.xlogx):
+            self.xlogx = shared_xlogx_table(index + 2)
 
     def _rows_of(self, values: list[float]) -> tuple[list[int], bool]:
         """The table row of each input value, a new row for a value not seen before (the layout to be made again);
@@ -1934,8 +1934,6 @@ class TreeStatistics:
         self._room_for(index)
         if self._rows_of(values)[1]:
             self.reserve_tables(self.next_slot)
-        if index + 1 >= len(self.xlogx):
-            self.xlogx = shared_xlogx_table(index + 2)
         compiled.room_for_experiences(index + 1)
 
     def append(self, X: np.ndarray, Y: list[Hashable]) -> int:
