@@ -777,9 +777,11 @@ def _updated_csr(indptr, indices, data, rows, columns, probabilities, n_entries,
     return new_indptr, new_indices, new_data
 
 
-# How scipy lays out a CSR matrix it built from (data, indices, indptr) without copying them: the
-# attributes of one such matrix, learned on the first call of ``_csr_matrix`` (None: not yet).
-_CSR_ATTRIBUTES: dict | None = None
+# How scipy lays out a CSR matrix it built from (data, indices, indptr) without copying them: its
+# ``maxprint``, learned on the first call of ``_csr_matrix`` (None: not yet; False: scipy lays a matrix
+# out another way, so its constructor is used).
+_CSR_MAXPRINT: int | bool | None = None
+_CSR, _new_object = sparse.csr_matrix, object.__new__  # (what csr_matrix's __new__ is, checked there)
 
 
 def _csr_matrix(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape: tuple[int, int]) -> sparse.csr_matrix:
@@ -789,24 +791,30 @@ def _csr_matrix(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape
     more than the incremental rebuild of the rows; RL-DT's model makes a matrix on most steps from
     arrays it laid out itself.  The matrix is made as the constructor leaves one (the same
     attributes, the arrays taken as they are); if scipy's constructor lays a matrix out in any
-    other way (another scipy version), the constructor is used.
+    other way (another scipy version), the constructor is used.  (The attributes are set one by
+    one: a whole ``__dict__`` given to a new object cost four times as much.)
     """
-    global _CSR_ATTRIBUTES
-    if _CSR_ATTRIBUTES is None:
+    global _CSR_MAXPRINT
+    if _CSR_MAXPRINT is None:
         matrix = sparse.csr_matrix((data, indices, indptr), shape=shape)
         attributes = dict(matrix.__dict__)
         given = {"data": data, "indices": indices, "indptr": indptr}
         taken = all(attributes.get(name) is array or getattr(attributes.get(name), "base", None) is array
                     for name, array in given.items())  # the arrays themselves or views of them, not copies
-        if set(attributes) == {"_shape", "maxprint", *given} and taken and attributes["_shape"] == shape:
-            _CSR_ATTRIBUTES = {"maxprint": attributes["maxprint"]}
+        plain = type(matrix).__setattr__ is object.__setattr__ and type(matrix).__new__ is object.__new__
+        if set(attributes) == {"_shape", "maxprint", *given} and taken and attributes["_shape"] == shape and plain:
+            _CSR_MAXPRINT = attributes["maxprint"]
         else:
-            _CSR_ATTRIBUTES = {}
+            _CSR_MAXPRINT = False
         return matrix
-    if not _CSR_ATTRIBUTES:
+    if _CSR_MAXPRINT is False:
         return sparse.csr_matrix((data, indices, indptr), shape=shape)
-    matrix = sparse.csr_matrix.__new__(sparse.csr_matrix)
-    matrix.__dict__ = {**_CSR_ATTRIBUTES, "_shape": shape, "data": data, "indices": indices, "indptr": indptr}
+    matrix = _new_object(_CSR)
+    matrix._shape = shape  # (in the constructor's order)
+    matrix.maxprint = _CSR_MAXPRINT
+    matrix.indices = indices
+    matrix.indptr = indptr
+    matrix.data = data
     return matrix
 
 

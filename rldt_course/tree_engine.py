@@ -1226,7 +1226,7 @@ def _counted(array: str, index: int, doc: str) -> property:
     writes it through the owner's view (``tree_group``'s group add counts the experiences it adds there)."""
 
     def get(self: Any) -> int:
-        return int(self.__dict__[array][index])
+        return self.__dict__[array].item(index)  # (a Python int, without a numpy scalar on the way)
 
     def put(self: Any, value: int) -> None:
         self.__dict__[array][index] = value
