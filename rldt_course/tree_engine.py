@@ -1405,12 +1405,12 @@ class CompiledTree:
         n = len(order)
         n_leaves = int(np.count_nonzero(self.is_leaf[order]))
         new = CompiledTree(outcomes, self.node_types)
-        # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 5n + 256 nodes, if
+        # Room for the subtrees spliced in until the next layout (``mostly_unreachable``: some 17n + 1024 nodes, if
         # the live ones stay about n), and for the splice that crosses that line and the live nodes' growth on the
         # way, so that the splices do not grow the arrays (a regrowth that finds them short is computed twice).
-        new._reserve(7 * n + 512, 0)
-        new.leaf_probabilities = np.zeros((7 * n_leaves + 256, len(outcomes)))
-        new.leaf_counts = np.zeros((7 * n_leaves + 256, len(outcomes)), dtype=np.int64)
+        new._reserve(19 * n + 1536, 0)
+        new.leaf_probabilities = np.zeros((19 * n_leaves + 768, len(outcomes)))
+        new.leaf_counts = np.zeros((19 * n_leaves + 768, len(outcomes)), dtype=np.int64)
         new.renumbered = np.full(self.n_leaves, -1, dtype=np.int64)  # leaf number here -> there (-1: dead)
         new.reserve_experiences(len(self.leaf_of))  # the same room for experiences to come
         new.n_experiences = self.n_experiences
@@ -1557,7 +1557,7 @@ class CompiledTree:
     @property
     def mostly_unreachable(self) -> bool:
         """Whether replaced subtrees take most of the arrays (then flattening the tree again pays)."""
-        return self.n_unreachable > 256 + 4 * (self.n_nodes - self.n_unreachable)
+        return self.n_unreachable > 1024 + 16 * (self.n_nodes - self.n_unreachable)
 
     # ---------------------------------------------------------------- routing
     def leaf_distribution(self, number: int) -> dict[Hashable, float]:
