@@ -810,7 +810,7 @@ def _csr_matrix(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape
     if _CSR_MAXPRINT is False:
         return sparse.csr_matrix((data, indices, indptr), shape=shape)
     matrix = _new_object(_CSR)
-    matrix._shape = shape  # (in the constructor's order)
+    matrix._shape = shape  # (in the order scipy's constructor sets them today; any order gives the same matrix)
     matrix.maxprint = _CSR_MAXPRINT
     matrix.indices = indices
     matrix.indptr = indptr

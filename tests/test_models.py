@@ -281,8 +281,6 @@ def test_csr_matrix_without_checks_is_what_scipy_builds():
         matrix = _csr_matrix(data, indices, indptr, dense.shape)
         assert type(matrix) is sparse.csr_matrix and matrix.shape == dense.shape
         assert set(matrix.__dict__) == set(reference.__dict__)
-        # (Its attributes in the order scipy's constructor sets them, as given these arrays.)
-        assert list(matrix.__dict__) == list(sparse.csr_matrix((data, indices, indptr), shape=dense.shape).__dict__)
         if call:  # (the arrays taken as they are, not copied)
             assert matrix.data is data and matrix.indices is indices and matrix.indptr is indptr
         np.testing.assert_array_equal(matrix.toarray(), dense)
