@@ -1108,19 +1108,32 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
 
 
 @njit
-def _regrow_viewed(statistics, tree, free, row_feature, row_value, n_nodes, n_leaves, n_experiences, top, parent,
-                   went_true, added, n_free, next_slot, n_rows, n_outcomes):  # pragma: no cover
-    """``_regrow_in_place`` with the arrays read from the compiled views of the statistics and the flattened tree
-    (``tree_group.statistics_view``, ``tree_group.tree_view``): one argument each instead of some thirty, each of
-    which a compiled call unpacks on its own (``TreeStatistics.regrow`` calls this while the views are current)."""
-    return _regrow_in_place(tree.feature, tree.low, tree.high, tree.children, tree.is_leaf, tree.leaf_number,
-                            tree.slot, tree.size, tree.value, tree.numeric, tree.gain, tree.first, tree.one_input,
-                            tree.leaf_probabilities, tree.leaf_counts, tree.leaf_of, tree.table_column, n_nodes,
-                            n_leaves, n_experiences, top, parent, went_true, added, statistics.tables,
-                            statistics.branch_counts, statistics.margins, free, n_free, next_slot, statistics.rows,
-                            statistics.outcome_column, n_rows, n_outcomes, statistics.order,
-                            statistics.block, row_feature, row_value, statistics.value_of_row, statistics.xlogx,
-                            statistics.min_gain)
+def _regrow_viewed(statistics, tree, top, parent, went_true, added):  # pragma: no cover
+    """``_regrow_in_place`` on the compiled views of the statistics and the flattened tree (``tree_group.statistics_view``,
+    ``tree_group.tree_view``): one argument each instead of some forty, each of which a compiled call unpacks on its
+    own.  The counts it reads and moves (the tree's nodes, leaves, unreachable nodes and root, the free and next
+    slots) are read from the views' count arrays and, once a subtree was regrown, written there: what
+    ``TreeStatistics.regrow`` does after ``_regrow_in_place``.  Returns what ``_regrow_in_place`` returns."""
+    count, counters = statistics.count, tree.counters
+    result = _regrow_in_place(tree.feature, tree.low, tree.high, tree.children, tree.is_leaf, tree.leaf_number,
+                              tree.slot, tree.size, tree.value, tree.numeric, tree.gain, tree.first, tree.one_input,
+                              tree.leaf_probabilities, tree.leaf_counts, tree.leaf_of, tree.table_column, counters[2],
+                              counters[3], counters[0], top, parent, went_true, added, statistics.tables,
+                              statistics.branch_counts, statistics.margins, statistics.free, count[1], count[2],
+                              statistics.rows, statistics.outcome_column, statistics.feature_of_row.shape[0],
+                              statistics.outcome_values.shape[0], statistics.order, statistics.block,
+                              statistics.row_feature, statistics.row_value, statistics.value_of_row, statistics.xlogx,
+                              statistics.min_gain)
+    status, new_top, n_dead, n_new, n_new_leaves, n_free, next_slot, _ = result
+    if status == REGROWN:
+        count[1] = n_free
+        count[2] = next_slot
+        counters[4] += n_dead
+        counters[2] += n_new
+        counters[3] += n_new_leaves
+        if parent < 0:
+            counters[1] = new_top
+    return result
 
 
 @njit
@@ -1282,12 +1295,11 @@ class CompiledTree:
         self.outcome_list = list(outcomes)  # the outcomes themselves (numpy may have converted them above)
         self.column = {outcome: k for k, outcome in enumerate(outcomes)}  # outcome -> its column
         self.node_types = node_types  # (Split, Leaf): what ``objects`` makes
-        self.n_nodes = 0
-        self.n_leaves = 0
-        self.n_unreachable = 0  # nodes of replaced subtrees, still in the arrays
-        # [0] the experiences in ``leaf_of``, [1] the root's node number (``n_experiences``, ``root``): in an
-        # array, which the compiled group add (tree_group) counts in as it adds, through the tree's view.
-        self.counters = np.zeros(2, dtype=np.int64)
+        # [0] the experiences in ``leaf_of``, [1] the root's node number, [2] the nodes in the arrays, [3] the leaf
+        # numbers given out, [4] the nodes of replaced subtrees still in the arrays (``n_experiences``, ``root``,
+        # ``n_nodes``, ``n_leaves``, ``n_unreachable``): in an array, which the compiled group add (tree_group)
+        # counts in as it adds and regrows, through the tree's view.
+        self.counters = np.zeros(5, dtype=np.int64)
         self._objects_at = 0  # n_experiences when ``_objects`` was made
         self.feature = np.zeros(0, dtype=np.int64)  # per node (0 for leaves)
         self.low = np.zeros(0)
@@ -1311,6 +1323,9 @@ class CompiledTree:
 
     n_experiences = _counted("counters", 0, "How many experiences ``leaf_of`` holds.")
     root = _counted("counters", 1, "The root's node number.")
+    n_nodes = _counted("counters", 2, "How many nodes the arrays hold (reachable or not).")
+    n_leaves = _counted("counters", 3, "How many leaf numbers were given out.")
+    n_unreachable = _counted("counters", 4, "How many of the nodes belong to replaced subtrees.")
 
     @classmethod
     def build(cls, root: Any, outcomes: list[Hashable]) -> CompiledTree:
@@ -1800,7 +1815,7 @@ class Choice(NamedTuple):
 # The arrays (and what they are made from: the layout, the outcomes, min_gain) that ``add_experience``
 # reads and writes (``tree_group`` keeps a compiled view of them).
 @_viewed("inputs", "rows", "outcome_column", "tables", "branch_counts", "margins", "xlogx", "_layout", "outcomes",
-         "min_gain", "count")
+         "min_gain", "count", "_free")
 class TreeStatistics:
     """The experiences of one C4.5 tree and the count tables of its split nodes.
 
@@ -1825,9 +1840,10 @@ class TreeStatistics:
     def __init__(self, min_gain: float) -> None:
         self._view: Any = None  # a compiled view of the arrays (tree_group), dropped when one is replaced
         self.min_gain = min_gain
-        # How many experiences the buffers hold (``n_experiences``): in an array, which the compiled group add
-        # (tree_group) counts in as it stores, through the statistics' view.
-        self.count = np.zeros(1, dtype=np.int64)
+        # [0] how many experiences the buffers hold, [1] how many slots are free, [2] the first slot never used
+        # (``n_experiences``, ``n_free``, ``next_slot``): in an array, which the compiled group add (tree_group)
+        # counts in as it stores and regrows, through the statistics' view.
+        self.count = np.zeros(3, dtype=np.int64)
         self.n_features: int | None = None
         self.outcomes: list[Hashable] = []  # sorted
         self.inputs = np.zeros((0, 0))  # (capacity, d) the x vectors
@@ -1843,13 +1859,13 @@ class TreeStatistics:
         self.margins = np.zeros(0, dtype=np.int64)
         # The slots of discarded split nodes, a stack (free[:n_free], the last taken first), with room for every slot.
         self._free = np.zeros(0, dtype=np.int64)
-        self.n_free = 0
-        self.next_slot = 0
         self.xlogx = shared_xlogx_table(2)
         self._layout: CandidateLayout | None = None
         self._sorted_columns: list[tuple[int, Hashable]] | None = None
 
     n_experiences = _counted("count", 0, "How many experiences the buffers hold.")
+    n_free = _counted("count", 1, "How many slots of discarded splits are free (``_free[:n_free]``).")
+    next_slot = _counted("count", 2, "The first slot never given out.")
 
     # ---------------------------------------------------------------- storing experiences
     def store(self, x: Any, y: Hashable) -> int:
@@ -2060,12 +2076,12 @@ class TreeStatistics:
         layout = self._layout if self._layout is not None else self.layout()
         while True:
             view, compiled_view = self._view, compiled._view
-            if view is not None and compiled_view is not None and compiled.table_column is not None:
-                # The views are current (replacing an array drops them): the arrays in two arguments.
+            counted = view is not None and compiled_view is not None and compiled.table_column is not None
+            if counted:
+                # The views are current (replacing an array drops them): the arrays in two arguments, the counts
+                # moved in their count arrays.
                 (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_through_views((
-                    view, compiled_view, self._free, layout.row_feature, layout.row_value, compiled.n_nodes,
-                    compiled.n_leaves, compiled.n_experiences, top, parent, bool(went_true), added, self.n_free,
-                    self.next_slot, len(self.row_feature), len(self.outcome_list)))
+                    view, compiled_view, top, parent, bool(went_true), added))
             else:
                 (status, new_top, n_dead, n_new, n_new_leaves, n_free, next_or_fresh, leaves) = _regrow_in_place(
                     compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
@@ -2086,12 +2102,13 @@ class TreeStatistics:
             self.reserve_tables(2 * (self.next_slot + n_fresh))
         if status == STAYS_A_LEAF:
             return None
-        self.n_free, self.next_slot = n_free, next_or_fresh
-        compiled.n_unreachable += n_dead
-        compiled.n_nodes += n_new
-        compiled.n_leaves += n_new_leaves
-        if parent < 0:
-            compiled.root = new_top
+        if not counted:
+            self.n_free, self.next_slot = n_free, next_or_fresh
+            compiled.n_unreachable += n_dead
+            compiled.n_nodes += n_new
+            compiled.n_leaves += n_new_leaves
+            if parent < 0:
+                compiled.root = new_top
         if compiled._objects is not None:
             compiled._objects.extend([None] * n_new)
         return leaves, new_top

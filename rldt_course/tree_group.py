@@ -47,14 +47,19 @@ from numba.typed import List
 from numba.experimental import structref
 
 from rldt_course.jit import entry_point, njit
-from rldt_course.tree_engine import (LEAF_SAME, CompiledTree, TreeStatistics, _Viewed, add_experience_viewed,
-                                     plain_input)
+from rldt_course.tree_engine import (LEAF_CHANGED, LEAF_SAME, NEEDS_ROOM, REGROW, CompiledTree, TreeStatistics, _Viewed,
+                                     _regrow_viewed, add_experience_viewed, plain_input)
 from rldt_course.trees import C45Tree
 
 __all__ = ["TreeGroup"]
 
 # An experience the compiled call left to ``C45Tree.add`` (the first value of a tree's result row).
 NOT_ORDINARY = -1
+# A tree's result row: what ``add_experience`` found, node, parent, true branch, leaf number (``_add_to_group``), then
+# what ``_add_transition``'s regrowth returned (-1: none was made here), the new subtree's root, its new nodes, and
+# where the old subtree's leaf numbers are in the group's buffer of them (start, how many).
+_RESULT_COLUMNS = 10
+_NOT_REGROWN = -1
 _EVERY_TREE = np.zeros(0, dtype=np.bool_)  # _add_to_group's ``only`` for every tree of the group
 _NUMBERS = (int, float, bool)
 _EXACT = 2**53  # integers up to this are exactly floats: compared as floats, they compare as Python compares them
@@ -84,7 +89,8 @@ class StatisticsView(structref.StructRefProxy):
 
 
 _STATISTICS_FIELDS = ("inputs", "rows", "outcome_column", "tables", "branch_counts", "margins", "xlogx", "order",
-                      "block", "feature_of_row", "value_of_row", "outcome_values", "min_gain", "count")
+                      "block", "feature_of_row", "value_of_row", "row_feature", "row_value", "outcome_values", "min_gain",
+                      "count", "free")
 structref.define_constructor(StatisticsView, StatisticsViewType, list(_STATISTICS_FIELDS))
 structref.define_boxing(StatisticsViewType, StatisticsView)
 
@@ -121,9 +127,10 @@ structref.define_boxing(GroupViewType, GroupView)
 
 @njit
 def _statistics_view(inputs, rows, outcome_column, tables, branch_counts, margins, xlogx, order, block,
-                     feature_of_row, value_of_row, outcome_values, min_gain, count):  # pragma: no cover
+                     feature_of_row, value_of_row, row_feature, row_value, outcome_values, min_gain, count,
+                     free):  # pragma: no cover
     return StatisticsView(inputs, rows, outcome_column, tables, branch_counts, margins, xlogx, order, block,
-                          feature_of_row, value_of_row, outcome_values, min_gain, count)
+                          feature_of_row, value_of_row, row_feature, row_value, outcome_values, min_gain, count, free)
 
 
 @njit
@@ -175,8 +182,9 @@ def _array(dtype: Any, ndim: int) -> types.Array:
 _STATISTICS_VIEW = StatisticsViewType(list(zip(_STATISTICS_FIELDS, (
     _array(types.float64, 2), _array(types.int64, 2), _array(types.int64, 1), _array(types.int32, 3),
     _array(types.int64, 3), _array(types.int64, 1), _array(types.int64, 1), _array(types.int64, 1),
-    _array(types.int64, 1), _array(types.int64, 1), _array(types.float64, 1), _array(types.float64, 1),
-    types.float64, _array(types.int64, 1)))))
+    _array(types.int64, 1), _array(types.int64, 1), _array(types.float64, 1), _array(types.int64, 1),
+    _array(types.float64, 1), _array(types.float64, 1), types.float64, _array(types.int64, 1),
+    _array(types.int64, 1)))))
 _TREE_VIEW = TreeViewType(list(zip(_TREE_FIELDS, (
     _array(types.int64, 1), _array(types.float64, 1), _array(types.float64, 1), _array(types.int64, 1),
     _array(types.boolean, 1), _array(types.int64, 1), _array(types.int64, 1), _array(types.int64, 1),
@@ -194,8 +202,9 @@ def statistics_view(statistics: TreeStatistics) -> StatisticsView | None:
         outcome_values = np.array([_as_float(outcome) for outcome in statistics.outcome_list], dtype=np.float64)
         view = _statistics_view(statistics.inputs, statistics.rows, statistics.outcome_column, statistics.tables,
                                 statistics.branch_counts, statistics.margins, statistics.xlogx, layout.order,
-                                layout.block, layout.feature_of_row, layout.value_of_row, outcome_values,
-                                float(statistics.min_gain), statistics.count)
+                                layout.block, layout.feature_of_row, layout.value_of_row, layout.row_feature,
+                                layout.row_value, outcome_values, float(statistics.min_gain), statistics.count,
+                                statistics._free)
         if view._type != _STATISTICS_VIEW:
             return None
         statistics._view = view
@@ -318,15 +327,22 @@ def _add_to_group(group, x, outcomes, rows, results, only):  # pragma: no cover
 
 
 @njit
-def _add_transition(group, action, state, next_state, reward, terminated, relative, results):  # pragma: no cover
+def _add_transition(group, action, state, next_state, reward, terminated, relative, results,
+                    dead_leaves):  # pragma: no cover
     """``_add_to_group`` of RL-DT's experience, its input and outcomes made here: x = <action, state>, and the
     outcome of feature tree i the change next_state[i] - state[i] (``relative``) or next_state[i], then the
     reward and the termination flag, each as the float ``_as_float`` makes of it (NaN: a change too large to be
     exactly a float).  The values are integers of at most 2**53 in magnitude (``TreeGroup.add_transition``).
 
+    Then the growth ``C45Tree._updated`` starts where a tree's test changed (``REGROW``) or a leaf that may
+    split saw a new distribution (``LEAF_CHANGED``): the regrowth of ``TreeStatistics.regrow``
+    (``_regrow_viewed``), its counts moved in the views.  ``results[t, 5:]`` say what it returned (``_NOT_REGROWN``
+    where none was made here), and the old subtree's leaf numbers are copied to ``dead_leaves``, the trees one
+    after the other (a tree whose leaves might not fit is left to ``C45Tree``).
+
     Returns which trees found more than ``LEAF_SAME``, bit t for tree t (0: every tree found it, the most
     common step), or -1 when a tree was left untouched (``NOT_ORDINARY``) or there are too many trees for the
-    bits: then ``results`` tells, tree by tree.
+    bits: then ``results`` tells, tree by tree, and nothing was regrown.
     """
     n = len(state)
     x = np.empty(n + 1)
@@ -348,6 +364,26 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
             return -1
         if results[t, 0] != LEAF_SAME:
             changed |= 1 << t
+    at = 0
+    for t in range(results.shape[0]):
+        results[t, 5] = _NOT_REGROWN
+        found = results[t, 0]
+        tree = group.trees[t]
+        # (A tree without its table columns regrows the careful way; its leaves fit: at most all it numbered.)
+        if (found != REGROW and found != LEAF_CHANGED) or tree.n_columns < 0 \
+                or dead_leaves.shape[0] - at < tree.leaf_probabilities.shape[0]:
+            continue
+        statistics = group.statistics[t]
+        status, new_top, _, n_new, _, _, _, leaves = _regrow_viewed(statistics, tree, results[t, 1], results[t, 2],
+                                                                    results[t, 3] != 0, statistics.count[0] - 1)
+        results[t, 5] = status
+        results[t, 6] = new_top
+        results[t, 7] = n_new
+        results[t, 8] = at
+        results[t, 9] = leaves.shape[0]
+        for i in range(leaves.shape[0]):
+            dead_leaves[at + i] = leaves[i]
+        at += leaves.shape[0]
     return changed
 
 
@@ -369,7 +405,8 @@ class TreeGroup:
             if type(tree) is not C45Tree:
                 raise TypeError(f"a TreeGroup holds C45Tree objects, got {type(tree).__name__}: add to it tree by tree")
         self._statistics = [tree._statistics for tree in self.trees]  # (a tree keeps its statistics for good)
-        self._results = np.zeros((len(self.trees), 5), dtype=np.int64)
+        self._results = np.zeros((len(self.trees), _RESULT_COLUMNS), dtype=np.int64)
+        self._dead_leaves = np.zeros(0, dtype=np.int64)  # _add_transition's copies of regrown subtrees' leaf numbers
         self._rows = np.zeros(0, dtype=np.int64)
         self._members: list[tuple] = []  # per tree, the two views in the group view
         self._group: GroupView | None = None
@@ -438,7 +475,8 @@ class TreeGroup:
         for value in (*state, *next_state):
             if type(value) is not int or not -_EXACT <= value <= _EXACT:
                 return None
-        arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), self._results)
+        arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), self._results,
+                     self._dead_leaves)
         if self._transition_call is None:  # the first: through the dispatcher, which finds (or compiles) the code
             changed = _add_transition(*arguments)
             self._transition_call = entry_point(_add_transition, arguments)
@@ -452,14 +490,19 @@ class TreeGroup:
                 outcomes = (*changes, reward, bool(terminated))
                 self._add_left(flags, [float(v) for v in x], [_as_float(y) for y in outcomes], x, outcomes)
             return flags
-        # Every tree's experience counted (by the call), then the growth where a tree found more than a pure leaf
-        # seeing its outcome again.
+        # Every tree's experience counted (by the call), and regrown where its test changed or a leaf may split;
+        # then the rest of C45Tree.add where a tree found more than a pure leaf seeing its outcome again.
         flags = [False] * len(self.trees)
         if changed:
+            results = self._results.tolist()
             for t, tree in enumerate(self.trees):
                 if changed >> t & 1:
-                    found, node, parent, went_true, leaf = self._results[t].tolist()
-                    flags[t] = tree._updated(found, node, parent, went_true != 0, leaf)
+                    found, node, parent, went_true, leaf, status, new_top, n_new, start, n_dead = results[t]
+                    if status == _NOT_REGROWN or status == NEEDS_ROOM:  # (nothing changed: the growth as add does it)
+                        flags[t] = tree._updated(found, node, parent, went_true != 0, leaf)
+                    else:
+                        dead = self._dead_leaves[start:start + n_dead].copy()
+                        flags[t] = tree._regrown(found, leaf, status, new_top, n_new, dead)
         return flags
 
     def _added(self, every_same: bool) -> list[bool | None]:
@@ -469,7 +512,7 @@ class TreeGroup:
             # Every tree's experience reached a pure leaf of its outcome (the most common step): no prediction changed.
             return [False] * len(self.trees)
         flags: list[bool | None] = []
-        for tree, (found, node, parent, went_true, leaf) in zip(self.trees, self._results.tolist()):
+        for tree, (found, node, parent, went_true, leaf) in zip(self.trees, self._results[:, :5].tolist()):
             if found == NOT_ORDINARY:
                 flags.append(None)
                 continue
@@ -497,7 +540,7 @@ class TreeGroup:
             only[left] = True
             _add_to_group(self._group, tuple(values), tuple(as_floats), self._rows, self._results, only)
             for t in left:
-                found, node, parent, went_true, leaf = self._results[t].tolist()
+                found, node, parent, went_true, leaf = self._results[t, :5].tolist()
                 if found != NOT_ORDINARY:
                     flags[t] = found != LEAF_SAME and self.trees[t]._updated(found, node, parent, went_true != 0, leaf)
         self._add_one_by_one(flags, x, outcomes)
@@ -544,6 +587,9 @@ class TreeGroup:
             else:
                 members.append((statistics_view_, tree_view_))
         self._compiled = every_compiled
+        room = sum(len(compiled.leaf_probabilities) for compiled in every_compiled)  # (every leaf number of them all)
+        if len(self._dead_leaves) < room:
+            self._dead_leaves = np.zeros(2 * room, dtype=np.int64)
         n_features = self._statistics[0].n_features
         if len(self._rows) != n_features:
             self._rows = np.zeros(n_features, dtype=np.int64)

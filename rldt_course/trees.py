@@ -73,6 +73,7 @@ from rldt_course.tree_engine import (
     LEAF_SAME,
     NUMERIC as _NUMERIC,
     REGROW,
+    STAYS_A_LEAF,
     CompiledTree,
     TreeStatistics,
     as_input_matrix,
@@ -464,8 +465,23 @@ class C45Tree:
         # The parts of the old subtree whose experiences did not change are kept as they are (the same
         # experiences grow the same subtree); on the path of the experience just added, only what the add proved.
         splice = statistics.regrow(compiled, node, parent, went_true, added=statistics.n_experiences - 1)
-        if splice is None:
-            return
+        if splice is not None:
+            self._after_regrowth(compiled, splice)
+
+    def _regrown(self, found: int, leaf: int, status: int, new_top: int, n_new: int, dead_leaves: np.ndarray) -> bool:
+        """``_updated`` for a tree whose regrowth ``tree_group``'s compiled call made itself (``status``, ``new_top``,
+        ``n_new`` and the old subtree's leaf numbers as ``TreeStatistics.regrow`` has them, its counts moved)."""
+        if found == LEAF_CHANGED:
+            self._changed_leaves.add(leaf)
+        if status != STAYS_A_LEAF:
+            compiled = self._compiled
+            if compiled._objects is not None:
+                compiled._objects.extend([None] * n_new)
+            self._after_regrowth(compiled, (dead_leaves, new_top))
+        return True
+
+    def _after_regrowth(self, compiled: CompiledTree, splice: tuple[np.ndarray, int]) -> None:
+        """A subtree of ``compiled`` was regrown (``splice``: the old one's leaf numbers, the new one's root)."""
         if self._routed is not None and self._routed.compiled is compiled:  # rows to route again
             self._splices.append(splice)
         if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out

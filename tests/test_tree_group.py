@@ -184,9 +184,10 @@ def _transitions(seed: int, n: int):
 
 @pytest.mark.parametrize("relative", [True, False])
 @pytest.mark.parametrize("seed", range(2))
-def test_add_transition_gives_the_trees_and_flags_add_gives(seed, relative):
-    """The compiled call that makes the input and outcomes itself (``add_transition``) against ``add`` with them
-    made in Python, and against the trees alone, at every step."""
+def test_add_transition_gives_the_trees_and_flags_add_gives(seed, relative, monkeypatch):
+    """The compiled call that makes the input and outcomes itself (``add_transition``), and regrows where a test
+    changed, against ``add`` with them made in Python, and against the trees alone, at every step."""
+    regrown = _count_calls(monkeypatch, C45Tree, "_regrown")
     transitioned, added, alone = ([C45Tree() for _ in range(4)] for _ in range(3))
     group, reference = TreeGroup(transitioned), TreeGroup(added)
     made = 0
@@ -203,6 +204,47 @@ def test_add_transition_gives_the_trees_and_flags_add_gives(seed, relative):
             _same_tree(a, b)
             _same_tree(a, c)
     assert made == 599 and group._transition_call is not None
+    assert regrown["calls"] > 50  # (regrowths the compiled call made; those of ``reference`` it did not)
+
+
+def _count_calls(monkeypatch, owner, name: str) -> dict:
+    """Count the calls of ``owner.name`` (a method) in the returned dict: "calls", and "on", the objects called."""
+    counted, method = {"calls": 0, "on": []}, getattr(owner, name)
+
+    def counting(self, *args, **kwargs):
+        counted["calls"] += 1
+        counted["on"].append(self)
+        return method(self, *args, **kwargs)
+
+    monkeypatch.setattr(owner, name, counting)
+    return counted
+
+
+def test_a_regrowth_the_compiled_call_cannot_hold_is_left_to_the_tree(monkeypatch):
+    """With no room for the old subtree's leaf numbers, ``add_transition`` regrows nothing itself and each tree
+    regrows as ``C45Tree.add`` does: the same trees and flags at every step."""
+    current_view = TreeGroup._current_view
+
+    def without_room(self):
+        view = current_view(self)
+        self._dead_leaves = np.zeros(0, dtype=np.int64)
+        return view
+
+    monkeypatch.setattr(TreeGroup, "_current_view", without_room)
+    regrown = _count_calls(monkeypatch, C45Tree, "_regrown")
+    careful = _count_calls(monkeypatch, C45Tree, "_regrow")
+    transitioned, alone = [C45Tree() for _ in range(4)], [C45Tree() for _ in range(4)]
+    group = TreeGroup(transitioned)
+    for action, state, reward, next_state, end in _transitions(0, 400):
+        x, outcomes = (action, *state), (*[b - a for a, b in zip(state, next_state)], reward, end)
+        flags = group.add_transition(action, state, next_state, reward, end, True)
+        if flags is None:
+            flags = group.add(x, outcomes)
+        assert flags == [tree.add(x, y) for tree, y in zip(alone, outcomes)]
+        for a, b in zip(transitioned, alone):
+            _same_tree(a, b)
+    assert regrown["calls"] == 0
+    assert sum(any(tree is grouped for grouped in transitioned) for tree in careful["on"]) > 100
 
 
 def test_nodes_read_before_a_group_add_show_the_tree_as_it_was_and_read_again_the_tree_as_it_is():
