@@ -30,6 +30,10 @@ tree, looking up its values, and handing some thirty arrays to the compiled
 ``TreeGroup.add_transition`` is ``add`` for ``TreeModel.add``'s experience as the agents give it (a
 state-action and the next state as Python ints): the call makes the input and the outcomes itself,
 and is called without numba's dispatcher, so that a step costs one compiled call and little Python.
+It also regrows the subtrees itself (``tree_engine._regrow_viewed``, what ``C45Tree._regrow`` runs,
+with the trees' counts of nodes, leaves and slots moved in the views' count arrays); Python keeps
+what the routing needs of each regrowth (``C45Tree._regrown``).  A regrowth the arrays are too small
+for goes the careful way.
 
 A group is made only of ``C45Tree`` objects (exactly that class): a student's own tree, or a
 subclass, gets its own ``add``.
