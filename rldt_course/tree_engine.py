@@ -2109,8 +2109,7 @@ class TreeStatistics:
             compiled.n_leaves += n_new_leaves
             if parent < 0:
                 compiled.root = new_top
-        if compiled._objects is not None:
-            compiled._objects.extend([None] * n_new)
+        # (Node objects made before are made again when read: the add that led here moved the count.)
         return leaves, new_top
 
     def keep_grown_tables(self, grown: GrownSubtree) -> list[int]:

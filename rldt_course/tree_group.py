@@ -60,9 +60,9 @@ __all__ = ["TreeGroup"]
 # An experience the compiled call left to ``C45Tree.add`` (the first value of a tree's result row).
 NOT_ORDINARY = -1
 # A tree's result row: what ``add_experience`` found, node, parent, true branch, leaf number (``_add_to_group``), then
-# what ``_add_transition``'s regrowth returned (-1: none was made here), the new subtree's root, its new nodes, and
-# where the old subtree's leaf numbers are in the group's buffer of them (start, how many).
-_RESULT_COLUMNS = 10
+# what ``_add_transition``'s regrowth returned (-1: none was made here), the new subtree's root, and where the old
+# subtree's leaf numbers are in the group's buffer of them (start, how many).
+_RESULT_COLUMNS = 9
 _NOT_REGROWN = -1
 _EVERY_TREE = np.zeros(0, dtype=np.bool_)  # _add_to_group's ``only`` for every tree of the group
 _NUMBERS = (int, float, bool)
@@ -378,13 +378,12 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
                 or dead_leaves.shape[0] - at < tree.leaf_probabilities.shape[0]:
             continue
         statistics = group.statistics[t]
-        status, new_top, _, n_new, _, _, _, leaves = _regrow_viewed(statistics, tree, results[t, 1], results[t, 2],
-                                                                    results[t, 3] != 0, statistics.count[0] - 1)
+        status, new_top, _, _, _, _, _, leaves = _regrow_viewed(statistics, tree, results[t, 1], results[t, 2],
+                                                                results[t, 3] != 0, statistics.count[0] - 1)
         results[t, 5] = status
         results[t, 6] = new_top
-        results[t, 7] = n_new
-        results[t, 8] = at
-        results[t, 9] = leaves.shape[0]
+        results[t, 7] = at
+        results[t, 8] = leaves.shape[0]
         for i in range(leaves.shape[0]):
             dead_leaves[at + i] = leaves[i]
         at += leaves.shape[0]
@@ -501,12 +500,12 @@ class TreeGroup:
             results = self._results.tolist()
             for t, tree in enumerate(self.trees):
                 if changed >> t & 1:
-                    found, node, parent, went_true, leaf, status, new_top, n_new, start, n_dead = results[t]
+                    found, node, parent, went_true, leaf, status, new_top, start, n_dead = results[t]
                     if status == _NOT_REGROWN or status == NEEDS_ROOM:  # (nothing changed: the growth as add does it)
                         flags[t] = tree._updated(found, node, parent, went_true != 0, leaf)
                     else:
                         dead = self._dead_leaves[start:start + n_dead].copy()
-                        flags[t] = tree._regrown(found, leaf, status, new_top, n_new, dead)
+                        flags[t] = tree._regrown(found, leaf, status, new_top, dead)
         return flags
 
     def _added(self, every_same: bool) -> list[bool | None]:

@@ -468,16 +468,13 @@ class C45Tree:
         if splice is not None:
             self._after_regrowth(compiled, splice)
 
-    def _regrown(self, found: int, leaf: int, status: int, new_top: int, n_new: int, dead_leaves: np.ndarray) -> bool:
-        """``_updated`` for a tree whose regrowth ``tree_group``'s compiled call made itself (``status``, ``new_top``,
-        ``n_new`` and the old subtree's leaf numbers as ``TreeStatistics.regrow`` has them, its counts moved)."""
+    def _regrown(self, found: int, leaf: int, status: int, new_top: int, dead_leaves: np.ndarray) -> bool:
+        """``_updated`` for a tree whose regrowth ``tree_group``'s compiled call made itself (``status``, ``new_top``
+        and the old subtree's leaf numbers as ``TreeStatistics.regrow`` has them, its counts moved)."""
         if found == LEAF_CHANGED:
             self._changed_leaves.add(leaf)
         if status != STAYS_A_LEAF:
-            compiled = self._compiled
-            if compiled._objects is not None:
-                compiled._objects.extend([None] * n_new)
-            self._after_regrowth(compiled, (dead_leaves, new_top))
+            self._after_regrowth(self._compiled, (dead_leaves, new_top))
         return True
 
     def _after_regrowth(self, compiled: CompiledTree, splice: tuple[np.ndarray, int]) -> None:
