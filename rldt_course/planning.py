@@ -192,8 +192,8 @@ class ResumedValueIteration:
         self._rewards_given = None  # the rewards array last solved
         self._gamma = None
         self._shapes = (n_rows, self.n_states), (self.n_states, self.n_actions)  # of the transitions and rewards
-        self._returned = None  # the Q the last solve returned, and its rows in the sweeps' order (a view)
-        self._returned_rows = None
+        self.returned = None  # the Q the last solve returned, and its rows in the sweeps' order (a view)
+        self.returned_rows = None
         self._rewards_rows = None  # the rewards last solved in the sweeps' order, if that is a view of them
         # (The compiled sweeps take these arrays at each call, which costs ~100 ns an array: those of one
         # length and type are rows of one array.)
@@ -222,6 +222,13 @@ class ResumedValueIteration:
         self._first = np.zeros(n_states + 1, dtype=np.int64)
         self._predecessors = np.zeros(0, dtype=np.int64)
         self._additions = np.empty((2, max(64, n_rows // 4)), dtype=np.int64)
+        self._list_sweep_arrays()
+
+    def _list_sweep_arrays(self) -> None:
+        """``sweep_arrays``: what the sweeps keep between solves, in the order ``_resumed_sweeps`` takes it (after
+        ``q_out``), listed once rather than at each solve."""
+        self.sweep_arrays = (self._kept, self._values, self._fixed, self._fixed_value, self._counters,
+                             self._state_lists, self._row_lists, self._first, self._predecessors, self._additions)
 
     def solve(self, transitions: sparse.csr_matrix, rewards: np.ndarray, *, gamma: float = GAMMA,
               tolerance: float = 1e-6, max_iterations: int = 100_000, initial_q: np.ndarray | None = None,
@@ -237,10 +244,27 @@ class ResumedValueIteration:
         compared with the last solve's, bit for bit.
         A warm start other than the last solve's Q starts afresh.  Returns a new array.
         """
-        n_rows = self.n_states * self.n_actions
         if transitions.shape != self._shapes[0] or rewards.shape != self._shapes[1]:
             raise ValueError(f"the planner solves models of {self.n_states} states and {self.n_actions} actions: "
                              f"got transitions {transitions.shape} and rewards {rewards.shape}")
+        rewards_rows, initial, changed, how = self.prepare(transitions, rewards, gamma, initial_q, changed_rows,
+                                                           changed_from)
+        fixed = _NO_FIXED if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
+        q = np.empty((self.n_states, self.n_actions))
+        self._transitions = self._rewards_given = None  # until the sweeps are done
+        sweeps = _resumed_sweeps(
+            transitions.indptr, transitions.indices, transitions.data, rewards_rows,
+            fixed, float(optimistic_value), float(gamma), float(tolerance), int(max_iterations), initial, changed, how,
+            q, *self.sweep_arrays)
+        return self.finish(transitions, rewards, gamma, rewards_rows, q, sweeps, changed_rows, tolerance,
+                           max_iterations)
+
+    # ``solve`` in two halves around the compiled sweeps, for a caller that runs ``_resumed_sweeps`` inside its own
+    # compiled code (RL-DT's act: CHECK-POLICY's search and the solve in one call) and may not solve at all.
+
+    def prepare(self, transitions, rewards, gamma, initial_q, changed_rows, changed_from) -> tuple:
+        """The arguments of ``_resumed_sweeps`` that depend on the model solved: ``(rewards_rows, initial, changed,
+        how)``, the rows in the sweeps' order.  Changes nothing a solve relies on: the caller need not solve."""
         if changed_from is None or self._transitions is None or self._gamma != gamma:
             how, changed = _AFRESH, _NO_ROWS
         elif transitions is self._transitions:
@@ -253,33 +277,34 @@ class ResumedValueIteration:
         if how == _RESUME and rewards is self._rewards_given:
             how = _RESUME_SAME_REWARDS
         if initial_q is None:
-            initial = np.zeros(n_rows)
-        elif initial_q is self._returned:  # (RL-DT's warm start; still compared bit for bit, in case it was changed)
-            initial = self._returned_rows
+            initial = np.zeros(self.n_states * self.n_actions)
+        elif initial_q is self.returned:  # (RL-DT's warm start; still compared bit for bit, in case it was changed)
+            initial = self.returned_rows
         else:
             initial = np.ascontiguousarray(initial_q, dtype=np.float64).reshape(-1)
-        fixed = _NO_FIXED if optimistic is None else np.ascontiguousarray(optimistic, dtype=np.bool_).reshape(-1)
-        indices = transitions.indices
-        if len(indices) > len(self._predecessors):  # room to index the predecessors afresh (the index kept)
-            self._predecessors = np.concatenate([self._predecessors, np.empty(2 * len(indices), dtype=np.int64)])
+        n_entries = len(transitions.indices)
+        if n_entries > len(self._predecessors):  # room to index the predecessors afresh (the index kept)
+            self._predecessors = np.concatenate([self._predecessors, np.empty(2 * n_entries, dtype=np.int64)])
+            self._list_sweep_arrays()
         if rewards is self._rewards_given and self._rewards_rows is not None:  # (a view: it shows any change made)
             rewards_rows = self._rewards_rows
         else:
             rewards_rows = np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1)
-        q = np.empty((self.n_states, self.n_actions))
-        self._transitions = self._rewards_given = None  # until the sweeps are done
-        sweeps = _resumed_sweeps(
-            transitions.indptr, indices, transitions.data, rewards_rows,
-            fixed, float(optimistic_value), float(gamma), float(tolerance), int(max_iterations), initial, changed, how,
-            q, self._kept, self._values, self._fixed, self._fixed_value, self._counters, self._state_lists,
-            self._row_lists, self._first, self._predecessors, self._additions)
-        if sweeps < 0:
-            raise ValueError(f"changed_rows must be rows of the model, 0 .. {n_rows - 1}: got {changed_rows}")
-        if sweeps > max_iterations:
+        return rewards_rows, initial, changed, how
+
+    def finish(self, transitions, rewards, gamma, rewards_rows, q, sweeps, changed_rows, tolerance,
+               max_iterations) -> np.ndarray:
+        """After ``_resumed_sweeps`` returned ``sweeps`` with the arguments of ``prepare``: the error it reports, or
+        the account of the solve kept for the next one; returns ``q``, the values it wrote."""
+        if sweeps < 0 or sweeps > max_iterations:
+            self._transitions = self._rewards_given = None  # (the next solve starts afresh)
+            if sweeps < 0:
+                raise ValueError(f"changed_rows must be rows of the model, 0 .. {self.n_states * self.n_actions - 1}: "
+                                 f"got {changed_rows}")
             raise _not_converged(tolerance, max_iterations)
         self._transitions, self._rewards_given, self._gamma = transitions, rewards, gamma
         self.sweeps_ = sweeps
-        self._returned, self._returned_rows = q, q.reshape(-1)
+        self.returned, self.returned_rows = q, q.reshape(-1)
         if rewards_rows is not self._rewards_rows:  # kept if it reads the rewards' memory (not a converted copy)
             self._rewards_rows = rewards_rows if np.may_share_memory(rewards_rows, rewards) else None
         return q

@@ -447,3 +447,77 @@ def test_rldt_gives_the_same_numbers_whichever_blas_kernel_runs():
         assert done.returncode == 0, done.stderr[-2000:]
         digests.add(done.stdout.split()[-1])
     assert len(digests) == 1, "RL-DT's rewards or Q differ with the BLAS kernel"
+
+
+def _act_trace(env_id, env_kwargs, n_episodes, plain, seed=3):
+    """Actions, modes and the final Q of RL-DT run with act's plain path on or off (the general path)."""
+    from rldt_course.agents.rldt import RLDT as Agent
+
+    env = gym.make(env_id, **env_kwargs)
+    agent = make(Agent, env, seed)
+    if not plain:
+        agent._plain_act_path = lambda: False  # (an agent's own method: act asks it, and takes the general path)
+    actions = []
+    for episode in range(n_episodes):
+        observation, _ = env.reset(seed=seed * 1000 + episode)
+        while True:
+            action = agent.act(observation)
+            actions.append(action)
+            next_observation, reward, terminated, truncated, _ = env.step(action)
+            agent.observe(observation, action, reward, next_observation, terminated, truncated)
+            observation = next_observation
+            if terminated or truncated:
+                break
+    return actions, agent.mode_history_, agent.q_, agent
+
+
+@pytest.mark.parametrize("env_id, env_kwargs, n_episodes", [
+    ("rldt_course/PenaltyKickTable-v0", {"ball_offset_mm": None}, 120),
+    ("rldt_course/GridWorld-v0", {}, 25),
+])
+def test_rldt_plain_act_path_acts_and_plans_as_the_general_path(env_id, env_kwargs, n_episodes):
+    plain_actions, plain_modes, plain_q, agent = _act_trace(env_id, env_kwargs, n_episodes, plain=True)
+    actions, modes, q, _ = _act_trace(env_id, env_kwargs, n_episodes, plain=False)
+    assert agent._plain_act_path() and EXPLORATION in modes and EXPLOITATION in modes
+    assert plain_actions == actions and plain_modes == modes
+    np.testing.assert_array_equal(plain_q, q)
+
+
+def test_rldt_act_asks_methods_replaced_on_the_agent_or_the_class(monkeypatch):
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = make(RLDT, env)
+    assert agent._plain_act_path()
+    calls = []
+    compute_values = agent.compute_values
+    agent.compute_values = lambda bonus=None: (calls.append(bonus), compute_values(bonus))
+    assert not agent._plain_act_path()
+    run_episode(env, agent, seed=0)
+    assert calls
+    del agent.compute_values
+    assert agent._plain_act_path()
+    checked = []
+    check_policy = RLDT.check_policy
+    monkeypatch.setattr(RLDT, "check_policy", lambda self, state: (checked.append(state), check_policy(self, state))[1])
+    assert not agent._plain_act_path()
+    run_episode(env, agent, seed=1)
+    assert checked
+    assert not make(RLDT, env, known_threshold=2)._plain_act_path()
+    assert not make(RLDT, env, exploration="r-max")._plain_act_path()
+
+
+def test_untied_greedy_action_is_greedy_actions_choice_or_leaves_it_the_draw():
+    from rldt_course.agents.action_selection import greedy_action
+    from rldt_course.agents.rldt import _untied_greedy
+
+    rng = np.random.default_rng(5)
+    for _ in range(500):
+        n_actions = int(rng.integers(1, 5))
+        row = rng.choice([0.0, -0.0, 1.0, 1.0 + 5e-10, 1.0 - 2e-9, 3.5, -np.inf, np.inf, np.nan], size=n_actions)
+        q = np.concatenate([rng.random(n_actions), row, rng.random(n_actions)])
+        chosen = _untied_greedy(q, 1, n_actions)
+        values = row.tolist()
+        if chosen >= 0:
+            assert greedy_action(row, np.random.default_rng(0)) == chosen
+            assert sum(v >= max(values) - 1e-9 for v in values) == 1
+        else:  # a tie, or a NaN: greedy_action draws (or refuses)
+            assert any(v != v for v in values) or sum(v >= max(values) - 1e-9 for v in values) > 1
