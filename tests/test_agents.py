@@ -451,10 +451,8 @@ def test_rldt_gives_the_same_numbers_whichever_blas_kernel_runs():
 
 def _act_trace(env_id, env_kwargs, n_episodes, plain, seed=3):
     """Actions, modes and the final Q of RL-DT run with act's plain path on or off (the general path)."""
-    from rldt_course.agents.rldt import RLDT as Agent
-
     env = gym.make(env_id, **env_kwargs)
-    agent = make(Agent, env, seed)
+    agent = make(RLDT, env, seed)
     if not plain:
         agent._plain_act_path = lambda: False  # (an agent's own method: act asks it, and takes the general path)
     actions = []
