@@ -25,6 +25,11 @@ from rldt_course.planning import ResumedValueIteration
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
 
 
+class _GeneralPath(RLDT):
+    """RL-DT on act's general path, which asks the planner's ``solve`` (the same solves, bit for bit: RL-DT's plain
+    path runs the same sweeps inside its own compiled call, where they cannot be recorded)."""
+
+
 def record_solves(n_episodes: int = 1500) -> tuple[list[tuple], tuple[int, int]]:
     """Run one RL-DT trial of experiment 2 and return its planner's calls, in order, and the model's (S, A).
 
@@ -44,7 +49,7 @@ def record_solves(n_episodes: int = 1500) -> tuple[list[tuple], tuple[int, int]]
 
     ResumedValueIteration.solve = recording
     try:
-        run_trial(RLDT, ENV_ID, trial=0, n_episodes=n_episodes, env_kwargs={"ball_offset_mm": None})
+        run_trial(_GeneralPath, ENV_ID, trial=0, n_episodes=n_episodes, env_kwargs={"ball_offset_mm": None})
     finally:
         ResumedValueIteration.solve = solve
     return calls, calls[0][1].shape

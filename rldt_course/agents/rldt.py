@@ -250,9 +250,17 @@ class RLDT:
         threshold = self.explore_threshold * self.rmax  # (check_policy's)
         if not model_changed and self.mode_ == EXPLOITATION and self.q_ is planner.returned:
             # The common step without a plan: the values stay unless CHECK-POLICY now explores (then plan below).
+            # Its answers are remembered per state while the model stays the same, as _reaches_reward's are.
+            searched = self._reaches_in
+            if searched is None or searched[0] is not transitions or searched[1] is not rewards:
+                searched = self._reaches_in = (transitions, rewards, rewards)
+                self._reaches_answers = {}
+            if self._reaches_answers.get(state):
+                return False, -1  # (greedy_action chooses)
             action = _check_and_choose(transitions.indptr, transitions.indices, rewards, state, threshold, self._seen,
                                        self._visited, planner.returned_rows)
             if action != _EXPLORES:
+                self._reaches_answers[state] = True
                 return False, action
         last_bonus = self._bonus
         if last_bonus is None:
