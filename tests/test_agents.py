@@ -505,7 +505,7 @@ def test_rldt_act_asks_methods_replaced_on_the_agent_or_the_class(monkeypatch):
 
 def test_untied_greedy_action_is_greedy_actions_choice_or_leaves_it_the_draw():
     from rldt_course.agents.action_selection import greedy_action
-    from rldt_course.agents.rldt import _untied_greedy
+    from rldt_course.agents.compiled_act import _untied_greedy
 
     rng = np.random.default_rng(5)
     for _ in range(500):

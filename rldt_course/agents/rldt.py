@@ -24,16 +24,14 @@ from __future__ import annotations
 import operator
 
 import numpy as np
-import scipy.sparse as sparse
 from gymnasium import spaces
 
 from rldt_course.agents.action_selection import greedy_action
+from rldt_course.agents.compiled_act import CompiledAct
 from rldt_course.jit import njit
 from rldt_course.joint_effects import JointTreeModel
 from rldt_course.models import ModelArrays, TabularModel, TreeModel
-from rldt_course.planning import (
-    GAMMA, ResumedValueIteration, RewardSearch, _breadth_first, _resumed_sweeps, reachable_states,
-)
+from rldt_course.planning import GAMMA, ResumedValueIteration, RewardSearch, reachable_states
 from rldt_course.spaces import (
     LastStateIndex, StateSpace, check_action, check_gamma, check_reward, check_rmax, check_table_size, n_actions_of,
 )
@@ -53,8 +51,6 @@ EXPLORE_THRESHOLD = 0.4
 # 2000 in the penalty kick) is in the model.  The same relative precision in both modes; a fixed
 # absolute tolerance took twice the sweeps in exploration mode for no change in the actions taken.
 RELATIVE_TOLERANCE = 1e-6
-# COMPUTE-VALUES gives up after this many sweeps (ResumedValueIteration.solve's default).
-MAX_SWEEPS = 100_000
 
 
 def model_known(visits: np.ndarray, known_threshold: int) -> bool:
@@ -180,21 +176,17 @@ class RLDT:
         self._reaches_in: tuple | None = None  # the (transitions, rewards, rewards as searched) of those answers
         self._search = RewardSearch(n_states)  # CHECK-POLICY's search, its scratch space kept
         self._largest, self._largest_of = 0.0, None  # _largest_reward's max |R| and the rewards it is of
-        # The plain act's scratch (_check_and_plan): the search's, the bonus it computes, the Q of the next solve.
-        self._seen = np.zeros(n_states, dtype=np.bool_)
-        self._visited = np.empty(n_states, dtype=np.int64)
-        self._new_bonus = np.zeros((n_states, self.n_actions), dtype=np.bool_)
-        self._next_q = np.empty((n_states, self.n_actions))
-        self._checked_arrays = None  # the model arrays last found fit for the plain act
+        self._compiled_act = CompiledAct(n_states, self.n_actions)  # act's plain path (compiled_act.py)
 
     # --- Algorithm 1 -----------------------------------------------------------------------------
 
     def act(self, observation) -> int:
         """Line 5, a <- argmax_a' Q(s, a'), after CHECK-POLICY and COMPUTE-VALUES for this state."""
         state = self._state_index(observation)
-        # RL-DT as section IV has it (and nothing of it replaced): CHECK-POLICY, COMPUTE-VALUES and the greedy
-        # action in one compiled call.
-        plain = self._plain_act(state) if self._plain_act_path() else None
+        # RL-DT as section IV has it (and nothing of it replaced): the steps below, CHECK-POLICY, COMPUTE-VALUES and
+        # the greedy action, in one compiled call (compiled_act.py), with the same values and actions.
+        plain = (self._compiled_act.act(self, state, self.mode_ == EXPLORATION, RELATIVE_TOLERANCE)
+                 if self._plain_act_path() else None)
         if plain is not None:
             exploring, action = plain
         else:  # the ablations, the options beyond the paper, subclasses and students' replacements
@@ -231,66 +223,6 @@ class RLDT:
         return (type(self) is RLDT and self.exploration == TWO_MODE and self.known_threshold is None
                 and self.model == TREE_MODEL and type(self.model_) is TreeModel
                 and _act_path_methods(RLDT) == _ACT_PATH_METHODS and vars(self).keys().isdisjoint(_ACT_PATH))
-
-    def _plain_act(self, state: int) -> tuple[bool, int] | None:
-        """act's CHECK-POLICY, exploration bonus, COMPUTE-VALUES (if the model, mode or bonus changed) and greedy action,
-        with the values, mode and action of the general path, bit for bit: ``(exploring, action)``, the action -1
-        where ``greedy_action`` must choose (a tie to draw from).  None (nothing done) for model arrays not of our
-        models' kind."""
-        arrays = self._arrays
-        if arrays is None:
-            arrays = self.model_arrays()
-        transitions, rewards = arrays.transitions, arrays.rewards
-        if arrays is not self._checked_arrays:
-            if not _plain_arrays(transitions, rewards, self.visits_.shape):
-                return None
-            self._checked_arrays = arrays
-        planner = self._planner
-        model_changed = self._model_changed and arrays is not self._planned_arrays
-        threshold = self.explore_threshold * self.rmax  # (check_policy's)
-        if not model_changed and self.mode_ == EXPLOITATION and self.q_ is planner.returned:
-            # The common step without a plan: the values stay unless CHECK-POLICY now explores (then plan below).
-            # Its answers are remembered per state while the model stays the same, as _reaches_reward's are.
-            searched = self._reaches_in
-            if searched is None or searched[0] is not transitions or searched[1] is not rewards:
-                searched = self._reaches_in = (transitions, rewards, rewards)
-                self._reaches_answers = {}
-            if self._reaches_answers.get(state):
-                return False, -1  # (greedy_action chooses)
-            action = _check_and_choose(transitions.indptr, transitions.indices, rewards, state, threshold, self._seen,
-                                       self._visited, planner.returned_rows)
-            if action != _EXPLORES:
-                self._reaches_answers[state] = True
-                return False, action
-        last_bonus = self._bonus
-        if last_bonus is None:
-            last_bonus = _NO_BONUS
-        elif not (type(last_bonus) is np.ndarray and last_bonus.dtype == np.bool_
-                  and last_bonus.shape == self.visits_.shape and last_bonus.flags.c_contiguous):
-            return None
-        if self._largest_of is not rewards:
-            self._largest_reward(rewards, None, 0.0)
-        q_is_ours = self.q_ is planner.returned  # (else greedy_action chooses, on the values as they are)
-        rewards_rows, initial, changed, how = planner.prepare(transitions, rewards, self.gamma, self.q_,
-                                                              arrays.changed_rows, arrays.changed_from)
-        q = self._next_q
-        exploring, sweeps, action = _check_and_plan(
-            transitions.indptr, transitions.indices, transitions.data, rewards_rows, state, threshold,
-            self.visits_, self._seen, self._visited, self._new_bonus, last_bonus, model_changed,
-            self.mode_ == EXPLORATION, self._largest, self.rmax / (1.0 - self.gamma), self.gamma, MAX_SWEEPS,
-            initial, changed, how, q, q_is_ours, *planner.sweep_arrays)
-        if sweeps != 0:  # it solved: what compute_values keeps
-            tolerance = None
-            if sweeps > MAX_SWEEPS:  # (the tolerance not reached, for the error)
-                optimistic = self._new_bonus if exploring else None
-                tolerance = RELATIVE_TOLERANCE * max(1.0, self._largest_reward(rewards, optimistic,
-                                                                               self.rmax / (1.0 - self.gamma)))
-            self.q_ = planner.finish(transitions, rewards, self.gamma, rewards_rows, q, sweeps, arrays.changed_rows,
-                                     tolerance, MAX_SWEEPS)
-            self._next_q = np.empty_like(q)
-            self._bonus = self._new_bonus.copy() if exploring else None
-            self._planned_arrays = arrays
-        return exploring, action
 
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """Lines 6-8: count the visit and UPDATE-MODEL with the experience."""
@@ -437,114 +369,6 @@ def _largest_magnitude(values):  # pragma: no cover
             return value
         largest = max(largest, abs(value))
     return largest
-
-
-_NO_BONUS = np.zeros((0, 0), dtype=np.bool_)  # _check_and_plan's last bonus when there is none
-
-
-@njit
-def _check_and_plan(indptr, indices, data, rewards, state, threshold, visits, seen, visited, bonus, last_bonus,
-                    model_changed, was_exploring, largest, optimism, gamma, max_iterations, initial_q, changed, how,
-                    q_out, q_is_ours, kept, values, kept_fixed, kept_fixed_value, counters, state_lists, row_lists,
-                    first, predecessors, additions):  # pragma: no cover  (compiled)
-    """RL-DT's act from ``state`` up to the greedy action, in one call: ``(exploring, sweeps, action)``.
-
-    CHECK-POLICY (``_reaches_reward``: the search, on the rewards in rows, stopped at the first
-    reward not below ``threshold``); when exploring, the bonus of ``_least_visited`` into ``bonus``
-    (bool (S, A)), compared with ``last_bonus`` ((0, 0): none); and if the model changed
-    (``model_changed``), the mode or the bonus, COMPUTE-VALUES: the tolerance of ``compute_values``
-    (``largest`` is max |R|) and the sweeps of ``ResumedValueIteration.solve`` (the arguments from
-    ``initial_q`` on as ``prepare`` and ``sweep_arrays`` give them).  ``sweeps`` is 0 if it did not solve.
-    ``action`` is the greedy action on the values solved, or on ``initial_q`` if ``q_is_ours`` (they are the agent's
-    Q), where it has no tie; else -1.
-    """
-    n_states, n_actions = visits.shape
-    found = _breadth_first(indptr, indices, state, rewards.reshape((n_states, n_actions)), threshold, seen, visited, 1)
-    exploring = found >= 0
-    bonus_changed = False
-    if exploring:  # every state reachable was visited: the least-visited state-actions among them get the bonus
-        fewest = visits[visited[0], 0]
-        for i in range(found):
-            for a in range(n_actions):
-                fewest = min(fewest, visits[visited[i], a])
-        bonus[:, :] = False
-        for i in range(found):
-            for a in range(n_actions):
-                bonus[visited[i], a] = visits[visited[i], a] == fewest
-        if last_bonus.shape[0] == 0:
-            bonus_changed = True
-        else:
-            for s in range(n_states):
-                for a in range(n_actions):
-                    if bonus[s, a] != last_bonus[s, a]:
-                        bonus_changed = True
-    if not (model_changed or exploring != was_exploring or bonus_changed):
-        return exploring, 0, _untied_greedy(initial_q, state, n_actions) if q_is_ours else -1
-    # compute_values' tolerance: relative to the largest reward of the model planned, the bonus included.
-    fixed = bonus.reshape(n_states * n_actions)
-    if not exploring:
-        fixed = fixed[:0]
-        biggest = largest
-    elif abs(optimism) >= largest:
-        biggest = abs(optimism)
-    else:
-        biggest = 0.0
-        for row in range(fixed.shape[0]):
-            value = abs(optimism) if fixed[row] else abs(rewards[row])
-            if value != value:  # (a NaN, as numpy's max gives it)
-                biggest = value
-                break
-            biggest = max(biggest, value)
-    tolerance = RELATIVE_TOLERANCE * (biggest if biggest > 1.0 else 1.0)
-    sweeps = _resumed_sweeps(indptr, indices, data, rewards, fixed, optimism, gamma, tolerance, max_iterations,
-                             initial_q, changed, how, q_out, kept, values, kept_fixed, kept_fixed_value, counters,
-                             state_lists, row_lists, first, predecessors, additions)
-    if not 0 < sweeps <= max_iterations:  # (an error for the caller to raise)
-        return exploring, sweeps, -1
-    return exploring, sweeps, _untied_greedy(q_out.reshape(n_states * n_actions), state, n_actions)
-
-
-@njit
-def _check_and_choose(indptr, indices, rewards, state, threshold, seen, visited, q):  # pragma: no cover  (compiled)
-    """An exploiting act on the model last planned: CHECK-POLICY's search from ``state`` (as ``_check_and_plan``'s),
-    then ``_EXPLORES`` if it explores now, else the greedy action on ``q`` (rows) where it has no tie (else -1)."""
-    if _breadth_first(indptr, indices, state, rewards, threshold, seen, visited, 1) >= 0:
-        return _EXPLORES
-    return _untied_greedy(q, state, rewards.shape[1])
-
-
-@njit
-def _untied_greedy(q, state, n_actions):  # pragma: no cover  (compiled)
-    """``greedy_action(Q(state, .))`` where it has one action to give, with the same floats (the action within
-    1e-9 of the best value); -1 where it would draw among several, or must see a NaN.  (q in rows s * A + a.)"""
-    first = state * n_actions
-    best = q[first]
-    for a in range(n_actions):
-        value = q[first + a]
-        if value != value:
-            return -1
-        if value > best:
-            best = value
-    threshold = best - 1e-9
-    chosen = -1
-    for a in range(n_actions):
-        if q[first + a] >= threshold:
-            if chosen >= 0:
-                return -1
-            chosen = a
-    return chosen
-
-
-_EXPLORES = -2  # _check_and_choose's answer when CHECK-POLICY explores
-
-
-def _plain_arrays(transitions, rewards, shape) -> bool:
-    """Whether model arrays are of the kind our models hand out, as ``_check_and_plan`` takes them: CSR transitions of
-    float64 (S * A, S) and C-ordered float64 rewards (S, A), for visits of ``shape`` (S, A)."""
-    n_states, n_actions = shape
-    return (type(rewards) is np.ndarray and rewards.dtype == np.float64 and rewards.flags.c_contiguous
-            and rewards.shape == shape and isinstance(transitions, sparse.csr_matrix)
-            and transitions.shape == (n_states * n_actions, n_states) and transitions.data.dtype == np.float64)
 
 
 # The methods whose work act's plain path does: replaced (on the class or an agent), act takes the general path.

@@ -1,0 +1,220 @@
+"""RL-DT's act as section IV has it, from CHECK-POLICY to the greedy action, in one compiled call.
+
+``RLDT.act`` is Algorithm 1's step in Python: CHECK-POLICY (``check_policy``, a search of the
+states the model can reach), the exploration bonus of the least-visited state-actions
+(``_least_visited``), COMPUTE-VALUES when the model, the mode or the bonus changed
+(``compute_values``, the planner's resumed sweeps) and the greedy action (``greedy_action``).
+Each of those is a handful of numpy calls and a compiled call, and their Python around the
+compiled work cost about as much as the work.
+
+``CompiledAct.act`` does the same steps for the same agent, with the same values, modes and
+actions bit for bit, in one compiled call (``_check_and_plan``), or, on an exploiting step whose
+values stand, a search-and-choose call (``_check_and_choose``).  Where ``greedy_action`` would
+draw among tied actions it leaves the action to ``greedy_action`` and the agent's random
+generator, so the draws stay the same.
+
+``RLDT.act`` takes this path only for RL-DT itself in section IV's configuration, with none of
+the methods whose work it does replaced (``RLDT._plain_act_path``); the ablations, the options
+beyond the paper, subclasses and students' replacements take the Python steps.  Tests run both
+paths on the same experiences and compare every action, mode and value.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.sparse as sparse
+
+from rldt_course.jit import njit
+from rldt_course.planning import _breadth_first, _resumed_sweeps
+
+if TYPE_CHECKING:
+    from rldt_course.agents.rldt import RLDT
+
+# COMPUTE-VALUES gives up after this many sweeps (``ResumedValueIteration.solve``'s default).
+MAX_SWEEPS = 100_000
+
+
+class CompiledAct:
+    """The scratch of one agent's compiled act: the search's, the bonus it computes, the Q of the next solve."""
+
+    def __init__(self, n_states: int, n_actions: int) -> None:
+        self._seen = np.zeros(n_states, dtype=np.bool_)
+        self._visited = np.empty(n_states, dtype=np.int64)
+        self._new_bonus = np.zeros((n_states, n_actions), dtype=np.bool_)
+        self._next_q = np.empty((n_states, n_actions))
+        self._checked_arrays = None  # the model arrays last found fit for this path
+
+    def act(self, agent: RLDT, state: int, was_exploring: bool,
+            relative_tolerance: float) -> tuple[bool, int] | None:
+        """``agent``'s CHECK-POLICY, exploration bonus, COMPUTE-VALUES (if the model, mode or bonus
+        changed) and greedy action from ``state``, with the values, mode and action of ``RLDT.act``'s Python steps, bit for bit:
+        ``(exploring, action)``, the action -1 where ``greedy_action`` must choose (a tie to draw from).  It keeps what
+        those steps keep on the agent (its values, bonus, the model planned and CHECK-POLICY's answers).
+        ``was_exploring``: the agent's mode at its last act.  None (nothing done) for model arrays not of our models'
+        kind."""
+        arrays = agent._arrays
+        if arrays is None:
+            arrays = agent.model_arrays()
+        transitions, rewards = arrays.transitions, arrays.rewards
+        if arrays is not self._checked_arrays:
+            if not _plain_arrays(transitions, rewards, agent.visits_.shape):
+                return None
+            self._checked_arrays = arrays
+        planner = agent._planner
+        model_changed = agent._model_changed and arrays is not agent._planned_arrays
+        threshold = agent.explore_threshold * agent.rmax  # (check_policy's)
+        if not model_changed and not was_exploring and agent.q_ is planner.returned:
+            # The common step without a plan: the values stay unless CHECK-POLICY now explores (then plan below).
+            # Its answers are remembered per state while the model stays the same, as _reaches_reward's are.
+            searched = agent._reaches_in
+            if searched is None or searched[0] is not transitions or searched[1] is not rewards:
+                searched = agent._reaches_in = (transitions, rewards, rewards)
+                agent._reaches_answers = {}
+            if agent._reaches_answers.get(state):
+                return False, -1  # (greedy_action chooses)
+            action = _check_and_choose(transitions.indptr, transitions.indices, rewards, state, threshold, self._seen,
+                                       self._visited, planner.returned_rows)
+            if action != _EXPLORES:
+                agent._reaches_answers[state] = True
+                return False, action
+        last_bonus = agent._bonus
+        if last_bonus is None:
+            last_bonus = _NO_BONUS
+        elif not (type(last_bonus) is np.ndarray and last_bonus.dtype == np.bool_
+                  and last_bonus.shape == agent.visits_.shape and last_bonus.flags.c_contiguous):
+            return None
+        if agent._largest_of is not rewards:
+            agent._largest_reward(rewards, None, 0.0)
+        q_is_ours = agent.q_ is planner.returned  # (else greedy_action chooses, on the values as they are)
+        rewards_rows, initial, changed, how = planner.prepare(transitions, rewards, agent.gamma, agent.q_,
+                                                              arrays.changed_rows, arrays.changed_from)
+        q = self._next_q
+        exploring, sweeps, action = _check_and_plan(
+            transitions.indptr, transitions.indices, transitions.data, rewards_rows, state, threshold,
+            agent.visits_, self._seen, self._visited, self._new_bonus, last_bonus, model_changed,
+            was_exploring, agent._largest, agent.rmax / (1.0 - agent.gamma), agent.gamma, relative_tolerance,
+            MAX_SWEEPS,
+            initial, changed, how, q, q_is_ours, *planner.sweep_arrays)
+        if sweeps != 0:  # it solved: what compute_values keeps
+            tolerance = None
+            if sweeps > MAX_SWEEPS:  # (the tolerance not reached, for the error)
+                optimistic = self._new_bonus if exploring else None
+                tolerance = relative_tolerance * max(1.0, agent._largest_reward(rewards, optimistic,
+                                                                               agent.rmax / (1.0 - agent.gamma)))
+            agent.q_ = planner.finish(transitions, rewards, agent.gamma, rewards_rows, q, sweeps, arrays.changed_rows,
+                                     tolerance, MAX_SWEEPS)
+            self._next_q = np.empty_like(q)
+            agent._bonus = self._new_bonus.copy() if exploring else None
+            agent._planned_arrays = arrays
+        return exploring, action
+
+
+_NO_BONUS = np.zeros((0, 0), dtype=np.bool_)  # _check_and_plan's last bonus when there is none
+
+
+@njit
+def _check_and_plan(indptr, indices, data, rewards, state, threshold, visits, seen, visited, bonus, last_bonus,
+                    model_changed, was_exploring, largest, optimism, gamma, relative_tolerance, max_iterations,
+                    initial_q, changed, how, q_out, q_is_ours, kept, values, kept_fixed, kept_fixed_value, counters,
+                    state_lists, row_lists, first, predecessors, additions):  # pragma: no cover  (compiled)
+    """RL-DT's act from ``state`` up to the greedy action, in one call: ``(exploring, sweeps, action)``.
+
+    CHECK-POLICY (``_reaches_reward``: the search, on the rewards in rows, stopped at the first
+    reward not below ``threshold``); when exploring, the bonus of ``_least_visited`` into ``bonus``
+    (bool (S, A)), compared with ``last_bonus`` ((0, 0): none); and if the model changed
+    (``model_changed``), the mode or the bonus, COMPUTE-VALUES: the tolerance of ``compute_values``
+    (``largest`` is max |R|, ``relative_tolerance`` RL-DT's) and the sweeps of
+    ``ResumedValueIteration.solve`` (the arguments from ``initial_q`` on as ``prepare`` and
+    ``sweep_arrays`` give them).  ``sweeps`` is 0 if it did not solve.
+    ``action`` is the greedy action on the values solved, or on ``initial_q`` if ``q_is_ours`` (they are the agent's
+    Q), where it has no tie; else -1.
+    """
+    n_states, n_actions = visits.shape
+    found = _breadth_first(indptr, indices, state, rewards.reshape((n_states, n_actions)), threshold, seen, visited, 1)
+    exploring = found >= 0
+    bonus_changed = False
+    if exploring:  # every state reachable was visited: the least-visited state-actions among them get the bonus
+        fewest = visits[visited[0], 0]
+        for i in range(found):
+            for a in range(n_actions):
+                fewest = min(fewest, visits[visited[i], a])
+        bonus[:, :] = False
+        for i in range(found):
+            for a in range(n_actions):
+                bonus[visited[i], a] = visits[visited[i], a] == fewest
+        if last_bonus.shape[0] == 0:
+            bonus_changed = True
+        else:
+            for s in range(n_states):
+                for a in range(n_actions):
+                    if bonus[s, a] != last_bonus[s, a]:
+                        bonus_changed = True
+    if not (model_changed or exploring != was_exploring or bonus_changed):
+        return exploring, 0, _untied_greedy(initial_q, state, n_actions) if q_is_ours else -1
+    # compute_values' tolerance: relative to the largest reward of the model planned, the bonus included.
+    fixed = bonus.reshape(n_states * n_actions)
+    if not exploring:
+        fixed = fixed[:0]
+        biggest = largest
+    elif abs(optimism) >= largest:
+        biggest = abs(optimism)
+    else:
+        biggest = 0.0
+        for row in range(fixed.shape[0]):
+            value = abs(optimism) if fixed[row] else abs(rewards[row])
+            if value != value:  # (a NaN, as numpy's max gives it)
+                biggest = value
+                break
+            biggest = max(biggest, value)
+    tolerance = relative_tolerance * (biggest if biggest > 1.0 else 1.0)
+    sweeps = _resumed_sweeps(indptr, indices, data, rewards, fixed, optimism, gamma, tolerance, max_iterations,
+                             initial_q, changed, how, q_out, kept, values, kept_fixed, kept_fixed_value, counters,
+                             state_lists, row_lists, first, predecessors, additions)
+    if not 0 < sweeps <= max_iterations:  # (an error for the caller to raise)
+        return exploring, sweeps, -1
+    return exploring, sweeps, _untied_greedy(q_out.reshape(n_states * n_actions), state, n_actions)
+
+
+@njit
+def _check_and_choose(indptr, indices, rewards, state, threshold, seen, visited, q):  # pragma: no cover  (compiled)
+    """An exploiting act on the model last planned: CHECK-POLICY's search from ``state`` (as ``_check_and_plan``'s),
+    then ``_EXPLORES`` if it explores now, else the greedy action on ``q`` (rows) where it has no tie (else -1)."""
+    if _breadth_first(indptr, indices, state, rewards, threshold, seen, visited, 1) >= 0:
+        return _EXPLORES
+    return _untied_greedy(q, state, rewards.shape[1])
+
+
+@njit
+def _untied_greedy(q, state, n_actions):  # pragma: no cover  (compiled)
+    """``greedy_action(Q(state, .))`` where it has one action to give, with the same floats (the action within
+    1e-9 of the best value); -1 where it would draw among several, or must see a NaN.  (q in rows s * A + a.)"""
+    first = state * n_actions
+    best = q[first]
+    for a in range(n_actions):
+        value = q[first + a]
+        if value != value:
+            return -1
+        if value > best:
+            best = value
+    threshold = best - 1e-9
+    chosen = -1
+    for a in range(n_actions):
+        if q[first + a] >= threshold:
+            if chosen >= 0:
+                return -1
+            chosen = a
+    return chosen
+
+
+_EXPLORES = -2  # _check_and_choose's answer when CHECK-POLICY explores
+
+
+def _plain_arrays(transitions, rewards, shape) -> bool:
+    """Whether model arrays are of the kind our models hand out, as ``_check_and_plan`` takes them: CSR transitions of
+    float64 (S * A, S) and C-ordered float64 rewards (S, A), for visits of ``shape`` (S, A)."""
+    n_states, n_actions = shape
+    return (type(rewards) is np.ndarray and rewards.dtype == np.float64 and rewards.flags.c_contiguous
+            and rewards.shape == shape and isinstance(transitions, sparse.csr_matrix)
+            and transitions.shape == (n_states * n_actions, n_states) and transitions.data.dtype == np.float64)
