@@ -503,6 +503,22 @@ def test_rldt_act_asks_methods_replaced_on_the_agent_or_the_class(monkeypatch):
     assert not make(RLDT, env, exploration="r-max")._plain_act_path()
 
 
+def test_rldt_act_takes_the_python_steps_when_any_method_of_the_compiled_path_is_replaced(monkeypatch):
+    from rldt_course.agents.rldt import _ACT_PATH
+
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent = make(RLDT, env)
+    for name in _ACT_PATH:  # each one the compiled act does the work of, on the agent and on the class
+        setattr(agent, name, getattr(agent, name))
+        assert not agent._plain_act_path(), name
+        delattr(agent, name)
+        assert agent._plain_act_path()
+        with monkeypatch.context() as patched:
+            patched.setattr(RLDT, name, lambda self, *args, **kwargs: None)
+            assert not agent._plain_act_path(), name
+    assert agent._plain_act_path()
+
+
 def test_untied_greedy_action_is_greedy_actions_choice_or_leaves_it_the_draw():
     from rldt_course.agents.action_selection import greedy_action
     from rldt_course.agents.compiled_act import _untied_greedy

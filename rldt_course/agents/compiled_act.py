@@ -44,7 +44,8 @@ class CompiledAct:
         self._visited = np.empty(n_states, dtype=np.int64)
         self._new_bonus = np.zeros((n_states, n_actions), dtype=np.bool_)
         self._next_q = np.empty((n_states, n_actions))
-        self._checked_arrays = None  # the model arrays last found fit for this path
+        # The transitions and rewards last found fit for this path (a new model mostly changes one of them).
+        self._checked_transitions = self._checked_rewards = None
 
     def act(self, agent: RLDT, state: int, was_exploring: bool,
             relative_tolerance: float) -> tuple[bool, int] | None:
@@ -58,10 +59,14 @@ class CompiledAct:
         if arrays is None:
             arrays = agent.model_arrays()
         transitions, rewards = arrays.transitions, arrays.rewards
-        if arrays is not self._checked_arrays:
-            if not _plain_arrays(transitions, rewards, agent.visits_.shape):
+        if transitions is not self._checked_transitions:
+            if not _plain_transitions(transitions, agent.visits_.shape):
                 return None
-            self._checked_arrays = arrays
+            self._checked_transitions = transitions
+        if rewards is not self._checked_rewards:
+            if not _plain_rewards(rewards, agent.visits_.shape):
+                return None
+            self._checked_rewards = rewards
         planner = agent._planner
         model_changed = agent._model_changed and arrays is not agent._planned_arrays
         threshold = agent.explore_threshold * agent.rmax  # (check_policy's)
@@ -211,10 +216,19 @@ def _untied_greedy(q, state, n_actions):  # pragma: no cover  (compiled)
 _EXPLORES = -2  # _check_and_choose's answer when CHECK-POLICY explores
 
 
-def _plain_arrays(transitions, rewards, shape) -> bool:
-    """Whether model arrays are of the kind our models hand out, as ``_check_and_plan`` takes them: CSR transitions of
-    float64 (S * A, S) and C-ordered float64 rewards (S, A), for visits of ``shape`` (S, A)."""
+def _plain_transitions(transitions, shape) -> bool:
+    """Whether a model's transitions are of the kind our models hand out, as ``_check_and_plan`` takes them: CSR of
+    float64 (S * A, S), for visits of ``shape`` (S, A)."""
+    if not isinstance(transitions, sparse.csr_matrix) or transitions.data.dtype != _FLOAT64:
+        return False
     n_states, n_actions = shape
-    return (type(rewards) is np.ndarray and rewards.dtype == np.float64 and rewards.flags.c_contiguous
-            and rewards.shape == shape and isinstance(transitions, sparse.csr_matrix)
-            and transitions.shape == (n_states * n_actions, n_states) and transitions.data.dtype == np.float64)
+    return transitions.shape == (n_states * n_actions, n_states)
+
+
+def _plain_rewards(rewards, shape) -> bool:
+    """Whether a model's rewards are C-ordered float64 (S, A), for visits of ``shape`` (S, A)."""
+    return (type(rewards) is np.ndarray and rewards.shape == shape and rewards.dtype == _FLOAT64
+            and rewards.flags.c_contiguous)
+
+
+_FLOAT64 = np.dtype(np.float64)
