@@ -4,8 +4,9 @@
 states the model can reach), the exploration bonus of the least-visited state-actions
 (``_least_visited``), COMPUTE-VALUES when the model, the mode or the bonus changed
 (``compute_values``, the planner's resumed sweeps) and the greedy action (``greedy_action``).
-Each of those is a handful of numpy calls and a compiled call, and their Python around the
-compiled work cost about as much as the work.
+Each of those is a handful of numpy calls around a compiled call.  On experiment 2's workload
+that Python came to some 3-6 us of a step of about 100 us (the two paths alternated in one
+process, 12 trials each).
 
 ``CompiledAct.act`` does the same steps for the same agent, with the same values, modes and
 actions bit for bit, in one compiled call (``_check_and_plan``), or, on an exploiting step whose
@@ -49,12 +50,14 @@ class CompiledAct:
 
     def act(self, agent: RLDT, state: int, was_exploring: bool,
             relative_tolerance: float) -> tuple[bool, int] | None:
-        """``agent``'s CHECK-POLICY, exploration bonus, COMPUTE-VALUES (if the model, mode or bonus
-        changed) and greedy action from ``state``, with the values, mode and action of ``RLDT.act``'s Python steps, bit for bit:
-        ``(exploring, action)``, the action -1 where ``greedy_action`` must choose (a tie to draw from).  It keeps what
-        those steps keep on the agent (its values, bonus, the model planned and CHECK-POLICY's answers).
-        ``was_exploring``: the agent's mode at its last act.  None (nothing done) for model arrays not of our models'
-        kind."""
+        """``agent``'s CHECK-POLICY, exploration bonus, COMPUTE-VALUES (if the model, mode or bonus changed) and
+        greedy action from ``state``, with the values, mode and action of ``RLDT.act``'s Python steps, bit for
+        bit: ``(exploring, action)``, the action -1 where ``greedy_action`` must choose (a tie to draw from).
+
+        It keeps what those steps keep on the agent (its values, bonus, the model planned and
+        CHECK-POLICY's answers).  ``was_exploring``: the agent's mode at its last act.  None, with
+        nothing done, for model arrays not of our models' kind.
+        """
         arrays = agent._arrays
         if arrays is None:
             arrays = agent.model_arrays()
