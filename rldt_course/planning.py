@@ -41,6 +41,8 @@ from rldt_course.jit import njit
 
 # Section IV: "exact value iteration with a discount factor gamma = 0.99".
 GAMMA = 0.99
+# Value iteration gives up (an error) after this many sweeps without reaching its tolerance.
+MAX_SWEEPS = 100_000
 
 
 def value_iteration(
@@ -50,7 +52,7 @@ def value_iteration(
     *,
     gamma: float = GAMMA,
     tolerance: float = 1e-6,
-    max_iterations: int = 100_000,
+    max_iterations: int = MAX_SWEEPS,
     initial_q: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solve eq. 1 for Q* on a model and return Q* with its greedy policy (eq. 2).
@@ -110,7 +112,7 @@ def solve(
     *,
     gamma: float = GAMMA,
     tolerance: float = 1e-6,
-    max_iterations: int = 100_000,
+    max_iterations: int = MAX_SWEEPS,
     initial_q: np.ndarray | None = None,
     optimistic: np.ndarray | None = None,
     optimistic_value: float = 0.0,
@@ -135,7 +137,7 @@ def solve_arrays(
     *,
     gamma: float = GAMMA,
     tolerance: float = 1e-6,
-    max_iterations: int = 100_000,
+    max_iterations: int = MAX_SWEEPS,
     initial_q: np.ndarray | None = None,
     optimistic: np.ndarray | None = None,
     optimistic_value: float = 0.0,
@@ -231,7 +233,7 @@ class ResumedValueIteration:
                              self._state_lists, self._row_lists, self._first, self._predecessors, self._additions)
 
     def solve(self, transitions: sparse.csr_matrix, rewards: np.ndarray, *, gamma: float = GAMMA,
-              tolerance: float = 1e-6, max_iterations: int = 100_000, initial_q: np.ndarray | None = None,
+              tolerance: float = 1e-6, max_iterations: int = MAX_SWEEPS, initial_q: np.ndarray | None = None,
               optimistic: np.ndarray | None = None, optimistic_value: float = 0.0,
               changed_rows: np.ndarray | None = None, changed_from: sparse.csr_matrix | None = None) -> np.ndarray:
         """``solve(transitions, rewards, ...)``, bit for bit, resumed from the last solve where it can be: Q (S, A).

@@ -28,13 +28,10 @@ import numpy as np
 import scipy.sparse as sparse
 
 from rldt_course.jit import njit
-from rldt_course.planning import _breadth_first, _resumed_sweeps
+from rldt_course.planning import MAX_SWEEPS, _breadth_first, _resumed_sweeps
 
 if TYPE_CHECKING:
     from rldt_course.agents.rldt import RLDT
-
-# COMPUTE-VALUES gives up after this many sweeps (``ResumedValueIteration.solve``'s default).
-MAX_SWEEPS = 100_000
 
 
 class CompiledAct:
@@ -78,7 +75,7 @@ class CompiledAct:
             # Its answers are remembered per state while the model stays the same, as _reaches_reward's are.
             searched = agent._reaches_in
             if searched is None or searched[0] is not transitions or searched[1] is not rewards:
-                searched = agent._reaches_in = (transitions, rewards, rewards)
+                agent._reaches_in = (transitions, rewards, rewards)  # (ours are float64 in C order: as searched)
                 agent._reaches_answers = {}
             if agent._reaches_answers.get(state):
                 return False, -1  # (greedy_action chooses)
@@ -103,8 +100,7 @@ class CompiledAct:
             transitions.indptr, transitions.indices, transitions.data, rewards_rows, state, threshold,
             agent.visits_, self._seen, self._visited, self._new_bonus, last_bonus, model_changed,
             was_exploring, agent._largest, agent.rmax / (1.0 - agent.gamma), agent.gamma, relative_tolerance,
-            MAX_SWEEPS,
-            initial, changed, how, q, q_is_ours, *planner.sweep_arrays)
+            MAX_SWEEPS, initial, changed, how, q, q_is_ours, *planner.sweep_arrays)
         if sweeps != 0:  # it solved: what compute_values keeps
             tolerance = None
             if sweeps > MAX_SWEEPS:  # (the tolerance not reached, for the error)
