@@ -67,6 +67,8 @@ _NOT_REGROWN = -1
 _EVERY_TREE = np.zeros(0, dtype=np.bool_)  # _add_to_group's ``only`` for every tree of the group
 _NUMBERS = (int, float, bool)
 _EXACT = 2**53  # integers up to this are exactly floats: compared as floats, they compare as Python compares them
+# At most this many state tuples are remembered as checked by TreeGroup.add_transition (then it starts again).
+_MAX_PLAIN_STATES = 1 << 14
 
 
 # --------------------------------------------------------------------------------------------
@@ -416,11 +418,16 @@ class TreeGroup:
         self._checked_at = -1  # _Viewed.assignments when the group's views were last found current
         self._compiled: list[CompiledTree] = []  # each tree's flattened tree, as the group view holds it
         self._transition_call: Any = None  # the compiled code add_transition calls (jit.entry_point)
+        # The state tuples add_transition found to be Python ints that fit, by id, each held here (so that its id
+        # is not given to another object while it is): a tuple and its ints never change, and the agents hand
+        # over the same tuple for a state again and again (spaces.LastStateIndex), so it is checked once.
+        self._plain_states: dict[int, tuple] = {}
 
     def __getstate__(self) -> dict:
         # The compiled views reach the arrays of these very trees: a copy makes its own from its own trees.
+        # (Ids are of this process's objects: a copy checks its states again.)
         state = self.__dict__.copy()
-        state.update(_members=[], _group=None, _checked_at=-1, _compiled=[], _transition_call=None)
+        state.update(_members=[], _group=None, _checked_at=-1, _compiled=[], _transition_call=None, _plain_states={})
         return state
 
     @classmethod
@@ -474,10 +481,15 @@ class TreeGroup:
                 or type(next_state) is not tuple or len(state) != n or len(next_state) != n
                 or len(self.trees) != n + 2 or not -_EXACT <= action <= _EXACT):
             return None
-        # (Python ints only: the compiled call would take a float or one too large without a word, as an int.)
-        for value in (*state, *next_state):
-            if type(value) is not int or not -_EXACT <= value <= _EXACT:
-                return None
+        plain = self._plain_states
+        if plain.get(id(state)) is not state or plain.get(id(next_state)) is not next_state:
+            # (Python ints only: the compiled call would take a float or one too large without a word, as an int.)
+            for value in (*state, *next_state):
+                if type(value) is not int or not -_EXACT <= value <= _EXACT:
+                    return None
+            if len(plain) >= _MAX_PLAIN_STATES:
+                plain.clear()
+            plain[id(state)], plain[id(next_state)] = state, next_state
         arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), self._results,
                      self._dead_leaves)
         if self._transition_call is None:  # the first: through the dispatcher, which finds (or compiles) the code

@@ -285,6 +285,29 @@ def test_add_transition_leaves_what_is_not_python_ints_to_the_caller():
     assert group.add_transition(0, (1, 2), (2, 3), 0.5, False, True) == expected == [True, False, True, False]
 
 
+def test_add_transition_checks_each_state_tuple_it_has_not_seen(monkeypatch):
+    """A state tuple found to be Python ints is remembered as that very object (it cannot change); any other
+    tuple is checked, however equal: (1.0, 2) == (1, 2) and True == 1, yet they go to the caller."""
+    monkeypatch.setattr(tree_group, "_MAX_PLAIN_STATES", 4)
+    group = TreeGroup([C45Tree() for _ in range(4)])
+    group.add((0, 1, 2), [0, 1, 0.0, False])
+    state, next_state = (1, 2), (1, 3)
+    assert group.add_transition(0, state, next_state, 0.0, False, True) is not None
+    assert group._plain_states == {id(state): state, id(next_state): next_state}
+    n = group.trees[0].n_experiences_
+    for other in [(1.0, 2), (True, 2), (1, np.int64(2)), (1, 2.0)]:
+        assert other == state
+        assert group.add_transition(0, other, next_state, 0.0, False, True) is None
+        assert group.add_transition(0, state, other, 0.0, False, True) is None
+    assert group.trees[0].n_experiences_ == n  # none of them added
+    assert group.add_transition(0, state, next_state, 0.0, False, True) is not None  # the remembered ones
+    for i in range(3):  # at most _MAX_PLAIN_STATES remembered: then it starts again
+        assert group.add_transition(0, (1, 2 + i), (1, 3 + i), 0.0, False, True) is not None
+        assert len(group._plain_states) <= 4
+    for twin in (copy.deepcopy(group), pickle.loads(pickle.dumps(group))):  # ids are this process's objects'
+        assert twin._plain_states == {}
+
+
 def test_a_tree_with_views_copies_and_pickles():
     group = TreeGroup([C45Tree(), C45Tree()])
     for i in range(40):
