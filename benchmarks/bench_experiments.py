@@ -5,9 +5,9 @@ scales to 30).  Targets on a 2-core machine: experiment 1 (3 agents x 30 trials 
 ball placed exactly 30 mm left: the shipped ``"fixed_ball"`` table) under 60 s (issue 4);
 experiment 2 (3 x 30 x 1500, random ball: the big table) under 90 s (issue 12).
 ``--ratio`` only measures RL-DT's CPU time per step on experiment 2's workload against
-Q-learning's, both with ``run_trial`` in this process (issue 12: at most 4x; the median of
-``--repeats`` alternating runs).  ``--profile`` also profiles one RL-DT trial of experiment 2
-and prints where its time goes.
+Q-learning's, both with ``run_trial`` in this process (issue 12: at most 4x; the ratio of the
+medians of ``--repeats`` alternating runs, with each round's own ratio beside it).  ``--profile``
+also profiles one RL-DT trial of experiment 2 and prints where its time goes.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import io
 import os
 import pstats
 import time
+from typing import Any
 
 import rldt_course  # noqa: F401
 from benchmarks.timing import report
@@ -59,25 +60,35 @@ def cpu_seconds(ball_offset_mm, n_trials: int, n_episodes: int, env_kwargs: dict
     return seconds
 
 
-def step_ratio(repeats: int = 3, env_kwargs: dict | None = None) -> dict[str, float]:
-    """CPU seconds per step of RL-DT and Q-learning on experiment 2's workload (trial 0, 1500 episodes),
-    each measured ``repeats`` times alternately in this process; medians and their ratio."""
+def step_ratio(repeats: int = 3, env_kwargs: dict | None = None, n_episodes: int = 1500) -> dict[str, Any]:
+    """CPU seconds per step of RL-DT and Q-learning on experiment 2's workload (trial 0, ``n_episodes``
+    episodes), each measured ``repeats`` times alternately in this process; medians and their ratio.
+
+    Each round runs both agents one right after the other, RL-DT first in even rounds and Q-learning
+    first in odd ones, so that a drift of the machine's speed weighs on both alike.  Besides the ratio
+    of the medians (the target's figure), the ratios of the rounds are reported, their median and
+    range: on a shared machine a single round can be far off either way.
+    """
     import statistics
 
     env_kwargs = {**(env_kwargs or {}), "ball_offset_mm": None}
     run_trial(RLDT, ENV_ID, trial=0, n_episodes=3, env_kwargs=env_kwargs)  # load the compiled code first
     per_step = {RLDT.name: [], QLearning.name: []}
-    for _ in range(repeats):
-        for agent in (RLDT, QLearning):
+    for round_ in range(repeats):
+        for agent in ((RLDT, QLearning) if round_ % 2 == 0 else (QLearning, RLDT)):
             started = time.process_time()
-            frame = run_trial(agent, ENV_ID, trial=0, n_episodes=1500, env_kwargs=env_kwargs)
+            frame = run_trial(agent, ENV_ID, trial=0, n_episodes=n_episodes, env_kwargs=env_kwargs)
             per_step[agent.name].append((time.process_time() - started) / int(frame["steps"].sum()))
     medians = {name: statistics.median(values) for name, values in per_step.items()}
+    round_ratios = [rldt / q for rldt, q in zip(per_step[RLDT.name], per_step[QLearning.name])]
     report("RL-DT CPU per step, experiment 2's workload (median)", medians[RLDT.name] * 1e3, "ms")
     report("Q-LEARNING CPU per step, same workload (median)", medians[QLearning.name] * 1e3, "ms")
+    report(f"the rounds' ratios ({repeats}): lowest", min(round_ratios), "x")
+    report(f"the rounds' ratios ({repeats}): median", statistics.median(round_ratios), "x")
+    report(f"the rounds' ratios ({repeats}): highest", max(round_ratios), "x")
     ratio = medians[RLDT.name] / medians[QLearning.name]
     report("RL-DT / Q-LEARNING CPU per step", ratio, "x", "<= 4x")
-    return {**medians, "ratio": ratio}
+    return {**medians, "ratio": ratio, "round_ratios": round_ratios}
 
 
 def profile_rldt(n_episodes: int, env_kwargs: dict, lines: int = 18) -> None:
