@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from rldt_course.jit import njit
+from rldt_course.jit import entry_point, njit
 
 _NO_NUMBERS = np.zeros(0, dtype=np.int64)  # no leaves (never written to)
 # Up to this many rows are sorted by insertion; more by flagging them and reading all flags in order.
@@ -63,12 +63,29 @@ class KeptRouting:
         self.marked = np.zeros(n_rows, dtype=np.bool_)
         self.counts = np.zeros(1, dtype=np.int64)
         self.moving = np.empty((2, n_rows), dtype=np.int64)  # scratch: the rows of one splice
-        self.sort_flags = np.zeros(n_rows, dtype=np.bool_)  # scratch of sorting rows (all False between uses)
+        # Scratch of sorting rows (all False between uses), one flag per row and padded to whole 8-byte words, which
+        # _sort_rows reads at a time.
+        self.sort_flags = np.zeros(-(-n_rows // 8) * 8, dtype=np.bool_)
         # Scratch for the usual single changed leaf and single splice, handed to the compiled code instead of
         # arrays made for them at every update (numpy's small arrays cost more than filling these).
         self.one_leaf = np.zeros(1, dtype=np.int64)
         self.one_end = np.zeros(1, dtype=np.int64)
         self.one_top = np.zeros(1, dtype=np.int64)
+        # _refresh's compiled code for these arrays' types, called directly (jit.entry_point: the dispatcher's typing
+        # of its ten arrays cost about 1 us a call), and the leaf distributions it was last found fit for.
+        self._refresh_call: Any = None
+        self._refresh_for: np.ndarray | None = None
+
+    def __getstate__(self) -> dict:
+        # (The compiled code is this process's: a copy finds its own.)
+        state = self.__dict__.copy()
+        state.update(_refresh_call=None, _refresh_for=None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state.setdefault("_refresh_call", None)
+        state.setdefault("_refresh_for", None)
+        self.__dict__.update(state)
 
     def _room_for_leaves(self, n_leaves: int) -> None:
         """Room in ``head`` for ``n_leaves`` leaves (new leaves hold no rows yet)."""
@@ -92,8 +109,14 @@ class KeptRouting:
         else:
             changed = np.array(tuple(changed_leaves), dtype=np.int64) if changed_leaves else _NO_NUMBERS
         if not splices:  # (most updates: fewer arrays to hand to the compiled code)
-            return _refresh(compiled.leaf_probabilities, self.leaves, self.probabilities, self.head, self.link,
-                            self.touched, self.marked, self.counts, self.sort_flags, changed)
+            arguments = (compiled.leaf_probabilities, self.leaves, self.probabilities, self.head, self.link,
+                         self.touched, self.marked, self.counts, self.sort_flags, changed)
+            if arguments[0] is self._refresh_for:  # (the rest are this object's, of fixed types; changed too)
+                return self._refresh_call(*arguments)
+            changed_rows = _refresh(*arguments)
+            if _plain_probabilities(arguments[0]):
+                self._refresh_call, self._refresh_for = entry_point(_refresh, arguments), arguments[0]
+            return changed_rows
         if compiled.n_leaves > len(self.head):
             self._room_for_leaves(compiled.n_leaves)
         return _update(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
@@ -133,6 +156,13 @@ class KeptRouting:
             self.one_end[0], self.one_top[0] = len(dead), top
             return dead, self.one_end, self.one_top
         return _spliced(splices)
+
+
+def _plain_probabilities(array: Any) -> bool:
+    """Whether leaf distributions are of the one type ``_refresh``'s code found once is kept for: float64 (n, k),
+    C order (as ``tree_engine`` makes them)."""
+    return (type(array) is np.ndarray and array.dtype == np.float64 and array.ndim == 2
+            and array.flags.c_contiguous and array.flags.writeable and array.flags.aligned)
 
 
 def _spliced(splices: list[tuple[np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -236,6 +266,18 @@ def _sort_rows(rows, n, scratch):  # pragma: no cover
     for t in range(n):  # many: flag them, read the flags off in order
         scratch[rows[t]] = True
     t = 0
+    if scratch.shape[0] % 8 == 0:  # (as KeptRouting pads it) eight flags at a time: most words are all False
+        words = scratch.view(np.uint64)
+        for w in range(words.shape[0]):
+            if words[w] != 0:
+                for row in range(8 * w, 8 * w + 8):
+                    if scratch[row]:
+                        rows[t] = row
+                        t += 1
+                words[w] = 0
+                if t == n:  # (the rest is all False)
+                    return
+        return
     for row in range(scratch.shape[0]):
         if scratch[row]:
             scratch[row] = False

@@ -481,6 +481,45 @@ def test_rldt_plain_act_path_acts_and_plans_as_the_general_path(env_id, env_kwar
     np.testing.assert_array_equal(plain_q, q)
 
 
+def test_an_rldt_agent_copied_or_pickled_mid_run_acts_as_the_original():
+    # The compiled act and the trees' kept routings call compiled code found for their arrays' types
+    # (jit.entry_point): a copy finds its own and goes on as the original does, with the same actions and values.
+    import copy
+    import pickle
+
+    env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+    agent = make(RLDT, env, seed=4)
+    for episode in range(60):
+        run_episode(env, agent, seed=episode)
+    trees = [*agent.model_.feature_trees_, agent.model_.reward_tree_, agent.model_.termination_tree_]
+    assert agent._compiled_act._calls and any(tree._routed._refresh_call is not None for tree in trees)
+    twins = [copy.deepcopy(agent), pickle.loads(pickle.dumps(agent))]
+    assert all(not twin._compiled_act._calls for twin in twins)
+    traces = []
+    for learner in (agent, *twins):
+        rewards = [run_episode(env, learner, seed=1000 + episode).reward for episode in range(40)]
+        traces.append((rewards, learner.mode_history_[-200:], learner.q_.copy()))
+    for rewards, modes, q in traces[1:]:
+        assert rewards == traces[0][0] and modes == traces[0][1]
+        np.testing.assert_array_equal(q, traces[0][2])
+
+
+@pytest.mark.parametrize("dtype", [np.int64, pytest.param(np.int32, marks=pytest.mark.slow)])  # (int32: a compile)
+def test_rldt_visits_replaced_by_another_array_are_read_from_it(dtype):
+    # The compiled act's code is kept for the agent's visits array; a new one (even of another integer type) is
+    # typed again, not read as the old one's type.
+    env = gym.make("rldt_course/GridWorld-v0")
+    agent, twin = make(RLDT, env, seed=2), make(RLDT, env, seed=2)
+    for episode in range(3):
+        run_episode(env, agent, seed=episode)
+        run_episode(env, twin, seed=episode)
+    twin.visits_ = twin.visits_.astype(dtype)
+    for episode in range(3, 8):
+        assert run_episode(env, agent, seed=episode).reward == run_episode(env, twin, seed=episode).reward
+    np.testing.assert_array_equal(agent.q_, twin.q_)
+    assert twin._compiled_act._calls_for[2] is twin.visits_
+
+
 def test_rldt_act_asks_methods_replaced_on_the_agent_or_the_class(monkeypatch):
     env = gym.make("rldt_course/GridWorld-v0")
     agent = make(RLDT, env)

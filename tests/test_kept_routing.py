@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from rldt_course.kept_routing import KeptRouting
+from rldt_course.kept_routing import KeptRouting, _sort_rows
 from rldt_course.tree_engine import CompiledTree
 from rldt_course.trees import C45Tree, Leaf, Split
 
@@ -133,3 +133,20 @@ def test_an_update_names_only_rows_whose_distribution_changed():
     _, probabilities, changed = tree._predict_all(queries)
     np.testing.assert_array_equal(changed, [0, 1])  # one leaf holds both inputs
     assert math.isclose(probabilities[0, 1], 3 / 7)
+
+
+@pytest.mark.parametrize("n_flags", [1, 7, 64, 1003, 2048])
+def test_rows_are_sorted_and_the_flags_left_clear_with_or_without_padding(n_flags):
+    # Many rows are sorted by flags read eight at a time where the flags fill whole words (as KeptRouting pads
+    # them), one at a time otherwise: the same order either way, and every flag False afterwards.
+    rng = np.random.default_rng(n_flags)
+    for padded in (False, True):
+        flags = np.zeros(-(-n_flags // 8) * 8 if padded else n_flags, dtype=np.bool_)
+        for n in sorted({0, 1, min(n_flags, 48), min(n_flags, 49), n_flags // 2, n_flags}):
+            for rows in (rng.choice(n_flags, n, replace=False), np.arange(n)[::-1], np.arange(n_flags - n, n_flags)):
+                expected = np.sort(rows)
+                rows = np.concatenate([rows.astype(np.int64), np.full(3, -7, dtype=np.int64)])  # (past n: untouched)
+                _sort_rows(rows, n, flags)
+                np.testing.assert_array_equal(rows[:n], expected)
+                assert (rows[n:] == -7).all()
+                assert not flags.any()

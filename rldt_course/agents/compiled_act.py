@@ -22,12 +22,12 @@ paths on the same experiences and compare every action, mode and value.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sparse
 
-from rldt_course.jit import njit
+from rldt_course.jit import entry_point, njit
 from rldt_course.planning import MAX_SWEEPS, _breadth_first, _resumed_sweeps
 
 if TYPE_CHECKING:
@@ -44,6 +44,26 @@ class CompiledAct:
         self._next_q = np.empty((n_states, n_actions))
         # The transitions and rewards last found fit for this path (a new model mostly changes one of them).
         self._checked_transitions = self._checked_rewards = None
+        # The compiled code of _check_and_plan and _check_and_choose for this agent's argument types, called
+        # directly (jit.entry_point: the dispatcher's typing of some thirty arguments cost about 1 us a call), and
+        # what those types were found for: the index types of the transitions, the agent's visits.
+        self._calls: dict[str, Any] = {}
+        self._calls_for: tuple | None = None
+
+    def __getstate__(self) -> dict:
+        # (The compiled code is this process's: a copy finds its own, for the arrays it checks again.)
+        state = self.__dict__.copy()
+        state.update(_calls={}, _calls_for=None, _checked_transitions=None, _checked_rewards=None)
+        return state
+
+    def _call(self, kernel: Any, arguments: tuple) -> Any:
+        """``kernel(*arguments)``, through the code found for their types at the first call (``jit.entry_point``)."""
+        call = self._calls.get(kernel.__name__)
+        if call is None:
+            result = kernel(*arguments)  # (the dispatcher: it finds, or compiles, the code)
+            self._calls[kernel.__name__] = entry_point(kernel, arguments)
+            return result
+        return call(*arguments)
 
     def act(self, agent: RLDT, state: int, was_exploring: bool,
             relative_tolerance: float) -> tuple[bool, int] | None:
@@ -63,6 +83,11 @@ class CompiledAct:
             if not _plain_transitions(transitions, agent.visits_.shape):
                 return None
             self._checked_transitions = transitions
+            kinds = (transitions.indptr.dtype, transitions.indices.dtype)
+            if self._calls_for is None or self._calls_for[:2] != kinds:
+                self._calls, self._calls_for = {}, (*kinds, agent.visits_)
+        if agent.visits_ is not self._calls_for[2]:  # (our visits are int64 in C order: another array is typed anew)
+            self._calls, self._calls_for = {}, (*self._calls_for[:2], agent.visits_)
         if rewards is not self._checked_rewards:
             if not _plain_rewards(rewards, agent.visits_.shape):
                 return None
@@ -79,8 +104,8 @@ class CompiledAct:
                 agent._reaches_answers = {}
             if agent._reaches_answers.get(state):
                 return False, -1  # (greedy_action chooses)
-            action = _check_and_choose(transitions.indptr, transitions.indices, rewards, state, threshold, self._seen,
-                                       self._visited, planner.returned_rows)
+            action = self._call(_check_and_choose, (transitions.indptr, transitions.indices, rewards, state, threshold,
+                                                    self._seen, self._visited, planner.returned_rows))
             if action != _EXPLORES:
                 agent._reaches_answers[state] = True
                 return False, action
@@ -96,11 +121,11 @@ class CompiledAct:
         rewards_rows, initial, changed, how = planner.prepare(transitions, rewards, agent.gamma, agent.q_,
                                                               arrays.changed_rows, arrays.changed_from)
         q = self._next_q
-        exploring, sweeps, action = _check_and_plan(
+        exploring, sweeps, action = self._call(_check_and_plan, (
             transitions.indptr, transitions.indices, transitions.data, rewards_rows, state, threshold,
             agent.visits_, self._seen, self._visited, self._new_bonus, last_bonus, model_changed,
             was_exploring, agent._largest, agent.rmax / (1.0 - agent.gamma), agent.gamma, relative_tolerance,
-            MAX_SWEEPS, initial, changed, how, q, q_is_ours, *planner.sweep_arrays)
+            MAX_SWEEPS, initial, changed, how, q, q_is_ours, *planner.sweep_arrays))
         if sweeps != 0:  # it solved: what compute_values keeps
             tolerance = None
             if sweeps > MAX_SWEEPS:  # (the tolerance not reached, for the error)
@@ -109,7 +134,7 @@ class CompiledAct:
                                                                                agent.rmax / (1.0 - agent.gamma)))
             agent.q_ = planner.finish(transitions, rewards, agent.gamma, rewards_rows, q, sweeps, arrays.changed_rows,
                                      tolerance, MAX_SWEEPS)
-            self._next_q = np.empty_like(q)
+            self._next_q = np.empty(q.shape)
             agent._bonus = self._new_bonus.copy() if exploring else None
             agent._planned_arrays = arrays
         return exploring, action
