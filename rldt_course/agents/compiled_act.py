@@ -56,6 +56,11 @@ class CompiledAct:
         state.update(_calls={}, _calls_for=None, _checked_transitions=None, _checked_rewards=None)
         return state
 
+    def __setstate__(self, state: dict) -> None:
+        # (A pickle of an agent from before the code was kept checks its arrays afresh as well.)
+        state.update(_calls={}, _calls_for=None, _checked_transitions=None, _checked_rewards=None)
+        self.__dict__.update(state)
+
     def _call(self, kernel: Any, arguments: tuple) -> Any:
         """``kernel(*arguments)``, through the code found for their types at the first call (``jit.entry_point``)."""
         call = self._calls.get(kernel.__name__)
