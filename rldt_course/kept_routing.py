@@ -76,16 +76,12 @@ class KeptRouting:
         self._refresh_call: Any = None
         self._refresh_for: np.ndarray | None = None
 
+    # The compiled code is this process's: a copy (or a pickle from before it was kept) finds its own.
     def __getstate__(self) -> dict:
-        # (The compiled code is this process's: a copy finds its own.)
-        state = self.__dict__.copy()
-        state.update(_refresh_call=None, _refresh_for=None)
-        return state
+        return {**self.__dict__, "_refresh_call": None, "_refresh_for": None}
 
     def __setstate__(self, state: dict) -> None:
-        state.setdefault("_refresh_call", None)
-        state.setdefault("_refresh_for", None)
-        self.__dict__.update(state)
+        self.__dict__.update({**state, "_refresh_call": None, "_refresh_for": None})
 
     def _room_for_leaves(self, n_leaves: int) -> None:
         """Room in ``head`` for ``n_leaves`` leaves (new leaves hold no rows yet)."""

@@ -50,16 +50,13 @@ class CompiledAct:
         self._calls: dict[str, Any] = {}
         self._calls_for: tuple | None = None
 
+    # The compiled code is this process's: a copy (or a pickle of an agent from before it was kept) finds its own,
+    # for the arrays it checks again.
     def __getstate__(self) -> dict:
-        # (The compiled code is this process's: a copy finds its own, for the arrays it checks again.)
-        state = self.__dict__.copy()
-        state.update(_calls={}, _calls_for=None, _checked_transitions=None, _checked_rewards=None)
-        return state
+        return _found_afresh(self.__dict__.copy())
 
     def __setstate__(self, state: dict) -> None:
-        # (A pickle of an agent from before the code was kept checks its arrays afresh as well.)
-        state.update(_calls={}, _calls_for=None, _checked_transitions=None, _checked_rewards=None)
-        self.__dict__.update(state)
+        self.__dict__.update(_found_afresh(state))
 
     def _call(self, kernel: Any, arguments: tuple) -> Any:
         """``kernel(*arguments)``, through the code found for their types at the first call (``jit.entry_point``)."""
@@ -143,6 +140,12 @@ class CompiledAct:
             agent._bonus = self._new_bonus.copy() if exploring else None
             agent._planned_arrays = arrays
         return exploring, action
+
+
+def _found_afresh(state: dict) -> dict:
+    """``CompiledAct``'s attributes ``state`` with the compiled code it calls and the arrays it checked forgotten."""
+    state.update(_calls={}, _calls_for=None, _checked_transitions=None, _checked_rewards=None)
+    return state
 
 
 _NO_BONUS = np.zeros((0, 0), dtype=np.bool_)  # _check_and_plan's last bonus when there is none
