@@ -194,7 +194,9 @@ class ResumedValueIteration:
         self._rewards_given = None  # the rewards array last solved
         self._gamma = None
         self._shapes = (n_rows, self.n_states), (self.n_states, self.n_actions)  # of the transitions and rewards
-        self.returned = None  # the Q the last solve returned, and its rows in the sweeps' order (a view)
+        # The Q the last solve returned (read-only, see finish), and the planner's own writeable view of its rows in
+        # the sweeps' order, made before it was handed out read-only.
+        self.returned = None
         self.returned_rows = None
         self._rewards_rows = None  # the rewards last solved in the sweeps' order, if that is a view of them
         # (The compiled sweeps take these arrays at each call, which costs ~100 ns an array: those of one
@@ -226,6 +228,18 @@ class ResumedValueIteration:
         self._additions = np.empty((2, max(64, n_rows // 4)), dtype=np.int64)
         self._list_sweep_arrays()
 
+    # A copy or a pickle holds copies of the arrays: the views of them are made again, of the copies (a copied view
+    # shares nothing with the copy of its base).  The Q returned comes back writeable, so it is compared again.
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.update(returned_rows=None, _rewards_rows=None, sweep_arrays=None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.returned_rows = None if self.returned is None else self.returned.reshape(-1)
+        self._list_sweep_arrays()
+
     def _list_sweep_arrays(self) -> None:
         """``sweep_arrays``: what the sweeps keep between solves, in the order ``_resumed_sweeps`` takes it (after
         ``q_out``), listed once rather than at each solve."""
@@ -244,7 +258,10 @@ class ResumedValueIteration:
         unchanged, and so are the rewards last solved.  Without ``changed_from``, or when it is not
         the matrix last solved, every row counts as changed.  Other rewards and ``optimistic`` are
         compared with the last solve's, bit for bit.
-        A warm start other than the last solve's Q starts afresh.  Returns a new array.
+        A warm start other than the last solve's Q starts afresh.  Returns a new array, read-only: the
+        values it holds are the next solve's warm start, read without a copy or a comparison while they
+        cannot have been changed.  Copy it (``q.copy()``) to change values; an array made writeable
+        again is compared with what the planner returned, bit for bit, when it is given back.
         """
         if transitions.shape != self._shapes[0] or rewards.shape != self._shapes[1]:
             raise ValueError(f"the planner solves models of {self.n_states} states and {self.n_actions} actions: "
@@ -280,8 +297,10 @@ class ResumedValueIteration:
             how = _RESUME_SAME_REWARDS
         if initial_q is None:
             initial = np.zeros(self.n_states * self.n_actions)
-        elif initial_q is self.returned:  # (RL-DT's warm start; still compared bit for bit, in case it was changed)
+        elif initial_q is self.returned:  # (RL-DT's warm start)
             initial = self.returned_rows
+            if not initial_q.flags.writeable:  # read-only as finish handed it out: the values it returned
+                how += _TRUSTED
         else:
             initial = np.ascontiguousarray(initial_q, dtype=np.float64).reshape(-1)
         n_entries = len(transitions.indices)
@@ -306,7 +325,12 @@ class ResumedValueIteration:
             raise _not_converged(tolerance, max_iterations)
         self._transitions, self._rewards_given, self._gamma = transitions, rewards, gamma
         self.sweeps_ = sweeps
-        self.returned, self.returned_rows = q, q.reshape(-1)
+        # Handed out read-only, so that the next solve may take it as the warm start without comparing it with its
+        # own Q (a pass over two arrays that the rest of a step has pushed out of the caches): the sweeps read it
+        # through the view made first, which stays writeable.
+        rows = q.reshape(-1)
+        q.flags.writeable = False
+        self.returned, self.returned_rows = q, rows
         if rewards_rows is not self._rewards_rows:  # kept if it reads the rewards' memory (not a converted copy)
             self._rewards_rows = rewards_rows if np.may_share_memory(rewards_rows, rewards) else None
         return q
@@ -720,6 +744,9 @@ _NO_FIXED = np.zeros(0, dtype=np.bool_)
 # How ResumedValueIteration's sweeps start: afresh (every row changed), resumed with the rows that changed, and
 # resumed with the rows that changed and the rewards last solved.
 _AFRESH, _RESUME, _RESUME_SAME_REWARDS = range(3)
+# Added to those when the warm start is the Q the last solve returned, still read-only: it holds the values the
+# planner returned (it cannot have been written to), so it is not compared with them.
+_TRUSTED = 4
 # ResumedValueIteration's counters.
 _SOLVED, _N_PENDING, _N_EXTRA, _LIVE_STALE, _N_LIVE, _N_FIXED, _STAMP = range(7)
 # The rows compared at a time when looking for the few rewards that changed.
@@ -743,6 +770,9 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
     pending, head, moved, state_stamps = state_lists[0], state_lists[1], state_lists[2], state_lists[3]
     live_rows, rows, row_stamps, state_of_row = row_lists[0], row_lists[1], row_lists[2], row_lists[3]
     link, extra_rows = additions[0], additions[1]
+    trusted = how >= _TRUSTED
+    if trusted:
+        how -= _TRUSTED
     all_changed, same_rewards = how == _AFRESH, how == _RESUME_SAME_REWARDS
     n_rows = q.shape[0]
     n_states = values.shape[0]
@@ -753,7 +783,7 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
             return -1  # (before anything changed)
     warm = counters[_SOLVED] == 1 and not all_changed
     counters[_SOLVED] = 0  # until this solve is done
-    if warm:  # the warm start is the last solve's Q, bit for bit
+    if warm and not trusted:  # the warm start is the last solve's Q, bit for bit
         last, given = q.view(np.int64), initial_q.view(np.int64)
         differ = 0
         for row in range(n_rows):  # (without a branch: the loop runs vectorized)

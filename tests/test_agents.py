@@ -504,6 +504,37 @@ def test_an_rldt_agent_copied_or_pickled_mid_run_acts_as_the_original():
         np.testing.assert_array_equal(q, traces[0][2])
 
 
+def test_rldt_values_are_read_only_and_changed_in_place_are_planned_from():
+    # The planner hands its values out read-only and then resumes from them without comparing them with its own:
+    # values made writeable and changed in place are read as they are (as new values given as a new array are), on
+    # the compiled act and on the Python steps.
+    import copy
+
+    env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+    plain, general = make(RLDT, env, seed=3), make(RLDT, env, seed=3)
+    general.compute_values = general.compute_values  # (replaced on the agent: its act takes the Python steps)
+    assert plain._plain_act_path() and not general._plain_act_path()
+    for learner in (plain, general):
+        for episode in range(30):
+            run_episode(env, learner, seed=episode)
+        assert not learner.q_.flags.writeable and learner.q_values(env.reset(seed=0)[0]).flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            learner.q_[0, 0] = 0.0
+    given = copy.deepcopy(plain)
+    given.q_ = given.q_ * 0.5  # (a new array: not the planner's)
+    for learner in (plain, general):
+        learner.q_.flags.writeable = True
+        learner.q_ *= 0.5  # (in place: the same array)
+    traces = []
+    for learner in (plain, general, given):
+        learner.compute_values()  # (a plan now, from the values as they are)
+        rewards = [run_episode(env, learner, seed=100 + episode).reward for episode in range(30)]
+        traces.append((rewards, learner.mode_history_, learner.q_.copy()))
+    for trace in traces[1:]:
+        assert trace[:2] == traces[0][:2]
+        np.testing.assert_array_equal(trace[2], traces[0][2])
+
+
 @pytest.mark.parametrize("dtype", [np.int64, pytest.param(np.int32, marks=pytest.mark.slow)])  # (int32: a compile)
 def test_rldt_visits_replaced_by_another_array_are_read_from_it(dtype):
     # The compiled act's code is kept for the agent's visits array; a new one (even of another integer type) is

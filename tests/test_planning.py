@@ -446,8 +446,9 @@ def test_resumed_value_iteration_starts_afresh_when_it_cannot_resume():
 
 
 def test_resumed_value_iteration_given_back_its_own_q_changed_in_place_starts_afresh():
-    """The planner reads the Q it returned, given back as the warm start, without a copy: its owner may have
-    changed it in place since, and then the solve is that of full sweeps from the changed values."""
+    """The planner reads the Q it returned, given back as the warm start, without a copy.  It hands it out
+    read-only; an owner who made it writeable again may have changed it in place since, and then the solve is
+    that of full sweeps from the changed values."""
     from rldt_course.planning import ResumedValueIteration
 
     matrix, rewards, fixed, initial = masked_problem(3)
@@ -456,15 +457,46 @@ def test_resumed_value_iteration_given_back_its_own_q_changed_in_place_starts_af
     planner = ResumedValueIteration(n_states, n_actions)
     q = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=initial, changed_from=None)
     kept = q.copy()
+    assert not q.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        q[0, 0] = 1.0
     again = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=q, changed_rows=[], changed_from=matrix)
     assert again is not q and np.array_equal(q, kept)  # a new array; the one given back is left as it was
-    for row in (0, 1):  # changed in place, then given back: full sweeps from what it holds now
+    for row in (0, 1):  # made writeable, changed in place, then given back: full sweeps from what it holds now
+        again.flags.writeable = True
         again[row, row] += 1.0
         expected, sweeps = reference_sweeps(matrix, rewards, 0.99, 1e-8, again, no_mask, 0.0)
         solved = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=again, changed_rows=[], changed_from=matrix)
         np.testing.assert_array_equal(solved.reshape(-1), expected)
         assert planner.sweeps_ == sweeps
         again = solved
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_resumed_value_iteration_copied_reads_its_copy_of_the_q_it_returned(how):
+    """A copied planner resumes from the copy of the Q it returned, as the original does from its own; that copy
+    is writeable, and changed in place it is read as it is (full sweeps from what it holds), not as returned."""
+    import copy
+    import pickle
+
+    from rldt_course.planning import ResumedValueIteration
+
+    matrix, rewards, fixed, initial = masked_problem(5)
+    n_states, n_actions = rewards.shape
+    no_mask = np.zeros_like(fixed)
+    planner = ResumedValueIteration(n_states, n_actions)
+    q = planner.solve(matrix, rewards, tolerance=1e-8, initial_q=initial, changed_from=None)
+    changed, rows = _changed_model(np.random.default_rng(5), matrix, 2)
+    busiest = np.bincount(matrix.indices).argmax()
+    for change in (0.0, 1.0):
+        twin, twin_q = copy.deepcopy((planner, q)) if how == "deepcopy" else pickle.loads(pickle.dumps((planner, q)))
+        assert twin_q is twin.returned and twin_q.flags.writeable
+        twin_q[busiest] += change  # (changed in place, or not: the value of the state most rows lead to)
+        expected, sweeps = reference_sweeps(changed, rewards, 0.99, 1e-8, twin_q, no_mask, 0.0)
+        got = twin.solve(changed, rewards, tolerance=1e-8, initial_q=twin_q, changed_rows=rows,
+                         changed_from=twin._transitions)
+        np.testing.assert_array_equal(got.reshape(-1), expected)
+        assert twin.sweeps_ == sweeps and not got.flags.writeable
 
 
 def test_resumed_value_iteration_reads_rewards_changed_in_place_given_again():

@@ -267,7 +267,8 @@ class RLDT:
         R-MAX bonus: they are valued as if they gave the maximum reward forever
         (``models.with_optimism``, given to value iteration as a mask).  The planner resumes from
         its last solve where the model tells which rows changed (``planning.ResumedValueIteration``):
-        the values of full sweeps, bit for bit.
+        the values of full sweeps, bit for bit.  ``q_`` is then the planner's new array, read-only: it is
+        the next solve's warm start (``q_values`` gives a copy to change).
         """
         arrays = self.model_arrays()
         optimism = self.rmax / (1.0 - self.gamma)
