@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks.timing import report
 from rldt_course.agents import RLDT, QLearning
-from rldt_course.experiments import _make_env, make_agent, run_episode, trial_seeds
+from rldt_course.experiments import make_agent, run_trial
 
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
 # Objects looked into for arrays: the course's own, scipy's sparse matrices, and the containers holding them.
@@ -69,16 +69,16 @@ def array_bytes(root: Any, depth: int = 2) -> dict[str, int]:
 
 def trained_agent(agent_class: type, n_episodes: int, trial: int = 0) -> Any:
     """The agent of ``run_trial(agent_class, ENV_ID, trial=trial, n_episodes=n_episodes)`` on experiment 2's
-    random ball, as it is at the trial's end."""
-    env_seed, agent_seed = trial_seeds(0, trial)
-    env = _make_env(ENV_ID, {"ball_offset_mm": None})
-    try:
-        agent = make_agent(agent_class, env, agent_seed)
-        for episode in range(1, n_episodes + 1):
-            run_episode(env, agent, seed=env_seed if episode == 1 else None)
-    finally:
-        env.close()
-    return agent
+    random ball, as it is at the trial's end (the trial's own run, through a factory that keeps the agent)."""
+    built = []
+
+    def keep(env, seed):
+        built.append(make_agent(agent_class, env, seed))
+        return built[-1]
+
+    run_trial(keep, ENV_ID, trial=trial, n_episodes=n_episodes, env_kwargs={"ball_offset_mm": None},
+              algorithm=agent_class.name)
+    return built[0]
 
 
 def main(argv: list[str] | None = None) -> None:

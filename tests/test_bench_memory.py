@@ -10,6 +10,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/ is not part of the package
 from benchmarks import bench_memory  # noqa: E402
+from rldt_course.agents import RLDT  # noqa: E402
+from rldt_course.experiments import make_agent, run_episode  # noqa: E402
 from rldt_course.planning import ResumedValueIteration  # noqa: E402
 
 
@@ -32,9 +34,9 @@ def test_each_buffer_is_counted_once_under_the_attribute_that_holds_it():
 
 def test_an_rldt_agents_arrays_are_its_model_and_planner():
     env = gym.make("rldt_course/GridWorld-v0")
-    agent = bench_memory.make_agent(bench_memory.RLDT, env, 0)
+    agent = make_agent(RLDT, env, 0)
     for episode in range(3):
-        bench_memory.run_episode(env, agent, seed=episode)
+        run_episode(env, agent, seed=episode)
     parts = bench_memory.array_bytes(agent)
     assert parts["visits_"] == agent.visits_.nbytes and parts["q_"] == agent.q_.nbytes
     assert parts["_planner._kept"] == agent._planner._kept.nbytes
