@@ -131,7 +131,8 @@ def _trial(n_episodes: int) -> tuple[Any, float]:
 def step_parts(repeats: int = 3, n_episodes: int = 1500) -> dict[str, float]:
     """Microseconds per step of each part (medians over ``repeats`` instrumented trials), with "step" the
     instrumented step, "step, uninstrumented" a plain trial's, "environment and loop" the trial beyond act and
-    observe, and "Python around the compiled calls" act and observe beyond their compiled calls."""
+    observe, and "Python around the compiled calls" act and observe beyond their compiled calls (with the timers' cost,
+    and without it as far as the instrumented step exceeds the plain one)."""
     run_trial(RLDT, ENV_ID, trial=0, n_episodes=3, env_kwargs=ENV_KWARGS)  # load the compiled code first
     rounds: dict[str, list[float]] = {}
     for _ in range(repeats):
@@ -148,6 +149,9 @@ def step_parts(repeats: int = 3, n_episodes: int = 1500) -> dict[str, float]:
         figures["environment and loop"] = figures["step"] - figures["act"] - figures["observe"]
         figures["Python around the compiled calls"] = (figures["act"] + figures["observe"]
                                                        - sum(figures[part] for part in COMPILED))
+        # (The timers run inside act and observe, around the compiled calls: their cost falls mostly on that Python.)
+        figures["Python around the compiled calls, less the timers"] = (
+            figures["Python around the compiled calls"] - max(0.0, figures["step"] - figures["step, uninstrumented"]))
         for name, value in figures.items():
             rounds.setdefault(name, []).append(value)
     return {name: statistics.median(values) for name, values in rounds.items()}
@@ -166,6 +170,8 @@ def main(argv: list[str] | None = None) -> None:
         report("  " * (1 + part.count(":")) + part.split(": ")[-1], figures[part], "us")
     report("  environment and loop", figures["environment and loop"], "us")
     report("  Python around the compiled calls (act and observe)", figures["Python around the compiled calls"], "us")
+    report("    the same less the timers' cost (an estimate)", figures["Python around the compiled calls, less the timers"],
+           "us")
 
 
 if __name__ == "__main__":

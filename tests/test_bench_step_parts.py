@@ -48,3 +48,4 @@ def test_each_part_lies_within_the_part_holding_it():
             assert figures[part] < figures["step"]
     assert figures["environment and loop"] > 0.0
     assert 0.0 < figures["Python around the compiled calls"] < figures["act"] + figures["observe"]
+    assert figures["Python around the compiled calls, less the timers"] <= figures["Python around the compiled calls"]
