@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.bench_experiments import ENV_ID
 from benchmarks.timing import report
 from rldt_course.agents import RLDT, QLearning
 from rldt_course.experiments import make_agent, run_trial
 
-ENV_ID = "rldt_course/PenaltyKickTable-v0"
 # Objects looked into for arrays: the course's own, scipy's sparse matrices, and the containers holding them.
 _SEARCHED_MODULES = ("rldt_course", "scipy.sparse")
 

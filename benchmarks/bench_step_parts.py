@@ -27,13 +27,13 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from benchmarks.bench_experiments import ENV_ID
 from benchmarks.timing import report
 from rldt_course import kept_routing, models, tree_engine, tree_group
 from rldt_course.agents import RLDT
 from rldt_course.agents import compiled_act
 from rldt_course.experiments import run_trial
 
-ENV_ID = "rldt_course/PenaltyKickTable-v0"
 ENV_KWARGS = {"ball_offset_mm": None}  # experiment 2: the ball anywhere
 
 # The parts: each with the part it lies inside (None: the step itself), and whether it is a compiled call; in
