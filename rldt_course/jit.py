@@ -76,6 +76,7 @@ def _cache_folder() -> str:
 numba.config.CACHE_DIR = _cache_folder()
 
 njit = functools.partial(numba.njit, cache=True, nogil=True)
+leaf_njit = functools.partial(numba.njit, cache=True, nogil=True, _nrt=False)
 
 
 def entry_point(dispatcher: Any, arguments: tuple) -> Any:

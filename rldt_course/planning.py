@@ -37,7 +37,7 @@ import math
 import numpy as np
 import scipy.sparse as sparse
 
-from rldt_course.jit import njit
+from rldt_course.jit import leaf_njit, njit
 
 # Section IV: "exact value iteration with a discount factor gamma = 0.99".
 GAMMA = 0.99
@@ -692,7 +692,7 @@ def _best_action_value(q, state, n_actions):  # pragma: no cover  (compiled)
     return best
 
 
-@njit
+@leaf_njit
 def _backup(indptr, indices, data, rewards, gamma, values, row):  # pragma: no cover  (compiled)
     """Eq. 1 for one state-action (one row of the (S * A, S) model): R(s, a) + gamma sum_s' P(s' | s, a) V(s').
 
@@ -957,7 +957,7 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
     return max_iterations + 1
 
 
-@njit
+@leaf_njit
 def _mark(row, rows, stamps, stamp, n):  # pragma: no cover  (compiled)
     """Append ``row`` to rows[:n] unless it is there already (its stamp is ``stamp``); the new n."""
     if stamps[row] != stamp:
@@ -967,7 +967,7 @@ def _mark(row, rows, stamps, stamp, n):  # pragma: no cover  (compiled)
     return n
 
 
-@njit
+@leaf_njit
 def _mark_predecessors(state, first, predecessors, head, link, extra_rows, rows, stamps, stamp,
                        n):  # pragma: no cover  (compiled)
     """Append the indexed predecessors of ``state`` to rows[:n] (each once); the new n."""
@@ -980,7 +980,7 @@ def _mark_predecessors(state, first, predecessors, head, link, extra_rows, rows,
     return n
 
 
-@njit
+@leaf_njit
 def _indexed(state, row, first, predecessors, head, link, extra_rows):  # pragma: no cover  (compiled)
     """Whether the index of predecessors lists ``row`` for ``state`` (its built part is ascending: bisected)."""
     low, high = first[state], first[state + 1]
