@@ -124,7 +124,7 @@ class CandidateLayout:
         return cls(order, features, value_of_row[order], block, feature_of_row, value_of_row)
 
 
-@njit
+@leaf_njit
 def _best_splits_kernel(tables, slots, n_outcomes, sizes, order, block, xlogx, thresholds,
                         found, position, numeric, chosen_gain, margin, yes_counts, totals, gains,
                         cumulative):  # pragma: no cover
