@@ -48,7 +48,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from rldt_course.jit import entry_point, njit
+from rldt_course.jit import entry_point, leaf_njit, njit
 
 # Entropies are sums of c * log2(c) over counts c.  We keep those terms as integers in units of
 # 2**-32 (rounded once, per count, in `xlogx_table`), so every sum is exact and does not depend on
@@ -746,26 +746,26 @@ def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block
     # the CandidateLayout), which the counting reads anyway, not from their inputs: the experiences of a subtree
     # are scattered among all of them, and one array of them read again and again stays in the cache where two
     # would not.
-    # Room for the nodes of a typical regrown subtree at once (n experiences make at most 2n - 1 nodes): the
-    # new subtree is mostly about as large as the old one, so room for that and some more, else the arrays
-    # would double (all of them, copied) several times in the larger regrowths.
-    n_old = old_node.shape[0]
-    capacity = min(2 * n + 1, max(64, n_old + n_old // 4 + 8))
+    # Room for every node and split the growth can make (n experiences make at most 2n - 1 nodes, n - 1 splits),
+    # left uninitialized: each node's entries are written when it is made.  Arrays that could be replaced by
+    # bigger ones inside the loop would be counted (a reference taken and dropped) at every node, each of them.
+    capacity = 2 * n + 1
     start = np.empty(capacity, dtype=np.int64)
     end = np.empty(capacity, dtype=np.int64)
-    true_child = np.full(capacity, -1, dtype=np.int64)
-    false_child = np.full(capacity, -1, dtype=np.int64)
-    split_of = np.full(capacity, -1, dtype=np.int64)
-    parent_of = np.full(capacity, -1, dtype=np.int64)
-    one_input = np.zeros(capacity, dtype=np.bool_)
-    counts = np.zeros((capacity, n_outcomes), dtype=np.int64)
-    reused = np.full(capacity, -1, dtype=np.int64)
-    split_capacity = max(16, capacity // 2)
+    true_child = np.empty(capacity, dtype=np.int64)
+    false_child = np.empty(capacity, dtype=np.int64)
+    split_of = np.empty(capacity, dtype=np.int64)
+    parent_of = np.empty(capacity, dtype=np.int64)
+    one_input = np.empty(capacity, dtype=np.bool_)
+    counts = np.empty((capacity, n_outcomes), dtype=np.int64)
+    reused = np.empty(capacity, dtype=np.int64)
+    split_capacity = max(1, n)
     n_slotted = 0  # the splits that count their table in its slot (none in a growth from scratch)
     if kept_tables.shape[1] >= n_rows and kept_tables.shape[2] >= n_outcomes and kept_tables.shape[1] > 0:
         n_slotted = n_free + max(0, kept_tables.shape[0] - next_slot)
-    # The tables of the splits with no slot: each is written before it is read.
-    tables = np.empty((split_capacity if n_slotted == 0 else 1, n_rows, n_outcomes), dtype=np.int32)
+    # The tables of the splits with no slot: each is written before it is read.  (The one array the loop may
+    # replace by a bigger one: room for all of them could be megabytes, mostly unused.)
+    tables = np.empty((max(16, n // 2) if n_slotted == 0 else 1, n_rows, n_outcomes), dtype=np.int32)
     feature = np.empty(split_capacity, dtype=np.int64)
     numeric = np.empty(split_capacity, dtype=np.bool_)
     value = np.empty(split_capacity, dtype=np.float64)
@@ -790,6 +790,7 @@ def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block
     n_nodes = 1
     n_splits = 0
     start[0], end[0] = 0, n
+    _new_node(0, -1, true_child, false_child, split_of, parent_of, one_input, counts, reused)
     stack = np.empty(n + 1, dtype=np.int64)  # nodes to grow; at most one pending per experience
     stack[0] = 0
     top = 1
@@ -839,14 +840,6 @@ def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block
                 counts[node, outcome_column[perm[i]]] += 1
             one_input[node] = same
             continue
-        if n_splits == split_capacity:  # room for one more count table
-            split_capacity *= 2
-            feature = _grown_rows(feature, split_capacity)
-            numeric = _grown_rows(numeric, split_capacity)
-            value = _grown_rows(value, split_capacity)
-            gain = _grown_rows(gain, split_capacity)
-            margin = _grown_rows(margin, split_capacity)
-            true_counts = _grown_rows(true_counts, split_capacity)
         if n_splits - n_slotted == tables.shape[0]:  # room for one more count table with no slot
             tables = _grown_rows(tables, 2 * tables.shape[0])
         store, at = _table_place(n_splits, kept_tables, free, n_free, next_slot, n_slotted, tables)
@@ -953,27 +946,13 @@ def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block
                 n_false += not goes
         for i in range(n_false):
             perm[lo + n_true + i] = scratch[i]
-        if n_nodes + 2 > capacity:
-            capacity *= 2
-            start = _grown_rows(start, capacity)
-            end = _grown_rows(end, capacity)
-            true_child = _grown_rows(true_child, capacity)
-            false_child = _grown_rows(false_child, capacity)
-            split_of = _grown_rows(split_of, capacity)
-            parent_of = _grown_rows(parent_of, capacity)
-            one_input = _grown_rows(one_input, capacity)
-            counts = _grown_rows(counts, capacity)
-            reused = _grown_rows(reused, capacity)
-            reused[n_nodes:] = -1
         t, e = n_nodes, n_nodes + 1
         n_nodes += 2
         true_child[node], false_child[node] = t, e
         start[t], end[t] = lo, lo + n_true
         start[e], end[e] = lo + n_true, hi
-        split_of[t] = -1
-        split_of[e] = -1
-        parent_of[t] = node
-        parent_of[e] = node
+        _new_node(t, node, true_child, false_child, split_of, parent_of, one_input, counts, reused)
+        _new_node(e, node, true_child, false_child, split_of, parent_of, one_input, counts, reused)
         # The smaller branch is grown first (popped first), so the larger one can take its count
         # table as the difference.  The order only numbers the nodes; the subtree is the same.
         small, large = (t, e) if n_true <= n_false else (e, t)
@@ -984,6 +963,16 @@ def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block
             one_input[:n_nodes], counts[:n_nodes], tables[:max(0, n_splits - n_slotted)], feature[:n_splits],
             numeric[:n_splits],
             value[:n_splits], gain[:n_splits], margin[:n_splits], true_counts[:n_splits], reused[:n_nodes], n_kept)
+
+
+@njit(inline="always")
+def _new_node(node, parent, true_child, false_child, split_of, parent_of, one_input, counts, reused):  # pragma: no cover
+    """A node of ``_grow_kernel``'s new subtree as it starts: no children, no split, not one input, no counts."""
+    true_child[node] = false_child[node] = split_of[node] = reused[node] = -1
+    parent_of[node] = parent
+    one_input[node] = False
+    for k in range(counts.shape[1]):
+        counts[node, k] = 0
 
 
 @njit
