@@ -7,7 +7,9 @@ do the work, so that what a change could still save is measured before it is mad
 - ``act``: CHECK-POLICY, COMPUTE-VALUES and the greedy action (``RLDT.act``), of which the
   model's rebuild (``TreeModel.to_arrays``: the kept routing of the state-actions and eq. 3) and
   the compiled act itself (the search, the resumed sweeps);
-- ``observe``: UPDATE-MODEL (``RLDT.observe``), of which the trees' compiled add of the experience;
+- ``observe``: UPDATE-MODEL (``RLDT.observe``), of which the trees' compiled add of the experience,
+  and of that the adds that regrew a tree's subtree (a test changed, or a leaf split: the growth
+  runs inside the same call);
 - the environment and the loop of ``run_trial``: the rest of the trial's time.
 
 The Python (and numpy) around the compiled calls is what ``act`` and ``observe`` take beyond them.
@@ -47,9 +49,13 @@ PARTS = {
     "act: compiled act (search, sweeps)": ("act", True),
     "observe": (None, False),
     "observe: the trees' compiled add": ("observe", True),
+    "observe: the trees' compiled add: the adds that regrew a subtree": ("observe: the trees' compiled add", True),
     "observe: regrowth after it, compiled": ("observe", True),
 }
-COMPILED = tuple(part for part, (_, compiled) in PARTS.items() if compiled)
+# The compiled calls, each once (not the parts of a compiled call, which lie inside it).
+COMPILED = tuple(part for part, (holder, compiled) in PARTS.items()
+                 if compiled and not (holder is not None and PARTS[holder][1]))
+ADD, REGREW = "observe: the trees' compiled add", "observe: the trees' compiled add: the adds that regrew a subtree"
 
 
 class _Timers:
@@ -58,6 +64,7 @@ class _Timers:
     def __init__(self) -> None:
         self.nanoseconds = dict.fromkeys(PARTS, 0)
         self.calls = dict.fromkeys(PARTS, 0)
+        self.regrowths = 0  # subtrees regrown inside the trees' compiled add
 
     def timed(self, part: str, function: Callable) -> Callable:
         clock = time.perf_counter_ns
@@ -70,6 +77,31 @@ class _Timers:
             finally:
                 nanoseconds[part] += clock() - started
                 calls[part] += 1
+
+        return call
+
+    def timed_add(self, function: Callable) -> Callable:
+        """``timed(ADD, function)`` for ``tree_group._add_transition``'s code, its calls that regrew a subtree of
+        some tree (its ``results[t, 5]`` is then ``REGROWN``; a return of 0: no tree did more than count) also
+        timed as ``REGREW``, and the subtrees regrown counted (``regrowths``)."""
+        clock = time.perf_counter_ns
+        nanoseconds, calls = self.nanoseconds, self.calls
+
+        def call(*arguments: Any) -> Any:
+            started = clock()
+            changed = function(*arguments)  # (an error ends the trial: nothing to time)
+            elapsed = clock() - started
+            nanoseconds[ADD] += elapsed
+            calls[ADD] += 1
+            if changed > 0:
+                results = arguments[7]
+                regrown = sum(1 for t in range(results.shape[0])
+                              if changed >> t & 1 and results[t, 5] == tree_engine.REGROWN)
+                if regrown:
+                    nanoseconds[REGREW] += elapsed
+                    calls[REGREW] += 1
+                    self.regrowths += regrown
+            return changed
 
         return call
 
@@ -92,7 +124,9 @@ def timed_parts() -> Iterator[_Timers]:
         def entry_point(dispatcher: Any, arguments: tuple) -> Any:
             code = found(dispatcher, arguments)
             part = parts.get(dispatcher.__name__)
-            return code if part is None else timers.timed(part, code)
+            if part is None:
+                return code
+            return timers.timed_add(code) if part == ADD else timers.timed(part, code)
 
         patch(module, "entry_point", entry_point)
 
@@ -113,7 +147,7 @@ def timed_parts() -> Iterator[_Timers]:
                                                              tree_engine._regrow_through_views))
     planning = "act: compiled act (search, sweeps)"
     entry_points(compiled_act, {"_check_and_plan": planning, "_check_and_choose": planning})
-    entry_points(tree_group, {"_add_transition": "observe: the trees' compiled add"})
+    entry_points(tree_group, {"_add_transition": ADD})
     try:
         yield timers
     finally:
@@ -145,7 +179,9 @@ def step_parts(repeats: int = 3, n_episodes: int = 1500) -> dict[str, float]:
         figures = {part: nanoseconds / steps / 1e3 for part, nanoseconds in timers.nanoseconds.items()}
         figures["step"] = instrumented / steps / 1e3
         figures["step, uninstrumented"] = plain / steps / 1e3
-        figures["timed calls a step"] = sum(timers.calls.values()) / steps
+        figures["timed calls a step"] = (sum(timers.calls.values()) - timers.calls[REGREW]) / steps
+        figures["steps whose add regrew a subtree"] = timers.calls[REGREW] / steps
+        figures["subtrees regrown a step"] = timers.regrowths / steps
         figures["environment and loop"] = figures["step"] - figures["act"] - figures["observe"]
         figures["Python around the compiled calls"] = (figures["act"] + figures["observe"]
                                                        - sum(figures[part] for part in COMPILED))
@@ -168,6 +204,8 @@ def main(argv: list[str] | None = None) -> None:
     report("  (the timers' calls a step: their cost is the difference)", figures["timed calls a step"], "")
     for part in PARTS:
         report("  " * (1 + part.count(":")) + part.split(": ")[-1], figures[part], "us")
+    report("  (of the steps, those whose add regrew a subtree)", figures["steps whose add regrew a subtree"], "")
+    report("  (subtrees regrown a step)", figures["subtrees regrown a step"], "")
     report("  environment and loop", figures["environment and loop"], "us")
     report("  Python around the compiled calls (act and observe)", figures["Python around the compiled calls"], "us")
     report("    the same less the timers' cost (an estimate)", figures["Python around the compiled calls, less the timers"],

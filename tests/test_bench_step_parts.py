@@ -47,5 +47,8 @@ def test_each_part_lies_within_the_part_holding_it():
         if parent is None:
             assert figures[part] < figures["step"]
     assert figures["environment and loop"] > 0.0
+    # Some adds regrow a subtree in 40 episodes (the trees learn); one add may regrow several trees' subtrees.
+    assert 0.0 < figures["steps whose add regrew a subtree"] <= figures["subtrees regrown a step"]
+    assert figures["steps whose add regrew a subtree"] < 1.0
     assert 0.0 < figures["Python around the compiled calls"] < figures["act"] + figures["observe"]
     assert figures["Python around the compiled calls, less the timers"] <= figures["Python around the compiled calls"]
