@@ -330,6 +330,22 @@ def test_greedy_action_breaks_ties_with_the_generator_and_refuses_nan():
         greedy_action(np.array([np.nan, np.nan]), rng)
 
 
+def test_greedy_action_draws_what_the_generators_choice_draws_and_leaves_it_in_the_same_state():
+    # (Seeded runs drew their ties with rng.choice; greedy_action takes the same integers from the generator.)
+    from rldt_course.agents.action_selection import greedy_action
+
+    for seed in range(30):
+        rng, reference = np.random.default_rng(seed), np.random.default_rng(seed)
+        for n_actions in range(2, 9):
+            q_row = np.zeros(n_actions)
+            q_row[seed % n_actions] = -1.0  # one action out of the tie (a two-action row: no tie is left)
+            ties = [a for a in range(n_actions) if q_row[a] == 0.0]
+            for _ in range(20):
+                expected = int(reference.choice(ties)) if len(ties) > 1 else ties[0]
+                assert greedy_action(q_row, rng) == expected
+        assert rng.bit_generator.state == reference.bit_generator.state
+
+
 def _random_model(rng, n_states, n_actions, density):
     import scipy.sparse as sparse
 

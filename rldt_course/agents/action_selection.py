@@ -18,7 +18,10 @@ def greedy_action(q_row: np.ndarray, rng: np.random.Generator) -> int:
     for action, value in enumerate(values):
         if value >= threshold:
             if best >= 0:  # a tie: draw among all the best
-                return int(rng.choice([a for a, v in enumerate(values) if v >= threshold]))
+                ties = [a for a, v in enumerate(values) if v >= threshold]
+                # (The draw of rng.choice(ties), which takes integers(0, len(ties)) from the generator, without
+                # making an array of the list first: a quarter of its cost.)
+                return ties[int(rng.integers(len(ties)))]
             best = action
     if best < 0:
         raise ValueError(f"no action value is comparable: Q(s, .) = {values}; the values must not be NaN")
