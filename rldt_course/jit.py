@@ -76,6 +76,9 @@ def _cache_folder() -> str:
 numba.config.CACHE_DIR = _cache_folder()
 
 njit = functools.partial(numba.njit, cache=True, nogil=True)
+# For kernels that allocate nothing (views of their arguments are fine: the caller holds those arrays): compiled
+# without numba's reference counting (``_nrt=False``), which takes and drops a count on each array argument at
+# every call.
 leaf_njit = functools.partial(numba.njit, cache=True, nogil=True, _nrt=False)
 
 
