@@ -30,7 +30,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]  # these sources: the checkout holding this file
 AGENTS = ("rl-dt", "q-learning")
-_SOURCES = ("rldt_course", "benchmarks")  # what a revision's process imports
+_SOURCES = ("rldt_course",)  # what a revision's process imports
 
 
 def _child(agent: str, env_id: str, trials: int, n_episodes: int) -> dict[str, Any]:
@@ -71,7 +71,7 @@ def _run(sources: Path, agent: str, trials: int, n_episodes: int) -> dict[str, A
 
 
 def export_revision(revision: str, folder: Path) -> Path:
-    """The sources of git ``revision`` (``rldt_course``, ``benchmarks``) written under ``folder``."""
+    """The package of git ``revision`` (``rldt_course``, with its data) written under ``folder``."""
     try:
         archive = subprocess.run(["git", "archive", "--format=tar", revision, *_SOURCES], cwd=ROOT,
                                  capture_output=True, check=True).stdout

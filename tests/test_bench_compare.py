@@ -31,7 +31,7 @@ def test_both_sides_time_their_own_sources_in_interleaved_rounds():
 @needs_git
 def test_the_revisions_sources_are_taken_out_and_a_wrong_revision_is_named(tmp_path):
     folder = bench_compare.export_revision("HEAD", tmp_path)
-    assert (folder / "rldt_course" / "__init__.py").is_file() and (folder / "benchmarks" / "timing.py").is_file()
+    assert (folder / "rldt_course" / "__init__.py").is_file() and (folder / "rldt_course" / "data").is_dir()
     with pytest.raises(RuntimeError, match="no-such-revision.*commit, branch or tag"):
         bench_compare.export_revision("no-such-revision", tmp_path / "other")
 
