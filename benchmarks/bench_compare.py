@@ -132,7 +132,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--trials", type=int, default=3, help="trials a process (its fastest is kept)")
     parser.add_argument("--episodes", type=int, default=1500, help="episodes a trial (experiment 2: 1500)")
     arguments = parser.parse_args(argv)
-    figures = compare(arguments.base, arguments.agent, arguments.rounds, arguments.trials, arguments.episodes)
+    try:
+        figures = compare(arguments.base, arguments.agent, arguments.rounds, arguments.trials, arguments.episodes)
+    except RuntimeError as error:  # (no git or no such revision: said, and `python -m benchmarks` goes on)
+        print(f"bench_compare: nothing compared: {error}", flush=True)
+        return
     name = "RL-DT" if arguments.agent == "rl-dt" else "Q-learning"
     report(f"{name} CPU per step, {arguments.base} (median of {arguments.rounds})", figures["base"], "us")
     report(f"{name} CPU per step, these sources (median)", figures["these"], "us")

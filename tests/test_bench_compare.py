@@ -47,3 +47,9 @@ def test_bad_arguments_say_what_to_give():
         bench_compare.compare(agent="rmax")
     with pytest.raises(ValueError, match="at least 1"):
         bench_compare.compare(rounds=0)
+
+
+@needs_git
+def test_the_command_says_why_it_compared_nothing_and_lets_the_other_benchmarks_run(capsys):
+    bench_compare.main(["--base", "no-such-revision"])  # (returns: `python -m benchmarks` goes on to the next)
+    assert "nothing compared" in capsys.readouterr().out
