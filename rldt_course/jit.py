@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numba
+import numpy as np
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 FINGERPRINT_PREFIX = "src-"
@@ -95,5 +96,27 @@ def entry_point(dispatcher: Any, arguments: tuple) -> Any:
     overloads = getattr(dispatcher, "overloads", None)
     if overloads is None:
         return dispatcher
-    compiled = overloads.get(tuple(dispatcher.typeof_pyval(argument) for argument in arguments))
+    compiled = overloads.get(tuple(_argument_type(dispatcher, argument) for argument in arguments))
     return dispatcher if compiled is None else compiled.entry_point
+
+
+# The numba type of each kind of array met so far (see _argument_type).
+_ARRAY_TYPES: dict[tuple, Any] = {}
+
+
+def _argument_type(dispatcher: Any, argument: Any) -> Any:
+    """``dispatcher.typeof_pyval(argument)``, remembered for arrays.
+
+    numba types an array by its dtype, its number of dimensions, its layout (C, F or neither),
+    whether it is writeable and whether it is aligned, and nothing else: arrays alike in these
+    are of one type.  Typing one afresh takes some 7 us, which made a caller that finds the code
+    for ten arrays again (``kept_routing``, after its tree was laid out anew) pay 70 us each time.
+    """
+    if type(argument) is not np.ndarray:
+        return dispatcher.typeof_pyval(argument)
+    flags = argument.flags
+    key = (argument.dtype, argument.ndim, flags.c_contiguous, flags.f_contiguous, flags.writeable, flags.aligned)
+    found = _ARRAY_TYPES.get(key)
+    if found is None:
+        found = _ARRAY_TYPES[key] = dispatcher.typeof_pyval(argument)
+    return found

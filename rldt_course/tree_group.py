@@ -508,16 +508,17 @@ class TreeGroup:
         # Every tree's experience counted (by the call), and regrown where its test changed or a leaf may split;
         # then the rest of C45Tree.add where a tree found more than a pure leaf seeing its outcome again.
         flags = [False] * len(self.trees)
-        if changed:
-            results = self._results.tolist()
-            for t, tree in enumerate(self.trees):
-                if changed >> t & 1:
-                    found, node, parent, went_true, leaf, status, new_top, start, n_dead = results[t]
-                    if status == _NOT_REGROWN or status == NEEDS_ROOM:  # (nothing changed: the growth as add does it)
-                        flags[t] = tree._updated(found, node, parent, went_true != 0, leaf)
-                    else:
-                        dead = self._dead_leaves[start:start + n_dead].copy()
-                        flags[t] = tree._regrown(found, leaf, status, new_top, dead)
+        t = 0
+        while changed:  # (the trees of the bits set, one row each: mostly one tree)
+            if changed & 1:
+                found, node, parent, went_true, leaf, status, new_top, start, n_dead = self._results[t].tolist()
+                if status == _NOT_REGROWN or status == NEEDS_ROOM:  # (nothing changed: the growth as add does it)
+                    flags[t] = self.trees[t]._updated(found, node, parent, went_true != 0, leaf)
+                else:
+                    dead = self._dead_leaves[start:start + n_dead].copy()
+                    flags[t] = self.trees[t]._regrown(found, leaf, status, new_top, dead)
+            changed >>= 1
+            t += 1
         return flags
 
     def _added(self, every_same: bool) -> list[bool | None]:

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numba
+import numpy as np
 import pytest
 
 from rldt_course import jit
@@ -137,3 +138,33 @@ def test_folders_of_old_sources_are_removed_once_stale(tmp_path):
     jit._remove_stale_folders(tmp_path, current, everything=True)  # the course's own: numba's old folders too
     assert not other.exists()
     assert recent.exists() and current.exists()
+
+
+# --- jit.entry_point types arrays by what numba types them by -------------------------------------------------
+def _array_kinds():
+    c = np.zeros((4, 3))
+    read_only = np.zeros(5, dtype=np.int32)
+    read_only.flags.writeable = False
+    unaligned = np.frombuffer(np.zeros(41, dtype=np.uint8).data, dtype=np.float64, count=5, offset=1)
+    return [c, np.asfortranarray(c), c[:, ::2], c[0], np.zeros(5, dtype=np.bool_), read_only, unaligned,
+            np.zeros((2, 2, 2), dtype=np.int32), np.zeros(0), c.T]
+
+
+def test_entry_point_types_each_array_as_numba_does():
+    dispatcher = numba.njit(lambda a: a.shape[0])
+    for array in _array_kinds():
+        assert jit._argument_type(dispatcher, array) == dispatcher.typeof_pyval(array)
+        assert jit._argument_type(dispatcher, array) == dispatcher.typeof_pyval(array)  # (remembered, the same)
+    for value in (3, 2.5, True, 2**63):
+        assert jit._argument_type(dispatcher, value) == dispatcher.typeof_pyval(value)
+
+
+def test_entry_point_finds_the_code_the_dispatcher_runs():
+    dispatcher = numba.njit(lambda a, n: a.shape[0] + n)
+    kinds = _array_kinds()
+    for array in kinds:
+        dispatcher(array, 1)
+    for array in kinds:
+        call = jit.entry_point(dispatcher, (array, 1))
+        assert call is not dispatcher and call(array, 1) == array.shape[0] + 1
+    assert jit.entry_point(dispatcher, (np.zeros(3, dtype=np.complex64), 1)) is dispatcher  # (never compiled for)
