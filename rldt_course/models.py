@@ -755,10 +755,11 @@ def _updated_csr(indptr, indices, data, rows, columns, probabilities, n_entries,
     done = 0  # rows before this one are in place
     for t in range(n_changed + 1):
         row = rows[t] if t < n_changed else n_rows
-        # The unchanged rows done .. row - 1, in one block.
-        start, stop = indptr[done], indptr[row]
-        new_indices[start + shift:stop + shift] = indices[start:stop]
-        new_data[start + shift:stop + shift] = data[start:stop]
+        # The unchanged rows done .. row - 1, in one block.  (Entry by entry: a slice is a view, counted (a
+        # reference taken and dropped) each time it is made, four times a changed row.)
+        for j in range(indptr[done], indptr[row]):
+            new_indices[j + shift] = indices[j]
+            new_data[j + shift] = data[j]
         for r in range(done + 1, row + 1):
             new_indptr[r] = indptr[r] + shift
         if t == n_changed:

@@ -531,8 +531,9 @@ def add_experience_viewed(tree, statistics, root, index, n_outcomes):  # pragma:
     and its statistics (``tree_group``), or the tuples ``add_experience`` makes of its arguments."""
     walk, leaf = _walk_and_count_path(tree, statistics, root, index, n_outcomes)
     depth = walk.shape[1]
+    gain = tree.gain  # (read once: a field read in the loop is counted at every node)
     for d in range(depth):
-        tree.gain[walk[0, d]] = walk[4, d]
+        gain[walk[0, d]] = walk[4, d]
     # The leaf (if a split above it is regrown, the leaf goes with its subtree: its counts do not matter).
     tree.leaf_of[index] = leaf
     number = tree.leaf_number[leaf]
@@ -588,15 +589,17 @@ def _first_changed_split(tree, statistics, walk, first, n_outcomes):  # pragma: 
     threshold = np.empty(1, dtype=np.float64)
     counts = np.empty((2, 1, n_outcomes), dtype=np.int64)
     scratch = np.empty(2 * n_rows + n_outcomes, dtype=np.int64)
+    # The fields, and the scratch's parts, read once (each read or view in the loop would be counted at every node).
+    tables, block, xlogx, min_gain = statistics.tables, statistics.block, statistics.xlogx, statistics.min_gain
+    yes, totals, gains_scratch, cumulative_scratch = counts[0], counts[1], scratch[:2 * n_rows], scratch[2 * n_rows:]
     for d in range(first, walk.shape[1]):
         if walk[5, d]:
             continue
         node = walk[0, d]
         slot[0], size[0] = walk[3, d], walk[2, d]
-        threshold[0] = max(float(TIE_TOLERANCE), statistics.min_gain * size[0] * FIXED_POINT_SCALE)
-        _best_splits_kernel(statistics.tables, slot, n_outcomes, size, order, statistics.block, statistics.xlogx,
-                            threshold, found, position, numeric, gain, margin, counts[0], counts[1],
-                            scratch[:2 * n_rows], scratch[2 * n_rows:])
+        threshold[0] = max(float(TIE_TOLERANCE), min_gain * size[0] * FIXED_POINT_SCALE)
+        _best_splits_kernel(tables, slot, n_outcomes, size, order, block, xlogx, threshold, found, position, numeric,
+                            gain, margin, yes, totals, gains_scratch, cumulative_scratch)
         row_of_value = order[position[0]]
         if not (found[0] and statistics.feature_of_row[row_of_value] == tree.feature[node]
                 and statistics.value_of_row[row_of_value] == tree.value[node] and numeric[0] == tree.numeric[node]):
