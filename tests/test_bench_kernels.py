@@ -1,0 +1,88 @@
+"""The kernel-by-kernel profile (benchmarks/bench_kernels.py): numba's code named for perf, and the report summed."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/ is not part of the package
+from benchmarks import bench_kernels  # noqa: E402
+
+
+def test_the_functions_of_numbas_object_code_are_read_with_their_sizes():
+    @numba.njit  # (compiled here, not loaded from a cache: numba keeps its object code)
+    def doubled(values):
+        return values * 2.0
+
+    doubled(np.ones(3))
+    library = next(iter(doubled.overloads.values())).library
+    functions = dict(bench_kernels.elf_functions(library._get_compiled_object()))
+    named = [symbol for symbol in functions if "doubled" in symbol]
+    assert named and all(functions[symbol] > 0 for symbol in named)
+    with pytest.raises(ValueError, match="ELF"):
+        bench_kernels.elf_functions(b"not an object")
+
+
+def test_numbas_names_are_made_readable():
+    mangled = "_ZN11rldt_course10tree_group15_add_transitionB4v139B40c8tJTIeFIjxB2IKSgI4CrvQClQZ6FcpCShpgEU0AEN5numba5"
+    assert bench_kernels.readable_name(mangled) == "rldt_course.tree_group._add_transition"
+    assert bench_kernels.readable_name("NRT_incref") == "NRT_incref"
+
+
+@pytest.mark.slow
+def test_the_perf_map_names_the_kernels_of_a_step(tmp_path):
+    # In a process of its own: the kernels are loaded (from the cache) after the log of their objects starts.
+    script = (
+        "import sys; from pathlib import Path; sys.path.insert(0, sys.argv[2])\n"
+        "from benchmarks import bench_kernels as b\n"
+        "log = b._ObjectCodeLog()\n"
+        "from rldt_course.agents import RLDT\n"
+        "from rldt_course.experiments import run_trial\n"
+        "run_trial(RLDT, b.ENV_ID, trial=0, n_episodes=40, env_kwargs=b.ENV_KWARGS)\n"
+        "log.close()\n"
+        "b.write_perf_map(b.perf_map_entries(log), Path(sys.argv[1]))\n"
+    )
+    path = tmp_path / "perf.map"
+    subprocess.run([sys.executable, "-c", script, str(path), str(bench_kernels.ROOT)], check=True, timeout=600)
+    rows = [line.split(" ", 2) for line in path.read_text().splitlines()]
+    names = {name for _, _, name in rows}
+    for kernel in ("rldt_course.tree_group._add_transition", "rldt_course.planning._resumed_sweeps",
+                   "rldt_course.agents.compiled_act._check_and_plan", "NRT_incref", "NRT_decref"):
+        assert kernel in names
+    spans = sorted((int(address, 16), int(size, 16)) for address, size, _ in rows)
+    assert all(size > 0 for _, size in spans)
+    assert all(start + size <= following for (start, size), (following, _) in zip(spans, spans[1:]))  # no overlap
+
+
+def test_the_report_is_summed_by_part():
+    report = "\n".join([
+        "# Overhead  Shared Object  Symbol",
+        "    20.00%  [JIT] tid 7    [.] rldt_course.planning._resumed_sweeps      -      -",
+        "     5.00%  [JIT] tid 7    [.] NRT_incref                                -      -",
+        "     3.00%  [JIT] tid 7    [.] NRT_decref                                -      -",
+        "     2.00%  [JIT] tid 7    [.] 0x00007f0000000010                        -      -",
+        "    30.00%  libpython3.11.so.1.0  [.] _PyEval_EvalFrameDefault          -      -",
+        "     1.50%  libpython3.11.so.1.0  [.] _Py_dict_lookup                   -      -",
+        "     4.00%  libc.so.6      [.] malloc                                    -      -",
+        "     1.00%  [kernel.kallsyms]  [k] do_user_addr_fault                   -      -",
+        "     0.50%  _multiarray_umath.cpython-311-x86_64-linux-gnu.so  [.] PyArray_NewFromDescr  -  -",
+    ])
+    parts = bench_kernels.parts_of_report(report)
+    assert parts["rldt_course.planning._resumed_sweeps"] == pytest.approx(20.0)
+    assert parts["numba's reference counting (NRT_incref, NRT_decref)"] == pytest.approx(8.0)
+    assert parts["other compiled code (numba's runtime, typed lists)"] == pytest.approx(2.0)
+    assert parts["the Python interpreter"] == pytest.approx(31.5)
+    assert parts["the C library (malloc, memcpy)"] == pytest.approx(4.0)
+    assert parts["the operating system"] == pytest.approx(1.0)
+    assert parts["numpy"] == pytest.approx(0.5)
+
+
+def test_without_perf_it_says_why_and_profiles_nothing(monkeypatch, capsys):
+    monkeypatch.setattr(bench_kernels.shutil, "which", lambda name: None)
+    bench_kernels.main([])
+    assert "perf is not installed; nothing profiled" in capsys.readouterr().out
