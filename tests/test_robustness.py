@@ -292,13 +292,16 @@ def test_ctrl_c_says_how_many_trials_were_kept_and_how_to_resume(tmp_path, monke
 
 @pytest.mark.slow
 def test_ctrl_c_of_a_real_run_prints_the_message_without_a_traceback(tmp_path):
-    process = subprocess.Popen([sys.executable, "-m", "rldt_course", "reproduce", "--env", "gridworld", "--trials", "30",
-                                "--out", str(tmp_path), "--jobs", "2", "--no-progress"],
+    # Far more trials than are run before the interrupt: once started, the gridworld's trials finish at about 80 a
+    # second, so a run of 30 trials a loaded machine could finish between the poll that saw two and the signal.
+    process = subprocess.Popen([sys.executable, "-m", "rldt_course", "reproduce", "--env", "gridworld", "--trials",
+                                "2000", "--out", str(tmp_path), "--jobs", "2", "--no-progress"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env={**os.environ, "PYTHONPATH": str(REPO)})
     deadline = time.monotonic() + 120
     while len(list(tmp_path.rglob("*-trial*.csv.check"))) < 2 and time.monotonic() < deadline:
         time.sleep(0.1)
+    assert process.poll() is None, "the run ended before it was interrupted: " + process.communicate()[1]
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
     match = re.search(r"interrupted: (\d+) trials kept; rerun the same command to resume", err)
