@@ -294,7 +294,12 @@ def test_ctrl_c_says_how_many_trials_were_kept_and_how_to_resume(tmp_path, monke
 def test_ctrl_c_of_a_real_run_prints_the_message_without_a_traceback(tmp_path):
     # Far more trials than are run before the interrupt: once started, the gridworld's trials finish at about 80 a
     # second, so a run of 30 trials a loaded machine could finish between the poll that saw two and the signal.
-    process = subprocess.Popen([sys.executable, "-m", "rldt_course", "reproduce", "--env", "gridworld", "--trials",
+    # A user's Ctrl-C reaches a process whose SIGINT is at its default.  A test run started in the background by a
+    # shell without job control has SIGINT ignored, which a child inherits (and Python then keeps ignoring it): the
+    # child puts Python's handler back before it runs the command.
+    launcher = ("import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                "runpy.run_module('rldt_course', run_name='__main__', alter_sys=True)")
+    process = subprocess.Popen([sys.executable, "-c", launcher, "reproduce", "--env", "gridworld", "--trials",
                                 "2000", "--out", str(tmp_path), "--jobs", "2", "--no-progress"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env={**os.environ, "PYTHONPATH": str(REPO)})
