@@ -29,8 +29,10 @@ from rldt_course.tree_engine import mean_of_row, mean_outcomes
 from rldt_course.tree_group import TreeGroup
 from rldt_course.trees import C45Tree
 
+_FLOAT64 = np.dtype(np.float64)
 
-@dataclass
+
+@dataclass(slots=True)  # (slots: made at every rebuild of the model, in half the time)
 class ModelArrays:
     """A model in the form value iteration takes.
 
@@ -528,11 +530,10 @@ class TreeModel:
                 # predict_mean_many computes it): only the rows whose distribution changed can differ.
                 if not changed.size:
                     return old, None
-                rows, row_means = _changed_means(probabilities, outcomes.astype(np.float64), changed, old)
+                values = outcomes if outcomes.dtype == _FLOAT64 else outcomes.astype(np.float64)
+                rows, means = _changed_means(probabilities, values, changed, old)
                 if not rows.size:
                     return old, None
-                means = old.copy()
-                means[rows] = row_means
                 return means, rows
             means = mean_outcomes(probabilities, outcomes.astype(np.float64))
         else:
@@ -547,18 +548,24 @@ class TreeModel:
 
 @njit
 def _changed_means(probabilities, values, rows, old):  # pragma: no cover
-    """Of ``rows``, those whose mean outcome (``tree_engine.mean_outcomes``) differs from ``old``, and their means."""
+    """Of ``rows``, those whose mean outcome (``tree_engine.mean_outcomes``) differs from ``old``, and the means of
+    every row: a copy of ``old`` with those rows' new means (``old`` itself where none differs)."""
     differ = np.empty(rows.shape[0], dtype=np.int64)
-    means = np.empty(rows.shape[0])
+    new_means = np.empty(rows.shape[0])
     n = 0
     for i in range(rows.shape[0]):
         row = rows[i]
         total = mean_of_row(probabilities, row, values)
         if total != old[row]:
             differ[n] = row
-            means[n] = total
+            new_means[n] = total
             n += 1
-    return differ[:n], means[:n]
+    if n == 0:
+        return differ[:0], old
+    means = old.copy()
+    for i in range(n):
+        means[differ[i]] = new_means[i]
+    return differ[:n], means
 
 
 # Rows of eq. 3 with at most this many (change_1, ..., change_n) combinations are built compiled.  Up

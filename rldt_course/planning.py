@@ -328,8 +328,8 @@ class ResumedValueIteration:
         # Handed out read-only, so that the next solve may take it as the warm start without comparing it with its
         # own Q (a pass over two arrays that the rest of a step has pushed out of the caches): the sweeps read it
         # through the view made first, which stays writeable.
-        rows = q.reshape(-1)
-        q.flags.writeable = False
+        rows = q.ravel()  # (a view: q is C-ordered)
+        q.setflags(write=False)  # (setflags: the flags object's attribute costs three times as much)
         self.returned, self.returned_rows = q, rows
         if rewards_rows is not self._rewards_rows:  # kept if it reads the rewards' memory (not a converted copy)
             self._rewards_rows = rewards_rows if np.may_share_memory(rewards_rows, rewards) else None
