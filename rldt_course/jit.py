@@ -79,7 +79,8 @@ numba.config.CACHE_DIR = _cache_folder()
 njit = functools.partial(numba.njit, cache=True, nogil=True)
 # For kernels that allocate nothing (views of their arguments are fine: the caller holds those arrays): compiled
 # without numba's reference counting (``_nrt=False``), which takes and drops a count on each array argument at
-# every call.
+# every call (made for an array numpy allocated: some 40 ns an argument).  The kernels they call are compiled
+# with the same flag, so they must allocate nothing either: numba refuses to compile one that does.
 leaf_njit = functools.partial(numba.njit, cache=True, nogil=True, _nrt=False)
 
 

@@ -23,7 +23,7 @@ from itertools import compress
 import numpy as np
 import scipy.sparse as sparse
 
-from rldt_course.jit import njit
+from rldt_course.jit import leaf_njit, njit
 from rldt_course.spaces import StateSpace
 from rldt_course.tree_engine import mean_of_row, mean_outcomes
 from rldt_course.tree_group import TreeGroup
@@ -247,6 +247,9 @@ class TreeModel:
         self._eq3_inputs: tuple | None = None
         self._pending = np.empty(n_rows, dtype=np.int64)  # scratch of _eq3_store: the rows it leaves
         self._pending_counts = np.empty(n_rows, dtype=np.int64)
+        # Scratch of _eq3_store: one row's combinations being made, (next state, probability) twice.
+        self._eq3_columns = np.empty((2, _EQ3_ROW_CAPACITY), dtype=np.int64)
+        self._eq3_values = np.empty((2, _EQ3_ROW_CAPACITY))
         # The continuing transitions handed out last, as CSR arrays (never modified once handed out:
         # a changed model gets new arrays).  int32 indices where no row count can overflow them, as
         # scipy keeps them; a scipy matrix over such arrays neither scans nor copies them.
@@ -400,8 +403,8 @@ class TreeModel:
         new_data = np.empty(len(data))
         n_pending, in_place = _eq3_and_csr(
             rows, self._next_features, absolute, changes, offsets, probabilities, self._nvec, self._strides,
-            self._columns, self._probabilities, self._n_entries, self._pending, self._pending_counts, indptr,
-            indices, data, terminals, new_data)
+            self._columns, self._probabilities, self._n_entries, self._pending, self._pending_counts,
+            self._eq3_columns, self._eq3_values, indptr, indices, data, terminals, new_data)
         if n_pending:
             self._store_pending(rows, n_pending)
         if not in_place:  # rows pending, or rows with other next states: the general update
@@ -433,7 +436,7 @@ class TreeModel:
         changes, offsets, absolute, probabilities = self._eq3_arguments()
         n_pending = _eq3_store(rows, self._next_features, absolute, changes, offsets, probabilities, self._nvec,
                                self._strides, self._columns, self._probabilities, self._n_entries, self._pending,
-                               self._pending_counts)
+                               self._pending_counts, self._eq3_columns, self._eq3_values)
         if n_pending:
             self._store_pending(rows, n_pending)
 
@@ -453,7 +456,8 @@ class TreeModel:
             self._probabilities = _widened(self._probabilities, width)
         if small.size:
             _eq3_store(small, self._next_features, absolute, changes, offsets, probabilities, self._nvec,
-                       self._strides, self._columns, self._probabilities, self._n_entries, pending, pending_counts)
+                       self._strides, self._columns, self._probabilities, self._n_entries, pending, pending_counts,
+                       self._eq3_columns, self._eq3_values)
         if big.size:
             self._columns[big] = 0
             self._probabilities[big] = 0.0
@@ -577,7 +581,8 @@ _EQ3_ROW_CAPACITY = 16
 
 @njit
 def _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
-               out_probabilities, out_n_entries, pending, pending_counts):  # pragma: no cover
+               out_probabilities, out_n_entries, pending, pending_counts, column_scratch,
+               value_scratch):  # pragma: no cover
     """Eq. 3 for the state-actions ``rows``, stored in the model's padded rows; returns how many rows are pending.
 
     A row's entries (next state, probability) are sorted by next state, with zeros past them.
@@ -585,14 +590,13 @@ def _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, 
     moves x_i to x_i + change (to the change itself where ``absolute[i]``), kept inside the space.
     A row with more than ``_EQ3_ROW_CAPACITY`` combinations (``pending_counts`` -1) or more
     entries than the padded rows hold (``pending_counts`` its entries) is left as it was and its
-    position in ``rows`` put in ``pending``.
+    position in ``rows`` put in ``pending``.  ``column_scratch`` and ``value_scratch`` (2, ``_EQ3_ROW_CAPACITY``)
+    hold a row's combinations as they are made (it allocates nothing: ``_eq3_and_csr`` has no reference counting).
     """
     capacity = _EQ3_ROW_CAPACITY
     width = out_columns.shape[1]
-    columns = np.empty(capacity, dtype=np.int64)
-    values = np.empty(capacity)
-    new_columns = np.empty(capacity, dtype=np.int64)
-    new_values = np.empty(capacity)
+    columns, new_columns = column_scratch[0], column_scratch[1]
+    values, new_values = value_scratch[0], value_scratch[1]
     n_features = features.shape[1]
     n_pending = 0
     for t in range(rows.shape[0]):
@@ -670,10 +674,10 @@ def _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, 
     return n_pending
 
 
-@njit
+@leaf_njit  # (no reference counting: the count numba takes on each of its twenty arrays cost more than its work)
 def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
-                 out_probabilities, out_n_entries, pending, pending_counts, indptr, indices, data, terminals,
-                 new_data):  # pragma: no cover
+                 out_probabilities, out_n_entries, pending, pending_counts, column_scratch, value_scratch, indptr,
+                 indices, data, terminals, new_data):  # pragma: no cover
     """``_eq3_store``, then the continuing transitions' data with the same rows made again, in ``new_data``,
     where that keeps the layout: (rows pending, whether ``new_data`` is the new data).
 
@@ -683,7 +687,7 @@ def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec
     ``_updated_csr`` makes the arrays.
     """
     n_pending = _eq3_store(rows, features, absolute, changes, offsets, probabilities, nvec, strides, out_columns,
-                           out_probabilities, out_n_entries, pending, pending_counts)
+                           out_probabilities, out_n_entries, pending, pending_counts, column_scratch, value_scratch)
     if n_pending:
         return n_pending, False
     for t in range(rows.shape[0]):  # the same next states in every row made again?
@@ -697,7 +701,8 @@ def _eq3_and_csr(rows, features, absolute, changes, offsets, probabilities, nvec
                 at += 1
         if at != end:
             return 0, False
-    new_data[:] = data
+    for j in range(data.shape[0]):  # (a loop: a slice assignment may copy through a temporary, an allocation)
+        new_data[j] = data[j]
     for t in range(rows.shape[0]):  # as _updated_csr writes them
         row = rows[t]
         scale = 1.0 - terminals[row]

@@ -793,10 +793,12 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
         return max_iterations + 1
     n_dirty = 0
     if not warm:
-        q[:] = initial_q
+        for row in range(n_rows):  # (loops, not slice assignments: see _build_predecessor_index)
+            q[row] = initial_q[row]
         for s in range(n_states):
             values[s] = _best_action_value(q, s, n_actions)
-        kept_rewards[:] = rewards
+        for row in range(n_rows):
+            kept_rewards[row] = rewards[row]
         n_fixed = 0
         for row in range(n_rows):
             kept_fixed[row] = any_fixed and fixed[row]
@@ -912,7 +914,8 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
                     moved[n_moved] = s
                     n_moved += 1
         if done:
-            pending[:n_moved] = moved[:n_moved]
+            for i in range(n_moved):
+                pending[i] = moved[i]
             counters[_N_PENDING] = n_moved
             counters[_SOLVED] = 1
             # (Copied in a loop: numba compiles the slice assignment ``[:] = q`` to a copy that checks every
@@ -932,7 +935,8 @@ def _resumed_sweeps(indptr, indices, data, rewards, fixed, fixed_value, gamma, t
                 counters[_N_LIVE] = n_live
                 counters[_LIVE_STALE] = 0
             n_dirty = counters[_N_LIVE]
-            rows[:n_dirty] = live_rows[:n_dirty]
+            for i in range(n_dirty):
+                rows[i] = live_rows[i]
             continue
         n_dirty = 0
         counters[_STAMP] += 1
@@ -1003,7 +1007,11 @@ def _indexed(state, row, first, predecessors, head, link, extra_rows):  # pragma
 @njit
 def _build_predecessor_index(indptr, indices, first, predecessors, head):  # pragma: no cover  (compiled)
     """Index the predecessors of every state: ``predecessors[first[t] .. first[t + 1] - 1]`` the rows with
-    an entry for t, ascending (``predecessors`` at least as long as ``indices``); no additions (``head``)."""
+    an entry for t, ascending (``predecessors`` at least as long as ``indices``); no additions (``head``).
+
+    (Arrays are copied in loops here and in ``_resumed_sweeps``: numba compiles a slice assignment between
+    arrays that may overlap to a copy through a temporary, an allocation, which the reference-count-free
+    callers, ``compiled_act._check_and_plan``, cannot make.)"""
     n_states = first.shape[0] - 1
     n_rows = indptr.shape[0] - 1
     first[:] = 0
@@ -1011,7 +1019,8 @@ def _build_predecessor_index(indptr, indices, first, predecessors, head):  # pra
         first[indices[j] + 1] += 1
     for t in range(n_states):
         first[t + 1] += first[t]
-    head[:] = first[:-1]  # where each state's next predecessor goes
+    for t in range(n_states):  # where each state's next predecessor goes
+        head[t] = first[t]
     for row in range(n_rows):
         for j in range(indptr[row], indptr[row + 1]):
             t = indices[j]

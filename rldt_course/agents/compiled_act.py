@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import scipy.sparse as sparse
 
-from rldt_course.jit import entry_point, njit
+from rldt_course.jit import entry_point, leaf_njit, njit
 from rldt_course.planning import MAX_SWEEPS, _breadth_first, _resumed_sweeps
 
 if TYPE_CHECKING:
@@ -151,7 +151,9 @@ def _found_afresh(state: dict) -> dict:
 _NO_BONUS = np.zeros((0, 0), dtype=np.bool_)  # _check_and_plan's last bonus when there is none
 
 
-@njit
+# Both compiled without reference counting (leaf_njit): they and the kernels they call allocate nothing, and the
+# count numba takes on each of _check_and_plan's twenty-two arrays cost about 1 us a call.
+@leaf_njit
 def _check_and_plan(indptr, indices, data, rewards, state, threshold, visits, seen, visited, bonus, last_bonus,
                     model_changed, was_exploring, largest, optimism, gamma, relative_tolerance, max_iterations,
                     initial_q, changed, how, q_out, q_is_ours, kept, values, kept_fixed, kept_fixed_value, counters,
@@ -214,7 +216,7 @@ def _check_and_plan(indptr, indices, data, rewards, state, threshold, visits, se
     return exploring, sweeps, _untied_greedy(q_out.reshape(n_states * n_actions), state, n_actions)
 
 
-@njit
+@leaf_njit
 def _check_and_choose(indptr, indices, rewards, state, threshold, seen, visited, q):  # pragma: no cover  (compiled)
     """An exploiting act on the model last planned: CHECK-POLICY's search from ``state`` (as ``_check_and_plan``'s),
     then ``_EXPLORES`` if it explores now, else the greedy action on ``q`` (rows) where it has no tie (else -1)."""
