@@ -551,6 +551,36 @@ def test_rldt_values_are_read_only_and_changed_in_place_are_planned_from():
         np.testing.assert_array_equal(trace[2], traces[0][2])
 
 
+def test_rldt_values_a_caller_keeps_never_change_and_the_others_are_written_again():
+    # The compiled act writes its next solve into the array of the values it replaces when nothing else holds
+    # that array: values a caller kept (a notebook plotting agent.q_ over time) stay as they were, read-only.
+    env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+    keeping, letting_go = make(RLDT, env, seed=5), make(RLDT, env, seed=5)
+    kept, written_again = [], 0
+    for episode in range(40):
+        for learner in (keeping, letting_go):
+            observation, _ = env.reset(seed=episode)
+            while True:
+                last_id = id(learner.q_)  # (its id only: a name for it would hold it)
+                action = learner.act(observation)
+                if learner is keeping and (not kept or kept[-1][0] is not learner.q_):
+                    kept.append((learner.q_, learner.q_.copy()))
+                if learner is letting_go and id(learner.q_) != last_id:  # a solve: the last values' array kept?
+                    written_again += id(learner._compiled_act._next_q) == last_id
+                next_observation, reward, terminated, truncated, _ = env.step(action)
+                learner.observe(observation, action, reward, next_observation, terminated, truncated)
+                observation = next_observation
+                if terminated or truncated:
+                    break
+    assert keeping._plain_act_path() and len(kept) > 50 and written_again > 50
+    assert len({id(q) for q, _ in kept}) == len(kept)  # every solve wrote a new array: each one is still held
+    for q, values in kept:
+        assert not q.flags.writeable
+        np.testing.assert_array_equal(q, values)
+    np.testing.assert_array_equal(keeping.q_, letting_go.q_)  # the same values either way
+    assert keeping.mode_history_ == letting_go.mode_history_
+
+
 @pytest.mark.parametrize("dtype", [np.int64, pytest.param(np.int32, marks=pytest.mark.slow)])  # (int32: a compile)
 def test_rldt_visits_replaced_by_another_array_are_read_from_it(dtype):
     # The compiled act's code is kept for the agent's visits array; a new one (even of another integer type) is

@@ -22,6 +22,7 @@ paths on the same experiences and compare every action, mode and value.
 
 from __future__ import annotations
 
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -134,12 +135,29 @@ class CompiledAct:
                 optimistic = self._new_bonus if exploring else None
                 tolerance = relative_tolerance * max(1.0, agent._largest_reward(rewards, optimistic,
                                                                                agent.rmax / (1.0 - agent.gamma)))
+            last_q = agent.q_
             agent.q_ = planner.finish(transitions, rewards, agent.gamma, rewards_rows, q, sweeps, arrays.changed_rows,
                                      tolerance, MAX_SWEEPS)
-            self._next_q = np.empty(q.shape)
+            del initial  # (a view of last_q)
+            self._next_q = _spare(last_q, q.shape)
             agent._bonus = self._new_bonus.copy() if exploring else None
             agent._planned_arrays = arrays
         return exploring, action
+
+
+def _spare(last_q: Any, shape: tuple) -> np.ndarray:
+    """The array for the next solve's values: ``last_q``, the values the agent held until now, made writeable again
+    if nothing else holds it (nobody kept the old ``agent.q_``: only the caller's name, this argument and
+    ``getrefcount``'s refer to it); else a new one.  (A new array at every solve cost more than the solve's writes.)"""
+    if (type(last_q) is np.ndarray and sys.getrefcount(last_q) <= _ONLY_HERE and last_q.base is None
+            and last_q.shape == shape and last_q.dtype == _FLOAT64 and last_q.flags.c_contiguous):
+        last_q.setflags(write=True)
+        return last_q
+    return np.empty(shape)
+
+
+# sys.getrefcount in _spare of an array that nothing else holds: the caller's name, the argument, getrefcount's own
+_ONLY_HERE = 3
 
 
 def _found_afresh(state: dict) -> dict:
