@@ -188,6 +188,9 @@ def _child(trials: int, n_episodes: int) -> None:
     for trial in range(trials):
         steps += int(run_trial(RLDT, ENV_ID, trial=trial, n_episodes=n_episodes, env_kwargs=ENV_KWARGS)["steps"].sum())
     print(f"done {(time.process_time() - started) / steps * 1e6:.3f} {steps}", flush=True)
+    # Exit only once the profiler has stopped: the interpreter's shutdown (a full garbage collection, numba's and
+    # LLVM's teardown) would otherwise be sampled with the trials, a fifth of the samples, all charged to the step.
+    sys.stdin.readline()
 
 
 # --- the report ---------------------------------------------------------------------------------------------------
@@ -258,9 +261,11 @@ def main(argv: list[str] | None = None) -> None:
             child.stdin.write("go\n")
             child.stdin.flush()
             done = child.stdout.readline().split()
-            child.wait()
             recorder.send_signal(signal.SIGINT)
             _, errors = recorder.communicate()
+            child.stdin.write("stop\n")
+            child.stdin.flush()
+            child.wait()
             if len(done) != 3 or not data.exists():
                 raise RuntimeError(f"perf recorded nothing: {errors.strip()[-300:]}")
             report = subprocess.run(["perf", "report", "-i", str(data), "--no-children", "--sort", "dso,symbol",

@@ -86,3 +86,28 @@ def test_without_perf_it_says_why_and_profiles_nothing(monkeypatch, capsys):
     monkeypatch.setattr(bench_kernels.shutil, "which", lambda name: None)
     bench_kernels.main([])
     assert "perf is not installed; nothing profiled" in capsys.readouterr().out
+
+
+def test_the_profiled_process_exits_only_once_the_profiler_has_stopped(monkeypatch, capsys, tmp_path):
+    # Its shutdown (a full garbage collection, numba's and LLVM's teardown) is no part of the step: sampled with the
+    # trials, it took a fifth of the samples.  So after "done" it waits for a second line before it returns.
+    import pandas as pd
+
+    from rldt_course import experiments
+
+    events = []
+    monkeypatch.setattr(experiments, "run_trial", lambda *args, **kwargs: pd.DataFrame({"steps": [5, 5]}))
+    monkeypatch.setattr(bench_kernels, "write_perf_map", lambda entries, path: events.append("map"))
+    monkeypatch.setattr(bench_kernels, "perf_map_entries", lambda log: {})
+
+    class Lines:
+        def readline(self):
+            events.append(("read", capsys.readouterr().out))
+            return "line\n"
+
+    monkeypatch.setattr(sys, "stdin", Lines())
+    bench_kernels._child(trials=2, n_episodes=3)
+    assert events[0] == "map"
+    assert [event[0] for event in events[1:]] == ["read", "read"]
+    assert events[1][1] == "ready\n"  # the profiler attaches after the warm-up
+    assert events[2][1].startswith("done ") and events[2][1].split()[2] == "20"  # and stops before the exit
