@@ -135,8 +135,7 @@ def timed_parts() -> Iterator[_Timers]:
     patch(RLDT, "observe", timers.timed("observe", RLDT.observe))
     patch(models.TreeModel, "to_arrays", timers.timed("act: model rebuild (to_arrays)", models.TreeModel.to_arrays))
     routing = "act: model rebuild: kept routing, compiled"
-    patch(kept_routing, "_update", timers.timed(routing, kept_routing._update))
-    entry_points(kept_routing, {"_refresh": routing})
+    entry_points(kept_routing, {"_refresh": routing, "_update": routing})
     eq3 = "act: model rebuild: eq. 3, compiled"
     patch(models, "_eq3_and_csr", timers.timed(eq3, models._eq3_and_csr))
     patch(models, "_updated_csr", timers.timed(eq3, models._updated_csr))

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from rldt_course.jit import entry_point, njit
+from rldt_course.jit import entry_point, leaf_njit, njit
 
 _NO_NUMBERS = np.zeros(0, dtype=np.int64)  # no leaves (never written to)
 # Up to this many rows are sorted by insertion; more by flagging them and reading all flags in order.
@@ -71,17 +71,21 @@ class KeptRouting:
         self.one_leaf = np.zeros(1, dtype=np.int64)
         self.one_end = np.zeros(1, dtype=np.int64)
         self.one_top = np.zeros(1, dtype=np.int64)
-        # _refresh's compiled code for these arrays' types, called directly (jit.entry_point: the dispatcher's typing
-        # of its ten arrays cost about 1 us a call), and the leaf distributions it was last found fit for.
+        self.stack = np.empty((_STACK, 4), dtype=np.int64)  # scratch of _move_rows: subtrees still to split
+        # The compiled code of _refresh and _update for these arrays' types, called directly (jit.entry_point: the
+        # dispatcher's typing of their ten and twenty-one arrays cost about 1 and 2 us a call), and the tree's arrays
+        # it was last found fit for (the rest are this object's, of fixed types, or made by it).
         self._refresh_call: Any = None
         self._refresh_for: np.ndarray | None = None
+        self._update_call: Any = None
+        self._update_for: tuple = ()
 
     # The compiled code is this process's: a copy (or a pickle from before it was kept) finds its own.
     def __getstate__(self) -> dict:
-        return {**self.__dict__, "_refresh_call": None, "_refresh_for": None}
+        return {**self.__dict__, **_NOT_FOUND}
 
     def __setstate__(self, state: dict) -> None:
-        self.__dict__.update({**state, "_refresh_call": None, "_refresh_for": None})
+        self.__dict__.update({"stack": np.empty((_STACK, 4), dtype=np.int64), **state, **_NOT_FOUND})
 
     def _room_for_leaves(self, n_leaves: int) -> None:
         """Room in ``head`` for ``n_leaves`` leaves (new leaves hold no rows yet)."""
@@ -108,17 +112,25 @@ class KeptRouting:
             arguments = (compiled.leaf_probabilities, self.leaves, self.probabilities, self.head, self.link,
                          self.touched, self.marked, self.counts, self.sort_flags, changed)
             if arguments[0] is self._refresh_for:  # (the rest are this object's, of fixed types; changed too)
-                return self._refresh_call(*arguments)
-            changed_rows = _refresh(*arguments)
+                return self.touched[:self._refresh_call(*arguments)].copy()
+            n_changed = _refresh(*arguments)
             if _plain_probabilities(arguments[0]):
                 self._refresh_call, self._refresh_for = entry_point(_refresh, arguments), arguments[0]
-            return changed_rows
+            return self.touched[:n_changed].copy()
         if compiled.n_leaves > len(self.head):
             self._room_for_leaves(compiled.n_leaves)
-        return _update(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
-                       compiled.leaf_number, compiled.leaf_probabilities, self.X, self.leaves, self.probabilities,
-                       self.head, self.link, self.touched, self.marked, self.counts, self.moving, self.sort_flags,
-                       *self._spliced(splices), changed)
+        tree = (compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
+                compiled.leaf_number, compiled.leaf_probabilities)
+        arguments = (*tree, self.X, self.leaves, self.probabilities, self.head, self.link, self.touched, self.marked,
+                     self.counts, self.moving, self.stack, self.sort_flags, *self._spliced(splices), changed)
+        found = self._update_for
+        if (found and tree[0] is found[0] and tree[1] is found[1] and tree[2] is found[2] and tree[3] is found[3]
+                and tree[4] is found[4] and tree[5] is found[5] and tree[6] is found[6] and self.head is found[7]):
+            return self.touched[:self._update_call(*arguments)].copy()
+        n_changed = _update(*arguments)
+        if _plain_tree(tree) and _plain_probabilities(tree[6]):
+            self._update_call, self._update_for = entry_point(_update, arguments), (*tree, self.head)
+        return self.touched[:n_changed].copy()
 
     def reroute(self, splices: list[tuple[np.ndarray, int]]) -> None:
         """``update``'s routing of the rows in the splices' dead leaves alone, on the tree as it is; their
@@ -130,7 +142,7 @@ class KeptRouting:
             self._room_for_leaves(compiled.n_leaves)
         _move_rows(compiled.feature, compiled.low, compiled.high, compiled.children, compiled.is_leaf,
                    compiled.leaf_number, self.X, self.leaves, self.head, self.link, self.touched, self.marked,
-                   self.counts, self.moving, self.sort_flags, *self._spliced(splices))
+                   self.counts, self.moving, self.stack, self.sort_flags, *self._spliced(splices))
 
     def renumber(self, compiled: Any) -> None:
         """Go on in ``compiled``, the tree laid out again (``CompiledTree.rebuilt``): the same leaves under new
@@ -152,6 +164,19 @@ class KeptRouting:
             self.one_end[0], self.one_top[0] = len(dead), top
             return dead, self.one_end, self.one_top
         return _spliced(splices)
+
+
+# What a copy or a pickle of a KeptRouting finds afresh: the compiled code it calls.
+_NOT_FOUND = {"_refresh_call": None, "_refresh_for": None, "_update_call": None, "_update_for": ()}
+# The dtypes of a flattened tree's arrays that _update reads (tree_engine.CompiledTree makes them so).
+_TREE_DTYPES = (np.int64, np.float64, np.float64, np.int64, np.bool_, np.int64)
+
+
+def _plain_tree(arrays: tuple) -> bool:
+    """Whether a flattened tree's arrays (feature, low, high, children, is_leaf, leaf_number) are of the types
+    ``tree_engine.CompiledTree`` makes them: one dimension, C order, writeable, its dtypes."""
+    return all(type(array) is np.ndarray and array.dtype == dtype and array.ndim == 1 and array.flags.c_contiguous
+               and array.flags.writeable and array.flags.aligned for array, dtype in zip(arrays, _TREE_DTYPES))
 
 
 def _plain_probabilities(array: Any) -> bool:
@@ -190,15 +215,15 @@ def _touch(row, touched, marked, counts):  # pragma: no cover
 
 @njit
 def _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
-               moving, scratch, dead, ends, tops):  # pragma: no cover
+               moving, stack, scratch, dead, ends, tops):  # pragma: no cover
     """Route the rows in the splices' dead leaves (``dead[ends[j-1]:ends[j]]``) again from the new subtrees'
     roots ``tops``, in order, moving them to their new leaves' lists, and mark them touched.
 
     A splice's rows are split by each test of the new subtree in turn, all rows of a node at a time
     (``moving``: two rows of scratch, one row number per input each), rather than walked down
-    one by one: the tests of one node do not wait on each other.
+    one by one: the tests of one node do not wait on each other.  (``stack``: room for (node, begin, end, which
+    row of moving) of ``_STACK`` subtrees still to split.)
     """
-    stack = np.empty((_STACK, 4), dtype=np.int64)  # (node, begin, end, which row of moving) still to split
     begin = 0
     for j in range(tops.shape[0]):
         n_moving = 0
@@ -281,21 +306,25 @@ def _sort_rows(rows, n, scratch):  # pragma: no cover
             t += 1
 
 
-@njit
+# _update and _refresh allocate nothing, and are compiled without reference counting (leaf_njit): they take some
+# twenty and ten arrays, and the count numba takes on each cost about 40 ns an array at every call.
+@leaf_njit
 def _update(feature, low, high, children, is_leaf, leaf_number, leaf_probabilities, X, leaves, probabilities, head,
-            link, touched, marked, counts, moving, scratch, dead, ends, tops, changed_leaves):  # pragma: no cover
+            link, touched, marked, counts, moving, stack, scratch, dead, ends, tops,
+            changed_leaves):  # pragma: no cover
     """``KeptRouting.update`` compiled: move the rows of dead leaves, then ``_refresh``."""
     _move_rows(feature, low, high, children, is_leaf, leaf_number, X, leaves, head, link, touched, marked, counts,
-               moving, scratch, dead, ends, tops)
+               moving, stack, scratch, dead, ends, tops)
     return _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, marked, counts, scratch,
                     changed_leaves)
 
 
-@njit
+@leaf_njit
 def _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, marked, counts, scratch,
              changed_leaves):  # pragma: no cover
     """Mark the rows of ``changed_leaves``; every marked row takes its leaf's distribution (marks cleared).
-    Returns the rows where it differs from the one they had, ascending."""
+    Returns how many rows it differs in from the one they had: those rows, ascending, are ``touched[:that]``
+    (written over the rows read, each at or before where it was)."""
     for i in range(changed_leaves.shape[0]):
         row = head[changed_leaves[i]]
         while row >= 0:
@@ -304,7 +333,6 @@ def _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, mar
     n_touched = counts[0]
     counts[0] = 0
     _sort_rows(touched, n_touched, scratch)
-    changed = np.empty(n_touched, dtype=np.int64)
     n_changed = 0
     for t in range(n_touched):
         row = touched[t]
@@ -316,6 +344,6 @@ def _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, mar
             if probabilities[row, k] != value:
                 differs = True
             probabilities[row, k] = value
-        changed[n_changed] = row
+        touched[n_changed] = row
         n_changed += differs
-    return changed[:n_changed]
+    return n_changed
