@@ -10,6 +10,11 @@ then times ``--trials`` trials of ``run_trial`` (trial 0, ``ball_offset_mm=None`
 the fastest, CPU time per step.  A revision never run before compiles its kernels first, in a
 process of its own before the rounds (about a minute).
 
+How far to trust it: Q-learning against its own unchanged code read 0.98 over 8 rounds, so one
+comparison is good to about 2 %.  A change worth 2-3 % needs some 20 rounds to show, and the
+figures of several small changes, each measured against the one before, do not add up to the
+figure of all of them against the first: measure a series against its start as well.
+
 Run with ``python -m benchmarks.bench_compare`` (these sources against ``HEAD``), or
 ``--base <revision>``, ``--agent q-learning``, ``--rounds``, ``--trials``, ``--episodes``.
 """
