@@ -125,11 +125,11 @@ class KeptRouting:
                      self.counts, self.moving, self.stack, self.sort_flags, *self._spliced(splices), changed)
         found = self._update_for
         if (found and tree[0] is found[0] and tree[1] is found[1] and tree[2] is found[2] and tree[3] is found[3]
-                and tree[4] is found[4] and tree[5] is found[5] and tree[6] is found[6] and self.head is found[7]):
+                and tree[4] is found[4] and tree[5] is found[5] and tree[6] is found[6]):
             return self.touched[:self._update_call(*arguments)].copy()
         n_changed = _update(*arguments)
         if _plain_tree(tree) and _plain_probabilities(tree[6]):
-            self._update_call, self._update_for = entry_point(_update, arguments), (*tree, self.head)
+            self._update_call, self._update_for = entry_point(_update, arguments), tree
         return self.touched[:n_changed].copy()
 
     def reroute(self, splices: list[tuple[np.ndarray, int]]) -> None:
@@ -323,8 +323,8 @@ def _update(feature, low, high, children, is_leaf, leaf_number, leaf_probabiliti
 def _refresh(leaf_probabilities, leaves, probabilities, head, link, touched, marked, counts, scratch,
              changed_leaves):  # pragma: no cover
     """Mark the rows of ``changed_leaves``; every marked row takes its leaf's distribution (marks cleared).
-    Returns how many rows it differs in from the one they had: those rows, ascending, are ``touched[:that]``
-    (written over the rows read, each at or before where it was)."""
+    Returns the number of rows whose distribution differs from the one they had; those rows, ascending, are then
+    ``touched[:number]`` (each written at or before the place it was read from)."""
     for i in range(changed_leaves.shape[0]):
         row = head[changed_leaves[i]]
         while row >= 0:

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from rldt_course import kept_routing
 from rldt_course.kept_routing import KeptRouting, _sort_rows
 from rldt_course.tree_engine import CompiledTree
 from rldt_course.trees import C45Tree, Leaf, Split
@@ -59,14 +60,18 @@ def check_against_scratch(tree: C45Tree, queries: np.ndarray, previous: np.ndarr
 def test_the_kept_routing_is_a_fresh_routing_at_every_step(seed):
     X, Y, queries = random_stream(700 + seed, 400)
     tree = C45Tree()
-    previous, splices, kept = None, 0, 0
+    previous, splices, kept, direct = None, 0, 0, 0
     for x, y in zip(X, Y):
         tree.add(x, y)
         splices += len(tree._splices)
+        found = tree._routed._update_for if tree._routed is not None and tree._splices else None
         _, _, changed = tree._predict_all(queries)
         kept += changed is not None
+        # (An update after a splice on the same arrays as the last one runs the compiled code found for them.)
+        direct += found is not None and found is tree._routed._update_for and len(found) > 0
         previous = check_against_scratch(tree, queries, previous, changed)
     assert splices > 20 and kept > 300  # subtrees were replaced while the routing was kept
+    assert direct > 5 and tree._routed._update_call is not kept_routing._update
 
 
 @pytest.mark.parametrize("seed", range(4))
