@@ -172,18 +172,22 @@ _NOT_FOUND = {"_refresh_call": None, "_refresh_for": None, "_update_call": None,
 _TREE_DTYPES = (np.int64, np.float64, np.float64, np.int64, np.bool_, np.int64)
 
 
+def _plain(array: Any, dtype: type, ndim: int) -> bool:
+    """Whether ``array`` is of the one numba type the code found for it once is kept for: a numpy array of
+    ``dtype`` and ``ndim`` dimensions, C order, writeable and aligned (as ``tree_engine`` makes them)."""
+    return (type(array) is np.ndarray and array.dtype == dtype and array.ndim == ndim and array.flags.c_contiguous
+            and array.flags.writeable and array.flags.aligned)
+
+
 def _plain_tree(arrays: tuple) -> bool:
-    """Whether a flattened tree's arrays (feature, low, high, children, is_leaf, leaf_number) are of the types
-    ``tree_engine.CompiledTree`` makes them: one dimension, C order, writeable, its dtypes."""
-    return all(type(array) is np.ndarray and array.dtype == dtype and array.ndim == 1 and array.flags.c_contiguous
-               and array.flags.writeable and array.flags.aligned for array, dtype in zip(arrays, _TREE_DTYPES))
+    """Whether a flattened tree's arrays (feature, low, high, children, is_leaf, leaf_number) are ``_plain``, of
+    the dtypes ``tree_engine.CompiledTree`` gives them."""
+    return all(_plain(array, dtype, 1) for array, dtype in zip(arrays, _TREE_DTYPES))
 
 
 def _plain_probabilities(array: Any) -> bool:
-    """Whether leaf distributions are of the one type ``_refresh``'s code found once is kept for: float64 (n, k),
-    C order (as ``tree_engine`` makes them)."""
-    return (type(array) is np.ndarray and array.dtype == np.float64 and array.ndim == 2
-            and array.flags.c_contiguous and array.flags.writeable and array.flags.aligned)
+    """Whether leaf distributions are ``_plain``: float64 (n, k)."""
+    return _plain(array, np.float64, 2)
 
 
 def _spliced(splices: list[tuple[np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
