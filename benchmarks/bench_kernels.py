@@ -15,7 +15,19 @@ It needs ``perf`` and leave to profile one's own processes (``kernel.perf_event_
 2); without them it prints why and returns.  It reads numba's compiled objects through numba's
 internals (``numba.core.codegen``); where those differ (another numba version) it says so.
 
-Run with ``python -m benchmarks.bench_kernels`` (``--trials``, ``--episodes``, ``--top``).
+The timed trials are all trial 0 of experiment 2's workload, the trial the step ratio
+(``bench_experiments --ratio``) and ``bench_step_parts`` time; ``--varied`` times trials 0, 1, 2, ...
+instead.  The two differ: on trial 0 the planner is about a tenth of the step, on trials 1-3 about a
+fifth (timed with the calls' own clocks, 0.66-0.75 solves a step), which is what made this profile and
+``bench_step_parts`` seem to disagree on it.
+
+``--agent q-learning`` profiles Q-learning on the same workload instead: its interpreter share is mostly
+the environment's and the episode loop's, which RL-DT's step holds too, so the two profiles, run one after the
+other, tell how much of RL-DT's interpreter time is its own Python (issue 12's bound on what removing it could
+save).
+
+Run with ``python -m benchmarks.bench_kernels`` (``--agent``, ``--trials``, ``--varied``, ``--episodes``,
+``--top``).
 """
 
 from __future__ import annotations
@@ -38,6 +50,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
 ENV_KWARGS = {"ball_offset_mm": None}  # experiment 2: the ball anywhere
 _REFCOUNT = ("NRT_incref", "NRT_decref")
+AGENT_NAMES = ("rl-dt", "q-learning")
 _NRT_FUNCTIONS = (*_REFCOUNT, "NRT_MemInfo_data_fast", "nrt_atomic_add", "nrt_atomic_sub", "nrt_atomic_cas")
 
 
@@ -149,8 +162,11 @@ def perf_map_entries(log: _ObjectCodeLog) -> dict[int, tuple[int, str]]:
                 copies[starts[section] + offset] = (max(size, 1), readable_name(symbol))
     for address, entry in copies.items():
         entries.setdefault(address, entry)
-    runtime = nrt.rtsys.library
-    for name in _NRT_FUNCTIONS:
+    try:
+        runtime = nrt.rtsys.library
+    except RuntimeError:  # (numba's runtime never started: no compiled code ran, as in Q-learning's step)
+        runtime = None
+    for name in _NRT_FUNCTIONS if runtime is not None else ():
         address = runtime.get_pointer_to_function(name)
         if address:
             entries.setdefault(address, (0, name))
@@ -173,20 +189,22 @@ def write_perf_map(entries: dict[int, tuple[int, str]], path: Path) -> None:
 
 
 # --- the profiled process -----------------------------------------------------------------------------------------
-def _child(trials: int, n_episodes: int) -> None:
+def _child(trials: int, n_episodes: int, agent_name: str = "rl-dt", varied: bool = False) -> None:
     """Warm up, write the perf map, say so, wait for the profiler, run the timed trials, report their CPU."""
     log = _ObjectCodeLog()
-    from rldt_course.agents import RLDT
+    from rldt_course.agents import QLearning, RLDT
     from rldt_course.experiments import run_trial
 
-    run_trial(RLDT, ENV_ID, trial=1, n_episodes=n_episodes, env_kwargs=ENV_KWARGS)  # every kernel loaded
+    agent = {"rl-dt": RLDT, "q-learning": QLearning}[agent_name]
+    run_trial(agent, ENV_ID, trial=1, n_episodes=n_episodes, env_kwargs=ENV_KWARGS)  # every kernel loaded
     log.close()
     write_perf_map(perf_map_entries(log), Path(f"/tmp/perf-{os.getpid()}.map"))
     print("ready", flush=True)
     sys.stdin.readline()  # the profiler is attached
     started, steps = time.process_time(), 0
     for trial in range(trials):
-        steps += int(run_trial(RLDT, ENV_ID, trial=trial, n_episodes=n_episodes, env_kwargs=ENV_KWARGS)["steps"].sum())
+        frame = run_trial(agent, ENV_ID, trial=trial if varied else 0, n_episodes=n_episodes, env_kwargs=ENV_KWARGS)
+        steps += int(frame["steps"].sum())
     print(f"done {(time.process_time() - started) / steps * 1e6:.3f} {steps}", flush=True)
     # Exit only once the profiler has stopped: the interpreter's shutdown (a full garbage collection, numba's and
     # LLVM's teardown) would otherwise be sampled with the trials, a fifth of the samples, all charged to the step.
@@ -234,13 +252,15 @@ def _why_not() -> str | None:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=8, help="timed trials (trial 0, 1, ...)")
+    parser.add_argument("--agent", default="rl-dt", choices=AGENT_NAMES, help="the agent profiled")
+    parser.add_argument("--trials", type=int, default=8, help="timed trials (each trial 0, the ratio's workload)")
+    parser.add_argument("--varied", action="store_true", help="time trials 0, 1, 2, ... instead")
     parser.add_argument("--episodes", type=int, default=1500)
     parser.add_argument("--top", type=int, default=15, help="parts to print")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        _child(args.trials, args.episodes)
+        _child(args.trials, args.episodes, args.agent, args.varied)
         return
     reason = _why_not()
     if reason is not None:
@@ -248,9 +268,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     with tempfile.TemporaryDirectory() as folder:
         data = Path(folder) / "perf.data"
-        child = subprocess.Popen(
-            [sys.executable, "-m", "benchmarks.bench_kernels", "--child", "--trials", str(args.trials), "--episodes",
-             str(args.episodes)], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        command = [sys.executable, "-m", "benchmarks.bench_kernels", "--child", "--agent", args.agent, "--trials",
+                   str(args.trials), "--episodes", str(args.episodes), *(["--varied"] if args.varied else [])]
+        child = subprocess.Popen(command, cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         perf_map = Path(f"/tmp/perf-{child.pid}.map")
         try:
             if child.stdout.readline().strip() != "ready":
@@ -276,7 +296,9 @@ def main(argv: list[str] | None = None) -> None:
             perf_map.unlink(missing_ok=True)
     us_per_step, steps = float(done[1]), int(done[2])
     parts = parts_of_report(report)
-    print(f"RL-DT step on experiment 2's workload, {args.trials} trials, {steps} steps: {us_per_step:.2f} us CPU")
+    name = {"rl-dt": "RL-DT", "q-learning": "Q-learning"}[args.agent]  # (as AGENT_NAMES)
+    which = f"trials 0-{args.trials - 1}" if args.varied else f"trial 0, {args.trials} times"
+    print(f"{name} step on experiment 2's workload ({which}), {steps} steps: {us_per_step:.2f} us CPU")
     print(f"{'part':<72} {'share':>7} {'us a step':>10}")
     for part, share in parts.most_common(args.top):
         print(f"{part:<72} {share:6.2f}% {share / 100 * us_per_step:10.3f}")

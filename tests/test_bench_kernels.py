@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -111,3 +112,27 @@ def test_the_profiled_process_exits_only_once_the_profiler_has_stopped(monkeypat
     assert [event[0] for event in events[1:]] == ["read", "read"]
     assert events[1][1] == "ready\n"  # the profiler attaches after the warm-up
     assert events[2][1].startswith("done ") and events[2][1].split()[2] == "20"  # and stops before the exit
+
+
+def test_the_profiled_process_runs_the_agent_and_the_trials_asked_for(monkeypatch):
+    # --agent q-learning profiles Q-learning's step on the same workload: the share of the environment and the loop.
+    import pandas as pd
+
+    from rldt_course import experiments
+    from rldt_course.agents import QLearning, RLDT
+
+    runs = []
+    monkeypatch.setattr(experiments, "run_trial", lambda agent, *args, trial, **kwargs:
+                        runs.append((agent, trial)) or pd.DataFrame({"steps": [5]}))
+    monkeypatch.setattr(bench_kernels, "write_perf_map", lambda entries, path: None)
+    monkeypatch.setattr(bench_kernels, "perf_map_entries", lambda log: {})
+    monkeypatch.setattr(sys, "stdin", io.StringIO("go\nstop\n"))
+    bench_kernels._child(trials=2, n_episodes=3, agent_name="q-learning")
+    # The warm-up (trial 1), then the timed trials: trial 0 each time, the workload the step ratio times.
+    assert runs == [(QLearning, 1), (QLearning, 0), (QLearning, 0)]
+    runs.clear()
+    monkeypatch.setattr(sys, "stdin", io.StringIO("go\nstop\n"))
+    bench_kernels._child(trials=2, n_episodes=3, varied=True)
+    assert runs == [(RLDT, 1), (RLDT, 0), (RLDT, 1)]  # --varied: trials 0, 1, ...
+    with pytest.raises(SystemExit):
+        bench_kernels.main(["--agent", "sarsa"])
