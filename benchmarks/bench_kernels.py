@@ -22,9 +22,10 @@ fifth (timed with the calls' own clocks, 0.66-0.75 solves a step), which is what
 ``bench_step_parts`` seem to disagree on it.
 
 ``--agent q-learning`` profiles Q-learning on the same workload instead: its interpreter share is mostly
-the environment's and the episode loop's, which RL-DT's step holds too, so the two profiles, run one after the
-other, tell how much of RL-DT's interpreter time is its own Python (issue 12's bound on what removing it could
-save).
+the environment's and the episode loop's, which RL-DT's step holds too.  ``--agent both`` profiles RL-DT, then
+Q-learning, and bounds what RL-DT's own Python costs (``without_own_python``): its interpreter time less
+Q-learning's is at least that, so RL-DT's step with none of it left would be at most the rest, and reaching
+4x Q-learning's step (issue 12) with the compiled code as it is needs at least that share of it removed.
 
 Run with ``python -m benchmarks.bench_kernels`` (``--agent``, ``--trials``, ``--varied``, ``--episodes``,
 ``--top``).
@@ -250,26 +251,12 @@ def _why_not() -> str | None:
     return None
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--agent", default="rl-dt", choices=AGENT_NAMES, help="the agent profiled")
-    parser.add_argument("--trials", type=int, default=8, help="timed trials (each trial 0, the ratio's workload)")
-    parser.add_argument("--varied", action="store_true", help="time trials 0, 1, 2, ... instead")
-    parser.add_argument("--episodes", type=int, default=1500)
-    parser.add_argument("--top", type=int, default=15, help="parts to print")
-    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
-    if args.child:
-        _child(args.trials, args.episodes, args.agent, args.varied)
-        return
-    reason = _why_not()
-    if reason is not None:
-        print(f"bench_kernels: {reason}; nothing profiled")
-        return
+def profile(agent: str, trials: int, episodes: int, varied: bool = False) -> tuple[float, int, collections.Counter]:
+    """Profile ``agent``'s timed trials in a process of its own: (CPU us a step, steps, shares by part)."""
     with tempfile.TemporaryDirectory() as folder:
         data = Path(folder) / "perf.data"
-        command = [sys.executable, "-m", "benchmarks.bench_kernels", "--child", "--agent", args.agent, "--trials",
-                   str(args.trials), "--episodes", str(args.episodes), *(["--varied"] if args.varied else [])]
+        command = [sys.executable, "-m", "benchmarks.bench_kernels", "--child", "--agent", agent, "--trials",
+                   str(trials), "--episodes", str(episodes), *(["--varied"] if varied else [])]
         child = subprocess.Popen(command, cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         perf_map = Path(f"/tmp/perf-{child.pid}.map")
         try:
@@ -294,16 +281,70 @@ def main(argv: list[str] | None = None) -> None:
             if child.poll() is None:
                 child.kill()
             perf_map.unlink(missing_ok=True)
-    us_per_step, steps = float(done[1]), int(done[2])
-    parts = parts_of_report(report)
-    name = {"rl-dt": "RL-DT", "q-learning": "Q-learning"}[args.agent]  # (as AGENT_NAMES)
-    which = f"trials 0-{args.trials - 1}" if args.varied else f"trial 0, {args.trials} times"
+    return float(done[1]), int(done[2]), parts_of_report(report)
+
+
+INTERPRETER = "the Python interpreter"
+
+
+def without_own_python(rldt: tuple[float, collections.Counter], q_learning: tuple[float, collections.Counter]) -> dict:
+    """What RL-DT's step would be with none of its own Python left, at most, from the two agents' profiles
+    ((us a step, shares) each): its interpreter time less Q-learning's is at least its own Python, since
+    Q-learning's holds the environment's and the loop's (which RL-DT's holds too) and Q-learning's own."""
+    (rldt_step, rldt_parts), (q_step, q_parts) = rldt, q_learning
+    rldt_python = rldt_parts[INTERPRETER] / 100 * rldt_step
+    q_python = q_parts[INTERPRETER] / 100 * q_step
+    own = max(0.0, rldt_python - q_python)
+    return {"ratio": rldt_step / q_step, "own python at least": own, "step without it at most": rldt_step - own,
+            "ratio without it at most": (rldt_step - own) / q_step,
+            "share of its own python to remove for 4x": (rldt_step - 4 * q_step) / own if own else float("inf")}
+
+
+def _print_profile(agent: str, trials: int, varied: bool, us_per_step: float, steps: int,
+                   parts: collections.Counter, top: int) -> None:
+    name = {"rl-dt": "RL-DT", "q-learning": "Q-learning"}[agent]  # (as AGENT_NAMES)
+    which = f"trials 0-{trials - 1}" if varied else f"trial 0, {trials} times"
     print(f"{name} step on experiment 2's workload ({which}), {steps} steps: {us_per_step:.2f} us CPU")
     print(f"{'part':<72} {'share':>7} {'us a step':>10}")
-    for part, share in parts.most_common(args.top):
+    for part, share in parts.most_common(top):
         print(f"{part:<72} {share:6.2f}% {share / 100 * us_per_step:10.3f}")
     compiled = sum(share for part, share in parts.items() if part.startswith("rldt_course."))
     print(f"{'(our kernels together)':<72} {compiled:6.2f}% {compiled / 100 * us_per_step:10.3f}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--agent", default="rl-dt", choices=(*AGENT_NAMES, "both"),
+                        help="the agent profiled (both: RL-DT, then Q-learning, and what RL-DT's own Python costs)")
+    parser.add_argument("--trials", type=int, default=8, help="timed trials (each trial 0, the ratio's workload)")
+    parser.add_argument("--varied", action="store_true", help="time trials 0, 1, 2, ... instead")
+    parser.add_argument("--episodes", type=int, default=1500)
+    parser.add_argument("--top", type=int, default=15, help="parts to print")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        _child(args.trials, args.episodes, args.agent, args.varied)
+        return
+    reason = _why_not()
+    if reason is not None:
+        print(f"bench_kernels: {reason}; nothing profiled")
+        return
+    profiles = {}
+    for agent in AGENT_NAMES if args.agent == "both" else (args.agent,):
+        us_per_step, steps, parts = profile(agent, args.trials, args.episodes, args.varied)
+        _print_profile(agent, args.trials, args.varied, us_per_step, steps, parts, args.top)
+        profiles[agent] = us_per_step, parts
+        print()
+    if args.agent == "both":
+        bound = without_own_python(profiles["rl-dt"], profiles["q-learning"])
+        print(f"{'RL-DT / Q-learning CPU a step':<72} {bound['ratio']:8.2f}x")
+        own = "RL-DT's own Python: its interpreter time less Q-learning's (at least)"
+        print(f"{own:<72} "
+              f"{bound['own python at least']:8.2f} us")
+        print(f"{'RL-DT step with none of it left (at most)':<72} {bound['step without it at most']:8.2f} us "
+              f"= {bound['ratio without it at most']:.2f}x Q-learning")
+        print(f"{'share of that Python to remove for 4x, with the compiled code as it is':<72} "
+              f"{100 * bound['share of its own python to remove for 4x']:7.0f} %")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import io
 import subprocess
 import sys
@@ -136,3 +137,21 @@ def test_the_profiled_process_runs_the_agent_and_the_trials_asked_for(monkeypatc
     assert runs == [(RLDT, 1), (RLDT, 0), (RLDT, 1)]  # --varied: trials 0, 1, ...
     with pytest.raises(SystemExit):
         bench_kernels.main(["--agent", "sarsa"])
+
+
+def test_the_bound_on_rl_dts_own_python():
+    # RL-DT's interpreter time less Q-learning's (which holds the environment's and the loop's) is at least RL-DT's
+    # own Python: 40 % of 60 us less 80 % of 12 us, 14.4 us.  Without it the step is at most 45.6 us, 3.8x; 4x
+    # (48 us) needs 12 of those 14.4 us removed.
+    rldt = 60.0, collections.Counter({bench_kernels.INTERPRETER: 40.0, "rldt_course.planning._resumed_sweeps": 20.0})
+    q_learning = 12.0, collections.Counter({bench_kernels.INTERPRETER: 80.0, "numpy": 10.0})
+    bound = bench_kernels.without_own_python(rldt, q_learning)
+    assert bound["ratio"] == pytest.approx(5.0)
+    assert bound["own python at least"] == pytest.approx(14.4)
+    assert bound["step without it at most"] == pytest.approx(45.6)
+    assert bound["ratio without it at most"] == pytest.approx(3.8)
+    assert bound["share of its own python to remove for 4x"] == pytest.approx(12.0 / 14.4)
+    # More interpreter time in Q-learning's step than in RL-DT's: nothing to bound, every bit of it is needed.
+    fast = 60.0, collections.Counter({bench_kernels.INTERPRETER: 5.0})
+    assert bench_kernels.without_own_python(fast, q_learning)["own python at least"] == 0.0
+    assert bench_kernels.without_own_python(fast, q_learning)["share of its own python to remove for 4x"] == float("inf")
