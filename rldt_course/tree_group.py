@@ -342,9 +342,10 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
 
     Then the growth ``C45Tree._updated`` starts where a tree's test changed (``REGROW``) or a leaf that may
     split saw a new distribution (``LEAF_CHANGED``): the regrowth of ``TreeStatistics.regrow``
-    (``_regrow_viewed``), its counts moved in the views.  ``results[t, 5:]`` say what it returned (``_NOT_REGROWN``
-    where none was made here), and the old subtree's leaf numbers are copied to ``dead_leaves``, the trees one
-    after the other (a tree whose leaves might not fit is left to ``C45Tree``).
+    (``_regrow_viewed``), its counts moved in the views.  ``results[t, 5:]`` say what it returned
+    (``_NOT_REGROWN`` where none was made here, whatever the call returns), and the old subtree's leaf numbers
+    are copied to ``dead_leaves``, the trees one after the other (a tree whose leaves might not fit is left to
+    ``C45Tree``).
 
     Returns which trees found more than ``LEAF_SAME``, bit t for tree t (0: every tree found it, the most
     common step), or -1 when a tree was left untouched (``NOT_ORDINARY``) or there are too many trees for the
@@ -360,7 +361,10 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
         outcomes[i] = outcome if -_EXACT <= outcome <= _EXACT else np.nan
     outcomes[n] = reward
     outcomes[n + 1] = 1.0 if terminated else 0.0
-    if _add_to_group(group, x, outcomes, np.empty(n + 1, dtype=np.int64), results, _EVERY_TREE):
+    every_same = _add_to_group(group, x, outcomes, np.empty(n + 1, dtype=np.int64), results, _EVERY_TREE)
+    for t in range(results.shape[0]):  # (none regrown yet: no row keeps the status of an earlier call)
+        results[t, 5] = _NOT_REGROWN
+    if every_same:
         return 0
     if results.shape[0] > 62:
         return -1
@@ -372,7 +376,6 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
             changed |= 1 << t
     at = 0
     for t in range(results.shape[0]):
-        results[t, 5] = _NOT_REGROWN
         found = results[t, 0]
         tree = group.trees[t]
         # (A tree without its table columns regrows the careful way; its leaves fit: at most all it numbered.)

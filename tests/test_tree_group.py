@@ -466,3 +466,25 @@ def test_a_regrowth_through_the_views_is_the_regrowth_without_them(seed, monkeyp
     assert calls["viewed"] > 50 and calls["one by one"] > 50  # (the trees alone regrew one by one)
     for tree in group.trees:
         _views_hold_the_arrays(tree)
+
+
+def test_the_result_rows_say_no_regrowth_unless_this_call_made_one():
+    """``results[t, 5]`` is the status of a regrowth the last compiled call made, ``_NOT_REGROWN`` otherwise: also
+    after a call where every tree saw a pure leaf's outcome again (it returns early), not the status left from an
+    earlier call's regrowth."""
+    group = TreeGroup([C45Tree() for _ in range(4)])
+    regrowths = quiet_after_regrowth = 0
+    last_regrew = False
+    for action, state, reward, next_state, end in _transitions(0, 600):
+        flags = group.add_transition(action, state, next_state, reward, end, True)
+        if flags is None:
+            group.add((action, *state), (*[b - a for a, b in zip(state, next_state)], reward, end))
+            continue
+        statuses = group._results[:, 5]
+        regrew = bool((statuses != tree_group._NOT_REGROWN).any())
+        if not any(flags):
+            assert not regrew  # nothing changed, nothing regrown: no status of an earlier call left
+            quiet_after_regrowth += last_regrew
+        regrowths += regrew
+        last_regrew = regrew
+    assert regrowths > 20 and quiet_after_regrowth > 0  # (the case that left a stale status happened)
