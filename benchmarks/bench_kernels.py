@@ -26,9 +26,11 @@ the environment's and the episode loop's, which RL-DT's step holds too.  ``--age
 Q-learning, and bounds what RL-DT's own Python costs (``without_own_python``): its interpreter time less
 Q-learning's is at least that, so RL-DT's step with none of it left would be at most the rest, and reaching
 4x Q-learning's step (issue 12) with the compiled code as it is needs at least that share of it removed.
+The two profiles alternate for ``--rounds`` rounds (the machine's speed drifts between them); the bound is
+given per round and as medians.
 
-Run with ``python -m benchmarks.bench_kernels`` (``--agent``, ``--trials``, ``--varied``, ``--episodes``,
-``--top``).
+Run with ``python -m benchmarks.bench_kernels`` (``--agent``, ``--trials``, ``--varied``, ``--rounds``,
+``--episodes``, ``--top``).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ import os
 import re
 import shutil
 import signal
+import statistics
 import struct
 import subprocess
 import sys
@@ -320,6 +323,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--varied", action="store_true", help="time trials 0, 1, 2, ... instead")
     parser.add_argument("--episodes", type=int, default=1500)
     parser.add_argument("--top", type=int, default=15, help="parts to print")
+    parser.add_argument("--rounds", type=int, default=3, help="with --agent both: pairs of profiles (medians)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
@@ -329,22 +333,35 @@ def main(argv: list[str] | None = None) -> None:
     if reason is not None:
         print(f"bench_kernels: {reason}; nothing profiled")
         return
-    profiles = {}
-    for agent in AGENT_NAMES if args.agent == "both" else (args.agent,):
-        us_per_step, steps, parts = profile(agent, args.trials, args.episodes, args.varied)
-        _print_profile(agent, args.trials, args.varied, us_per_step, steps, parts, args.top)
-        profiles[agent] = us_per_step, parts
-        print()
-    if args.agent == "both":
-        bound = without_own_python(profiles["rl-dt"], profiles["q-learning"])
-        print(f"{'RL-DT / Q-learning CPU a step':<72} {bound['ratio']:8.2f}x")
-        own = "RL-DT's own Python: its interpreter time less Q-learning's (at least)"
-        print(f"{own:<72} "
-              f"{bound['own python at least']:8.2f} us")
-        print(f"{'RL-DT step with none of it left (at most)':<72} {bound['step without it at most']:8.2f} us "
-              f"= {bound['ratio without it at most']:.2f}x Q-learning")
-        print(f"{'share of that Python to remove for 4x, with the compiled code as it is':<72} "
-              f"{100 * bound['share of its own python to remove for 4x']:7.0f} %")
+    if args.agent != "both":
+        us_per_step, steps, parts = profile(args.agent, args.trials, args.episodes, args.varied)
+        _print_profile(args.agent, args.trials, args.varied, us_per_step, steps, parts, args.top)
+        return
+    # The two agents in turn, round after round: a shared machine's speed drifts between two profiles run
+    # minutes apart, and the bound compares two of them.  Each round's bound, then their medians.
+    bounds = []
+    for round_ in range(args.rounds):
+        profiles = {}
+        for agent in AGENT_NAMES if round_ % 2 == 0 else AGENT_NAMES[::-1]:
+            us_per_step, steps, parts = profile(agent, args.trials, args.episodes, args.varied)
+            if round_ == 0:
+                _print_profile(agent, args.trials, args.varied, us_per_step, steps, parts, args.top)
+                print()
+            profiles[agent] = us_per_step, parts
+        bounds.append(without_own_python(profiles["rl-dt"], profiles["q-learning"]))
+        print(f"round {round_ + 1}: " + ", ".join(f"{key} {value:.2f}" for key, value in bounds[-1].items()),
+              flush=True)
+    median = {key: statistics.median(bound[key] for bound in bounds) for key in bounds[0]}
+    lines = [("RL-DT / Q-learning CPU a step", median["ratio"], "x"),
+             ("RL-DT's own Python: its interpreter time less Q-learning's (at least)", median["own python at least"],
+              "us"),
+             ("RL-DT's step with none of it left (at most)", median["step without it at most"], "us"),
+             ("  the same, as a multiple of Q-learning's step", median["ratio without it at most"], "x"),
+             ("share of that Python to remove for 4x, with the compiled code as it is",
+              100 * median["share of its own python to remove for 4x"], "%")]
+    print(f"medians of {args.rounds} rounds:")
+    for label, value, unit in lines:
+        print(f"{label:<72} {value:8.2f} {unit}")
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import io
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -155,3 +156,24 @@ def test_the_bound_on_rl_dts_own_python():
     fast = 60.0, collections.Counter({bench_kernels.INTERPRETER: 5.0})
     assert bench_kernels.without_own_python(fast, q_learning)["own python at least"] == 0.0
     assert bench_kernels.without_own_python(fast, q_learning)["share of its own python to remove for 4x"] == float("inf")
+
+
+def test_both_agents_are_profiled_in_turn_and_the_bounds_medians_printed(monkeypatch, capsys):
+    # The machine's speed drifts between two profiles: they alternate, RL-DT first in even rounds.
+    order = []
+    steps = {"rl-dt": [60.0, 90.0, 62.0], "q-learning": [12.0, 18.0, 12.0]}
+
+    def fake_profile(agent, trials, episodes, varied=False):
+        order.append(agent)
+        return steps[agent].pop(0), 100, collections.Counter({bench_kernels.INTERPRETER: 40.0 if agent == "rl-dt"
+                                                                 else 80.0})
+
+    monkeypatch.setattr(bench_kernels, "_why_not", lambda: None)
+    monkeypatch.setattr(bench_kernels, "profile", fake_profile)
+    bench_kernels.main(["--agent", "both", "--rounds", "3", "--trials", "1"])
+    assert order == ["rl-dt", "q-learning", "q-learning", "rl-dt", "rl-dt", "q-learning"]
+    out = capsys.readouterr().out
+    # Rounds: 60 / 12, 90 / 18 and 62 / 12; own Python at least 14.4, 21.6 and 15.2 us: the median 15.2.
+    assert "medians of 3 rounds" in out
+    assert re.search(r"RL-DT / Q-learning CPU a step\s+5\.00 x", out)
+    assert re.search(r"RL-DT's own Python.*\s15\.20 us", out)
