@@ -54,7 +54,9 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "rldt_course/PenaltyKickTable-v0"
 ENV_KWARGS = {"ball_offset_mm": None}  # experiment 2: the ball anywhere
 _REFCOUNT = ("NRT_incref", "NRT_decref")
-AGENT_NAMES = ("rl-dt", "q-learning")
+# The agents it profiles: --agent's name -> (the class in rldt_course.agents, the name it prints).
+AGENTS = {"rl-dt": ("RLDT", "RL-DT"), "q-learning": ("QLearning", "Q-learning")}
+AGENT_NAMES = tuple(AGENTS)
 _NRT_FUNCTIONS = (*_REFCOUNT, "NRT_MemInfo_data_fast", "nrt_atomic_add", "nrt_atomic_sub", "nrt_atomic_cas")
 
 
@@ -196,10 +198,10 @@ def write_perf_map(entries: dict[int, tuple[int, str]], path: Path) -> None:
 def _child(trials: int, n_episodes: int, agent_name: str = "rl-dt", varied: bool = False) -> None:
     """Warm up, write the perf map, say so, wait for the profiler, run the timed trials, report their CPU."""
     log = _ObjectCodeLog()
-    from rldt_course.agents import QLearning, RLDT
+    from rldt_course import agents
     from rldt_course.experiments import run_trial
 
-    agent = {"rl-dt": RLDT, "q-learning": QLearning}[agent_name]
+    agent = getattr(agents, AGENTS[agent_name][0])
     run_trial(agent, ENV_ID, trial=1, n_episodes=n_episodes, env_kwargs=ENV_KWARGS)  # every kernel loaded
     log.close()
     write_perf_map(perf_map_entries(log), Path(f"/tmp/perf-{os.getpid()}.map"))
@@ -305,7 +307,7 @@ def without_own_python(rldt: tuple[float, collections.Counter], q_learning: tupl
 
 def _print_profile(agent: str, trials: int, varied: bool, us_per_step: float, steps: int,
                    parts: collections.Counter, top: int) -> None:
-    name = {"rl-dt": "RL-DT", "q-learning": "Q-learning"}[agent]  # (as AGENT_NAMES)
+    name = AGENTS[agent][1]
     which = f"trials 0-{trials - 1}" if varied else f"trial 0, {trials} times"
     print(f"{name} step on experiment 2's workload ({which}), {steps} steps: {us_per_step:.2f} us CPU")
     print(f"{'part':<72} {'share':>7} {'us a step':>10}")
