@@ -308,7 +308,7 @@ def without_own_python(rldt: tuple[float, collections.Counter], q_learning: tupl
 def _print_profile(agent: str, trials: int, varied: bool, us_per_step: float, steps: int,
                    parts: collections.Counter, top: int) -> None:
     name = AGENTS[agent][1]
-    which = f"trials 0-{trials - 1}" if varied else f"trial 0, {trials} times"
+    which = f"trials 0-{trials - 1}" if varied else f"trial 0, {trials} time{'s' if trials != 1 else ''}"
     print(f"{name} step on experiment 2's workload ({which}), {steps} steps: {us_per_step:.2f} us CPU")
     print(f"{'part':<72} {'share':>7} {'us a step':>10}")
     for part, share in parts.most_common(top):
