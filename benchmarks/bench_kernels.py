@@ -25,7 +25,8 @@ fifth (timed with the calls' own clocks, 0.66-0.75 solves a step), which is what
 the environment's and the episode loop's, which RL-DT's step holds too.  ``--agent both`` profiles RL-DT, then
 Q-learning, and bounds what RL-DT's own Python costs (``without_own_python``): its interpreter time less
 Q-learning's is at least that, so RL-DT's step with none of it left would be at most the rest, and reaching
-4x Q-learning's step (issue 12) with the compiled code as it is needs at least that share of it removed.
+4x Q-learning's step (issue 12) with the compiled code as it is needs at least that share of it removed (0 where
+the step is within 4x already, as it can read in a phase where the machine slows Q-learning's step more).
 The two profiles alternate for ``--rounds`` rounds (the machine's speed drifts between them); the bound is
 given per round and as medians.
 
@@ -300,9 +301,14 @@ def without_own_python(rldt: tuple[float, collections.Counter], q_learning: tupl
     rldt_python = rldt_parts[INTERPRETER] / 100 * rldt_step
     q_python = q_parts[INTERPRETER] / 100 * q_step
     own = max(0.0, rldt_python - q_python)
+    over = rldt_step - 4 * q_step  # how far the step is above 4x Q-learning's (at or below it: nothing to remove)
+    if over <= 0.0:
+        to_remove = 0.0
+    else:
+        to_remove = over / own if own else float("inf")
     return {"ratio": rldt_step / q_step, "own python at least": own, "step without it at most": rldt_step - own,
             "ratio without it at most": (rldt_step - own) / q_step,
-            "share of its own python to remove for 4x": (rldt_step - 4 * q_step) / own if own else float("inf")}
+            "share of its own python to remove for 4x": to_remove}
 
 
 def _print_profile(agent: str, trials: int, varied: bool, us_per_step: float, steps: int,

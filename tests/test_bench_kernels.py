@@ -156,6 +156,15 @@ def test_the_bound_on_rl_dts_own_python():
     fast = 60.0, collections.Counter({bench_kernels.INTERPRETER: 5.0})
     assert bench_kernels.without_own_python(fast, q_learning)["own python at least"] == 0.0
     assert bench_kernels.without_own_python(fast, q_learning)["share of its own python to remove for 4x"] == float("inf")
+    # A step already within 4x (a slow phase of the machine, with Q-learning's step at 19 us): nothing to remove,
+    # not a negative share.
+    within = 45.0, collections.Counter({bench_kernels.INTERPRETER: 40.0})
+    slow_q = 19.0, collections.Counter({bench_kernels.INTERPRETER: 80.0})
+    assert bench_kernels.without_own_python(within, slow_q)["share of its own python to remove for 4x"] == 0.0
+    # The same step against a 10 us one (40 % of 45 us less 80 % of 10 us, 10 us of its own): 5 of them to remove.
+    fast_q = 10.0, collections.Counter({bench_kernels.INTERPRETER: 80.0})
+    assert bench_kernels.without_own_python(within, fast_q)["share of its own python to remove for 4x"] == \
+        pytest.approx(0.5)
 
 
 def test_both_agents_are_profiled_in_turn_and_the_bounds_medians_printed(monkeypatch, capsys):
