@@ -429,26 +429,37 @@ class _StatisticsArrays(NamedTuple):
 
 # The add itself is written once, on two objects holding the arrays (``tree``, ``statistics``): the compiled
 # views ``tree_group`` keeps, or the tuples ``walk_and_count`` and ``add_experience`` make of their arguments
-# (``_arrays``).
-# Each array is read where it is used: an array handed on from call to call is counted (a reference taken
-# and dropped) at every call it passes through, and this runs for every tree at every step.
-@njit
-def _walk_and_count_path(tree, statistics, root, index, n_outcomes):  # pragma: no cover
-    """The walk and the counting of ``walk_and_count_viewed``, without its search: (the walk's rows, the leaf)."""
-    inputs = statistics.inputs
-    column = statistics.outcome_column[index]
+# (``_arrays``).  Its work is in kernels compiled without reference counting (``leaf_njit``): every field read of
+# a view, and every view of an array, took and dropped a count (two atomic operations), some 85 of them per tree
+# at every add, about 3 us of RL-DT's step.  They allocate nothing: the walk's rows are made by their callers.
+@leaf_njit
+def path_depth(tree, x, root):  # pragma: no cover
+    """The number of splits on the path of input ``x`` (one row of inputs) from node ``root`` down to a leaf."""
     depth = 0
     node = root
     while not tree.is_leaf[node]:
-        value = inputs[index, tree.feature[node]]
+        value = x[tree.feature[node]]
         node = tree.children[2 * node + (1 if (value >= tree.low[node]) != (value > tree.high[node]) else 0)]
         depth += 1
-    # One array for the whole walk (rows: node, went true, size, slot, n * gain, certain); add_along_path
-    # takes its rows as the arrays it fills (one allocation, not one per row: this runs at every add).
-    walk = np.empty((6, depth), dtype=np.int64)
+    return depth
+
+
+@leaf_njit
+def _depth_of(tree, statistics, root, index):  # pragma: no cover
+    """``path_depth`` of experience ``index``."""
+    return path_depth(tree, statistics.inputs[index], root)
+
+
+@leaf_njit
+def _count_path(tree, statistics, root, index, n_outcomes, walk):  # pragma: no cover
+    """Walk experience ``index`` from ``root``, counting it at every split on the way (``add_along_path``): ``walk``
+    ((6, the path's depth), as ``path_depth`` gives it) gets one column per split (node, went true, size, slot,
+    n * gain, certain).  Returns the leaf reached."""
+    inputs = statistics.inputs
+    column = statistics.outcome_column[index]
     went_true, sizes, slots, gains, certain = walk[1], walk[2], walk[3], walk[4], walk[5]
     node = root
-    for d in range(depth):
+    for d in range(walk.shape[1]):
         value = inputs[index, tree.feature[node]]
         passes = (value >= tree.low[node]) != (value > tree.high[node])
         walk[0, d] = node
@@ -459,7 +470,15 @@ def _walk_and_count_path(tree, statistics, root, index, n_outcomes):  # pragma: 
         node = tree.children[2 * node + (1 if passes else 0)]
     add_along_path(statistics.tables, statistics.branch_counts, statistics.margins, slots, sizes, went_true,
                    statistics.rows[index], column, n_outcomes, statistics.xlogx, statistics.min_gain, gains, certain)
-    return walk, node
+    return node
+
+
+@njit
+def _walk_and_count_path(tree, statistics, root, index, n_outcomes):  # pragma: no cover
+    """The walk and the counting of ``walk_and_count_viewed``, without its search: (the walk's rows, the leaf)."""
+    # One array for the whole walk (one allocation, not one per row: this runs at every add).
+    walk = np.empty((6, _depth_of(tree, statistics, root, index)), dtype=np.int64)
+    return walk, _count_path(tree, statistics, root, index, n_outcomes, walk)
 
 
 @njit
@@ -529,11 +548,47 @@ REGROW = 3  # the best test of a split on the path changed: regrow its subtree
 def add_experience_viewed(tree, statistics, root, index, n_outcomes):  # pragma: no cover
     """``add_experience`` on the arrays of ``tree`` and ``statistics``: the compiled views of a flattened tree
     and its statistics (``tree_group``), or the tuples ``add_experience`` makes of its arguments."""
-    walk, leaf = _walk_and_count_path(tree, statistics, root, index, n_outcomes)
+    walk = np.empty((6, _depth_of(tree, statistics, root, index)), dtype=np.int64)
+    status, leaf, number, first_uncertain = count_experience(tree, statistics, root, index, n_outcomes, walk)
+    # The splits not proved to keep their test are searched again: the first whose best test is not its own
+    # is regrown.
+    changed = -1 if first_uncertain < 0 else _first_changed_split(tree, statistics, walk, first_uncertain, n_outcomes)
+    return what_was_found(walk, status, leaf, number, changed)
+
+
+@leaf_njit
+def count_experience(tree, statistics, root, index, n_outcomes, walk):  # pragma: no cover
+    """``add_experience_viewed`` up to its search, ``walk`` made for the path (``path_depth``): (what the leaf found,
+    ``LEAF_SAME``, ``LEAF_ONE_INPUT`` or ``LEAF_CHANGED``; the leaf; its number; the position in the walk of the
+    first split to search, -1 if none)."""
+    leaf = _count_path(tree, statistics, root, index, n_outcomes, walk)
+    status, number, first_uncertain = _count_at_leaf(tree, statistics, walk, leaf, index)
+    return status, leaf, number, first_uncertain
+
+
+@leaf_njit
+def what_was_found(walk, status, leaf, number, changed):  # pragma: no cover
+    """``add_experience``'s answer from the walk, what the leaf found (``status``), the leaf, its number and the
+    search's answer (``changed``: ``_first_changed_split``'s, -1 if nothing changed or nothing was searched)."""
+    if changed == 0:
+        return REGROW, walk[0, 0], -1, False, number
+    if changed > 0:
+        return REGROW, walk[0, changed], walk[0, changed - 1], walk[1, changed - 1] != 0, number
     depth = walk.shape[1]
-    gain = tree.gain  # (read once: a field read in the loop is counted at every node)
+    if depth == 0:
+        return status, leaf, -1, False, number
+    return status, leaf, walk[0, depth - 1], walk[1, depth - 1] != 0, number
+
+
+@leaf_njit
+def _count_at_leaf(tree, statistics, walk, leaf, index):  # pragma: no cover
+    """After ``_count_path``: each split's n * gain from the walk, and experience ``index`` at ``leaf`` (its
+    ``leaf_of``, whether the leaf's experiences still share one input, its outcome count and, when the leaf is not
+    pure, its distribution).  Returns (``LEAF_SAME``, ``LEAF_ONE_INPUT`` or ``LEAF_CHANGED``, the leaf's number,
+    the position in the walk of the first split not proved to keep its test, -1 if none)."""
+    depth = walk.shape[1]
     for d in range(depth):
-        gain[walk[0, d]] = walk[4, d]
+        tree.gain[walk[0, d]] = walk[4, d]
     # The leaf (if a split above it is regrown, the leaf goes with its subtree: its counts do not matter).
     tree.leaf_of[index] = leaf
     number = tree.leaf_number[leaf]
@@ -558,19 +613,10 @@ def add_experience_viewed(tree, statistics, root, index, n_outcomes):  # pragma:
         for k in range(counts.shape[0]):
             row[k] = counts[k] / total
         status = LEAF_ONE_INPUT if tree.one_input[leaf] else LEAF_CHANGED
-    # The splits not proved to keep their test are searched again: the first whose best test is not its own
-    # is regrown.
     for d in range(depth):
         if not walk[5, d]:
-            changed = _first_changed_split(tree, statistics, walk, d, n_outcomes)
-            if changed == 0:
-                return REGROW, walk[0, 0], -1, False, number
-            if changed > 0:
-                return REGROW, walk[0, changed], walk[0, changed - 1], walk[1, changed - 1] != 0, number
-            break
-    if depth == 0:
-        return status, leaf, -1, False, number
-    return status, leaf, walk[0, depth - 1], walk[1, depth - 1] != 0, number
+            return status, number, d
+    return status, number, -1
 
 
 @njit
@@ -1009,7 +1055,7 @@ def _store_grown_tables(tables, branch_counts, margins, slots, grown_tables, tru
     _store_branch_counts(branch_counts, margins, slots, true_counts, counts, split_of, margin)
 
 
-@njit
+@leaf_njit
 def _store_branch_counts(branch_counts, margins, slots, true_counts, counts, split_of, margin):  # pragma: no cover
     """The branch counts and margins of a grown subtree's splits, in their slots."""
     n_outcomes = true_counts.shape[1]
@@ -1093,7 +1139,7 @@ def _regrow_in_place(feature, low, high, children, is_leaf, leaf_number, node_sl
                          node_numeric, node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts,
                          leaf_of, n_nodes, n_leaves, perm, split_of, true_child, false_child, start, end, counts,
                          one_input, split_feature, split_numeric, split_value, split_above, split_gain, slots,
-                         table_column, reused)
+                         table_column, reused, np.empty(split_of.shape[0], dtype=np.int64))
     if parent >= 0:
         children[2 * parent + (1 if went_true else 0)] = n_nodes
     return REGROWN, n_nodes, n_dead, n_new, n_new_leaves, n_free, next_slot, leaves
@@ -1128,7 +1174,7 @@ def _regrow_viewed(statistics, tree, top, parent, went_true, added):  # pragma: 
     return result
 
 
-@njit
+@leaf_njit
 def _confirm_path(tainted, leaf, old_node, old_parent, old_size, node_slot, node_gain, leaf_number, leaf_counts,
                   leaf_one_input, tables, margins, added_rows, min_gain):  # pragma: no cover
     """Clear ``tainted`` (see ``_old_subtree``) from the bottom of the added experience's path (old subtree
@@ -1542,7 +1588,7 @@ class CompiledTree:
                              grown.members, grown.split_of, grown.true_child, grown.false_child, grown.start,
                              grown.end, grown.counts, grown.one_input, grown.feature, grown.numeric, grown.value,
                              np.nextafter(grown.value, math.inf), grown.gain, np.asarray(slots, dtype=np.int64),
-                             self.table_column, grown.reused)
+                             self.table_column, grown.reused, np.empty(len(grown.split_of), dtype=np.int64))
         if self._objects is not None:
             self._objects.extend([None] * n)
         self.n_nodes = first + n
@@ -1608,17 +1654,16 @@ def mean_of_row(probabilities, row, values):  # pragma: no cover
     return total
 
 
-@njit
+@leaf_njit  # (without reference counting: its thirty-five arrays were counted at every regrowth)
 def _append_grown_kernel(feature, low, high, children, is_leaf, leaf_number, slot, size, node_value, node_numeric,
                          node_gain, leaf_first, leaf_one_input, leaf_probabilities, leaf_counts, leaf_of, first,
                          first_leaf, members, split_of, true_child, false_child, start, end, counts, one_input,
                          split_feature, split_numeric, split_value, split_above, split_gain, split_slots,
-                         outcome_columns, reused):  # pragma: no cover
+                         outcome_columns, reused, number):  # pragma: no cover
     """Write the nodes of a grown subtree (``GrownSubtree``) as nodes ``first, first + 1, ...`` of the flattened
     tree, its leaves' counts and distributions ``count / total`` as leaves ``first_leaf, ...``, and which leaf
     holds each of its experiences (``CompiledTree._append_grown``).  A kept old node (``reused``) is not
-    written: its parent points to it where it is."""
-    number = np.empty(split_of.shape[0], dtype=np.int64)
+    written: its parent points to it where it is.  ``number``: scratch, one int per node of the subtree."""
     n_new = 0
     for i in range(split_of.shape[0]):
         if reused[i] >= 0:

@@ -16,10 +16,10 @@ tree, looking up its values, and handing some thirty arrays to the compiled
 * The call does, for each tree, what ``TreeStatistics.store`` and ``C45Tree.add`` do for an
   *ordinary* experience: one whose input values and outcome the tree has seen before and for
   which its buffers have room.  It writes the experience to the buffers, runs
-  ``add_experience`` on the two views themselves (``tree_engine.add_experience_viewed``, which
-  reads each array where it uses it) and counts the experience in the tree's own arrays; the tree's
-  growth (``C45Tree._regrow``) and the rest of ``add`` then follow in Python, as ``add`` itself does
-  them (``C45Tree._updated``).
+  ``add_experience`` on the two views themselves (the kernels of ``tree_engine.add_experience_viewed``,
+  compiled without numba's reference counting: see ``_register_view``) and counts the experience in
+  the tree's own arrays; the tree's growth (``C45Tree._regrow``) and the rest of ``add`` then follow
+  in Python, as ``add`` itself does them (``C45Tree._updated``).
 * A tree the experience is not ordinary for is left untouched.  For an input value new to it or a
   full buffer, the group makes room as ``C45Tree.add`` would first (``TreeStatistics.make_room``:
   new rows, bigger buffers; trees given the same rows share one layout) and the call adds it
@@ -47,12 +47,18 @@ from typing import Any
 
 import numpy as np
 from numba import types
-from numba.typed import List
+from numba.core import cgutils, imputils
+from numba.core.datamodel import default_manager, models
+from numba.core.extending import infer_getattr, lower_getattr_generic, lower_setattr_generic
+from numba.core.runtime.nrtdynmod import _meminfo_struct_type
+from numba.core.typing.templates import AttributeTemplate
 from numba.experimental import structref
+from numba.typed import List
 
-from rldt_course.jit import entry_point, njit
+from rldt_course.jit import entry_point, leaf_njit, njit
 from rldt_course.tree_engine import (LEAF_CHANGED, LEAF_SAME, NEEDS_ROOM, REGROW, CompiledTree, TreeStatistics, _Viewed,
-                                     _regrow_viewed, add_experience_viewed, plain_input)
+                                     _first_changed_split, _regrow_viewed, count_experience, path_depth, plain_input,
+                                     what_was_found)
 from rldt_course.trees import C45Tree
 
 __all__ = ["TreeGroup"]
@@ -81,7 +87,63 @@ class _ViewType(types.StructRef):
         return tuple((name, types.unliteral(kind)) for name, kind in fields)
 
 
-@structref.register
+def _register_view(view_type: type) -> type:
+    """``structref.register(view_type)``, but with fields that compiled code without reference counting may read.
+
+    numba's own reading of a structref's field asks for its runtime, so kernels compiled without it
+    (``leaf_njit``) could not take a view.  This one finds the fields as numba's does (the payload the
+    structref's memory block points to) and returns the field *borrowed* in such kernels: no count taken,
+    none dropped, safe while the view holds the array, which a kernel that only reads fields and writes
+    array elements never changes.  Where the runtime is on, it takes the count numba's reading takes.
+    Writing a field (the views' constructors) is as numba's: it needs the runtime.
+
+    Such kernels take views from compiled code only: handed one from Python, a kernel without the
+    runtime never drops the count the view's unboxing took, and the view (with its arrays) is never freed.
+    """
+    default_manager.register(view_type, models.StructRefModel)
+
+    @infer_getattr
+    class _Fields(AttributeTemplate):
+        key = view_type
+
+        def generic_resolve(self, typ, attr):
+            return typ.field_dict.get(attr)
+
+    @lower_getattr_generic(view_type)
+    def _read(context, builder, typ, value, attr):
+        field = getattr(_payload(context, builder, typ, value), attr)
+        return imputils.impl_ret_borrowed(context, builder, typ.field_dict[attr], field)
+
+    @lower_setattr_generic(view_type)
+    def _write(context, builder, signature, arguments, attr):
+        typ, value_type = signature.args
+        view, value = arguments
+        payload = _payload(context, builder, typ, view)
+        new = context.cast(builder, value, value_type, typ.field_dict[attr])
+        old = getattr(payload, attr)
+        context.nrt.incref(builder, value_type, new)
+        context.nrt.decref(builder, value_type, old)  # (after the incref: the new value may be the old one)
+        setattr(payload, attr, new)
+
+    return view_type
+
+
+def _payload(context, builder, typ, value):
+    """The fields of structref ``value`` (of type ``typ``): the payload its memory block's data pointer points to,
+    found as numba's runtime finds it (``NRT_MemInfo_data_fast``, on the memory block's layout numba defines)."""
+    meminfo = cgutils.create_struct_proxy(typ)(context, builder, value=value).meminfo
+    block = builder.bitcast(meminfo, _meminfo_struct_type.as_pointer())
+    data = builder.load(cgutils.gep(builder, block, 0, _MEMINFO_DATA))
+    payload_type = typ.get_data_type()
+    data = builder.bitcast(data, context.data_model_manager[payload_type].get_value_type().as_pointer())
+    return cgutils.create_struct_proxy(payload_type)(context, builder, ref=data)
+
+
+# The data pointer's place in numba's memory block (refcount, destructor, its argument, data, size).
+_MEMINFO_DATA = 3
+
+
+@_register_view
 class StatisticsViewType(_ViewType):
     """numba's type of a ``StatisticsView``."""
 
@@ -101,7 +163,7 @@ structref.define_constructor(StatisticsView, StatisticsViewType, list(_STATISTIC
 structref.define_boxing(StatisticsViewType, StatisticsView)
 
 
-@structref.register
+@_register_view
 class TreeViewType(_ViewType):
     """numba's type of a ``TreeView``."""
 
@@ -118,7 +180,7 @@ structref.define_constructor(TreeView, TreeViewType, list(_TREE_FIELDS))
 structref.define_boxing(TreeViewType, TreeView)
 
 
-@structref.register
+@_register_view
 class GroupViewType(_ViewType):
     """numba's type of a ``GroupView``."""
 
@@ -239,7 +301,7 @@ def tree_view(compiled: CompiledTree) -> TreeView | None:
 # --------------------------------------------------------------------------------------------
 # The compiled call
 # --------------------------------------------------------------------------------------------
-@njit
+@leaf_njit
 def _row_of_value(block, order, value_of_row, f, value):  # pragma: no cover
     """The table row of input ``f`` = ``value`` (-1: a value the tree has not seen), by bisection of the layout."""
     if f + 1 >= block.shape[0]:
@@ -267,7 +329,6 @@ def _add_to_group(group, x, outcomes, rows, results, only):  # pragma: no cover
     first when the tree was left untouched.  Each tree is checked fully before it is written to.
     Returns whether every tree found ``LEAF_SAME`` (the most common step: nothing else to do).
     """
-    d = rows.shape[0]
     every_statistics, every_tree = group.statistics, group.trees
     n_same = 0
     # The trees of a group mostly number their table rows alike (they see the same inputs in the same order), so
@@ -277,52 +338,20 @@ def _add_to_group(group, x, outcomes, rows, results, only):  # pragma: no cover
         if only.shape[0] and not only[t]:
             continue
         results[t, 0] = NOT_ORDINARY
-        # The fields the checks and the writes below use, read once per tree (this runs for every tree at every step).
         statistics = every_statistics[t]
         tree = every_tree[t]
-        index = statistics.count[0]
-        inputs, xlogx, outcome_values = statistics.inputs, statistics.xlogx, statistics.outcome_values
-        leaf_of, table_column = tree.leaf_of, tree.table_column
-        n_outcomes = outcome_values.shape[0]
-        # Room in the buffers, and no column missing in the flattened tree (store and add would make them).
-        if (inputs.shape[1] != d or index >= inputs.shape[0] or index + 1 >= xlogx.shape[0]
-                or index >= leaf_of.shape[0] or tree.n_columns != n_outcomes or table_column.shape[0] != n_outcomes):
+        index, rows_known, root, n_outcomes, depth = _stored(statistics, tree, x, outcomes[t], rows, rows_known)
+        if index < 0:
             continue
-        column = -1
-        for k in range(n_outcomes):
-            if outcome_values[k] == outcomes[t]:
-                column = k
-                break
-        if column < 0:  # a new outcome (or one to check the careful way)
-            continue
-        value_of_row, feature_of_row = statistics.value_of_row, statistics.feature_of_row
-        if rows_known:
-            for f in range(d):
-                row = rows[f]
-                if row >= value_of_row.shape[0] or feature_of_row[row] != f or value_of_row[row] != x[f]:
-                    rows_known = False
-                    break
-        if not rows_known:
-            order, block = statistics.order, statistics.block
-            rows_known = True
-            for f in range(d):
-                rows[f] = _row_of_value(block, order, value_of_row, f, x[f])
-                if rows[f] < 0:  # a new input value
-                    rows_known = False
-                    break
-            if not rows_known:
-                continue
-        # TreeStatistics.store's writes, then C45Tree.add's compiled bookkeeping.
-        input_rows, outcome_column = statistics.rows, statistics.outcome_column
-        for f in range(d):
-            inputs[index, f] = x[f]
-            input_rows[index, f] = rows[f]
-        outcome_column[index] = column
-        found, node, parent, went_true, leaf = add_experience_viewed(tree, statistics, tree.counters[1], index,
-                                                                     n_outcomes)
-        # The experience counted, in the tree's statistics and its flattened tree (their n_experiences).
-        statistics.count[0] = index + 1
-        tree.counters[0] = index + 1
+        # add_experience_viewed, its kernels called here (each compiled call with the runtime on counts its
+        # arguments, and this runs for every tree at every step).
+        walk = np.empty((6, depth), dtype=np.int64)
+        status, leaf, number, first_uncertain = count_experience(tree, statistics, root, index, n_outcomes, walk)
+        changed = -1
+        if first_uncertain >= 0:
+            changed = _first_changed_split(tree, statistics, walk, first_uncertain, n_outcomes)
+        found, node, parent, went_true, leaf = what_was_found(walk, status, leaf, number, changed)
+        _count_added(statistics, tree, index)
         results[t, 0] = found
         results[t, 1] = node
         results[t, 2] = parent
@@ -330,6 +359,60 @@ def _add_to_group(group, x, outcomes, rows, results, only):  # pragma: no cover
         results[t, 4] = leaf
         n_same += found == LEAF_SAME
     return n_same == results.shape[0]
+
+
+# The per-tree work of _add_to_group, compiled without reference counting (leaf_njit, on the views' fields read
+# as borrowed, see _register_view): the checks and writes read some twenty fields of the two views.
+@leaf_njit
+def _stored(statistics, tree, x, outcome, rows, rows_known):  # pragma: no cover
+    """``TreeStatistics.store``'s writes of input ``x`` with ``outcome`` if the experience is ordinary for the tree:
+    (its index, -1 if it is not, and nothing was written; whether ``rows`` holds ``x``'s table rows; the tree's root;
+    its number of outcomes; the depth of ``x``'s path, ``path_depth``)."""
+    d = rows.shape[0]
+    index = statistics.count[0]
+    inputs, xlogx, outcome_values = statistics.inputs, statistics.xlogx, statistics.outcome_values
+    leaf_of, table_column = tree.leaf_of, tree.table_column
+    n_outcomes = outcome_values.shape[0]
+    # Room in the buffers, and no column missing in the flattened tree (store and add would make them).
+    if (inputs.shape[1] != d or index >= inputs.shape[0] or index + 1 >= xlogx.shape[0]
+            or index >= leaf_of.shape[0] or tree.n_columns != n_outcomes or table_column.shape[0] != n_outcomes):
+        return -1, rows_known, -1, n_outcomes, 0
+    column = -1
+    for k in range(n_outcomes):
+        if outcome_values[k] == outcome:
+            column = k
+            break
+    if column < 0:  # a new outcome (or one to check the careful way)
+        return -1, rows_known, -1, n_outcomes, 0
+    value_of_row, feature_of_row = statistics.value_of_row, statistics.feature_of_row
+    if rows_known:
+        for f in range(d):
+            row = rows[f]
+            if row >= value_of_row.shape[0] or feature_of_row[row] != f or value_of_row[row] != x[f]:
+                rows_known = False
+                break
+    if not rows_known:
+        order, block = statistics.order, statistics.block
+        for f in range(d):
+            rows[f] = _row_of_value(block, order, value_of_row, f, x[f])
+            if rows[f] < 0:  # a new input value
+                return -1, False, -1, n_outcomes, 0
+        rows_known = True
+    # TreeStatistics.store's writes (then C45Tree.add's compiled bookkeeping, add_experience_viewed).
+    input_rows = statistics.rows
+    for f in range(d):
+        inputs[index, f] = x[f]
+        input_rows[index, f] = rows[f]
+    statistics.outcome_column[index] = column
+    root = tree.counters[1]
+    return index, rows_known, root, n_outcomes, path_depth(tree, x, root)
+
+
+@leaf_njit
+def _count_added(statistics, tree, index):  # pragma: no cover
+    """The experience ``index`` counted, in the tree's statistics and its flattened tree (their n_experiences)."""
+    statistics.count[0] = index + 1
+    tree.counters[0] = index + 1
 
 
 @njit

@@ -8,7 +8,7 @@ import pytest
 
 from benchmarks.experience_stream import load
 from rldt_course import tree_group
-from rldt_course.jit import njit
+from rldt_course.jit import leaf_njit, njit
 from rldt_course.models import TreeModel
 from rldt_course.spaces import StateSpace
 from rldt_course.tree_group import TreeGroup
@@ -488,3 +488,46 @@ def test_the_result_rows_say_no_regrowth_unless_this_call_made_one():
         regrowths += regrew
         last_regrew = regrew
     assert regrowths > 20 and quiet_after_regrowth > 0  # (the case that left a stale status happened)
+
+
+@leaf_njit
+def _read_without_counting(tree, statistics, node):  # compiled without numba's reference counting
+    tree.size[node] += 1  # (an element written through a field read)
+    return tree.feature[node], tree.size[node], statistics.inputs.shape[0], statistics.min_gain, tree.n_columns
+
+
+@njit
+def _read(tree, statistics, node, counting):
+    """The fields read with the reference counting on (``counting``), else by ``_read_without_counting``, called from
+    compiled code as the engine calls such kernels (a view handed to one from Python is never released)."""
+    if not counting:
+        return _read_without_counting(tree, statistics, node)
+    tree.size[node] += 1
+    return tree.feature[node], tree.size[node], statistics.inputs.shape[0], statistics.min_gain, tree.n_columns
+
+
+def test_kernels_with_and_without_reference_counting_read_the_views_fields_and_keep_their_counts():
+    """The views' fields read as borrowed where the runtime is off (``tree_group._register_view``), counted where it
+    is on: both read the arrays themselves, and once the views are gone the arrays are held by nothing else
+    (a count taken and not dropped would keep them; one dropped and not taken would free them early)."""
+    import gc
+    import sys
+
+    tree = C45Tree()
+    for i in range(30):
+        tree.add((i % 3, i % 5), i % 2)
+    compiled, statistics = tree._compiled, tree._statistics
+    sizes, inputs = compiled.size, statistics.inputs
+    before = sys.getrefcount(sizes), sys.getrefcount(inputs)
+    tree_view_, statistics_view_ = tree_group.tree_view(compiled), tree_group.statistics_view(statistics)
+    root = compiled.root
+    size = int(sizes[root])
+    for k in range(1000):
+        feature, new_size, n_rows, min_gain, n_columns = _read(tree_view_, statistics_view_, root, k % 2 == 1)
+        assert (feature, new_size, n_rows, min_gain, n_columns) == (
+            compiled.feature[root], size + k + 1, len(inputs), statistics.min_gain, len(compiled.outcomes))
+    assert sizes[root] == size + 1000  # (the very array: not a copy)
+    compiled._view = statistics._view = None
+    del tree_view_, statistics_view_
+    gc.collect()
+    assert (sys.getrefcount(sizes), sys.getrefcount(inputs)) == before
