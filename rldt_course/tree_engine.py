@@ -769,81 +769,22 @@ def _old_subtree(children, is_leaf, n_nodes, leaf_of, n_experiences, top, added)
 # --------------------------------------------------------------------------------------------
 # Growing a subtree, compiled
 # --------------------------------------------------------------------------------------------
-@njit
-def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block, row_feature, row_value,
-                 value_of_row, xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted,
-                 kept_tables, kept_slot, free, n_free, next_slot):  # pragma: no cover
-    """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``GrownSubtree``).
-
-    When it replaces an old subtree (``_old_subtree``; ``old_node`` empty: none), a node whose
-    experiences are exactly those of an old node that is not ``tainted`` is that node: the growth
-    of the same experiences is the same subtree (the tree is a function of its experiences), which
-    is there already, with its count tables (``kept_tables[kept_slot[node]]``).  Such a node is
-    not grown again; ``reused`` names it.
-
-    A regrowth (``kept_tables``: the statistics' tables) counts the splits' tables in the slots they will
-    have, the free ones (``free[:n_free]``, the last first) and then those from ``next_slot`` on (see
-    ``_regrow_in_place``), instead of copying them there afterwards; only the splits past the last slot (then
-    the arrays must make room and the regrowth is done again) have theirs in the returned ``tables``.
-    """
-    n = members.shape[0]
-    reusing = old_node.shape[0] > 0
-    n_kept = 0  # old nodes kept, with the subtrees under them
-    perm = members.copy()
-    scratch = np.empty(n, dtype=np.int64)
-    # The tests are read from the experiences' table rows (a row is one input's one value, ``value_of_row`` of
-    # the CandidateLayout), which the counting reads anyway, not from their inputs: the experiences of a subtree
-    # are scattered among all of them, and one array of them read again and again stays in the cache where two
-    # would not.
-    # Room for every node and split the growth can make (n experiences make at most 2n - 1 nodes, n - 1 splits),
-    # left uninitialized: each node's entries are written when it is made.  Arrays that could be replaced by
-    # bigger ones inside the loop would be counted (a reference taken and dropped) at every node, each of them.
-    capacity = 2 * n + 1
-    start = np.empty(capacity, dtype=np.int64)
-    end = np.empty(capacity, dtype=np.int64)
-    true_child = np.empty(capacity, dtype=np.int64)
-    false_child = np.empty(capacity, dtype=np.int64)
-    split_of = np.empty(capacity, dtype=np.int64)
-    parent_of = np.empty(capacity, dtype=np.int64)
-    one_input = np.empty(capacity, dtype=np.bool_)
-    counts = np.empty((capacity, n_outcomes), dtype=np.int64)
-    reused = np.empty(capacity, dtype=np.int64)
-    split_capacity = max(1, n)
-    n_slotted = 0  # the splits that count their table in its slot (none in a growth from scratch)
-    if kept_tables.shape[1] >= n_rows and kept_tables.shape[2] >= n_outcomes and kept_tables.shape[1] > 0:
-        n_slotted = n_free + max(0, kept_tables.shape[0] - next_slot)
-    # The tables of the splits with no slot: each is written before it is read.  (The one array the loop may
-    # replace by a bigger one: room for all of them could be megabytes, mostly unused.)
-    tables = np.empty((max(16, n // 2) if n_slotted == 0 else 1, n_rows, n_outcomes), dtype=np.int32)
-    feature = np.empty(split_capacity, dtype=np.int64)
-    numeric = np.empty(split_capacity, dtype=np.bool_)
-    value = np.empty(split_capacity, dtype=np.float64)
-    gain = np.empty(split_capacity, dtype=np.int64)
-    margin = np.empty(split_capacity, dtype=np.int64)
-    true_counts = np.empty((split_capacity, n_outcomes), dtype=np.int64)
-    # One-node batches for the split search.
-    slot = np.zeros(1, dtype=np.int64)
-    size = np.zeros(1, dtype=np.int64)
-    threshold = np.zeros(1, dtype=np.float64)
-    found = np.zeros(1, dtype=np.bool_)
-    position = np.zeros(1, dtype=np.int64)
-    is_numeric = np.zeros(1, dtype=np.bool_)
-    chosen_gain = np.zeros(1, dtype=np.int64)
-    chosen_margin = np.zeros(1, dtype=np.int64)
-    yes = np.zeros((1, n_outcomes), dtype=np.int64)
-    totals = np.zeros((1, n_outcomes), dtype=np.int64)
-    gains_scratch = np.empty(2 * order.shape[0], dtype=np.int64)
-    cumulative_scratch = np.empty(n_outcomes, dtype=np.int64)
-    d = rows.shape[1]
-
-    n_nodes = 1
-    n_splits = 0
-    start[0], end[0] = 0, n
-    _new_node(0, -1, true_child, false_child, split_of, parent_of, one_input, counts, reused)
-    stack = np.empty(n + 1, dtype=np.int64)  # nodes to grow; at most one pending per experience
-    stack[0] = 0
-    top = 1
+@leaf_njit
+def _grow_nodes(perm, scratch, stack, start, end, true_child, false_child, split_of, parent_of, one_input, counts,
+                reused, tables, feature, numeric, value, gain, margin, true_counts, slot, size, threshold, found,
+                position, is_numeric, chosen_gain, chosen_margin, yes, totals, gains_scratch,
+                cumulative_scratch, rows, outcome_column, n_rows, n_outcomes, order, block, row_feature,
+                row_value, value_of_row, xlogx, min_gain, reusing, leaf_of, local_of, old_node, old_parent,
+                old_size, old_end, tainted, kept_tables, kept_slot, free, n_free, next_slot, n_slotted, d, top,
+                n_nodes, n_splits, n_kept):  # pragma: no cover
+    """``_grow_kernel``'s growth, node after node from its stack (``top`` pending), compiled without reference
+    counting: each node made views of the tables it counted in, and each view took and dropped a count, some
+    thousand at a large regrowth.  It stops before a node when ``tables`` has no room for one more count table of
+    a split with no slot (the caller gives it a bigger one, and it goes on from there).
+    Returns (``top``: 0 once every node is grown, ``n_nodes``, ``n_splits``, ``n_kept``)."""
     while top > 0:
+        if n_splits - n_slotted == tables.shape[0]:  # no room for one more count table with no slot: the caller's
+            return top, n_nodes, n_splits, n_kept
         top -= 1
         node = stack[top]
         lo, hi = start[node], end[node]
@@ -889,8 +830,6 @@ def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block
                 counts[node, outcome_column[perm[i]]] += 1
             one_input[node] = same
             continue
-        if n_splits - n_slotted == tables.shape[0]:  # room for one more count table with no slot
-            tables = _grown_rows(tables, 2 * tables.shape[0])
         store, at = _table_place(n_splits, kept_tables, free, n_free, next_slot, n_slotted, tables)
         table = store[at]
         # Its count table: its parent's less its sibling's, when the sibling was split (so counted)
@@ -1008,6 +947,93 @@ def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block
         stack[top] = large
         stack[top + 1] = small
         top += 2
+    return top, n_nodes, n_splits, n_kept
+
+
+@njit
+def _grow_kernel(members, rows, outcome_column, n_rows, n_outcomes, order, block, row_feature, row_value,
+                 value_of_row, xlogx, min_gain, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted,
+                 kept_tables, kept_slot, free, n_free, next_slot):  # pragma: no cover
+    """``C45Tree._grow`` compiled: the subtree of ``members``, as arrays (see ``GrownSubtree``).
+
+    When it replaces an old subtree (``_old_subtree``; ``old_node`` empty: none), a node whose
+    experiences are exactly those of an old node that is not ``tainted`` is that node: the growth
+    of the same experiences is the same subtree (the tree is a function of its experiences), which
+    is there already, with its count tables (``kept_tables[kept_slot[node]]``).  Such a node is
+    not grown again; ``reused`` names it.
+
+    A regrowth (``kept_tables``: the statistics' tables) counts the splits' tables in the slots they will
+    have, the free ones (``free[:n_free]``, the last first) and then those from ``next_slot`` on (see
+    ``_regrow_in_place``), instead of copying them there afterwards; only the splits past the last slot (then
+    the arrays must make room and the regrowth is done again) have theirs in the returned ``tables``.
+    """
+    n = members.shape[0]
+    reusing = old_node.shape[0] > 0
+    n_kept = 0  # old nodes kept, with the subtrees under them
+    perm = members.copy()
+    scratch = np.empty(n, dtype=np.int64)
+    # The tests are read from the experiences' table rows (a row is one input's one value, ``value_of_row`` of
+    # the CandidateLayout), which the counting reads anyway, not from their inputs: the experiences of a subtree
+    # are scattered among all of them, and one array of them read again and again stays in the cache where two
+    # would not.
+    # Room for every node and split the growth can make (n experiences make at most 2n - 1 nodes, n - 1 splits),
+    # left uninitialized: each node's entries are written when it is made (by _grow_nodes, which cannot make arrays).
+    capacity = 2 * n + 1
+    start = np.empty(capacity, dtype=np.int64)
+    end = np.empty(capacity, dtype=np.int64)
+    true_child = np.empty(capacity, dtype=np.int64)
+    false_child = np.empty(capacity, dtype=np.int64)
+    split_of = np.empty(capacity, dtype=np.int64)
+    parent_of = np.empty(capacity, dtype=np.int64)
+    one_input = np.empty(capacity, dtype=np.bool_)
+    counts = np.empty((capacity, n_outcomes), dtype=np.int64)
+    reused = np.empty(capacity, dtype=np.int64)
+    split_capacity = max(1, n)
+    n_slotted = 0  # the splits that count their table in its slot (none in a growth from scratch)
+    if kept_tables.shape[1] >= n_rows and kept_tables.shape[2] >= n_outcomes and kept_tables.shape[1] > 0:
+        n_slotted = n_free + max(0, kept_tables.shape[0] - next_slot)
+    # The tables of the splits with no slot: each is written before it is read.  (The one array the loop may
+    # replace by a bigger one: room for all of them could be megabytes, mostly unused.)
+    tables = np.empty((max(16, n // 2) if n_slotted == 0 else 1, n_rows, n_outcomes), dtype=np.int32)
+    feature = np.empty(split_capacity, dtype=np.int64)
+    numeric = np.empty(split_capacity, dtype=np.bool_)
+    value = np.empty(split_capacity, dtype=np.float64)
+    gain = np.empty(split_capacity, dtype=np.int64)
+    margin = np.empty(split_capacity, dtype=np.int64)
+    true_counts = np.empty((split_capacity, n_outcomes), dtype=np.int64)
+    # One-node batches for the split search.
+    slot = np.zeros(1, dtype=np.int64)
+    size = np.zeros(1, dtype=np.int64)
+    threshold = np.zeros(1, dtype=np.float64)
+    found = np.zeros(1, dtype=np.bool_)
+    position = np.zeros(1, dtype=np.int64)
+    is_numeric = np.zeros(1, dtype=np.bool_)
+    chosen_gain = np.zeros(1, dtype=np.int64)
+    chosen_margin = np.zeros(1, dtype=np.int64)
+    yes = np.zeros((1, n_outcomes), dtype=np.int64)
+    totals = np.zeros((1, n_outcomes), dtype=np.int64)
+    gains_scratch = np.empty(2 * order.shape[0], dtype=np.int64)
+    cumulative_scratch = np.empty(n_outcomes, dtype=np.int64)
+    d = rows.shape[1]
+
+    n_nodes = 1
+    n_splits = 0
+    start[0], end[0] = 0, n
+    _new_node(0, -1, true_child, false_child, split_of, parent_of, one_input, counts, reused)
+    stack = np.empty(n + 1, dtype=np.int64)  # nodes to grow; at most one pending per experience
+    stack[0] = 0
+    top = 1
+    while True:
+        top, n_nodes, n_splits, n_kept = _grow_nodes(
+            perm, scratch, stack, start, end, true_child, false_child, split_of, parent_of, one_input, counts, reused,
+            tables, feature, numeric, value, gain, margin, true_counts, slot, size, threshold, found, position,
+            is_numeric, chosen_gain, chosen_margin, yes, totals, gains_scratch, cumulative_scratch, rows,
+            outcome_column, n_rows, n_outcomes, order, block, row_feature, row_value, value_of_row, xlogx, min_gain,
+            reusing, leaf_of, local_of, old_node, old_parent, old_size, old_end, tainted, kept_tables, kept_slot,
+            free, n_free, next_slot, n_slotted, d, top, n_nodes, n_splits, n_kept)
+        if top == 0:
+            break
+        tables = _grown_rows(tables, 2 * tables.shape[0])
     return (perm, start[:n_nodes], end[:n_nodes], true_child[:n_nodes], false_child[:n_nodes], split_of[:n_nodes],
             one_input[:n_nodes], counts[:n_nodes], tables[:max(0, n_splits - n_slotted)], feature[:n_splits],
             numeric[:n_splits],

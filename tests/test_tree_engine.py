@@ -63,6 +63,23 @@ def test_compiled_growth_is_the_python_growth(seed):
             assert statistics.margins[x._slot] == statistics.margins[y._slot]
 
 
+def test_a_growth_with_more_splits_than_its_first_buffer_of_tables_is_the_python_growth():
+    """The compiled growth starts with room for the count tables of n / 2 splits (n experiences); its node loop
+    (``_grow_nodes``) stops where the next split would have none, and goes on with a bigger buffer.  Alternating
+    outcomes along one input need more splits than that: the tree is still the Python growth's, node for node."""
+    X = [(x,) for x in range(200)]
+    Y = [x % 2 for x in range(200)]
+    tree = C45Tree()
+    tree._statistics.store_many(X, Y)
+    everything = np.arange(len(Y))
+    grown = tree._statistics.grow(everything)
+    assert len(grown.feature) > len(Y) // 2  # (the buffer was made bigger during the growth)
+    compiled, reference = tree._grow(everything), tree._grow_in_python(everything)
+    assert compiled == reference
+    for x, y in pairs_of_nodes(compiled, reference):
+        assert x._indices == y._indices
+
+
 def test_a_branch_beside_a_smaller_leaf_takes_its_table_from_its_parent():
     """The compiled growth counts the table of a split whose smaller sibling is a leaf as its parent's table less
     the leaf's experiences (when that is less work than counting its own): the tables are the ones the Python
