@@ -10,8 +10,9 @@ process compiles the package's kernels so (in a fresh, temporary cache: the usua
 code without the prints), runs a warm-up trial, then trial 0 of experiment 2's workload with a
 mark written before and after each part of the step: RL-DT's ``act`` and ``observe``, and inside
 ``observe`` the trees' add (``TreeGroup.add_transition``, the compiled call and the Python after
-it).  The operations between two marks are that part's.  The child's C library writes unbuffered,
-so the prints and the marks arrive in the order they were made.
+it), and a mark where the add regrew a subtree.  The operations between two marks are that part's.
+The child's C library writes unbuffered, so the prints and the marks arrive in the order they were
+made.
 
 Run with ``python -m benchmarks.bench_refcounts`` (``--episodes``; about a minute to compile).
 """
@@ -35,13 +36,16 @@ ENV_KWARGS = {"ball_offset_mm": None}  # experiment 2: the ball anywhere
 # The marks the child writes, each on a line of its own: a part begins (<) and ends (>).
 PARTS = {"A": "act", "O": "observe", "T": "observe: the trees' add"}
 START, END = "START", "END"
+REGREW = "regrew"  # count_operations' entry: per trees' add, whether it regrew a subtree
 
 
 def count_operations(lines: Iterable[str]) -> dict:
     """The operations between the child's marks: per part, the counts of each of its calls (innermost part only:
-    an operation inside the trees' add is the add's, not also ``observe``'s)."""
-    per_call: dict[str, list[int]] = {part: [] for part in PARTS}
-    open_parts: list[list] = []  # [part, operations in it so far]
+    an operation inside the trees' add is the add's, not also ``observe``'s); and ``REGREW``: for each of the
+    trees' adds, whether it regrew a subtree (its mark ``T!``)."""
+    per_call: dict[str, list] = {part: [] for part in PARTS}
+    per_call[REGREW] = []
+    open_parts: list[list] = []  # [part, operations in it so far, whether it regrew]
     on = False
     for line in lines:
         line = line.strip()
@@ -52,14 +56,20 @@ def count_operations(lines: Iterable[str]) -> dict:
             continue
         if line == END:
             break
-        if len(line) == 2 and line[0] in PARTS and line[1] in "<>":
+        if len(line) == 2 and line[0] in PARTS and line[1] in "<>!":
             if line[1] == "<":
-                open_parts.append([line[0], 0])
+                open_parts.append([line[0], 0, False])
+            elif line[1] == "!":
+                if not open_parts or open_parts[-1][0] != line[0]:
+                    raise ValueError(f"mark {line!r} outside its part: the child's marks are out of order")
+                open_parts[-1][2] = True
             else:
-                part, n = open_parts.pop()
+                part, n, regrew = open_parts.pop()
                 if part != line[0]:
                     raise ValueError(f"mark {line!r} closes part {part!r}: the child's marks are out of order")
                 per_call[part].append(n)
+                if part == "T":
+                    per_call[REGREW].append(regrew)
             continue
         if open_parts and ("NRT_Incref" in line or "NRT_Decref" in line):
             open_parts[-1][1] += 1
@@ -77,7 +87,7 @@ def _child(episodes: int) -> None:
 
     from rldt_course.agents import RLDT
     from rldt_course.experiments import run_trial
-    from rldt_course.tree_group import TreeGroup
+    from rldt_course.tree_group import _NOT_REGROWN, TreeGroup
 
     marking = [False]
 
@@ -98,6 +108,14 @@ def _child(episodes: int) -> None:
     # (act and observe are not among the methods whose replacement sends RL-DT's act another way.)
     marked(RLDT, "act", "A")
     marked(RLDT, "observe", "O")
+    add_transition = TreeGroup.add_transition
+
+    def add_saying_regrowth(group, *arguments, **keywords):
+        flags = add_transition(group, *arguments, **keywords)
+        if marking[0] and flags is not None and (group._results[:, 5] != _NOT_REGROWN).any():
+            os.write(1, b"\nT!\n")  # (the call's regrowths, as its result rows say)
+        return flags
+    TreeGroup.add_transition = add_saying_regrowth
     marked(TreeGroup, "add_transition", "T")
     run_trial(RLDT, ENV_ID, trial=0, n_episodes=min(episodes, 50), env_kwargs=ENV_KWARGS)  # compiled, warmed up
     marking[0] = True
@@ -138,6 +156,13 @@ def summarize(per_call: dict) -> dict[str, float]:
         figures["operations an add, median"] = statistics.median(adds)
         figures["operations an add, mean"] = statistics.fmean(adds)
         figures["operations an add, largest"] = max(adds)
+        regrew = [n for n, flag in zip(adds, per_call[REGREW]) if flag]
+        others = [n for n, flag in zip(adds, per_call[REGREW]) if not flag]
+        figures["adds that regrew a subtree (share)"] = len(regrew) / len(adds)
+        if regrew:
+            figures["operations an add that regrew a subtree, median"] = statistics.median(regrew)
+        if others:
+            figures["operations an add that regrew none, median"] = statistics.median(others)
     return figures
 
 

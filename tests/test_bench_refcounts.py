@@ -14,22 +14,27 @@ INCREF, DECREF = "*** NRT_Incref 2 [0x55d0c0ffee00]", "*** NRT_Decref 1 [0x55d0c
 
 
 def test_operations_are_counted_in_the_innermost_part_between_the_start_and_the_end():
-    lines = [INCREF, "START", "A<", INCREF, DECREF, "A>", "O<", INCREF, "T<", INCREF, DECREF, DECREF, "T>", DECREF,
-             "O>", INCREF, "A<", "A>", "O<", "T<", "T>", "O>", "END", INCREF]
+    lines = [INCREF, "START", "A<", INCREF, DECREF, "A>", "O<", INCREF, "T<", INCREF, DECREF, "T!", DECREF, "T>",
+             DECREF, "O>", INCREF, "A<", "A>", "O<", "T<", "T>", "O>", "END", INCREF]
     per_call = bench_refcounts.count_operations(lines)
     # (before START, after END and between the parts: not counted)
-    assert per_call == {"A": [2, 0], "O": [2, 0], "T": [3, 0]}
+    assert per_call == {"A": [2, 0], "O": [2, 0], "T": [3, 0], bench_refcounts.REGREW: [True, False]}
     figures = bench_refcounts.summarize(per_call)
     assert figures["steps counted"] == 2
     assert figures["operations a step, act"] == 1.0
     assert figures["operations a step, observe (besides the trees' add)"] == 1.0
     assert figures["operations a step, the trees' add"] == 1.5
     assert figures["operations an add, median"] == 1.5 and figures["operations an add, largest"] == 3
+    assert figures["adds that regrew a subtree (share)"] == 0.5
+    assert figures["operations an add that regrew a subtree, median"] == 3
+    assert figures["operations an add that regrew none, median"] == 0
 
 
 def test_marks_out_of_order_or_an_unfinished_child_are_errors():
     with pytest.raises(ValueError, match="out of order"):
         bench_refcounts.count_operations(["START", "O<", "T<", "O>", "T>", "END"])
+    with pytest.raises(ValueError, match="outside its part"):
+        bench_refcounts.count_operations(["START", "O<", "T!", "O>", "END"])
     with pytest.raises(ValueError, match="did not finish"):
         bench_refcounts.count_operations(["START", "A<", INCREF])
     with pytest.raises(ValueError, match="no step"):
@@ -44,3 +49,6 @@ def test_the_child_counts_a_short_trial_and_the_trees_add_holds_most_of_the_step
     assert figures["steps counted"] > 20
     assert figures["operations a step, the trees' add"] > figures["operations a step, act"] > 0
     assert 0 < figures["operations an add, median"] <= figures["operations an add, largest"]
+    assert 0 < figures["adds that regrew a subtree (share)"] < 1  # (a regrowth makes more operations than none)
+    assert (figures["operations an add that regrew a subtree, median"]
+            > figures["operations an add that regrew none, median"] > 0)
