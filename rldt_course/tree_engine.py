@@ -431,7 +431,7 @@ class _StatisticsArrays(NamedTuple):
 # views ``tree_group`` keeps, or the tuples ``walk_and_count`` and ``add_experience`` make of their arguments
 # (``_arrays``).  Its work is in kernels compiled without reference counting (``leaf_njit``): every field read of
 # a view, and every view of an array, took and dropped a count (two atomic operations), some 85 of them per tree
-# at every add, about 3 us of RL-DT's step.  They allocate nothing: the walk's rows are made by their callers.
+# at every add (``benchmarks.bench_refcounts``).  They allocate nothing: the walk's rows are made by their callers.
 @leaf_njit
 def path_depth(tree, x, root):  # pragma: no cover
     """The number of splits on the path of input ``x`` (one row of inputs) from node ``root`` down to a leaf."""
