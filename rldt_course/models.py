@@ -242,6 +242,7 @@ class TreeModel:
         self._empty_at_build = np.ones(state_space.n_features, dtype=bool)  # which trees had no experience
         self._feature_keys = [f"feature{i}" for i in range(state_space.n_features)]
         self._tree_keys = [*self._feature_keys, "reward", "terminal"]  # what a change of each tree makes stale
+        self._stale_of: dict[int, tuple[str, ...]] = {}  # the same, for the trees of the bits set in an int (add)
         self._tree_group: TreeGroup | None = None  # the trees, when they are our C45Trees (made at the first add)
         # What eq. 3 takes from the feature trees (_eq3_arguments), while their outcomes and arrays stand.
         self._eq3_inputs: tuple | None = None
@@ -263,24 +264,34 @@ class TreeModel:
         action, reward, terminated = int(action), float(reward), bool(terminated)
         trees = (*self.feature_trees_, self.reward_tree_, self.termination_tree_)
         # Our C4.5 trees take the experience together, in one compiled call (tree_group); others one by one.
-        if self._tree_group is None or self._tree_group.trees != trees:
-            self._tree_group = TreeGroup.of(trees)
-        flags = None
-        if self._tree_group is not None:  # the common experience (states of Python ints): made in the call
-            flags = self._tree_group.add_transition(action, state, next_state, reward, terminated,
-                                                    self.relative_effects)
-        if flags is None:  # x = <a, s_1..s_n> and the trees' outcomes made here
-            x = (action, *state)
-            n_features = len(self.feature_trees_)
-            if self.relative_effects:
-                targets = [int(next_state[i]) - int(state[i]) for i in range(n_features)]
-            else:
-                targets = [int(next_state[i]) for i in range(n_features)]
-            outcomes = (*targets, reward, terminated)
-            if self._tree_group is not None:
-                flags = self._tree_group.add(x, outcomes)
-            else:
-                flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
+        group = self._tree_group
+        if group is None or group.trees != trees:
+            group = self._tree_group = TreeGroup.of(trees)
+        if group is not None:  # the common experience (states of Python ints): made in the call
+            changed = group.add_transition_changes(action, state, next_state, reward, terminated,
+                                                   self.relative_effects)
+            if changed is not None:
+                self.n_experiences_ += 1
+                if not changed:
+                    return False
+                stale = self._stale_of.get(changed)  # what the trees that changed make stale
+                if stale is None:
+                    stale = self._stale_of[changed] = tuple(
+                        key for t, key in enumerate(self._tree_keys) if changed >> t & 1)
+                self._stale.update(stale)
+                return True
+        # x = <a, s_1..s_n> and the trees' outcomes made here
+        x = (action, *state)
+        n_features = len(self.feature_trees_)
+        if self.relative_effects:
+            targets = [int(next_state[i]) - int(state[i]) for i in range(n_features)]
+        else:
+            targets = [int(next_state[i]) for i in range(n_features)]
+        outcomes = (*targets, reward, terminated)
+        if group is not None:
+            flags = group.add(x, outcomes)
+        else:
+            flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
         self.n_experiences_ += 1
         if not any(flags):
             return False

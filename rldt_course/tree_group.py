@@ -67,8 +67,9 @@ __all__ = ["TreeGroup"]
 NOT_ORDINARY = -1
 # A tree's result row: what ``add_experience`` found, node, parent, true branch, leaf number (``_add_to_group``), then
 # what ``_add_transition``'s regrowth returned (-1: none was made here), the new subtree's root, and where the old
-# subtree's leaf numbers are in the group's buffer of them (start, how many).
-_RESULT_COLUMNS = 9
+# subtree's leaf numbers are in the group's buffer of them (start, how many), and whether replaced subtrees then take
+# most of the tree's arrays (``CompiledTree.mostly_unreachable``, 1 or 0).
+_RESULT_COLUMNS = 10
 _NOT_REGROWN = -1
 _EVERY_TREE = np.zeros(0, dtype=np.bool_)  # _add_to_group's ``only`` for every tree of the group
 _NUMBERS = (int, float, bool)
@@ -472,6 +473,8 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
         results[t, 6] = new_top
         results[t, 7] = at
         results[t, 8] = leaves.shape[0]
+        counters = tree.counters  # (CompiledTree.mostly_unreachable, read here rather than in Python)
+        results[t, 9] = counters[4] > 1024 + 16 * (counters[2] - counters[4])
         for i in range(leaves.shape[0]):
             dead_leaves[at + i] = leaves[i]
         at += leaves.shape[0]
@@ -560,7 +563,16 @@ class TreeGroup:
         The common step (every step of the agents but a group's first) costs one compiled call
         (``_add_transition``, which makes the input and the outcomes) and little Python around it.
         """
-        if not self._views_current():
+        changed = self.add_transition_changes(action, state, next_state, reward, terminated, relative)
+        if changed is None:
+            return None
+        return [bool(changed >> t & 1) for t in range(len(self.trees))]
+
+    def add_transition_changes(self, action: int, state: tuple[int, ...], next_state: tuple[int, ...], reward: float,
+                               terminated: bool, relative: bool) -> int | None:
+        """``add_transition`` with its flags as the bits of an int, bit t for tree t (0: no tree's predictions
+        changed, the most common step); None, with nothing added, where ``add_transition`` gives None."""
+        if _Viewed.assignments != self._checked_at and self._current_view() is None:  # (_views_current, inline)
             return None
         n = len(self._rows) - 1  # the state features
         if (type(action) is not int or type(reward) is not float or type(state) is not tuple
@@ -576,13 +588,17 @@ class TreeGroup:
             if len(plain) >= _MAX_PLAIN_STATES:
                 plain.clear()
             plain[id(state)], plain[id(next_state)] = state, next_state
-        arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative), self._results,
-                     self._dead_leaves)
-        if self._transition_call is None:  # the first: through the dispatcher, which finds (or compiles) the code
+        call = self._transition_call
+        if call is None:  # the first: through the dispatcher, which finds (or compiles) the code
+            arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative),
+                         self._results, self._dead_leaves)
             changed = _add_transition(*arguments)
             self._transition_call = entry_point(_add_transition, arguments)
         else:  # with arguments of the very same types (see jit.entry_point)
-            changed = self._transition_call(*arguments)
+            changed = call(self._group, action, state, next_state, reward, bool(terminated), bool(relative),
+                           self._results, self._dead_leaves)
+        if not changed:
+            return 0
         if changed < 0:  # the results tree by tree
             flags = self._added(False)
             if None in flags:  # a tree left untouched: the experience as TreeModel.add makes it, and as the call did
@@ -590,19 +606,22 @@ class TreeGroup:
                 changes = [b - a for a, b in zip(state, next_state)] if relative else list(next_state)
                 outcomes = (*changes, reward, bool(terminated))
                 self._add_left(flags, [float(v) for v in x], [_as_float(y) for y in outcomes], x, outcomes)
-            return flags
+            return sum(1 << t for t, flag in enumerate(flags) if flag)
         # Every tree's experience counted (by the call), and regrown where its test changed or a leaf may split;
         # then the rest of C45Tree.add where a tree found more than a pure leaf seeing its outcome again.
-        flags = [False] * len(self.trees)
+        flags = 0
         t = 0
         while changed:  # (the trees of the bits set, one row each: mostly one tree)
             if changed & 1:
-                found, node, parent, went_true, leaf, status, new_top, start, n_dead = self._results[t].tolist()
+                (found, node, parent, went_true, leaf, status, new_top, start, n_dead,
+                 mostly_unreachable) = self._results[t].tolist()
                 if status == _NOT_REGROWN or status == NEEDS_ROOM:  # (nothing changed: the growth as add does it)
-                    flags[t] = self.trees[t]._updated(found, node, parent, went_true != 0, leaf)
+                    if self.trees[t]._updated(found, node, parent, went_true != 0, leaf):
+                        flags |= 1 << t
                 else:
                     dead = self._dead_leaves[start:start + n_dead].copy()
-                    flags[t] = self.trees[t]._regrown(found, leaf, status, new_top, dead)
+                    self.trees[t]._regrown(found, leaf, status, new_top, dead, mostly_unreachable != 0)
+                    flags |= 1 << t
             changed >>= 1
             t += 1
         return flags

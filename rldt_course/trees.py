@@ -468,20 +468,26 @@ class C45Tree:
         if splice is not None:
             self._after_regrowth(compiled, splice)
 
-    def _regrown(self, found: int, leaf: int, status: int, new_top: int, dead_leaves: np.ndarray) -> bool:
+    def _regrown(self, found: int, leaf: int, status: int, new_top: int, dead_leaves: np.ndarray,
+                 mostly_unreachable: bool | None = None) -> bool:
         """``_updated`` for a tree whose regrowth ``tree_group``'s compiled call made itself (``status``, ``new_top``
-        and the old subtree's leaf numbers as ``TreeStatistics.regrow`` has them, its counts moved)."""
+        and the old subtree's leaf numbers as ``TreeStatistics.regrow`` has them, its counts moved; and
+        ``mostly_unreachable``, as ``CompiledTree.mostly_unreachable`` then reads, if it read it)."""
         if found == LEAF_CHANGED:
             self._changed_leaves.add(leaf)
         if status != STAYS_A_LEAF:
-            self._after_regrowth(self._compiled, (dead_leaves, new_top))
+            self._after_regrowth(self._compiled, (dead_leaves, new_top), mostly_unreachable)
         return True
 
-    def _after_regrowth(self, compiled: CompiledTree, splice: tuple[np.ndarray, int]) -> None:
-        """A subtree of ``compiled`` was regrown (``splice``: the old one's leaf numbers, the new one's root)."""
+    def _after_regrowth(self, compiled: CompiledTree, splice: tuple[np.ndarray, int],
+                        mostly_unreachable: bool | None = None) -> None:
+        """A subtree of ``compiled`` was regrown (``splice``: the old one's leaf numbers, the new one's root;
+        ``mostly_unreachable``: ``compiled.mostly_unreachable`` if the caller read it)."""
         if self._routed is not None and self._routed.compiled is compiled:  # rows to route again
             self._splices.append(splice)
-        if compiled.mostly_unreachable:  # flatten again, leaving the replaced subtrees out
+        if mostly_unreachable is None:
+            mostly_unreachable = compiled.mostly_unreachable
+        if mostly_unreachable:  # flatten again, leaving the replaced subtrees out
             self._with_every_outcome(compiled, rebuild=True)
 
     # ---------------------------------------------------------------- predictions
