@@ -220,13 +220,11 @@ class RLDT:
     def _plain_act_path(self) -> bool:
         """Whether act may take its plain path: RL-DT itself in section IV's configuration, with none of the methods
         whose work that path does replaced (on the class, or on the agent: then they are asked instead)."""
-        # (Asked at every act: the cheapest tests first; the methods one by one, not as a tuple made every time.)
-        own = self.__dict__
+        # (Asked at every act: the cheapest tests first; the agent's own attributes against the methods' names in
+        # one call, the class's methods as one tuple.)
         return (type(self) is RLDT and self.known_threshold is None and self.exploration == TWO_MODE
                 and self.model == TREE_MODEL and type(self.model_) is TreeModel
-                and "check_policy" not in own and "compute_values" not in own and "_least_visited" not in own
-                and "model_arrays" not in own and "_reaches_reward" not in own and "_largest_reward" not in own
-                and "reachable_states" not in own and _act_path_methods(RLDT) == _ACT_PATH_METHODS)
+                and self.__dict__.keys().isdisjoint(_ACT_PATH) and _act_path_methods(RLDT) == _ACT_PATH_METHODS)
 
     def observe(self, observation, action, reward: float, next_observation, terminated: bool, truncated: bool) -> None:
         """Lines 6-8: count the visit and UPDATE-MODEL with the experience."""

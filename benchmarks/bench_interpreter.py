@@ -1,0 +1,152 @@
+"""The Python of RL-DT's step, counted: the lines the interpreter runs and the calls it makes in ``act`` and ``observe``.
+
+``bench_kernels`` bounds the time RL-DT's own Python takes from a ``perf`` profile, and
+``bench_compare`` times a change against a revision; both move with the machine's load.  Most of
+what is left of that Python is straight-line code spread over some twenty functions, where a change
+that leaves out a few lines of every step saves about 1 % of it: some twenty interleaved rounds of
+``bench_compare`` to show.  This counts the Python itself, which does not move: the same seed runs the
+same lines, on any machine.
+
+How: after a warm-up trial that loads the compiled code, ``sys.settrace`` follows trial 0 of
+experiment 2's workload (the trial ``bench_experiments --ratio`` times).  Every Python function
+that runs inside ``RLDT.act`` or ``RLDT.observe`` (the package's own, numpy's, scipy's: whatever the
+agent's step calls) is counted: one call each time it is entered, one line each time the interpreter
+reaches a line of it.  Compiled code (numba's kernels, numpy's C functions) runs no Python lines and
+is not counted, nor is numba's own Python where a step makes it find, load or compile code (once a
+process: its calls are counted apart); the environment and the episode loop, which Q-learning's step
+runs as well, are left out.  A line is a rough measure (a line of several operations counts once), but lines and calls
+saved are work saved.  Tracing makes the trial some ten times slower, so it is shorter than the
+experiment's by default.
+
+Run with ``python -m benchmarks.bench_interpreter`` (``--episodes``, ``--top``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import sys
+from typing import Any
+
+from benchmarks.timing import report
+
+ENV_ID = "rldt_course/PenaltyKickTable-v0"
+ENV_KWARGS = {"ball_offset_mm": None}  # experiment 2: the ball anywhere
+PARTS = ("act", "observe")
+
+
+def count_lines(episodes: int = 400, trial: int = 0) -> dict[str, Any]:
+    """Trial ``trial`` of experiment 2's workload (``episodes`` episodes) traced: ``{"steps": n, "parts": {part:
+    [lines, calls]}, "functions": {function: [lines, calls]}}``, a function named by its qualified name and module."""
+    from rldt_course.agents import RLDT
+    from rldt_course.experiments import run_trial
+
+    run_trial(RLDT, ENV_ID, trial=trial, n_episodes=20, env_kwargs=ENV_KWARGS)  # (loads the compiled code)
+    part_of_code = {RLDT.act.__code__: "act", RLDT.observe.__code__: "observe"}
+    parts = {part: [0, 0] for part in PARTS}
+    numba_calls = [0]  # numba's Python in the step (finding, loading or compiling code): not counted with the step
+    functions: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0])
+    steps = [0]
+
+    def part_of(frame: Any) -> str | None:
+        """The part of the step the frame runs in; None outside the step, and ``NUMBA`` inside numba's Python."""
+        while frame is not None:
+            code = frame.f_code
+            part = part_of_code.get(code)
+            if part is not None:
+                return part
+            if _is_numba(code.co_filename):
+                return NUMBA if part_of(frame.f_back) is not None else None
+            frame = frame.f_back
+        return None
+
+    def on_call(frame: Any, event: str, argument: Any) -> Any:
+        if event != "call":
+            return None
+        part = part_of(frame)
+        if part is None:  # the environment, the episode loop: not the agent's step
+            return None
+        if part is NUMBA:
+            numba_calls[0] += 1
+            return None
+        code = frame.f_code
+        if code is RLDT.observe.__code__:
+            steps[0] += 1
+        counts, part_counts = functions[_name(code)], parts[part]
+        counts[1] += 1
+        part_counts[1] += 1
+
+        def on_line(frame: Any, event: str, argument: Any) -> Any:
+            if event == "line":
+                counts[0] += 1
+                part_counts[0] += 1
+            return on_line
+
+        return on_line
+
+    previous = sys.gettrace()
+    sys.settrace(on_call)
+    try:
+        run_trial(RLDT, ENV_ID, trial=trial, n_episodes=episodes, env_kwargs=ENV_KWARGS)
+    finally:
+        sys.settrace(previous)
+    return {"steps": steps[0], "parts": parts, "functions": dict(functions), "numba calls": numba_calls[0]}
+
+
+NUMBA = "numba"  # part_of's answer for numba's own Python
+
+
+def _is_numba(filename: str) -> bool:
+    path = filename.replace(os.sep, "/")
+    return "/numba/" in path or "/llvmlite/" in path
+
+
+def _name(code: Any) -> str:
+    """A function's qualified name and where it is: its module's file below the package's folder (``rldt_course/``,
+    ``numpy/``, ...), or the file's name."""
+    path = code.co_filename.replace(os.sep, "/")
+    for package in ("rldt_course/", "numpy/", "scipy/", "gymnasium/"):
+        at = path.rfind("/" + package)
+        if at >= 0:
+            path = path[at + 1:]
+            break
+    else:
+        path = path.rsplit("/", 1)[-1]
+    return f"{code.co_qualname} ({path})"
+
+
+def summarize(counts: dict[str, Any]) -> dict[str, float]:
+    """The figures a step: lines and calls in all, in act and in observe (and the calls of numba's Python left out,
+    in all)."""
+    steps = counts["steps"]
+    if steps == 0:
+        raise ValueError("no step was counted: was RLDT.observe called?")
+    parts = counts["parts"]
+    figures = {"steps counted": steps,
+               "lines a step": sum(lines for lines, _ in parts.values()) / steps,
+               "calls a step": sum(calls for _, calls in parts.values()) / steps}
+    for part in PARTS:
+        figures[f"lines a step, {part}"] = parts[part][0] / steps
+        figures[f"calls a step, {part}"] = parts[part][1] / steps
+    figures["numba's Python (finding or compiling code), calls in all"] = counts.get("numba calls", 0)
+    return figures
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--episodes", type=int, default=400, help="episodes of the counted trial (trial 0)")
+    parser.add_argument("--top", type=int, default=25, help="functions listed, the most lines a step first")
+    args = parser.parse_args(argv)
+    counts = count_lines(args.episodes)
+    for name, value in summarize(counts).items():
+        report(name, value, "")
+    steps = counts["steps"]
+    print(f"\n{'lines a step':>12} {'calls a step':>12}  function")
+    ranked = sorted(counts["functions"].items(), key=lambda item: (-item[1][0], item[0]))
+    for name, (lines, calls) in ranked[:args.top]:
+        print(f"{lines / steps:12.2f} {calls / steps:12.2f}  {name}")
+
+
+if __name__ == "__main__":
+    main()
