@@ -1,4 +1,5 @@
-"""The Python of RL-DT's step, counted: the lines the interpreter runs and the calls it makes in ``act`` and ``observe``.
+"""The Python of RL-DT's step, counted: the bytecode instructions the interpreter runs and the calls it makes in
+``act`` and ``observe``.
 
 ``bench_kernels`` bounds the time RL-DT's own Python takes from a ``perf`` profile, and
 ``bench_compare`` times a change against a revision; both move with the machine's load.  Most of
@@ -10,12 +11,13 @@ same lines, on any machine.
 How: after a warm-up trial that loads the compiled code, ``sys.settrace`` follows trial 0 of
 experiment 2's workload (the trial ``bench_experiments --ratio`` times).  Every Python function
 that runs inside ``RLDT.act`` or ``RLDT.observe`` (the package's own, numpy's, scipy's: whatever the
-agent's step calls) is counted: one call each time it is entered, one line each time the interpreter
-reaches a line of it.  Compiled code (numba's kernels, numpy's C functions) runs no Python lines and
+agent's step calls) is counted: one call each time it is entered, one instruction each time the
+interpreter runs one of its bytecode instructions (``f_trace_opcodes``), and its lines as they are reached.  Compiled code (numba's kernels, numpy's C functions) runs no Python lines and
 is not counted, nor is numba's own Python where a step makes it find, load or compile code (once a
 process: its calls are counted apart); the environment and the episode loop, which Q-learning's step
-runs as well, are left out.  A line is a rough measure (a line of several operations counts once), but lines and calls
-saved are work saved.  Tracing makes the trial some ten times slower, so it is shorter than the
+runs as well, are left out.  An instruction is a measure of the interpreter's work (one that calls into C, such as a numpy
+function, counts once however long the call takes); lines are a rougher one (a condition written
+over four lines counts four).  Tracing makes the trial some ten times slower, so it is shorter than the
 experiment's by default.
 
 Run with ``python -m benchmarks.bench_interpreter`` (``--episodes``, ``--top``).
@@ -38,15 +40,16 @@ PARTS = ("act", "observe")
 
 def count_lines(episodes: int = 400, trial: int = 0) -> dict[str, Any]:
     """Trial ``trial`` of experiment 2's workload (``episodes`` episodes) traced: ``{"steps": n, "parts": {part:
-    [lines, calls]}, "functions": {function: [lines, calls]}}``, a function named by its qualified name and module."""
+    [instructions, lines, calls]}, "functions": {function: [instructions, lines, calls]}, "numba calls": n}``, a
+    function named by its qualified name and module."""
     from rldt_course.agents import RLDT
     from rldt_course.experiments import run_trial
 
     run_trial(RLDT, ENV_ID, trial=trial, n_episodes=20, env_kwargs=ENV_KWARGS)  # (loads the compiled code)
     part_of_code = {RLDT.act.__code__: "act", RLDT.observe.__code__: "observe"}
-    parts = {part: [0, 0] for part in PARTS}
+    parts = {part: [0, 0, 0] for part in PARTS}
     numba_calls = [0]  # numba's Python in the step (finding, loading or compiling code): not counted with the step
-    functions: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0])
+    functions: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0, 0])
     steps = [0]
 
     def part_of(frame: Any) -> str | None:
@@ -74,16 +77,20 @@ def count_lines(episodes: int = 400, trial: int = 0) -> dict[str, Any]:
         if code is RLDT.observe.__code__:
             steps[0] += 1
         counts, part_counts = functions[_name(code)], parts[part]
-        counts[1] += 1
-        part_counts[1] += 1
+        counts[2] += 1
+        part_counts[2] += 1
+        frame.f_trace_opcodes = True
 
-        def on_line(frame: Any, event: str, argument: Any) -> Any:
-            if event == "line":
+        def on_event(frame: Any, event: str, argument: Any) -> Any:
+            if event == "opcode":
                 counts[0] += 1
                 part_counts[0] += 1
-            return on_line
+            elif event == "line":
+                counts[1] += 1
+                part_counts[1] += 1
+            return on_event
 
-        return on_line
+        return on_event
 
     previous = sys.gettrace()
     sys.settrace(on_call)
@@ -117,18 +124,17 @@ def _name(code: Any) -> str:
 
 
 def summarize(counts: dict[str, Any]) -> dict[str, float]:
-    """The figures a step: lines and calls in all, in act and in observe (and the calls of numba's Python left out,
-    in all)."""
+    """The figures a step: instructions, lines and calls in all, in act and in observe (and the calls of numba's
+    Python left out, in all)."""
     steps = counts["steps"]
     if steps == 0:
         raise ValueError("no step was counted: was RLDT.observe called?")
     parts = counts["parts"]
-    figures = {"steps counted": steps,
-               "lines a step": sum(lines for lines, _ in parts.values()) / steps,
-               "calls a step": sum(calls for _, calls in parts.values()) / steps}
-    for part in PARTS:
-        figures[f"lines a step, {part}"] = parts[part][0] / steps
-        figures[f"calls a step, {part}"] = parts[part][1] / steps
+    figures = {"steps counted": steps}
+    for k, what in enumerate(("instructions", "lines", "calls")):
+        figures[f"{what} a step"] = sum(counted[k] for counted in parts.values()) / steps
+        for part in PARTS:
+            figures[f"{what} a step, {part}"] = parts[part][k] / steps
     figures["numba's Python (finding or compiling code), calls in all"] = counts.get("numba calls", 0)
     return figures
 
@@ -136,16 +142,16 @@ def summarize(counts: dict[str, Any]) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=400, help="episodes of the counted trial (trial 0)")
-    parser.add_argument("--top", type=int, default=25, help="functions listed, the most lines a step first")
+    parser.add_argument("--top", type=int, default=25, help="functions listed, the most instructions a step first")
     args = parser.parse_args(argv)
     counts = count_lines(args.episodes)
     for name, value in summarize(counts).items():
         report(name, value, "")
     steps = counts["steps"]
-    print(f"\n{'lines a step':>12} {'calls a step':>12}  function")
+    print(f"\n{'instructions':>12} {'lines':>8} {'calls':>7}  a step, function")
     ranked = sorted(counts["functions"].items(), key=lambda item: (-item[1][0], item[0]))
-    for name, (lines, calls) in ranked[:args.top]:
-        print(f"{lines / steps:12.2f} {calls / steps:12.2f}  {name}")
+    for name, (instructions, lines, calls) in ranked[:args.top]:
+        print(f"{instructions / steps:12.2f} {lines / steps:8.2f} {calls / steps:7.2f}  {name}")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ numba prints every operation when its runtime is compiled with ``NUMBA_DEBUG_NRT
 process compiles the package's kernels so (in a fresh, temporary cache: the usual cache holds
 code without the prints), runs a warm-up trial, then trial 0 of experiment 2's workload with a
 mark written before and after each part of the step: RL-DT's ``act`` and ``observe``, and inside
-``observe`` the trees' add (``TreeGroup.add_transition``, the compiled call and the Python after
+``observe`` the trees' add (``TreeGroup.add_checked_transition``, the compiled call and the Python after
 it), and a mark where the add regrew a subtree.  The operations between two marks are that part's.
 The child's C library writes unbuffered, so the prints and the marks arrive in the order they were
 made.
@@ -108,15 +108,15 @@ def _child(episodes: int) -> None:
     # (act and observe are not among the methods whose replacement sends RL-DT's act another way.)
     marked(RLDT, "act", "A")
     marked(RLDT, "observe", "O")
-    add_transition = TreeGroup.add_transition
+    add_transition = TreeGroup.add_checked_transition  # (the general path's adds come here too)
 
     def add_saying_regrowth(group, *arguments, **keywords):
-        flags = add_transition(group, *arguments, **keywords)
-        if marking[0] and flags is not None and (group._results[:, 5] != _NOT_REGROWN).any():
+        changed = add_transition(group, *arguments, **keywords)
+        if marking[0] and changed is not None and (group._results[:, 5] != _NOT_REGROWN).any():
             os.write(1, b"\nT!\n")  # (the call's regrowths, as its result rows say)
-        return flags
-    TreeGroup.add_transition = add_saying_regrowth
-    marked(TreeGroup, "add_transition", "T")
+        return changed
+    TreeGroup.add_checked_transition = add_saying_regrowth
+    marked(TreeGroup, "add_checked_transition", "T")
     run_trial(RLDT, ENV_ID, trial=0, n_episodes=min(episodes, 50), env_kwargs=ENV_KWARGS)  # compiled, warmed up
     marking[0] = True
     os.write(1, f"\n{START}\n".encode())

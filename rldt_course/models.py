@@ -271,15 +271,7 @@ class TreeModel:
             changed = group.add_transition_changes(action, state, next_state, reward, terminated,
                                                    self.relative_effects)
             if changed is not None:
-                self.n_experiences_ += 1
-                if not changed:
-                    return False
-                stale = self._stale_of.get(changed)  # what the trees that changed make stale
-                if stale is None:
-                    stale = self._stale_of[changed] = tuple(
-                        key for t, key in enumerate(self._tree_keys) if changed >> t & 1)
-                self._stale.update(stale)
-                return True
+                return self._added(changed)
         # x = <a, s_1..s_n> and the trees' outcomes made here
         x = (action, *state)
         n_features = len(self.feature_trees_)
@@ -296,6 +288,32 @@ class TreeModel:
         if not any(flags):
             return False
         self._stale.update(compress(self._tree_keys, flags))  # what the trees that changed make stale
+        return True
+
+    def add_counted(self, state: tuple[int, ...], action: int, reward: float, next_state: tuple[int, ...],
+                    terminated: bool, visits: np.ndarray, state_index: int) -> bool | None:
+        """``add`` for a caller that checked the experience as ``TreeGroup.add_checked_transition`` says (RL-DT's
+        observe), with ``visits[state_index, action]`` counted up in the trees' compiled call; None, with nothing
+        added or counted, where the trees cannot take it so (not all ours, a first experience): then ``add``."""
+        group = self._tree_group
+        if group is None or group.trees != (*self.feature_trees_, self.reward_tree_, self.termination_tree_):
+            return None
+        changed = group.add_checked_transition(action, state, next_state, reward, terminated, self.relative_effects,
+                                               visits, state_index, action)
+        if changed is None:
+            return None
+        return self._added(changed)
+
+    def _added(self, changed: int) -> bool:
+        """After the trees' group added an experience: CH, with what the trees of the bits set in ``changed`` make
+        stale (bit t for tree t, in ``_tree_keys``' order)."""
+        self.n_experiences_ += 1
+        if not changed:
+            return False
+        stale = self._stale_of.get(changed)
+        if stale is None:
+            stale = self._stale_of[changed] = tuple(key for t, key in enumerate(self._tree_keys) if changed >> t & 1)
+        self._stale.update(stale)
         return True
 
     def predict(self, state, action: int) -> tuple[dict[tuple[int, ...], float], float, float]:

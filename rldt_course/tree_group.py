@@ -72,6 +72,7 @@ NOT_ORDINARY = -1
 _RESULT_COLUMNS = 10
 _NOT_REGROWN = -1
 _EVERY_TREE = np.zeros(0, dtype=np.bool_)  # _add_to_group's ``only`` for every tree of the group
+_NO_COUNTS = np.zeros((0, 0), dtype=np.int64)  # _add_transition's counts when it counts nothing
 _NUMBERS = (int, float, bool)
 _EXACT = 2**53  # integers up to this are exactly floats: compared as floats, they compare as Python compares them
 # At most this many state tuples are remembered as checked by TreeGroup.add_transition (then it starts again).
@@ -417,8 +418,8 @@ def _count_added(statistics, tree, index):  # pragma: no cover
 
 
 @njit
-def _add_transition(group, action, state, next_state, reward, terminated, relative, results,
-                    dead_leaves):  # pragma: no cover
+def _add_transition(group, action, state, next_state, reward, terminated, relative, results, dead_leaves, counts,
+                    count_row, count_column):  # pragma: no cover
     """``_add_to_group`` of RL-DT's experience, its input and outcomes made here: x = <action, state>, and the
     outcome of feature tree i the change next_state[i] - state[i] (``relative``) or next_state[i], then the
     reward and the termination flag, each as the float ``_as_float`` makes of it (NaN: a change too large to be
@@ -434,7 +435,11 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
     Returns which trees found more than ``LEAF_SAME``, bit t for tree t (0: every tree found it, the most
     common step), or -1 when a tree was left untouched (``NOT_ORDINARY``) or there are too many trees for the
     bits: then ``results`` tells, tree by tree, and nothing was regrown.
+
+    ``counts[count_row, count_column]`` is counted up by one first, unless ``count_row`` is -1 (RL-DT's visits).
     """
+    if count_row >= 0:
+        counts[count_row, count_column] += 1
     n = len(state)
     x = np.empty(n + 1)
     outcomes = np.empty(n + 2)
@@ -588,15 +593,32 @@ class TreeGroup:
             if len(plain) >= _MAX_PLAIN_STATES:
                 plain.clear()
             plain[id(state)], plain[id(next_state)] = state, next_state
+        return self.add_checked_transition(action, state, next_state, reward, bool(terminated), bool(relative),
+                                           _NO_COUNTS, -1, 0)
+
+    def add_checked_transition(self, action: int, state: tuple[int, ...], next_state: tuple[int, ...], reward: float,
+                               terminated: bool, relative: bool, counts: np.ndarray, count_row: int,
+                               count_column: int) -> int | None:
+        """``add_transition_changes`` for a caller that has checked what it checks: the action a Python int, the
+        states tuples of as many Python ints as the trees have state features, all of at most 2**53 in magnitude,
+        the reward a Python float, ``terminated`` and ``relative`` bools.  (RL-DT's observe: its state space makes
+        the states, and it checks the action and the reward.)
+
+        ``counts[count_row, count_column]`` (int64 (S, A), C-ordered and writeable) is counted up by one in the same
+        call where the experience is added (RL-DT's visits; ``count_row`` -1: nothing counted).  None, with nothing
+        added or counted, where the group's compiled views cannot be made (a tree's first experience).
+        """
+        if _Viewed.assignments != self._checked_at and self._current_view() is None:  # (_views_current, inline)
+            return None
         call = self._transition_call
         if call is None:  # the first: through the dispatcher, which finds (or compiles) the code
-            arguments = (self._group, action, state, next_state, reward, bool(terminated), bool(relative),
-                         self._results, self._dead_leaves)
+            arguments = (self._group, action, state, next_state, reward, terminated, relative, self._results,
+                         self._dead_leaves, counts, count_row, count_column)
             changed = _add_transition(*arguments)
             self._transition_call = entry_point(_add_transition, arguments)
         else:  # with arguments of the very same types (see jit.entry_point)
-            changed = call(self._group, action, state, next_state, reward, bool(terminated), bool(relative),
-                           self._results, self._dead_leaves)
+            changed = call(self._group, action, state, next_state, reward, terminated, relative, self._results,
+                           self._dead_leaves, counts, count_row, count_column)
         if not changed:
             return 0
         if changed < 0:  # the results tree by tree

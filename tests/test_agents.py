@@ -497,6 +497,83 @@ def test_rldt_plain_act_path_acts_and_plans_as_the_general_path(env_id, env_kwar
     np.testing.assert_array_equal(plain_q, q)
 
 
+def _tree_texts(agent):
+    model = agent.model_
+    return [tree.to_text() for tree in (*model.feature_trees_, model.reward_tree_, model.termination_tree_)]
+
+
+@pytest.mark.parametrize("relative_effects", [True, False])
+def test_rldt_plain_observe_path_counts_and_learns_as_the_general_path(relative_effects):
+    # observe's plain path counts the visit in the trees' compiled add (TreeModel.add_counted); the general path
+    # counts it in Python and calls update_model.  Same experiences: the same visits, trees, CH and actions.
+    env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+    traces = []
+    for plain in (True, False):
+        agent = RLDT(env.observation_space, env.action_space, rmax=env.unwrapped.max_reward, seed=3,
+                     relative_effects=relative_effects)
+        calls = {"update_model": 0}
+        if not plain:  # (update_model replaced on the agent: observe takes the general path, and calls it)
+            def counted(*arguments, _update=agent.update_model):
+                calls["update_model"] += 1
+                return _update(*arguments)
+            agent.update_model = counted
+        else:  # (the compiled count: every add but the trees' first, which update_model makes)
+            def counting(*arguments, _add=agent.model_.add_counted):
+                changed = _add(*arguments)
+                calls["add_counted"] = calls.get("add_counted", 0) + (changed is not None)
+                return changed
+            agent.model_.add_counted = counting
+        assert agent._plain_observe_path() == plain
+        changes, actions, steps = [], [], 0
+        for episode in range(80):
+            observation, _ = env.reset(seed=episode)
+            while True:
+                action = agent.act(observation)
+                actions.append(action)
+                next_observation, reward, terminated, truncated, _ = env.step(action)
+                agent.observe(observation, action, reward, next_observation, terminated, truncated)
+                changes.append(agent._model_changed)
+                steps += 1
+                observation = next_observation
+                if terminated or truncated:
+                    break
+        assert agent.visits_.sum() == steps == agent.model_.n_experiences_
+        assert calls["update_model"] == (0 if plain else steps)
+        if plain:
+            assert steps - 2 <= calls["add_counted"] < steps
+        traces.append((actions, changes, agent.visits_.copy(), _tree_texts(agent)))
+    (plain_actions, plain_changes, plain_visits, plain_trees), (actions, changes_, visits, trees) = traces
+    assert plain_actions == actions and plain_changes == changes_ and plain_trees == trees
+    np.testing.assert_array_equal(plain_visits, visits)
+    assert any(plain_changes) and not all(plain_changes)
+
+
+def test_rldt_observe_takes_the_general_path_for_visits_it_cannot_count_compiled_or_a_replaced_model_add(monkeypatch):
+    env = gym.make("rldt_course/PenaltyKickTable-v0", ball_offset_mm=None)
+    agent = make(RLDT, env, seed=1)
+    for episode in range(5):
+        run_episode(env, agent, seed=episode)
+    assert agent._plain_observe_path()
+    counted = agent.visits_.sum()
+    agent.visits_ = np.asfortranarray(agent.visits_)  # (not C-ordered: the compiled call would count it wrong)
+    assert not agent._plain_observe_path()
+    steps = run_episode(env, agent, seed=50).steps
+    assert agent.visits_.sum() == counted + steps == agent.model_.n_experiences_
+    agent.visits_ = np.ascontiguousarray(agent.visits_)
+    assert agent._plain_observe_path()
+    from rldt_course.models import TreeModel
+    added = []
+    original = TreeModel.add
+
+    def add(model, *arguments):
+        added.append(arguments)
+        return original(model, *arguments)
+    monkeypatch.setattr(TreeModel, "add", add)  # (a replaced add is called, as update_model calls it)
+    assert not agent._plain_observe_path()
+    steps = run_episode(env, agent, seed=51).steps
+    assert len(added) == steps and agent.visits_.sum() == agent.model_.n_experiences_
+
+
 def test_an_rldt_agent_copied_or_pickled_mid_run_acts_as_the_original():
     # The compiled act and the trees' kept routings call compiled code found for their arrays' types
     # (jit.entry_point): a copy finds its own and goes on as the original does, with the same actions and values.

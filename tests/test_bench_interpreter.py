@@ -12,9 +12,11 @@ from benchmarks import bench_interpreter  # noqa: E402
 
 
 def test_the_figures_are_the_counts_per_step_of_act_and_observe():
-    counts = {"steps": 4, "parts": {"act": [40, 8], "observe": [20, 4]}, "functions": {}, "numba calls": 3}
+    counts = {"steps": 4, "parts": {"act": [400, 40, 8], "observe": [200, 20, 4]}, "functions": {}, "numba calls": 3}
     figures = bench_interpreter.summarize(counts)
     assert figures["steps counted"] == 4
+    assert figures["instructions a step"] == 150.0
+    assert figures["instructions a step, act"] == 100.0 and figures["instructions a step, observe"] == 50.0
     assert figures["lines a step"] == 15.0 and figures["calls a step"] == 3.0
     assert figures["lines a step, act"] == 10.0 and figures["calls a step, act"] == 2.0
     assert figures["lines a step, observe"] == 5.0 and figures["calls a step, observe"] == 1.0
@@ -40,11 +42,12 @@ def test_a_short_trial_counts_the_agents_step_alone_and_the_same_twice():
     steps = first["steps"]
     assert steps >= 5
     functions = first["functions"]
-    assert functions["RLDT.act (rldt_course/agents/rldt.py)"][1] == steps
-    assert functions["RLDT.observe (rldt_course/agents/rldt.py)"][1] == steps
+    assert functions["RLDT.act (rldt_course/agents/rldt.py)"][2] == steps
+    assert functions["RLDT.observe (rldt_course/agents/rldt.py)"][2] == steps
     assert not any("envs/" in name or "experiments.py" in name for name in functions)  # (run by Q-learning too)
     figures = bench_interpreter.summarize(first)
     assert figures["lines a step, act"] > 10 and figures["lines a step, observe"] > 5
+    assert figures["instructions a step"] > 2 * figures["lines a step"]
     assert figures["calls a step"] >= 2
     second = bench_interpreter.count_lines(episodes=5)
     assert second["parts"] == first["parts"] and second["functions"] == first["functions"]

@@ -45,8 +45,10 @@ def test_marks_out_of_order_or_an_unfinished_child_are_errors():
 def test_the_child_counts_a_short_trial_and_the_trees_add_holds_most_of_the_step():
     """End to end (the package compiled with numba's counting printed, about a minute): every step is counted,
     and the trees' add, where the counting is, makes more operations than act and the rest of observe."""
-    figures = bench_refcounts.summarize(bench_refcounts.run(episodes=20))
-    assert figures["steps counted"] > 20
+    # (60 episodes, some 190 steps: in the first twenty, a few dozen adds, the median of those that regrew none
+    # moved by whole adds as one more or less was counted.)
+    figures = bench_refcounts.summarize(bench_refcounts.run(episodes=60))
+    assert figures["steps counted"] > 60
     assert figures["operations a step, the trees' add"] > figures["operations a step, act"] > 0
     assert 0 < figures["operations an add, median"] <= figures["operations an add, largest"]
     assert 0 < figures["adds that regrew a subtree (share)"] < 1  # (a regrowth makes more operations than none)

@@ -155,6 +155,7 @@ class RLDT:
         self.rng_ = np.random.default_rng(seed)
         n_states = self.state_space.n_states
         self.visits_ = np.zeros((n_states, self.n_actions), dtype=np.int64)  # Algorithm 1, line 3
+        self._plain_visits: np.ndarray | None = None  # visits_ when last found fit for observe's plain path
         if model == TREE_MODEL:
             self.model_ = TreeModel(self.state_space, self.n_actions, tree_factory, relative_effects=relative_effects)
         elif model == JOINT_TREE_MODEL:
@@ -232,9 +233,35 @@ class RLDT:
         state_features, state = self._state_index.features(observation)
         next_features, _ = self._state_index.features(next_observation)
         action = check_action(action, self.n_actions)
+        terminated = bool(terminated)
+        if self._plain_observe_path():
+            # RL-DT as section IV has it: line 7 counted in the same compiled call in which the trees add the
+            # experience (TreeModel.add_counted), with the same visits, trees and CH.
+            changed = self.model_.add_counted(state_features, action, reward, next_features, terminated, self.visits_,
+                                              state)
+            if changed is not None:
+                if changed:
+                    self._arrays = None
+                    self._model_changed = True
+                return
         self.visits_[state, action] += 1  # line 7
-        if self.update_model(state_features, action, reward, next_features, bool(terminated)):  # (reward: a float)
+        if self.update_model(state_features, action, reward, next_features, terminated):  # (reward: a float)
             self._model_changed = True
+
+    def _plain_observe_path(self) -> bool:
+        """Whether observe may take its plain path: RL-DT's own update_model on the ``TreeModel``, neither replaced
+        (on the class or on the agent or model), and visits of int64 (S, A) in C order, as the compiled call counts
+        them."""
+        visits = self.visits_
+        if visits is not self._plain_visits:
+            if not (type(visits) is np.ndarray and visits.dtype == np.int64 and visits.shape == (self.state_space.n_states, self.n_actions)
+                    and visits.flags.c_contiguous and visits.flags.writeable and visits.flags.aligned):
+                return False
+            self._plain_visits = visits
+        model = self.model_
+        return (type(self) is RLDT and type(model) is TreeModel and RLDT.update_model is _UPDATE_MODEL
+                and TreeModel.add is _TREE_MODEL_ADD and "update_model" not in self.__dict__
+                and "add" not in model.__dict__)
 
     def update_model(self, state, action: int, reward: float, next_state, terminated: bool) -> bool:
         """UPDATE-MODEL: add the experience to the trees; returns CH, whether the model changed."""
@@ -379,3 +406,5 @@ _ACT_PATH = ("check_policy", "compute_values", "_least_visited", "model_arrays",
              "reachable_states")
 _act_path_methods = operator.attrgetter(*_ACT_PATH)
 _ACT_PATH_METHODS = _act_path_methods(RLDT)
+# The methods whose work observe's plain path does (replaced on the class: observe takes the general path).
+_UPDATE_MODEL, _TREE_MODEL_ADD = RLDT.update_model, TreeModel.add
