@@ -431,6 +431,22 @@ def test_planning_tolerance_uses_the_largest_reward_of_the_planned_model():
         assert agent._largest_reward(rewards, optimistic, optimism) == expected  # remembered for these rewards
 
 
+
+@pytest.mark.parametrize("rewards", [
+    np.zeros((0, 2)), np.array([[-0.0, 0.0]]), np.array([[0.0, -3.5], [2.0, 1.0]]), np.array([[1.0, np.inf]]),
+    np.array([[-np.inf, 2.0]]), np.array([[1.0, np.nan], [-np.nan, 3.0]]), np.array([[5e-324, -1e-320]]),
+    np.array([[1e308, -1.7976931348623157e308]]), np.random.default_rng(2).normal(size=(729, 7)) * 100,
+    np.asfortranarray(np.random.default_rng(3).normal(size=(729, 7))),  # (not C-ordered: numpy's answer)
+])
+def test_the_largest_reward_is_numpys_largest_magnitude_bit_for_bit(rewards):
+    # (Compiled as a maximum of the magnitudes' bits: the same float, a zero's sign, infinities and NaN included.)
+    agent = RLDT(gym.spaces.Discrete(max(len(rewards), 1)), gym.spaces.Discrete(rewards.shape[1]), rmax=20.0)
+    found, expected = agent._largest_reward(rewards, None, 0.0), float(np.abs(rewards).max(initial=0.0))
+    if expected != expected:
+        assert found != found
+    else:
+        assert found == expected and np.signbit(found) == np.signbit(expected)
+
 BLAS_CHILD = """
 import hashlib
 import gymnasium as gym

@@ -366,8 +366,8 @@ class RLDT:
     def _largest_reward(self, rewards: np.ndarray, optimistic: np.ndarray | None, optimism: float) -> float:
         """max |R(s, a)| of the planned model (``optimism`` where ``optimistic``), remembered while the rewards stay the same."""
         if self._largest_of is not rewards:
-            if type(rewards) is np.ndarray and rewards.dtype == np.float64:  # (our models': one compiled pass)
-                largest = _largest_magnitude(rewards.reshape(-1))
+            if type(rewards) is np.ndarray and rewards.dtype == np.float64 and rewards.flags.c_contiguous:
+                largest = _largest_magnitude(rewards.reshape(-1))  # (our models': one compiled pass)
             else:
                 largest = float(np.abs(rewards).max(initial=0.0))
             self._largest, self._largest_of = largest, rewards
@@ -392,13 +392,29 @@ class RLDT:
 
 @njit
 def _largest_magnitude(values):  # pragma: no cover
-    """``numpy.abs(values).max(initial=0.0)`` for float64 ``values`` (NaN if one is NaN, as numpy's)."""
-    largest = 0.0
-    for value in values:
-        if value != value:
-            return value
-        largest = max(largest, abs(value))
-    return largest
+    """``numpy.abs(values).max(initial=0.0)`` for float64 ``values`` in C order (NaN if one is NaN: the first, as
+    numpy's max gives it).
+
+    A float's bits with the sign cleared, read as an integer, order as its magnitude does (IEEE 754), and a NaN's
+    lie above infinity's: the largest magnitude is the largest of those integers, a maximum the compiler runs
+    several values at a time (a maximum of floats it must take one by one, NaN's rules in order).
+    """
+    bits = values.view(np.int64)
+    largest = 0
+    for i in range(bits.shape[0]):
+        magnitude = bits[i] & _MAGNITUDE_BITS
+        largest = magnitude if magnitude > largest else largest
+    if largest > _INFINITY_BITS:  # a NaN
+        for value in values:
+            if value != value:
+                return value
+    found = np.empty(1, dtype=np.int64)
+    found[0] = largest
+    return found.view(np.float64)[0]
+
+
+_MAGNITUDE_BITS = 0x7FFF_FFFF_FFFF_FFFF  # a float64's bits less its sign
+_INFINITY_BITS = 0x7FF0_0000_0000_0000  # infinity's: a NaN's are larger
 
 
 # The methods whose work act's plain path does: replaced (on the class or an agent), act takes the general path.
