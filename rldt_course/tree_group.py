@@ -33,7 +33,9 @@ and is called without numba's dispatcher, so that a step costs one compiled call
 It also regrows the subtrees itself (``tree_engine._regrow_viewed``, what ``C45Tree._regrow`` runs,
 with the trees' counts of nodes, leaves and slots moved in the views' count arrays); Python keeps
 what the routing needs of each regrowth (``C45Tree._regrown``).  A regrowth the arrays are too small
-for goes the careful way.
+for goes the careful way.  ``add_transition_changes`` gives the same flags as the bits of an int, and
+``add_checked_transition`` is the same add for a caller that checked the experience itself (RL-DT's
+observe, through ``TreeModel.add_counted``), counting the agent's visit in the same call.
 
 A group is made only of ``C45Tree`` objects (exactly that class): a student's own tree, or a
 subclass, gets its own ``add``.
