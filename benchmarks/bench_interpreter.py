@@ -10,15 +10,16 @@ same lines, on any machine.
 
 How: after a warm-up trial that loads the compiled code, ``sys.settrace`` follows trial 0 of
 experiment 2's workload (the trial ``bench_experiments --ratio`` times).  Every Python function
-that runs inside ``RLDT.act`` or ``RLDT.observe`` (the package's own, numpy's, scipy's: whatever the
-agent's step calls) is counted: one call each time it is entered, one instruction each time the
-interpreter runs one of its bytecode instructions (``f_trace_opcodes``), and its lines as they are reached.  Compiled code (numba's kernels, numpy's C functions) runs no Python lines and
-is not counted, nor is numba's own Python where a step makes it find, load or compile code (once a
-process: its calls are counted apart); the environment and the episode loop, which Q-learning's step
-runs as well, are left out.  An instruction is a measure of the interpreter's work (one that calls into C, such as a numpy
-function, counts once however long the call takes); lines are a rougher one (a condition written
-over four lines counts four).  Tracing makes the trial some ten times slower, so it is shorter than the
-experiment's by default.
+that runs inside ``RLDT.act`` or ``RLDT.observe`` (the package's own, numpy's, scipy's: whatever
+the agent's step calls) is counted: one call each time it is entered, one instruction each time
+the interpreter runs one of its bytecode instructions (``f_trace_opcodes``), and its lines as they
+are reached.  Compiled code (numba's kernels, numpy's C functions) runs no Python and is not
+counted.  Nor is numba's own Python, where a step makes numba find, load or compile code (once a
+process): the times a step enters it are counted apart.  The environment and the episode loop,
+which Q-learning's step runs as well, are left out.  An instruction measures the interpreter's
+work (one that calls into C, a numpy function say, counts once however long the call takes); a
+line is a rougher measure (a condition written over four lines counts four).  Tracing makes the
+trial some ten times slower, so it is shorter than the experiment's by default.
 
 Run with ``python -m benchmarks.bench_interpreter`` (``--episodes``, ``--top``).
 """
@@ -48,30 +49,40 @@ def count_lines(episodes: int = 400, trial: int = 0) -> dict[str, Any]:
     run_trial(RLDT, ENV_ID, trial=trial, n_episodes=20, env_kwargs=ENV_KWARGS)  # (loads the compiled code)
     part_of_code = {RLDT.act.__code__: "act", RLDT.observe.__code__: "observe"}
     parts = {part: [0, 0, 0] for part in PARTS}
-    numba_calls = [0]  # numba's Python in the step (finding, loading or compiling code): not counted with the step
+    numba_calls = [0]  # times the step entered numba's Python (finding, loading or compiling code): not counted in it
     functions: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0, 0])
     steps = [0]
 
+    numba_code: dict[Any, bool] = {}  # code object -> whether it is numba's (or llvmlite's)
+
+    def is_numba(code: Any) -> bool:
+        found = numba_code.get(code)
+        if found is None:
+            found = numba_code[code] = _is_numba(code.co_filename)
+        return found
+
     def part_of(frame: Any) -> str | None:
-        """The part of the step the frame runs in; None outside the step, and ``NUMBA`` inside numba's Python."""
+        """The part of the step the frame runs in: None outside the step, ``NUMBA`` inside numba's Python."""
         while frame is not None:
             code = frame.f_code
             part = part_of_code.get(code)
             if part is not None:
                 return part
-            if _is_numba(code.co_filename):
-                return NUMBA if part_of(frame.f_back) is not None else None
+            if is_numba(code):
+                return NUMBA
             frame = frame.f_back
         return None
 
     def on_call(frame: Any, event: str, argument: Any) -> Any:
         if event != "call":
             return None
-        part = part_of(frame)
-        if part is None:  # the environment, the episode loop: not the agent's step
+        if is_numba(frame.f_code):  # counted where the step enters numba's Python, never traced
+            caller = frame.f_back
+            if caller is not None and not is_numba(caller.f_code) and part_of(caller) in part_of_code.values():
+                numba_calls[0] += 1
             return None
-        if part is NUMBA:
-            numba_calls[0] += 1
+        part = part_of(frame)
+        if part is None or part is NUMBA:  # the environment, the episode loop, numba's own: not the agent's step
             return None
         code = frame.f_code
         if code is RLDT.observe.__code__:
@@ -124,8 +135,8 @@ def _name(code: Any) -> str:
 
 
 def summarize(counts: dict[str, Any]) -> dict[str, float]:
-    """The figures a step: instructions, lines and calls in all, in act and in observe (and the calls of numba's
-    Python left out, in all)."""
+    """The figures a step: instructions, lines and calls in all, in act and in observe (and the times the step
+    entered numba's Python, in all)."""
     steps = counts["steps"]
     if steps == 0:
         raise ValueError("no step was counted: was RLDT.observe called?")
@@ -135,7 +146,7 @@ def summarize(counts: dict[str, Any]) -> dict[str, float]:
         figures[f"{what} a step"] = sum(counted[k] for counted in parts.values()) / steps
         for part in PARTS:
             figures[f"{what} a step, {part}"] = parts[part][k] / steps
-    figures["numba's Python (finding or compiling code), calls in all"] = counts.get("numba calls", 0)
+    figures["numba's Python (finding or compiling code), times entered"] = counts.get("numba calls", 0)
     return figures
 
 

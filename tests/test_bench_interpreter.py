@@ -20,7 +20,7 @@ def test_the_figures_are_the_counts_per_step_of_act_and_observe():
     assert figures["lines a step"] == 15.0 and figures["calls a step"] == 3.0
     assert figures["lines a step, act"] == 10.0 and figures["calls a step, act"] == 2.0
     assert figures["lines a step, observe"] == 5.0 and figures["calls a step, observe"] == 1.0
-    assert figures["numba's Python (finding or compiling code), calls in all"] == 3
+    assert figures["numba's Python (finding or compiling code), times entered"] == 3
     with pytest.raises(ValueError, match="no step"):
         bench_interpreter.summarize({**counts, "steps": 0})
 
