@@ -254,7 +254,8 @@ class RLDT:
         them."""
         visits = self.visits_
         if visits is not self._plain_visits:
-            if not (type(visits) is np.ndarray and visits.dtype == np.int64 and visits.shape == (self.state_space.n_states, self.n_actions)
+            if not (type(visits) is np.ndarray and visits.dtype == np.int64
+                    and visits.shape == (self.state_space.n_states, self.n_actions)
                     and visits.flags.c_contiguous and visits.flags.writeable and visits.flags.aligned):
                 return False
             self._plain_visits = visits
