@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass
-from itertools import compress
 
 import numpy as np
 import scipy.sparse as sparse
@@ -284,11 +283,7 @@ class TreeModel:
             flags = group.add(x, outcomes)
         else:
             flags = [tree.add(x, y) for tree, y in zip(trees, outcomes)]
-        self.n_experiences_ += 1
-        if not any(flags):
-            return False
-        self._stale.update(compress(self._tree_keys, flags))  # what the trees that changed make stale
-        return True
+        return self._added(sum(1 << t for t, flag in enumerate(flags) if flag))
 
     def add_counted(self, state: tuple[int, ...], action: int, reward: float, next_state: tuple[int, ...],
                     terminated: bool, visits: np.ndarray, state_index: int) -> bool | None:

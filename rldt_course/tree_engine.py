@@ -1636,7 +1636,7 @@ class CompiledTree:
     @property
     def mostly_unreachable(self) -> bool:
         """Whether replaced subtrees take most of the arrays (then flattening the tree again pays)."""
-        return self.n_unreachable > 1024 + 16 * (self.n_nodes - self.n_unreachable)
+        return mostly_unreachable(self.n_nodes, self.n_unreachable)
 
     # ---------------------------------------------------------------- routing
     def leaf_distribution(self, number: int) -> dict[Hashable, float]:
@@ -1655,6 +1655,13 @@ class CompiledTree:
         """Leaf number of each row of X (float64, C-contiguous), walking down from node ``start`` (the root)."""
         return _route(self.feature, self.low, self.high, self.children, self.is_leaf, self.leaf_number,
                       np.ascontiguousarray(X, dtype=np.float64), self.root if start is None else int(start))
+
+
+@njit
+def mostly_unreachable(n_nodes, n_unreachable):  # pragma: no cover
+    """``CompiledTree.mostly_unreachable`` of a tree of ``n_nodes`` nodes, ``n_unreachable`` of them in replaced
+    subtrees (also read by the compiled group add, after a regrowth)."""
+    return n_unreachable > 1024 + 16 * (n_nodes - n_unreachable)
 
 
 @njit

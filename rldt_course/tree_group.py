@@ -59,8 +59,8 @@ from numba.typed import List
 
 from rldt_course.jit import entry_point, leaf_njit, njit
 from rldt_course.tree_engine import (LEAF_CHANGED, LEAF_SAME, NEEDS_ROOM, REGROW, CompiledTree, TreeStatistics, _Viewed,
-                                     _first_changed_split, _regrow_viewed, count_experience, path_depth, plain_input,
-                                     what_was_found)
+                                     _first_changed_split, _regrow_viewed, count_experience, mostly_unreachable, path_depth,
+                                     plain_input, what_was_found)
 from rldt_course.trees import C45Tree
 
 __all__ = ["TreeGroup"]
@@ -480,8 +480,8 @@ def _add_transition(group, action, state, next_state, reward, terminated, relati
         results[t, 6] = new_top
         results[t, 7] = at
         results[t, 8] = leaves.shape[0]
-        counters = tree.counters  # (CompiledTree.mostly_unreachable, read here rather than in Python)
-        results[t, 9] = counters[4] > 1024 + 16 * (counters[2] - counters[4])
+        # (CompiledTree.mostly_unreachable, read here rather than through its counted properties in Python)
+        results[t, 9] = mostly_unreachable(tree.counters[2], tree.counters[4])
         for i in range(leaves.shape[0]):
             dead_leaves[at + i] = leaves[i]
         at += leaves.shape[0]
